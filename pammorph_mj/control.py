@@ -441,13 +441,31 @@ def _extrema(t, y):
     return times, vals, is_max
 
 
-def measure_oscillation(t_s, y, discard_s: float = 0.0, rel_floor: float = 1e-6) -> Oscillation:
+def _longest_run(mask):
+    """(start, stop) of the longest run of True in ``mask`` (the first one on ties)."""
+    best = (0, 0)
+    i, n = 0, mask.size
+    while i < n:
+        if mask[i]:
+            j = i
+            while j < n and mask[j]:
+                j += 1
+            if j - i > best[1] - best[0]:
+                best = (i, j)
+            i = j
+        else:
+            i += 1
+    return best
+
+
+def measure_oscillation(t_s, y, discard_s: float = 0.0, rel_floor: float = 1e-10) -> Oscillation:
     """Growth ratio per period and period of an oscillating response.
 
     Swings are the absolute differences of successive extrema (so a constant offset does not
     matter). ``log(swing)`` is fitted by least squares against the swing time; the slope
     ``sigma`` gives ``growth = exp(sigma T)`` with ``T`` the mean interval between maxima.
-    Swings below ``rel_floor`` times the largest one are round-off and are dropped.
+    A swing smaller than ``rel_floor`` times the magnitude of its extrema is round-off (a
+    settled response); only the longest run of genuine swings is used.
 
     Args:
       t_s: sample times, s, shape (M,), increasing.
@@ -464,17 +482,18 @@ def measure_oscillation(t_s, y, discard_s: float = 0.0, rel_floor: float = 1e-6)
         return Oscillation(0.0, math.nan, int(times.size))
     swing = np.abs(np.diff(vals))
     swing_t = 0.5 * (times[1:] + times[:-1])
-    ok = swing > rel_floor * swing.max()
-    # stop at the first swing lost in round-off: later ones are noise, not oscillation
-    last = np.flatnonzero(~ok)
-    n_ok = last[0] if last.size else swing.size
-    if n_ok < 2:
+    level = np.maximum(np.abs(vals[1:]), np.abs(vals[:-1]))
+    ok = swing > rel_floor * level
+    start, stop = _longest_run(ok)
+    if stop - start < 2:
         return Oscillation(0.0, math.nan, int(times.size))
-    swing, swing_t = swing[:n_ok], swing_t[:n_ok]
-    tmax = times[: n_ok + 1][is_max[: n_ok + 1]]
-    period = float(np.mean(np.diff(tmax))) if tmax.size >= 2 else 2.0 * float(np.mean(np.diff(times[: n_ok + 1])))
+    swing, swing_t = swing[start:stop], swing_t[start:stop]
+    used_t, used_max = times[start:stop + 1], is_max[start:stop + 1]
+    tmax = used_t[used_max]
+    period = (float(np.mean(np.diff(tmax))) if tmax.size >= 2
+              else 2.0 * float(np.mean(np.diff(used_t))))
     sigma = np.polyfit(swing_t, np.log(swing), 1)[0]
-    return Oscillation(float(math.exp(sigma * period)), period, int(n_ok + 1))
+    return Oscillation(float(math.exp(sigma * period)), period, int(stop - start + 1))
 
 
 @dataclasses.dataclass(frozen=True)
