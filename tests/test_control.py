@@ -318,6 +318,21 @@ def test_measure_oscillation_of_damped_sine():
     assert osc.period_s == pytest.approx(2.0, rel=1e-4)
     assert osc.growth_per_period == pytest.approx(math.exp(-0.2), rel=1e-3)
     assert c.measure_oscillation(t, 1.0 - np.exp(-t)).growth_per_period == 0.0
+    # coarse sampling (26 samples a period): the parabolic refinement of the extrema keeps it
+    t = np.arange(0.0, 12.0, 0.07)
+    y = np.exp(0.02 * t) * np.sin(2.0 * np.pi * t / 1.83 + 0.4)
+    osc = c.measure_oscillation(t, y)
+    assert osc.period_s == pytest.approx(1.83, rel=1e-4)
+    assert osc.growth_per_period == pytest.approx(math.exp(0.02 * 1.83), rel=1e-4)
+
+
+def test_measure_oscillation_of_fast_growth_from_small_start():
+    # growth by 1e17 over the record: the early swings are small but genuine
+    t = np.linspace(0.0, 40.0, 40001)
+    y = 0.9 + 1e-3 * np.exp(1.0 * t) * np.sin(2.0 * np.pi * t)
+    osc = c.measure_oscillation(t, y)
+    assert osc.growth_per_period == pytest.approx(math.e, rel=1e-3)
+    assert osc.period_s == pytest.approx(1.0, rel=1e-4)
 
 
 def test_ziegler_nichols_tables():
