@@ -158,6 +158,11 @@ class PIDParams:
             tt = self.dt_s
         return max(tt, self.dt_s)
 
+    @classmethod
+    def from_gains(cls, gains: "Gains", dt_s: float, **kwargs) -> "PIDParams":
+        """PIDParams with ``kp, ki, kd`` taken from ``gains`` (e.g. :func:`ziegler_nichols`)."""
+        return cls(kp=gains.kp, ki=gains.ki, kd=gains.kd, dt_s=dt_s, **kwargs)
+
     def replace(self, **changes) -> "PIDParams":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
@@ -735,6 +740,8 @@ def bode_point(t_s, reference, response, freq_hz: float, discard_s: float = 0.0)
     coef_y = np.linalg.lstsq(basis, np.moveaxis(y.reshape(-1, ts.size), 0, 1), rcond=None)[0]
     pr = coef_r[0] + 1j * coef_r[1]
     py = coef_y[0] + 1j * coef_y[1]
+    if np.any(np.abs(pr) <= 1e-12 * np.max(np.abs(r), initial=0.0)) or np.any(pr == 0.0):
+        raise ParameterError(f"bode_point: the reference has no component at {freq_hz:g} Hz")
     h = py / pr
     gain_db = (20.0 * np.log10(np.abs(h))).reshape(r.shape[:-1])
     phase = np.degrees(np.angle(h))

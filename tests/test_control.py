@@ -347,6 +347,8 @@ def test_ziegler_nichols_tables():
     assert g.kd == pytest.approx(4.8 * tu / 8.0)
     with pytest.raises(ParameterError, match="kind"):
         c.ziegler_nichols(8.0, tu, "PD")
+    p = c.PIDParams.from_gains(g, dt_s=1e-3, derivative_tau_s=0.01)
+    assert (p.kp, p.ki, p.kd, p.derivative_tau_s) == (g.kp, g.ki, g.kd, 0.01)
 
 
 def test_relay_feedback_on_triple_lag():
@@ -410,6 +412,8 @@ def test_bode_point_of_first_order_lag():
     gain, phase = c.bode_point(t, np.broadcast_to(ref, resp.shape), resp, 5.0)
     assert_allclose(gain, 20 * np.log10([0.5, 2.0]), atol=1e-9)
     assert_allclose(phase, np.degrees([-0.2, 0.1]), atol=1e-9)
+    with pytest.raises(ParameterError, match="no component"):
+        c.bode_point(t, np.ones_like(t), resp[0], 5.0)
 
 
 def test_f_phase45_and_f_gain3db_of_first_order_lag():
