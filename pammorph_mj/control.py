@@ -45,6 +45,7 @@ error arrays of shape (N,) give voltage arrays of shape (N,); a scalar is N = 1.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Callable, NamedTuple
 
@@ -146,7 +147,7 @@ class PIDParams:
         if self.tracking_tau_s is not None:
             check_range("tracking_tau_s", self.tracking_tau_s, self.dt_s)
 
-    @property
+    @functools.cached_property
     def tracking_time_s(self) -> float:
         """The back-calculation tracking time actually used, s."""
         if self.tracking_tau_s is not None:
@@ -218,7 +219,7 @@ def pid_step(params: PIDParams, state: PIDState, reference_m, measurement_m):
     d = (tau * state.derivative_v - params.kd * (y - y_prev)) / (tau + dt)
     u = params.kp * e + state.integral_v + d
     v_unsat = params.bias_v + params.direction * u
-    v = np.clip(v_unsat, params.v_min, params.v_max)
+    v = np.minimum(np.maximum(v_unsat, params.v_min), params.v_max)
 
     increment = params.ki * dt * e
     if params.antiwindup == "back-calculation":
@@ -231,8 +232,8 @@ def pid_step(params: PIDParams, state: PIDState, reference_m, measurement_m):
     else:
         integral = state.integral_v + increment
 
-    return v, PIDState(integral_v=integral, derivative_v=d, y_prev_m=y.copy(),
-                       primed=np.ones(n, dtype=bool))
+    primed = state.primed if state.primed.all() else np.ones(n, dtype=bool)
+    return v, PIDState(integral_v=integral, derivative_v=d, y_prev_m=y.copy(), primed=primed)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -246,7 +247,8 @@ def quantise(value, bits: int, lo: float, hi: float):
     returns ``lo + c q`` (rounding half to even, deterministic).
     """
     q = (hi - lo) / 2.0**bits
-    code = np.clip(np.round((np.asarray(value, dtype=float) - lo) / q), 0.0, 2.0**bits - 1.0)
+    code = np.round((np.asarray(value, dtype=float) - lo) / q)
+    code = np.minimum(np.maximum(code, 0.0), 2.0**bits - 1.0)
     return lo + code * q
 
 
