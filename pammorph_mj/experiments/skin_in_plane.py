@@ -1,0 +1,170 @@
+"""Experiment ``skin-in-plane`` (analytic part): force vs strain of FMC strips and skins.
+
+Thesis §3.2.3, §3.3.4, §3.4.1, §3.4.3, Fig. 50, 58, 73-74:
+  * Fig. 58: the 51 mm x 152 mm strips of FMC #1-#3 pulled to 100 % (CLPT, free strip);
+  * Fig. 74: each part's force per width and stiffness share for Skin #1 and Skin #2;
+  * §3.3.4: the adhesive shear check, the thesis's 10.5 N/cm and the budget's own bond force;
+  * Fig. 50 (skin side): the force the 34.3 cm x 14 cm cell skin needs over its 9.1-18.3 cm stroke.
+The budget is linear in engineering strain (see :mod:`pammorph_mj.skin.budget`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.skin import budget, load_laminate, load_skin
+from pammorph_mj.skin.budget import PARTS
+from pammorph_mj.validation import check_choice, check_range
+
+N_PER_CM = 1e-2  # N/m -> N/cm
+
+#: §3.3.4: the force per width the adhesive had to carry, from the measured FMC stiffness.
+THESIS_BOND_FORCE_N_PER_M = 10.5e2
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    skins: tuple[str, ...] = ("skin1", "skin2")
+    cell_skin: str = "cell_skin"
+    fmcs: tuple[str, ...] = ("fmc1", "fmc2", "fmc3")
+    strip_width_mm: float = 51.0
+    strain_max: float = 1.0
+    n_strains: int = 101
+    transverse: str = "eq27"
+    design_margin: float = 0.15
+
+    def __post_init__(self):
+        check_range("strip_width_mm", self.strip_width_mm, 1.0, 1000.0)
+        check_range("strain_max", self.strain_max, 0.01, 2.0)
+        check_range("n_strains", self.n_strains, 2, 100001)
+        check_choice("transverse", self.transverse, {"eq19", "eq27"})
+        check_range("design_margin", self.design_margin, 0.0, 1.0)
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    p = Params(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()})
+    strain = np.linspace(0.0, p.strain_max, p.n_strains)
+    tables, figures = [], []
+
+    # Fig. 58: FMC strips
+    cols = {"strain": strain}
+    lines = []
+    fmc_summary = {}
+    for name in p.fmcs:
+        r = load_laminate(name).response(p.transverse)
+        cols[f"force_n_{name}"] = budget.fmc_strip_force_n(r, p.strip_width_mm * 1e-3, strain)
+        cols[f"stress_kpa_{name}"] = r.e2_pa * strain / 1e3
+        lines.append(Line("fig58_fmc", "strain", f"force_n_{name}", name))
+        fmc_summary[name] = {
+            "e2_kpa": r.e2_pa / 1e3,
+            "strip_force_n_at_100pct": float(budget.fmc_strip_force_n(r, p.strip_width_mm * 1e-3, 1.0)),
+            "force_per_width_n_per_cm_at_100pct": r.spanwise_stiffness_n_per_m * N_PER_CM,
+        }
+    tables.append(Table("fig58_fmc", cols))
+    figures.append(Figure("fig58", f"Fig. 58: FMC strips {p.strip_width_mm:g} mm wide, CLPT ({p.transverse})", (
+        Panel("free strip pulled spanwise", "strain", "force [N]", tuple(lines)),)))
+
+    # Fig. 73-74: skins
+    per_skin, shares, panels = {}, {}, []
+    stiff = {}
+    for name in p.skins:
+        skin = load_skin(name)
+        b = budget.force_per_width(skin, strain, p.transverse)
+        tname = f"fig74_{name}"
+        tcols = {"strain": strain}
+        for part in PARTS + ("total",):
+            tcols[f"{part}_n_per_cm"] = b.force_per_width_n_per_m[part] * N_PER_CM
+        tables.append(Table(tname, tcols))
+        panels.append(Panel(f"{name}: force per width", "strain", "force per width [N/cm]", tuple(
+            Line(tname, "strain", f"{part}_n_per_cm", part, "-" if part == "total" else "--")
+            for part in ("total",) + PARTS)))
+        at100 = budget.force_per_width(skin, [1.0], p.transverse).force_per_width_n_per_m["total"][0]
+        per_skin[name] = float(at100 * N_PER_CM)
+        shares[name] = {part: 100.0 * v for part, v in b.share().items()}
+        stiff[name] = {part: v * N_PER_CM for part, v in b.stiffness_n_per_m.items()}
+    idx = np.arange(len(PARTS), dtype=float)
+    share_cols = {"part_index": idx}
+    for name in p.skins:
+        share_cols[f"{name}_pct"] = np.array([shares[name][part] for part in PARTS])
+    tables.append(Table("fig74_shares", share_cols))
+    panels.append(Panel("stiffness shares (0 fmc, 1 honeycomb, 2 adhesive)", "part", "share [%]", tuple(
+        Line("fig74_shares", "part_index", f"{name}_pct", name, "s") for name in p.skins)))
+    figures.append(Figure("fig74", f"Fig. 74: in-plane stiffness contributions ({p.transverse}, linear law)",
+                          tuple(panels), ncols=len(panels)))
+
+    # Fig. 50, skin side: the cell skin over its stroke
+    cell = load_skin(p.cell_skin)
+    ext = strain * cell.active_length_m
+    need = budget.required_force_n(cell, ext, p.transverse)
+    need_margin = budget.required_force_n(cell, ext, p.transverse, margin=p.design_margin)
+    tables.append(Table("fig50_cell_skin", {"extension_cm": ext * 100.0, "strain": strain,
+                                            "active_length_cm": (cell.active_length_m + ext) * 100.0,
+                                            "required_force_n": need,
+                                            "required_force_with_margin_n": need_margin}))
+    figures.append(Figure("fig50_skin", "Fig. 50 (skin side): force the cell skin requires", (
+        Panel(f"{cell.name}: {cell.width_m * 100:.1f} cm wide, active {cell.active_length_m * 100:.1f} cm at rest",
+              "extension [cm]", "force [N]", (
+                  Line("fig50_cell_skin", "extension_cm", "required_force_n", "budget"),
+                  Line("fig50_cell_skin", "extension_cm", "required_force_with_margin_n",
+                       f"budget + {p.design_margin:.0%} margin", "--"),
+              )),)))
+    cell_at100 = budget.force_per_width(cell, [1.0], p.transverse).force_per_width_n_per_m["total"][0]
+    per_skin[cell.name] = float(cell_at100 * N_PER_CM)
+
+    # §3.3.4: adhesive check
+    dc700 = load_skin(p.skins[0]).adhesive
+    depth = load_skin(p.skins[0]).bond_depth_m
+    sf_thesis = float(budget.adhesive_safety_factor(THESIS_BOND_FORCE_N_PER_M, depth, dc700.first_tear_pa))
+    model_bond = {}
+    for name in p.skins + (p.cell_skin,):
+        skin = load_skin(name)
+        n_bond = budget.bond_force_per_width_n_per_m(skin, 1.0, p.transverse)
+        model_bond[name] = {
+            "bond_force_n_per_cm": n_bond * N_PER_CM,
+            "shear_kpa": float(budget.adhesive_shear_stress_pa(n_bond, skin.bond_depth_m)) / 1e3,
+            "safety_factor": float(budget.adhesive_safety_factor(n_bond, skin.bond_depth_m,
+                                                                 skin.adhesive.first_tear_pa)),
+        }
+
+    s1, s2 = p.skins[0], p.skins[-1]
+    summary = {
+        "force_per_width_n_per_cm_at_100pct": per_skin,
+        "adhesive_safety_factor": sf_thesis,
+        "adhesive_check": {
+            "thesis_bond_force_n_per_cm": THESIS_BOND_FORCE_N_PER_M * N_PER_CM,
+            "bond_depth_cm": depth * 100.0,
+            "shear_kpa": float(budget.adhesive_shear_stress_pa(THESIS_BOND_FORCE_N_PER_M, depth)) / 1e3,
+            "first_tear_kpa": dc700.first_tear_pa / 1e3,
+            "model_at_100pct": model_bond,
+        },
+        "stiffness_n_per_cm": stiff,
+        "stiffness_share_pct": shares,
+        "stiffness_ratio_skin2_over_skin1": stiff[s2]["total"] / stiff[s1]["total"],
+        "fmc_strips": fmc_summary,
+        "cell_skin": {
+            "required_force_n_at_100pct": float(budget.required_force_n(cell, [cell.active_length_m], p.transverse)[0]),
+            "required_force_with_margin_n_at_100pct": float(
+                budget.required_force_n(cell, [cell.active_length_m], p.transverse, margin=p.design_margin)[0]),
+            "required_force_n_at_rest": float(need[0]),
+            "active_length_cm": [cell.active_length_m * 100.0, 2 * cell.active_length_m * 100.0],
+        },
+        "free_fraction": {name: load_skin(name).free_fraction for name in p.skins + (p.cell_skin,)},
+        "constitutive_law": "linear in engineering strain (secant moduli)",
+        "transverse": p.transverse,
+    }
+    notes = [
+        "Budget law: force per width linear in engineering strain, secant moduli (Table 2, Fig. 65 "
+        "fits); a StVK flex gives 3x the linear nominal stress at 100 % strain.",
+        "The honeycomb works from 67 % to 133 % of its as-built length (§3.3.1), so it pushes below "
+        "50 % skin strain and pulls above; the cell skin at rest needs a negative (holding) force.",
+        "The FMC is bonded over the rib tops (and Skin #2's rods) and strains only between them: its "
+        "stiffness is A22 / free_fraction.",
+        f"Thesis: Skin #2 'nearly twice' Skin #1; budget: {stiff[s2]['total'] / stiff[s1]['total']:.2f}.",
+        "Measured curves of Fig. 58, 73 and the shares of Fig. 74 are only in the figures.",
+        "Cell skin: §3.4.3 calls it 'nominally identical to Skin #2' but also says Skin #1 was chosen; "
+        "the data follow the Skin #2 statement.",
+    ]
+    return ExperimentResult("skin-in-plane", tables, figures, summary, notes=notes)
