@@ -360,8 +360,8 @@ class Spta:
         data.ctrl[self.pam_actuator_id] = force_n
 
     def pam_force(self, data) -> float:
-        """Actuator force along the PAM (N, pull positive) as MuJoCo applied it."""
-        return -float(data.actuator_force[self.pam_actuator_id])
+        """PAM pull (N) as MuJoCo applied it: the actuator force (= ctrl; gear -1 makes it tension)."""
+        return float(data.actuator_force[self.pam_actuator_id])
 
     # statics ---------------------------------------------------------------------------------
     def static_equilibrium(self, p_pa: float) -> float:

@@ -13,7 +13,7 @@
   gravity and the home keyframe. See README.md for where every number comes from.
 
   Forces (sign convention): both actuators are motors with gear -1, so ctrl is a pull in
-  newtons, >= 0. "pam_pull" acts along the PAM tendon (shortens it, lifts the plate);
+  newtons, >= 0, and the actuatorfrc sensors read that pull. "pam_pull" acts along the PAM tendon (shortens it, lifts the plate);
   "spring_pull" acts on the slide joint (pulls the plate down) and carries the total tension
   of the four springs, a nonlinear function of x computed in Python each step
   (pammorph_mj.spta.spring_force). The PAM pressure is a Python state (no sensor here).
@@ -76,9 +76,9 @@
       <geom name="bottom_fitting" type="cylinder" pos="0 0 0.0507" size="0.0079 0.0075" material="brass"/>
       <site name="pam_bottom" pos="0 0 0.0582"/>
       <geom name="guide_rod" type="cylinder" pos="0 0 -0.053" size="0.00476 0.05" material="steel"/>
-      <geom name="lvdt_core" type="cylinder" pos="0.065 0 0.2" size="0.003 0.04" material="steel"/>
+      <geom name="lvdt_core" type="cylinder" pos="0.065 0 0.15" size="0.003 0.04" material="steel"/>
       <geom name="lvdt_arm" type="box" pos="0.0575 0 0.0" size="0.0075 0.004 0.003175" material="aluminium"/>
-      <geom name="lvdt_rod" type="cylinder" pos="0.065 0 0.08" size="0.0015 0.08" material="steel"/>
+      <geom name="lvdt_rod" type="cylinder" pos="0.065 0 0.055" size="0.0015 0.055" material="steel"/>
       <site name="plate_hook_1" pos="0.035 0.035 -0.0132"/>
       <site name="plate_hook_2" pos="-0.035 0.035 -0.0132"/>
       <site name="plate_hook_3" pos="-0.035 -0.035 -0.0132"/>
