@@ -79,6 +79,12 @@ def test_skin_geometry_for_the_model():
     assert cell.active_length_m == pytest.approx(0.091)                 # §3.4.3
     assert cell.active_length_m * 2 == pytest.approx(0.183, abs=1.5e-3)  # 18.3 cm at 100 %
     assert s1.n_ribs == s1.n_cells + 1
+    ribs = s1.rib_positions_m(0.0)
+    assert len(ribs) == s1.n_ribs and ribs[-1] == pytest.approx(s1.active_length_m)
+    assert s1.rib_positions_m(1.0)[-1] == pytest.approx(2 * s1.active_length_m)
+    st = s1.stringer_positions_m()
+    assert len(st) == s1.stringer_count and 0 < st[0] and st[-1] < s1.width_m
+    assert st.mean() == pytest.approx(s1.width_m / 2)
     assert s1.free_fraction == pytest.approx((0.152 / 18 - 1.5e-3) / (0.152 / 18))
 
 

@@ -58,3 +58,11 @@ def test_cli_writes_summary(tmp_path):
     data = json.loads((tmp_path / "summary.json").read_text())
     assert set(data["e2_over_em"]) == {"eq19", "eq27"} and set(data["nu21"]["eq27"]) == set(ANGLES)
     assert (tmp_path / "fig54.png").stat().st_size > 0
+
+
+def test_unknown_parameter_is_refused_by_name():
+    from pammorph_mj.errors import ParameterError
+    from pammorph_mj.experiments import fmc_design
+
+    with pytest.raises(ParameterError, match="'angle_mx_deg'"):
+        fmc_design.run({"angle_mx_deg": 30.0}, quick=True)

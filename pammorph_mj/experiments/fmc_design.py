@@ -16,7 +16,7 @@ import numpy as np
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.skin import load_laminate
 from pammorph_mj.skin import laminate as clpt
-from pammorph_mj.validation import check_range
+from pammorph_mj.validation import build, check_range
 
 LAWS = clpt.TRANSVERSE_LAWS
 COUPON_ANGLES_DEG = (0.0, 10.0, 20.0)  # §3.2.2: the three coupons
@@ -47,7 +47,7 @@ def _balanced(lam, angle_deg):
 
 
 def run(params: dict, quick: bool) -> ExperimentResult:
-    p = Params(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()})
+    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "fmc-design [params]")
     base = load_laminate(p.laminate)
     angles = np.linspace(0.0, p.angle_max_deg, p.n_angles)
     cols = {"angle_deg": angles}

@@ -18,7 +18,7 @@ from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.skin import honeycomb as hcm
 from pammorph_mj.skin import load_honeycomb
 from pammorph_mj.skin.materials import load_honeycomb_sweep
-from pammorph_mj.validation import check_range
+from pammorph_mj.validation import build, check_range
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,7 +35,7 @@ class Params:
 
 
 def run(params: dict, quick: bool) -> ExperimentResult:
-    p = Params(**params)
+    p = build(Params, params, "honeycomb-design [params]")
     cell = load_honeycomb(p.cell)
     sweep = load_honeycomb_sweep()
     t, h, c = cell.member_thickness_m, cell.cell_height_m, cell.cell_width_m

@@ -17,7 +17,7 @@ import numpy as np
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.skin import budget, load_laminate, load_skin
 from pammorph_mj.skin.budget import PARTS
-from pammorph_mj.validation import check_choice, check_range
+from pammorph_mj.validation import build, check_choice, check_range
 
 N_PER_CM = 1e-2  # N/m -> N/cm
 
@@ -45,7 +45,7 @@ class Params:
 
 
 def run(params: dict, quick: bool) -> ExperimentResult:
-    p = Params(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()})
+    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "skin-in-plane [params]")
     strain = np.linspace(0.0, p.strain_max, p.n_strains)
     tables, figures = [], []
 

@@ -511,6 +511,20 @@ class Skin:
     def n_ribs(self) -> int:
         return self.n_cells + 1
 
+    def rib_positions_m(self, strain: float = 0.0) -> np.ndarray:
+        """Spanwise rib centre positions ``[n_ribs]`` from the start of the active region.
+
+        The strain is taken uniform over the active length (identical cells), so rib k sits at
+        k * pitch * (1 + strain).
+        """
+        check_range("strain", strain, -0.5, 2.0)
+        return np.arange(self.n_ribs) * self.rest_pitch_m * (1.0 + strain)
+
+    def stringer_positions_m(self) -> np.ndarray:
+        """Chordwise stringer positions ``[stringer_count]``, evenly spaced, centred on the width."""
+        pitch = self.width_m / max(self.stringer_count, 1)
+        return (np.arange(self.stringer_count) + 0.5) * pitch
+
     @property
     def free_fraction(self) -> float:
         """Share of a rib pitch over which the FMC is free to stretch (not bonded to a rib or rod)."""
