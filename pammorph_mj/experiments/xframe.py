@@ -1,0 +1,423 @@
+"""Experiment ``xframe``: the x-frame linkage against Eq. 1-2 and at 90 psig (thesis Fig. 5-7, 50).
+
+Parts:
+  (a) :func:`kinematics`: quasi-static sweep in MuJoCo over the start-to-100 % travel with a
+      known summed PAM pull F_x on the tendons and the cap position-held by the crosshead servo;
+      F_y/F_x and L_y/L_a from the simulation against Eq. 1-2, the virtual-work ratio from the
+      tendon Jacobian, and the work balance. :func:`slow_sweep` records the linkage moving.
+  (b) :func:`force_curve`: the MTS test of Fig. 6-7: a constant-pressure PAM, cap held at
+      displacements from zero until the output force vanishes. Takes any PAM pull F(eps).
+  (c) :func:`free_extension`: the cap loaded by a linear skin stiffness (Fig. 50), the PAM pull
+      ramped up, the equilibrium extension found by simulation. Takes any PAM pull F(eps).
+
+(b) and (c) use ``pammorph_mj.pam`` (the PAM force table at constant pressure) through
+:func:`pam_pull_at`; nothing here models PAM force.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from pammorph_mj import units, xframe
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, SceneFrame, Table
+from pammorph_mj.validation import check_range, load_toml
+
+PamPull = Callable[[np.ndarray], np.ndarray]  # contraction ratio eps -> pull of one PAM (N)
+
+
+# --------------------------------------------------------------------------------------------
+# (a) kinematics
+# --------------------------------------------------------------------------------------------
+
+def kinematics(xf: xframe.XFrame, n_points: int, pam_tension_n: float, settle_s: float) -> dict:
+    """Quasi-static sweep and its comparison with Eq. 1-2.
+
+    Returns:
+      dict of columns (n_points,) plus scalars ``max_force_rel_error``,
+      ``max_length_rel_error``, ``max_vw_rel_error`` and ``work_rel_error`` (the trapezoidal
+      integral of F_y dL_y against F_x times the PAM shortening).
+    """
+    a = xf.params.geometry.attach_ratio
+    r = xframe.quasi_static_sweep(xf, n_points, pam_tension_n, settle_s=settle_s)
+    th = r["leg_angle_rad"]
+    r["force_ratio_sim"] = r["output_force_n"] / r["pam_tension_n"]
+    r["force_ratio_eq1"] = xframe.force_ratio(th, a)
+    r["length_ratio_sim"] = r["active_length_m"] / r["pam_length_m"]
+    r["length_ratio_eq2"] = xframe.length_ratio(th, a)
+    r["force_rel_error"] = r["force_ratio_sim"] / r["force_ratio_eq1"] - 1.0
+    r["length_rel_error"] = r["length_ratio_sim"] / r["length_ratio_eq2"] - 1.0
+    r["vw_rel_error"] = r["vw_force_ratio"] / r["force_ratio_eq1"] - 1.0
+    work_out = np.trapezoid(r["output_force_n"], r["active_length_m"])
+    work_in = np.trapezoid(r["pam_tension_n"], -r["pam_length_m"])
+    r["max_force_rel_error"] = float(np.max(np.abs(r["force_rel_error"])))
+    r["max_length_rel_error"] = float(np.max(np.abs(r["length_rel_error"])))
+    r["max_vw_rel_error"] = float(np.max(np.abs(r["vw_rel_error"])))
+    r["work_rel_error"] = float(work_out / work_in - 1.0)
+    return r
+
+
+def active_length_at_pam_length(sweep: dict, pam_length_m: float) -> float:
+    """L_y of the simulated sweep where the PAMs have length ``pam_length_m`` (interpolated)."""
+    la, ly = sweep["pam_length_m"][::-1], sweep["active_length_m"][::-1]  # increasing L_a
+    tol = 1e-3 * (la[-1] - la[0])  # the held ends may miss the asked ones by the servo's last error
+    if not la[0] - tol <= pam_length_m <= la[-1] + tol:
+        raise ParameterError(f"pam_length_m={pam_length_m:g} outside the sweep [{la[0]:g}, {la[-1]:g}]")
+    i = int(np.clip(np.searchsorted(la, pam_length_m), 1, len(la) - 1))  # linear, extrapolates at the ends
+    return float(ly[i - 1] + (ly[i] - ly[i - 1]) * (pam_length_m - la[i - 1]) / (la[i] - la[i - 1]))
+
+
+def _box(half) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (8, 3) and triangles (12, 3) of a box of half-sizes ``half`` about the origin."""
+    hx, hy, hz = half
+    v = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, t
+
+
+def _scene_static(xf: xframe.XFrame) -> dict:
+    m = xf.model
+    meshes = {}
+    for geom, entity in (("root_rail", "root_rail"), ("leg_a_bar", "leg_a/bar"), ("leg_b_bar", "leg_b/bar"),
+                         ("cap_plate", "cap/plate")):
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
+        v, t = _box(m.geom_size[gid])
+        meshes[entity] = (v + m.geom_pos[gid], t)
+    return meshes
+
+
+def _scene_frame(xf: xframe.XFrame) -> SceneFrame:
+    m, d = xf.model, xf.data
+    tf = {}
+    for body in ("leg_a", "leg_b", "cap"):
+        bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        w, x, y, z = d.xquat[bid]
+        tf[body] = (d.xpos[bid].copy(), np.array([x, y, z, w]))
+    pams = [np.array([d.site_xpos[m.wrap_objid[m.tendon_adr[t] + k]] for k in range(m.tendon_num[t])])
+            for t in xf._tendon]
+    return SceneFrame(time_s=float(d.time), transforms=tf, lines={"pams": pams}, radii={"pams": 0.003})
+
+
+def slow_sweep(xf: xframe.XFrame, pam_tension_n: float, duration_s: float, sample_hz: float,
+               frame_hz: float) -> tuple[dict, Scene]:
+    """Crosshead out to 100 % extension and back on a raised-cosine profile, constant PAM pull.
+
+    Returns:
+      (columns sampled at ``sample_hz``, scene with frames at ``frame_hz``).
+    """
+    check_range("duration_s", duration_s, 0.0, 600.0, lo_open=True)
+    xf.reset()
+    xframe.hold(xf, 0.0, pam_tension_n)  # start from rest under the pull
+    offset = float(xf.data.ctrl[xf._head])  # servo target that holds zero displacement
+    xf.data.time = 0.0
+    dt = xf.model.opt.timestep
+    n = int(round(duration_s / dt))
+    every = max(1, int(round(1.0 / (sample_hz * dt))))
+    every_frame = max(1, int(round(1.0 / (frame_hz * dt))))
+    travel = xf.params.geometry.travel_m
+    rows, scene = [], Scene(static_meshes=_scene_static(xf))
+    a = xf.params.geometry.attach_ratio
+    for i in range(n + 1):
+        if i % every == 0:
+            mujoco.mj_forward(xf.model, xf.data)
+            th = float(np.mean(xf.leg_angles_rad()))
+            rows.append((xf.data.time, xf.displacement_m(), xf.active_length_m(), th, xf.output_force_n(),
+                         float(np.sum(xf.pam_tension_n())), float(xframe.force_ratio(th, a)),
+                         float(np.max(xf.pin_gaps_m())), xf.symmetry_error_m()))
+        if i % every_frame == 0:
+            scene.frames.append(_scene_frame(xf))
+        if i < n:
+            phase = (i + 1) / n
+            xf.set_crosshead(offset + 0.5 * travel * (1.0 - math.cos(2.0 * math.pi * phase)))
+            xf.step()
+    cols = np.array(rows).T
+    names = ("time_s", "displacement_m", "active_length_m", "leg_angle_rad", "output_force_n",
+             "pam_tension_n", "force_ratio_eq1", "max_pin_gap_m", "symmetry_error_m")
+    return dict(zip(names, cols)), scene
+
+
+# --------------------------------------------------------------------------------------------
+# (b), (c): with a PAM pull F(eps)
+# --------------------------------------------------------------------------------------------
+
+def pam_pull_at(pressure_pa: float, params_path=None) -> tuple[PamPull, float]:
+    """The x-frame PAM's pull F(eps) at constant absolute pressure, and its free contraction.
+
+    Builds the force table of ``[pam.geometry]`` / ``[pam.grid]`` of ``xframe.toml`` with
+    :mod:`pammorph_mj.pam`.
+    """
+    from pammorph_mj import pam, resources
+    from pammorph_mj.validation import build
+
+    path = params_path or resources.package_data("xframe.toml")
+    doc = load_toml(path)["pam"]
+    geom = pam.geometry_from_mapping(doc["geometry"], f"{path} [pam.geometry]")
+    grid = build(pam.TableGrid, doc["grid"], f"{path} [pam.grid]")
+    table = pam.PamTable.from_model(geom, grid.p_pa(), grid.eps())
+    eps_free = pam.free_contraction(pressure_pa, geom)
+
+    def pull(eps):
+        eps = np.asarray(eps, dtype=float)
+        return table.force(np.full_like(eps, pressure_pa), eps)
+
+    return pull, float(eps_free)
+
+
+def zero_force_displacement(params: xframe.XFrameParams, eps_zero: float) -> float:
+    """Cap displacement at which the PAMs reach contraction ``eps_zero`` (closed-form geometry)."""
+    g = params.geometry
+    la = g.actuator_length_start_m - eps_zero * params.pam.active_length_m
+    theta = math.acos(la / (2.0 * g.attach_distance_m))
+    return float(xframe.active_length(theta, g.leg_length_m) - g.active_length_start_m)
+
+
+def force_curve(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_points: int,
+                settle_s: float) -> dict:
+    """MTS test: cap held at ``n_points`` displacements in [0, max], PAM pull F(eps) of its length.
+
+    The PAM pull follows the tendon length of the held configuration (two passes, the
+    second at the settled length). Returns columns (n_points,), plus the Eq. 1 prediction
+    ``output_force_eq1_n`` = n F(eps) (L_ap/(L/2)) tan(theta) at the simulated angle.
+    """
+    xf.reset()
+    p = xf.params
+    rows = []
+    for x in np.linspace(0.0, max_displacement_m, n_points):
+        g = p.geometry
+        theta = xframe.angle_from_active_length(g.active_length_start_m + x, g.leg_length_m)
+        la = float(xframe.actuator_length(theta, g.attach_distance_m))
+        for _ in range(2):
+            tension = float(pull(p.pam_contraction(la)))
+            pt = xframe.hold(xf, float(x), p.pam.count * tension, settle_s=settle_s)
+            la = pt.pam_length_m
+        eps = float(p.pam_contraction(pt.pam_length_m))
+        rows.append((pt.active_length_m - g.active_length_start_m, pt.leg_angle_rad, eps, pt.pam_tension_n,
+                     pt.output_force_n,
+                     p.pam.count * float(pull(eps)) * float(xframe.force_ratio(pt.leg_angle_rad, g.attach_ratio))))
+    names = ("displacement_m", "leg_angle_rad", "pam_contraction", "pam_tension_n", "output_force_n",
+             "output_force_eq1_n")
+    return dict(zip(names, np.array(rows).T))
+
+
+def free_extension(params: xframe.XFrameParams, pull: PamPull, skin_stiffness_n_m: float,
+                   ramp_s: float, hold_s: float, sample_hz: float) -> dict:
+    """Cap against a linear skin spring (the crosshead servo re-tuned through MjSpec: kp = k_skin,
+    target zero), the PAM pull ramped from zero to F(eps) over ``ramp_s``, then held.
+
+    Returns:
+      columns sampled at ``sample_hz`` (time series) and the final ``extension_m``.
+    """
+    check_range("skin_stiffness_n_m", skin_stiffness_n_m, 0.0, 1e6, lo_open=True)
+    spec = xframe.build_spec(params)
+    # Critical damping of the cap on the skin spring keeps the hold short; no effect at rest.
+    kv = 2.0 * math.sqrt(skin_stiffness_n_m * params.structure.cap_mass_kg * 2.0)
+    spec.actuator(xframe.CROSSHEAD).set_to_position(kp=skin_stiffness_n_m, kv=kv)
+    xf = xframe.XFrame(params, spec.compile())
+    dt = xf.model.opt.timestep
+    n = int(round((ramp_s + hold_s) / dt))
+    every = max(1, int(round(1.0 / (sample_hz * dt))))
+    rows = []
+    for i in range(n + 1):
+        eps = params.pam_contraction(float(np.mean(xf.pam_lengths_m())))
+        ramp = min(1.0, xf.data.time / ramp_s)
+        xf.set_pam_tension(ramp * float(pull(eps)))
+        if i % every == 0:
+            rows.append((xf.data.time, xf.displacement_m(), float(eps), float(np.sum(xf.pam_tension_n())),
+                         -float(xf.data.actuator_force[xf._head])))
+        if i < n:
+            xf.step()
+    names = ("time_s", "displacement_m", "pam_contraction", "pam_tension_n", "skin_force_n")
+    out = dict(zip(names, np.array(rows).T))
+    out["extension_m"] = xf.displacement_m()
+    out["warnings"] = xf.warnings()
+    return out
+
+
+def curve_intersection(displacement_m, available_n, required_n) -> float:
+    """First displacement where the available force falls to the required force (linear interp.)."""
+    diff = np.asarray(available_n) - np.asarray(required_n)
+    idx = np.nonzero(diff <= 0.0)[0]
+    if len(idx) == 0 or idx[0] == 0:
+        return float("nan")
+    i = idx[0]
+    x0, x1 = displacement_m[i - 1], displacement_m[i]
+    return float(x0 + (x1 - x0) * diff[i - 1] / (diff[i - 1] - diff[i]))
+
+
+# --------------------------------------------------------------------------------------------
+# runner
+# --------------------------------------------------------------------------------------------
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    """Runs (a) kinematics, the slow sweep, and (b)/(c) at ``pressure_psig``."""
+    p = xframe.load_params()
+    g = p.geometry
+    xf = xframe.XFrame(p)
+    in_ = units.m_to_in
+
+    # (a) kinematics ---------------------------------------------------------------------------
+    k = kinematics(xf, int(params["kinematics_points"]), float(params["kinematics_pull_n"]),
+                   float(params["settle_s"]))
+    warn = dict(xf.warnings())
+    ly_start = float(k["active_length_m"][0])
+    ly_full = active_length_at_pam_length(k, g.actuator_length_full_m)
+    kin_err = max(k["max_force_rel_error"], k["max_length_rel_error"])
+    theta_deg = np.degrees(k["leg_angle_rad"])
+    kin_table = Table("kinematics", {
+        "leg_angle_deg": theta_deg,
+        "displacement_in": in_(k["displacement_m"]),
+        "active_length_in": in_(k["active_length_m"]),
+        "pam_length_in": in_(k["pam_length_m"]),
+        "pam_pull_n": k["pam_tension_n"],
+        "output_force_n": k["output_force_n"],
+        "force_ratio_sim": k["force_ratio_sim"],
+        "force_ratio_vw": k["vw_force_ratio"],
+        "force_ratio_eq1": k["force_ratio_eq1"],
+        "length_ratio_sim": k["length_ratio_sim"],
+        "length_ratio_eq2": k["length_ratio_eq2"],
+        "force_rel_error": k["force_rel_error"],
+        "length_rel_error": k["length_rel_error"],
+        "max_pin_gap_um": 1e6 * k["max_pin_gap_m"],
+    })
+    th = np.linspace(g.start_angle_rad, g.full_angle_rad, 200)
+    closed = Table("closed_form", {
+        "leg_angle_deg": np.degrees(th),
+        "force_ratio_eq1": xframe.force_ratio(th, g.attach_ratio),
+        "length_ratio_eq2": xframe.length_ratio(th, g.attach_ratio),
+        "active_length_in": in_(xframe.active_length(th, g.leg_length_m)),
+        "pam_length_in": in_(xframe.actuator_length(th, g.attach_distance_m)),
+    })
+
+    # slow sweep -------------------------------------------------------------------------------
+    sw, scene = slow_sweep(xf, float(params["kinematics_pull_n"]), float(params["sweep_duration_s"]),
+                           float(params["sweep_sample_hz"]), float(params["scene_frame_hz"]))
+    for name, count in xf.warnings().items():
+        warn[name] = warn.get(name, 0) + count
+    sweep_table = Table("sweep", {
+        "time_s": sw["time_s"],
+        "displacement_in": in_(sw["displacement_m"]),
+        "leg_angle_deg": np.degrees(sw["leg_angle_rad"]),
+        "output_force_n": sw["output_force_n"],
+        "force_ratio_sim": sw["output_force_n"] / sw["pam_tension_n"],
+        "force_ratio_eq1": sw["force_ratio_eq1"],
+        "max_pin_gap_um": 1e6 * sw["max_pin_gap_m"],
+        "symmetry_error_um": 1e6 * sw["symmetry_error_m"],
+    })
+
+    summary = {
+        "ly_start_in": in_(ly_start),
+        "ly_full_in": in_(ly_full),
+        "kinematics_max_rel_error": kin_err,
+        "force_ratio_max_rel_error": k["max_force_rel_error"],
+        "length_ratio_max_rel_error": k["max_length_rel_error"],
+        "virtual_work_ratio_max_rel_error": k["max_vw_rel_error"],
+        "work_balance_rel_error": k["work_rel_error"],
+        "leg_length_in": in_(g.leg_length_m),
+        "start_angle_deg": math.degrees(g.start_angle_rad),
+        "full_angle_deg": math.degrees(g.full_angle_rad),
+        "pam_length_start_in": in_(g.actuator_length_start_m),
+        "pam_stroke_in": in_(g.actuator_stroke_m),
+        "pam_required_contraction": p.required_contraction,
+        "pam_ideal_free_contraction": p.pam.free_contraction,
+        "max_pin_gap_m": float(max(np.max(k["max_pin_gap_m"]), np.max(sw["max_pin_gap_m"]))),
+        "max_symmetry_error_m": float(max(np.max(k["symmetry_error_m"]), np.max(sw["symmetry_error_m"]))),
+        "sweep_force_ratio_max_rel_error": float(np.max(np.abs(
+            sw["output_force_n"] / sw["pam_tension_n"] / sw["force_ratio_eq1"] - 1.0))),
+        "mujoco_warnings": warn,
+    }
+    tables = [kin_table, closed, sweep_table]
+    figures = [
+        Figure("kinematics", "X-frame kinematics: MuJoCo quasi-static sweep vs Eq. 1-2", (
+            Panel("F_y / F_x (Eq. 1)", "leg angle from chord (deg)", "F_y / F_x", (
+                Line("closed_form", "leg_angle_deg", "force_ratio_eq1", "Eq. 1"),
+                Line("kinematics", "leg_angle_deg", "force_ratio_sim", "MuJoCo, crosshead force", "o"),
+                Line("kinematics", "leg_angle_deg", "force_ratio_vw", "MuJoCo, virtual work", "x"))),
+            Panel("L_y / L_a (Eq. 2)", "leg angle from chord (deg)", "L_y / L_a", (
+                Line("closed_form", "leg_angle_deg", "length_ratio_eq2", "Eq. 2"),
+                Line("kinematics", "leg_angle_deg", "length_ratio_sim", "MuJoCo", "o"))),
+            Panel("relative error vs Eq. 1-2", "leg angle from chord (deg)", "relative error", (
+                Line("kinematics", "leg_angle_deg", "force_rel_error", "F_y/F_x"),
+                Line("kinematics", "leg_angle_deg", "length_rel_error", "L_y/L_a"))),
+            Panel("lengths", "leg angle from chord (deg)", "length (in)", (
+                Line("closed_form", "leg_angle_deg", "active_length_in", "L_y closed form"),
+                Line("closed_form", "leg_angle_deg", "pam_length_in", "L_a closed form"),
+                Line("kinematics", "leg_angle_deg", "active_length_in", "L_y MuJoCo", "o"),
+                Line("kinematics", "leg_angle_deg", "pam_length_in", "L_a MuJoCo", "o"))),
+        ), ncols=2),
+        Figure("sweep", "Slow crosshead sweep at constant PAM pull", (
+            Panel("cap displacement", "time (s)", "displacement (in)", (
+                Line("sweep", "time_s", "displacement_in"),)),
+            Panel("output force", "time (s)", "F_y (N)", (Line("sweep", "time_s", "output_force_n"),)),
+            Panel("force ratio", "time (s)", "F_y / F_x", (
+                Line("sweep", "time_s", "force_ratio_sim", "MuJoCo"),
+                Line("sweep", "time_s", "force_ratio_eq1", "Eq. 1 at the simulated angle"))),
+        )),
+    ]
+    notes = [
+        "Geometry: theta from the chordwise axis, one bay, L_y = L sin(theta), L_a = 2 L_ap cos(theta); "
+        "F_x in Eq. 1 is the summed tension of the two PAMs.",
+        "ly_full_in is the simulated L_y where the PAM tendons have shortened by the closed-form stroke.",
+    ]
+
+    # (b), (c) at constant pressure --------------------------------------------------------------
+    pressure_pa = units.psig_to_pa(float(params["pressure_psig"]))
+    pull, eps_free = pam_pull_at(pressure_pa)
+    x_zero = zero_force_displacement(p, eps_free)
+    fc = force_curve(xf, pull, x_zero, int(params["force_curve_points"]), float(params["settle_s"]))
+    for name, count in xf.warnings().items():
+        warn[name] = warn.get(name, 0) + count
+    k_skin = float(params["skin_force_full_n"]) / g.travel_m
+    skin = k_skin * fc["displacement_m"]
+    x_max_curve = curve_intersection(fc["displacement_m"], fc["output_force_n"], skin)
+    fe = free_extension(p, pull, k_skin, float(params["ramp_s"]), float(params["hold_s"]),
+                        float(params["sweep_sample_hz"]))
+    for name, count in fe["warnings"].items():
+        warn[name] = warn.get(name, 0) + count
+    tables += [
+        Table("force_curve", {
+            "displacement_in": in_(fc["displacement_m"]),
+            "extension_pct": 100.0 * fc["displacement_m"] / g.active_length_start_m,
+            "pam_contraction": fc["pam_contraction"],
+            "output_force_n": fc["output_force_n"],
+            "output_force_eq1_n": fc["output_force_eq1_n"],
+            "skin_force_n": skin,
+        }),
+        Table("free_extension", {
+            "time_s": fe["time_s"],
+            "displacement_in": in_(fe["displacement_m"]),
+            "pam_contraction": fe["pam_contraction"],
+            "pam_pull_n": fe["pam_tension_n"],
+            "skin_force_n": fe["skin_force_n"],
+        }),
+    ]
+    figures.append(Figure("force_curve", f"X-frame output at {params['pressure_psig']:g} psig (cf. Fig. 5b, 7, 50)", (
+        Panel("force vs extension", "extension (% of L_y0)", "F_y (N)", (
+            Line("force_curve", "extension_pct", "output_force_n", "MuJoCo, PAM table", "o-"),
+            Line("force_curve", "extension_pct", "output_force_eq1_n", "Eq. 1 x PAM table"),
+            Line("force_curve", "extension_pct", "skin_force_n", "linear skin (design)", "--"))),
+        Panel("free extension against the skin", "time (s)", "displacement (in)", (
+            Line("free_extension", "time_s", "displacement_in"),)),
+    )))
+    i_fc = np.linspace(0, len(fc["displacement_m"]) - 1, min(21, len(fc["displacement_m"]))).round().astype(int)
+    summary.update({
+        "blocked_force_n": float(fc["output_force_n"][0]),
+        "force_curve": {"displacement_in": in_(fc["displacement_m"][i_fc]),
+                        "force_n": fc["output_force_n"][i_fc]},
+        # largest |MuJoCo - Eq. 1 x table| over the curve, relative to the blocked force
+        "force_curve_max_rel_error_vs_eq1": float(np.max(np.abs(
+            fc["output_force_n"] - fc["output_force_eq1_n"])) / fc["output_force_eq1_n"][0]),
+        "zero_force_displacement_in": in_(x_zero),
+        "max_extension_90psig": fe["extension_m"] / g.active_length_start_m,
+        "max_extension_curve_90psig": x_max_curve / g.active_length_start_m,
+        "skin_stiffness_n_m": k_skin,
+        "mujoco_warnings": warn,
+    })
+    notes.append("Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.pam (ideal-geometry "
+                 "table with the bladder's elastic loss), no friction in the linkage; the thesis's "
+                 "measured curve (Fig. 7) lies below its prediction because of mechanism losses.")
+    return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=notes)
