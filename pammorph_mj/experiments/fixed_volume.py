@@ -1,0 +1,178 @@
+"""``fixed-volume``: the 15 in^3 vessel of thesis §2.3.7 (Fig. 21–27) through 4 in and 24 in tubes.
+
+Every (tube length, loss model, signal shape, frequency, flow level) case is one element of a
+numpy batch per frequency. Per case the summary gives the pressure range over the last cycle,
+the 10–90 % rise time of square signals and the air-mass balance.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy import signal as sps
+
+from pammorph_mj import pneumatics as pn
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.pneumatics.vessel import simulate_vessel
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.units import in3_to_m3, in_to_m, pa_to_kpa_gauge, psig_to_pa
+from pammorph_mj.validation import check_choice, check_range
+
+SHAPES = ("sine", "triangle", "square")
+
+
+def waveform(shape: str, phase):
+    """Unit waveform in [-1, 1] of the given shape at phase 2 pi f t; all start rising from 0."""
+    if shape == "sine":
+        return np.sin(phase)
+    if shape == "triangle":
+        return sps.sawtooth(phase + np.pi / 2, width=0.5)
+    if shape == "square":
+        return sps.square(phase)
+    raise ParameterError(f"signal {shape!r} is not one of {list(SHAPES)}")
+
+
+def valve_signal(shape, freq_hz, amplitude_v, t, neutral_v=4.8):
+    """4.8 V minus amplitude x waveform: the first half-cycle opens port 2 to the supply."""
+    return np.clip(neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t), 0.0, 10.0)
+
+
+def rise_time_10_90(t, p, t0, t1):
+    """10-90 % rise time of the pressure between its min and max within [t0, t1)."""
+    sel = (t >= t0) & (t < t1)
+    tt, pp = t[sel], p[sel]
+    lo, hi = pp.min(), pp.max()
+    i_min = int(np.argmin(pp))
+    after = slice(i_min, None)
+    ta, pa = tt[after], pp[after]
+    p10, p90 = lo + 0.1 * (hi - lo), lo + 0.9 * (hi - lo)
+    i10 = int(np.argmax(pa >= p10))
+    i90 = int(np.argmax(pa >= p90))
+    def cross(i, level):
+        if i == 0:
+            return ta[0]
+        return np.interp(level, [pa[i - 1], pa[i]], [ta[i - 1], ta[i]])
+    return float(cross(i90, p90) - cross(i10, p10))
+
+
+def _check(params):
+    check_range("vessel_volume_in3", params["vessel_volume_in3"], 0.1, 1000.0)
+    check_range("supply_psig", params["supply_psig"], 1.0, 145.0)
+    check_range("tube_lengths_in", params["tube_lengths_in"], 0.0, 500.0)
+    check_range("freqs_hz", params["freqs_hz"], 0.01, 200.0)
+    check_range("dt_s", params["dt_s"], 1e-7, 1e-3)
+    for m in params["loss_models"]:
+        check_choice("loss_models", m, pn.LOSS_MODELS)
+    for s in params["signals"]:
+        check_choice("signals", s, SHAPES)
+    for k, v in params["flow_amplitudes_v"].items():
+        check_range(f"flow_amplitudes_v.{k}", v, 0.0, 4.8)
+    for f in params["freqs_hz"]:
+        if str(float(f)) not in params["cycles"]:
+            raise ParameterError(f"cycles has no entry for frequency {f} (keys: {sorted(params['cycles'])})")
+
+
+def run(params: dict, quick: bool = False) -> ExperimentResult:
+    _check(params)
+    prm = pn.load_params(law=params["orifice_law"])
+    supply = pn.Supply(psig_to_pa(params["supply_psig"]))
+    volume = in3_to_m3(params["vessel_volume_in3"])
+    dt = float(params["dt_s"])
+    record_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+    flows = params["flow_amplitudes_v"]
+    cases, tables = [], []
+    series = {}
+    for freq in params["freqs_hz"]:
+        combos = list(itertools.product(params["tube_lengths_in"], params["loss_models"], params["signals"], flows))
+        tubes = [pn.default_tube(in_to_m(L), model) for (L, model, _, _) in combos]
+        shapes = [s for (_, _, s, _) in combos]
+        amps = np.array([flows[f] for (_, _, _, f) in combos])
+        shape_ids = {s: np.array([sh == s for sh in shapes]) for s in set(shapes)}
+
+        def sig(t, freq=freq):
+            phase = 2 * np.pi * freq * t
+            w = np.zeros(len(combos))
+            for s, mask in shape_ids.items():
+                w = np.where(mask, waveform(s, phase), w)
+            return np.clip(prm.valve.neutral_v - amps * w, 0.0, 10.0)
+
+        n_cycles = int(params["cycles"][str(float(freq))])
+        duration = n_cycles / freq
+        hist = simulate_vessel(prm, tubes, supply, volume, sig, duration, dt, len(combos), record_every)
+        mb = hist.mass_balance_rel_error()
+        t = hist.time_s
+        t0 = (n_cycles - 1) / freq
+        last = t >= t0 - 1e-12
+        for j, (L, model, shape, flow) in enumerate(combos):
+            p = hist.p_pa[:, j]
+            case = {
+                "tube_length_in": L, "loss_model": model, "signal": shape, "freq_hz": freq, "flow": flow,
+                "p_min_pa": float(p[last].min()), "p_max_pa": float(p[last].max()),
+                "rise_time_10_90_s": rise_time_10_90(t, p, t0, t0 + 1.0 / freq) if shape == "square" else None,
+                "mass_balance_rel_error": float(mb[j]),
+                # Eq. 4 with alpha_in != alpha_out does not keep P V = m R T: the drift of P V / (R T)
+                # from the air mass actually delivered, relative to the mass, at the end of the run
+                "eq4_pv_mass_drift_rel": float(hist.pv_mass_drift_rel()[j]),
+            }
+            cases.append(case)
+            series[(L, model, shape, freq, flow)] = (t, hist.voltage_v[:, j], p, hist.mdot_valve_kg_s[:, j])
+
+    # one time-series table per (tube, signal, frequency, flow), both loss models side by side
+    figures = []
+    keys = sorted({(L, s, f, fl) for (L, _, s, f, fl) in series}, key=lambda k: (k[1], k[0], k[2], k[3]))
+    for (L, shape, freq, flow) in keys:
+        name = f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"
+        cols = {}
+        for model in params["loss_models"]:
+            t, u, p, q = series[(L, model, shape, freq, flow)]
+            cols.setdefault("time_s", t)
+            cols.setdefault("voltage_v", u)
+            cols[f"p_gauge_kpa_{model}"] = pa_to_kpa_gauge(p)
+            cols[f"mdot_valve_g_s_{model}"] = q * 1e3
+        tables.append(Table(name, cols))
+    for shape in params["signals"]:
+        panels = []
+        for L in params["tube_lengths_in"]:
+            for freq in params["freqs_hz"]:
+                for flow in flows:
+                    name = f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"
+                    lines = tuple(Line(name, "time_s", f"p_gauge_kpa_{m}", label=m, style="-" if m == "fv13" else "--")
+                                  for m in params["loss_models"])
+                    panels.append(Panel(f"{L:g} in tube, {freq:g} Hz, {flow} flow", "time (s)",
+                                        "vessel pressure (kPa gauge)", lines))
+        figures.append(Figure(f"pressure_{shape}", f"Fixed 15 in^3 vessel, {shape} valve signal, "
+                              f"{params['supply_psig']:g} psig supply: fv7 vs fv13 (thesis Fig. 22-27)",
+                              tuple(panels), ncols=len(params["freqs_hz"]) * len(flows)))
+
+    case_cols = {k: np.array([c[k] if c[k] is not None else np.nan for c in cases], dtype=float)
+                 for k in ("tube_length_in", "freq_hz", "p_min_pa", "p_max_pa", "rise_time_10_90_s",
+                           "mass_balance_rel_error", "eq4_pv_mass_drift_rel")}
+    case_cols["loss_model_fv13"] = np.array([c["loss_model"] == "fv13" for c in cases], dtype=float)
+    case_cols["flow_high"] = np.array([c["flow"] == "high" for c in cases], dtype=float)
+    case_cols["signal_index"] = np.array([SHAPES.index(c["signal"]) for c in cases], dtype=float)
+    tables.append(Table("cases", case_cols))
+
+    # fv7 attenuation of Eq. 14 in SI units across the range of end pressures seen
+    air = prm.air
+    phi = {f"{L:g}in": {"p_d_200kpa_abs": float(pn.fv7_factor(2e5, in_to_m(L), pn.default_tube(0.0).bore_m, air)),
+                        "p_d_supply": float(pn.fv7_factor(supply.pressure_pa, in_to_m(L), pn.default_tube(0.0).bore_m, air))}
+           for L in params["tube_lengths_in"]}
+    summary = {
+        "cases": cases,
+        "fv7_factor": phi,
+        "max_mass_balance_rel_error": float(max(c["mass_balance_rel_error"] for c in cases)),
+        "max_eq4_pv_mass_drift_rel": float(max(abs(c["eq4_pv_mass_drift_rel"]) for c in cases)),
+        "valve_full_area_m2": float(prm.areas.in2[0]),
+        "dt_s": dt,
+        "quick": quick,
+    }
+    notes = [
+        "fv7 (Eq. 14) evaluated in SI units attenuates the flow by the factor in 'fv7_factor' (>= 0.99 "
+        "for 24 in of 1/4 in bore tube), so fv7 behaves almost like a lossless tube; it does not reproduce "
+        "the thesis's 'fills far too slowly' with 24 in of tubing. See docs/pneumatics.md.",
+        "Eq. 4 with alpha_in = 1.4 and alpha_out = 1.0 has no temperature state: each fill/exhaust cycle "
+        "leaves P V / (R T) above the air mass actually delivered (eq4_pv_mass_drift_rel). The air mass is "
+        "integrated separately and conserved to rounding (mass_balance_rel_error).",
+    ]
+    return ExperimentResult("fixed-volume", tables, figures, summary, notes=notes)
