@@ -207,6 +207,11 @@ def static_strain(p_pa: float, params: SptaParams) -> float:
     return static_equilibrium(p_pa, params) / params.rest_length_m
 
 
+def spring_tension(x_m, params: SptaParams):
+    """Total spring tension (N) at plate position(s) x (any shape), for batched stepping."""
+    return spring_force(params.extension_at_zero_m + np.asarray(x_m, dtype=float), params.spring)
+
+
 def calibrate_spring_installation(params: SptaParams, p_pa: float, eps_target: float) -> float:
     """Spring extension at x = 0 that puts the equilibrium at eps_target for pressure p_pa."""
     x = eps_target * params.rest_length_m
@@ -287,6 +292,7 @@ class Spta:
         self.spring_actuator_id = m.actuator(SPRING_ACTUATOR).id
         self.home_key_id = m.key("home").id
         self.rest_length_m = self.params.rest_length_m
+        self._lookup = self.params.pam.table.lookup
         self._pam_hi = float(m.actuator_ctrlrange[self.pam_actuator_id, 1])
         self._spring_hi = float(m.actuator_ctrlrange[self.spring_actuator_id, 1])
         c = self.params.spring
@@ -358,6 +364,23 @@ class Spta:
         if not (0.0 <= force_n <= self._pam_hi):
             raise ParameterError(f"pam force_n={force_n!r} is outside the allowed range [0, {self._pam_hi:g}]")
         data.ctrl[self.pam_actuator_id] = force_n
+
+    def apply_pam(self, data, p_pa: float) -> tuple[float, float, float, float]:
+        """Hot path of the coupling: PAM state from the tendon, pull written into ``pam_pull``.
+
+        Args:
+          data: MjData of this model, positions and velocities current (e.g. inside
+            ``mjcb_control``, or after ``mj_forward``).
+          p_pa: PAM absolute pressure.
+        Returns:
+          (force_n, volume_m3, dvolume_deps_m3, deps_dt): the pull applied, the internal
+          volume, dV/deps and the contraction rate, so that dV/dt = dvolume_deps * deps_dt.
+        """
+        tid = self.pam_tendon_id
+        eps = 1.0 - data.ten_length[tid] / self.rest_length_m
+        f, v, dv = self._lookup(p_pa, eps)
+        data.ctrl[self.pam_actuator_id] = f
+        return f, v, dv, -data.ten_velocity[tid] / self.rest_length_m
 
     def pam_force(self, data) -> float:
         """PAM pull (N) as MuJoCo applied it: the actuator force (= ctrl; gear -1 makes it tension)."""

@@ -268,3 +268,19 @@ def test_deterministic():
     a, b = run(), run()
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
+
+
+def test_apply_pam_reads_the_tendon_and_writes_the_table_force():
+    data = SPTA.make_data(None)
+    data.qpos[SPTA.qpos_adr] = 0.03 * PARAMS.rest_length_m
+    data.qvel[SPTA.dof_adr] = -0.02
+    mujoco.mj_forward(MODEL, data)
+    p = units.psig_to_pa(47.0)
+    f, v, dv, rate = SPTA.apply_pam(data, p)
+    assert f == pytest.approx(float(PARAMS.pam.table.force(p, 0.03)), rel=1e-9)
+    assert v == pytest.approx(float(PARAMS.pam.table.volume(p, 0.03)), rel=1e-9)
+    assert dv == pytest.approx(float(PARAMS.pam.table.dvolume_deps(p, 0.03)), rel=1e-6)
+    assert rate == pytest.approx(-0.02 / PARAMS.rest_length_m, rel=1e-9)
+    assert data.ctrl[SPTA.pam_actuator_id] == f
+    np.testing.assert_allclose(spta.spring_tension(np.array([0.0, 1e-3]), PARAMS),
+                               spta.spring_force(PARAMS.extension_at_zero_m + np.array([0.0, 1e-3]), PARAMS.spring))
