@@ -15,6 +15,15 @@
   reach the same cap height), exactly as in the real scissor; MuJoCo's soft constraints handle
   the redundancy.
 
+  Integrator: "discrete" (MuJoCo 4) solves the pins, the joint damping and the crosshead's kv in
+  one implicit step. With implicitfast the damping update is split from the constraint solve and
+  the crosshead force read during a moving sweep was off Eq. 1 by up to 29 % (1 s sweep), 7 % (4 s);
+  with discrete 0.4 % and 0.05 %. Static holds agree either way.
+
+  Joint damping and armature (class xframe, slide) are small numerical aids: they damp ringing of
+  the light legs and pin carriers and keep the mass matrix well conditioned; at rest they exert
+  nothing, so no quasi-static figure depends on them.
+
   Sign convention of the PAM motors: ctrl = PAM tension in newtons (>= 0, pull only). The motors
   have gear = -1, so the actuator length is minus the tendon length and a positive actuator force
   shortens the tendon: data.actuator_force[pam_*] is the PAM tension, positive.

@@ -198,9 +198,10 @@ def force_curve(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_p
         eps = float(p.pam_contraction(pt.pam_length_m))
         rows.append((pt.active_length_m - g.active_length_start_m, pt.leg_angle_rad, eps, pt.pam_tension_n,
                      pt.output_force_n,
-                     p.pam.count * float(pull(eps)) * float(xframe.force_ratio(pt.leg_angle_rad, g.attach_ratio))))
+                     p.pam.count * float(pull(eps)) * float(xframe.force_ratio(pt.leg_angle_rad, g.attach_ratio)),
+                     pt.max_pin_gap_m))
     names = ("displacement_m", "leg_angle_rad", "pam_contraction", "pam_tension_n", "output_force_n",
-             "output_force_eq1_n")
+             "output_force_eq1_n", "max_pin_gap_m")
     return dict(zip(names, np.array(rows).T))
 
 
@@ -412,6 +413,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "force_curve_max_rel_error_vs_eq1": float(np.max(np.abs(
             fc["output_force_n"] - fc["output_force_eq1_n"])) / fc["output_force_eq1_n"][0]),
         "zero_force_displacement_in": in_(x_zero),
+        "max_pin_gap_90psig_m": float(np.max(fc["max_pin_gap_m"])),
         "max_extension_90psig": fe["extension_m"] / g.active_length_start_m,
         "max_extension_curve_90psig": x_max_curve / g.active_length_start_m,
         "skin_stiffness_n_m": k_skin,
