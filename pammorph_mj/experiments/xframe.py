@@ -229,7 +229,7 @@ def free_extension(params: xframe.XFrameParams, pull: PamPull, skin_stiffness_n_
         xf.set_pam_tension(ramp * float(pull(eps)))
         if i % every == 0:
             rows.append((xf.data.time, xf.displacement_m(), float(eps), float(np.sum(xf.pam_tension_n())),
-                         -float(xf.data.actuator_force[xf._head])))
+                         xf.output_force_n()))
         if i < n:
             xf.step()
     names = ("time_s", "displacement_m", "pam_contraction", "pam_tension_n", "skin_force_n")
