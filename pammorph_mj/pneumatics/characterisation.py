@@ -74,3 +74,39 @@ def fit_exhaust_area(t_s, p_pa, volume_m3, air: Air, law: OrificeLaw, chamber: C
     y = np.log(p / p[0])
     area = float(x @ y / (x @ x))
     return AreaFit(area, int(sel.sum()), float(np.sqrt(np.mean((y - area * x) ** 2))))
+
+
+def synthetic_histories(params, port: int, direction: str, voltages_v, p_supply_pa: float, volume_m3: float,
+                        duration_s: float, dt_s: float, tube=None, noise_pa: float = 0.0, seed: int = 0):
+    """Simulated fixed-vessel fill ("in") or exhaust ("ex") histories, one per voltage (batched).
+
+    Returns (t, p[T, N]) with optional Gaussian sensor noise of standard deviation ``noise_pa``.
+    """
+    from pammorph_mj.pneumatics.supply import Supply
+    from pammorph_mj.pneumatics.tubing import Tube
+    from pammorph_mj.pneumatics.vessel import simulate_vessel
+    from pammorph_mj.validation import check_choice
+    check_choice("direction", direction, ("in", "ex"))
+    v = np.asarray(voltages_v, dtype=float)
+    tube = tube if tube is not None else Tube(length_m=0.0, loss_model="none")
+    p0 = params.air.p_atm_pa if direction == "in" else p_supply_pa
+    hist = simulate_vessel(params, tube, Supply(p_supply_pa), volume_m3, lambda t: v, duration_s, dt_s, v.size,
+                           p0_pa=p0, port=port)
+    p = hist.p_pa
+    if noise_pa > 0:
+        p = p + np.random.default_rng(seed).normal(0.0, noise_pa, p.shape)
+    # prepend the initial state so that the fit's reference sample is the true start
+    t = np.concatenate([[0.0], hist.time_s])
+    p = np.vstack([np.full((1, v.size), p0), p])
+    return t, p
+
+
+def characterise(params, port: int, direction: str, voltages_v, t_s, p_pa, p_supply_pa, volume_m3):
+    """Fits one area per voltage from histories p[T, N] (Eq. 9 for fills, Eq. 12 for exhausts)."""
+    fits = []
+    for j in range(len(voltages_v)):
+        if direction == "in":
+            fits.append(fit_fill_area(t_s, p_pa[:, j], p_supply_pa, volume_m3, params.air, params.orifice, params.chamber))
+        else:
+            fits.append(fit_exhaust_area(t_s, p_pa[:, j], volume_m3, params.air, params.orifice, params.chamber))
+    return fits

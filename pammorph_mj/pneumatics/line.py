@@ -194,7 +194,7 @@ class PneumaticLine:
         inflow = np.maximum(c_in, 0.0) + np.maximum(c_ex, 0.0)
         outflow = np.maximum(-c_in, 0.0) + np.maximum(-c_ex, 0.0)
         volume = np.asarray(volume_m3) + self.tube_volume
-        dp = pressure_rate(self.p, volume, dvolume_dt_m3_s, inflow, outflow, air, prm.chamber)
+        dp = pressure_rate(self.p, volume, dvolume_dt_m3_s, inflow, outflow, air, prm.chamber, self.m)
         if np.any(self.plenum):
             dps, _ = plenum_rate(self.p_supply, q_in, self.supplies[0], air, prm.orifice, prm.chamber)
             self.p_supply = np.where(self.plenum, self.p_supply + self.dt * dps, self.p_set)

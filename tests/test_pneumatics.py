@@ -1,0 +1,278 @@
+"""Physics tests of the pneumatic stack (thesis Eq. 4–17)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pammorph_mj import pneumatics as pn
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.pneumatics.characterisation import characterise, synthetic_histories
+from pammorph_mj.pneumatics.vessel import simulate_vessel
+from pammorph_mj.units import in3_to_m3, in_to_m, psig_to_pa
+
+PRM = pn.load_params()
+AIR = PRM.air
+LAW = PRM.orifice
+V15 = in3_to_m3(15.0)
+P90 = psig_to_pa(90.0)
+
+
+# ---------------------------------------------------------------- orifice (Eq. 5-7)
+
+def test_choked_limit_equals_closed_form():
+    area = 1e-5
+    p_u = 7e5
+    # Eq. 5 for P_d/P_u -> 0: A C_d(0) P_u C2 sqrt(2/(R T)), C2 = (2/2.4)^2.5 sqrt(1.4/2.4)
+    c2 = (2 / 2.4) ** 2.5 * math.sqrt(1.4 / 2.4)
+    expected = area * 0.8414 * p_u * c2 * math.sqrt(2 / (287.05 * 293.15))
+    for law in pn.LAWS:
+        got = pn.mass_flow(area, p_u, 1e-9 * p_u, AIR, pn.OrificeLaw(law=law))
+        assert got == pytest.approx(expected, rel=1e-9), law
+
+
+def test_sonic_and_subsonic_terms_meet_at_critical_ratio():
+    assert pn.subsonic_term(AIR.critical_ratio, AIR.gamma) == pytest.approx(pn.sonic_term(AIR.gamma), rel=1e-12)
+    assert AIR.critical_ratio == pytest.approx(0.5283, abs=1e-4)
+
+
+@pytest.mark.parametrize("law", ["continuous", "iso6358"])
+@settings(max_examples=200, deadline=None)
+@given(p_u=st.floats(1.2e5, 1.2e6), r1=st.floats(0.0, 1.0), r2=st.floats(0.0, 1.0))
+def test_default_laws_non_increasing_in_pressure_ratio(law, p_u, r1, r2):
+    lo, hi = sorted((r1, r2))
+    olaw = pn.OrificeLaw(law=law)
+    m_lo = pn.mass_flow(1e-5, p_u, lo * p_u, AIR, olaw)
+    m_hi = pn.mass_flow(1e-5, p_u, hi * p_u, AIR, olaw)
+    assert m_hi <= m_lo * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("law", ["continuous", "iso6358"])
+def test_default_laws_continuous(law):
+    olaw = pn.OrificeLaw(law=law)
+    m0 = pn.mass_flow(1e-5, 7e5, 0.0, AIR, olaw)
+    # no jump anywhere: the largest step between neighbours shrinks with the grid spacing
+    # (up to r = 0.999: the subsonic branches have an infinite slope at r = 1, like sqrt(1 - r))
+    jumps = []
+    for n in (20001, 200001):
+        r = np.linspace(0, 0.999, n)
+        jumps.append(np.max(np.abs(np.diff(pn.mass_flow(1e-5, 7e5, r * 7e5, AIR, olaw)))))
+    assert jumps[0] < 1e-2 * m0 and jumps[1] < 0.2 * jumps[0]
+    # and the two branches meet at the switch
+    r_c = AIR.critical_ratio if law == "continuous" else olaw.iso_b
+    a, b = pn.mass_flow(1e-5, 7e5, np.array([r_c * (1 - 1e-12), r_c * (1 + 1e-12)]) * 7e5, AIR, olaw)
+    assert a == pytest.approx(b, rel=1e-9)
+
+
+def test_literal_thesis_law_is_discontinuous_and_non_monotonic():
+    olaw = pn.OrificeLaw(law="thesis", p_cr=0.3)
+    below, above = pn.mass_flow(1e-5, 7e5, np.array([0.2999, 0.3001]) * 7e5, AIR, olaw)
+    assert above < 0.95 * below            # jumps down at P_cr
+    # with a constant C_d (as Eq. 8-12 treat it) the subsonic branch rises again up to 0.528
+    c1 = pn.subsonic_term(np.array([0.31, 0.5]), AIR.gamma)
+    assert c1[1] > c1[0]
+
+
+@pytest.mark.parametrize("law", pn.LAWS)
+def test_zero_flow_at_equal_pressures(law):
+    p = np.array([1.2e5, 4e5, 8e5])
+    assert np.all(pn.mass_flow(1e-5, p, p, AIR, pn.OrificeLaw(law=law)) == 0.0)
+    assert np.all(pn.signed_mass_flow(1e-5, p, p, AIR, pn.OrificeLaw(law=law)) == 0.0)
+
+
+def test_signed_flow_antisymmetric():
+    q12 = pn.signed_mass_flow(1e-5, 5e5, 2e5, AIR, LAW)
+    q21 = pn.signed_mass_flow(1e-5, 2e5, 5e5, AIR, LAW)
+    assert q12 > 0 and q21 == -q12
+
+
+def test_bad_law_named_in_error():
+    with pytest.raises(ParameterError, match="orifice.law"):
+        pn.OrificeLaw(law="magic")
+
+
+# ---------------------------------------------------------------- chamber (Eq. 4, 9)
+
+def test_closed_vessel_holds_pressure():
+    # neutral voltage with zero leak: every path closed
+    prm = pn.load_params(leak_area_fraction=0.0)
+    h = simulate_vessel(prm, pn.Tube(0.0, loss_model="none"), pn.Supply(P90), V15, lambda t: 4.8, 0.1, 1e-4, 1,
+                        p0_pa=4e5)
+    assert np.all(h.p_pa == 4e5)
+
+
+def test_choked_fill_rate_matches_eq9():
+    # supply far above the vessel: choked throughout the first 2 ms
+    prm = PRM
+    area = float(prm.areas.area("in2", 2.0))
+    h = simulate_vessel(prm, pn.Tube(0.0, loss_model="none"), pn.Supply(1.0e6), V15, lambda t: 2.0, 2e-3, 1e-6, 1)
+    p = np.concatenate([[AIR.p_atm_pa], h.p_pa[:, 0]])
+    t = np.concatenate([[0.0], h.time_s])
+    r = p / 1.0e6
+    cd = pn.discharge_coefficient(r)
+    slope = np.diff(p) / np.diff(t)
+    expected = pn.fill_rate_choked(area, 1.0e6, V15, AIR, prm.chamber, cd[:-1])   # Eq. 9 at each step's C_d
+    np.testing.assert_allclose(slope, expected, rtol=1e-9)
+    # and with C_d frozen at its initial value, the initial slope is Eq. 9 exactly
+    assert slope[0] == pytest.approx(float(pn.fill_rate_choked(area, 1.0e6, V15, AIR, prm.chamber, cd[0])), rel=1e-12)
+
+
+def test_air_mass_conserved_over_fill_exhaust_cycle_with_tubing():
+    tubes = [pn.default_tube(in_to_m(24), "fv13"), pn.default_tube(in_to_m(24), "fv7"), pn.default_tube(in_to_m(4), "none")]
+    sig = lambda t: 0.0 if (t % 0.2) < 0.1 else 10.0
+    h = simulate_vessel(PRM, tubes, pn.Supply(P90), V15, sig, 0.4, 5e-5, 3)
+    assert np.all(h.mass_balance_rel_error() < 1e-6)
+    # the tube's in-flight air matters: without it the balance would not close
+    assert np.all(np.abs(h.tube_mass_kg[:2]) > 1e3 * 1e-6 * np.abs(h.mass_kg[:2]))
+
+
+def test_energy_chamber_is_mass_consistent_over_cycles():
+    # the energy-consistent chamber keeps P V = m R T_gas with a real temperature state, so
+    # cycling returns the delivered mass to the ideal-gas mass; Eq. 4 (alpha_in 1.4, alpha_out 1.0)
+    # does not: after two 0.2 s cycles its delivered mass has become negative.
+    import dataclasses
+    sig = lambda t: 0.0 if (t % 0.2) < 0.1 else 10.0
+    eq4 = simulate_vessel(PRM, pn.Tube(0.0), pn.Supply(P90), V15, sig, 0.4, 5e-5, 1)
+    assert eq4.mass_kg[0] < 0
+    energy = dataclasses.replace(PRM, chamber=pn.ChamberLaw(model="energy"))
+    h = simulate_vessel(energy, pn.Tube(0.0), pn.Supply(P90), V15, sig, 0.4, 5e-5, 1)
+    assert h.mass_kg[0] > 0
+    assert h.mass_balance_rel_error()[0] < 1e-9
+    t_gas = h.gas_temperature_k[:, 0]
+    # adiabatic filling heats the gas above the supply temperature, exhaust cools it below
+    assert t_gas.max() > 1.1 * AIR.temperature_k and t_gas.min() < 0.9 * AIR.temperature_k
+
+
+def test_isothermal_eq4_keeps_ideal_gas_law():
+    prm = pn.load_params()
+    import dataclasses
+    iso = dataclasses.replace(prm, chamber=pn.ChamberLaw(1.0, 1.0, 1.0))
+    sig = lambda t: 0.0 if (t % 0.2) < 0.1 else 10.0
+    h = simulate_vessel(iso, pn.default_tube(in_to_m(24), "fv13"), pn.Supply(P90), V15, sig, 0.4, 5e-5, 1)
+    assert abs(h.pv_mass_drift_rel()[0]) < 1e-9
+    # while the thesis's alpha_in = 1.4 leaves P V / (R T) above the delivered mass after a cycle
+    h2 = simulate_vessel(prm, pn.default_tube(in_to_m(24), "fv13"), pn.Supply(P90), V15, sig, 0.4, 5e-5, 1)
+    assert h2.pv_mass_drift_rel()[0] > 0.05
+
+
+# ---------------------------------------------------------------- tubing (Eq. 13-17)
+
+def test_fv13_converges_and_reduces_flow():
+    area = np.full(4, PRM.areas.in2[0])
+    p_u = np.full(4, P90)
+    p_d = np.array([1.5e5, 3e5, 5e5, 6.5e5])
+    m0 = pn.mass_flow(area, p_u, p_d, AIR, LAW)
+    for turbulent in (True, False):
+        for upstream in (True, False):
+            m, dp, res, it = pn.fv13_flow(area, p_u, p_d, 0.6096, 0.00635, upstream, turbulent, AIR, LAW, tol=1e-12)
+            assert np.all(res < 1e-9), res
+            assert np.all(m < m0) and np.all(m > 0)
+            # the solution is self-consistent: the flow through the orifice at the shifted pressures is m
+            pu = p_u - dp if upstream else p_u
+            pd = p_d if upstream else p_d + dp
+            np.testing.assert_allclose(pn.mass_flow(area, pu, pd, AIR, LAW), m, rtol=1e-9)
+
+
+def test_fv13_laminar_drop_is_hagen_poiseuille():
+    # Eq. 15 with f = 64/Re is dP = 32 mu u L / D^2 (Hagen-Poiseuille)
+    m, rho, L, D = 1e-4, 3.0, 0.6, 0.00635
+    p_mean = rho * AIR.rt
+    u = m / (rho * math.pi * D**2 / 4)
+    expected = 32 * AIR.viscosity_pa_s * u * L / D**2
+    assert pn.darcy_pressure_drop(m, p_mean, L, D, False, AIR) == pytest.approx(expected, rel=1e-12)
+
+
+def test_fv7_factor_at_most_one_and_monotone_in_length():
+    p = np.linspace(1.1e5, 1e6, 50)
+    phi = pn.fv7_factor(p, 0.6096, 0.00635, AIR)
+    assert np.all(phi <= 1.0) and np.all(phi > 0)
+    assert pn.fv7_factor(2e5, 0.0, 0.00635, AIR) == 1.0
+    assert pn.fv7_factor(2e5, 1.0, 0.00635, AIR) < pn.fv7_factor(2e5, 0.5, 0.00635, AIR)
+
+
+def test_delay_line_exact_to_one_step():
+    dl = pn.DelayLine([0, 3, 7], 3)
+    out = np.array([dl.push_pop(np.full(3, float(i + 1))) for i in range(12)])
+    np.testing.assert_array_equal(out[:, 0], np.arange(1, 13))
+    np.testing.assert_array_equal(out[:, 1], [0, 0, 0] + list(range(1, 10)))
+    np.testing.assert_array_equal(out[:, 2], [0] * 7 + list(range(1, 6)))
+
+
+def test_line_flow_reaches_chamber_after_l_over_c():
+    dt = 1e-5
+    tube = pn.default_tube(in_to_m(24), "none")
+    k = int(round(tube.delay_s(AIR) / dt))
+    line = pn.PneumaticLine(PRM, tube, pn.Supply(P90), dt, n=1)
+    line.reset(volume0_m3=V15)
+    arrivals = []
+    for i in range(k + 3):
+        f = line.step(0.0, V15)
+        arrivals.append(float(f.chamber_in[0]))
+    assert all(a == 0.0 for a in arrivals[:k]) and arrivals[k] > 0
+    assert abs(k * dt - tube.delay_s(AIR)) <= dt / 2
+
+
+# ---------------------------------------------------------------- convergence
+
+def test_halving_time_step_changes_fill_p_max_by_less_than_half_percent():
+    tubes = [pn.default_tube(in_to_m(24), "fv13"), pn.default_tube(in_to_m(4), "fv7")]
+    sig = lambda t: 0.0 if t < 0.05 else 4.8
+    p_max = []
+    for dt in (1e-4, 5e-5):
+        h = simulate_vessel(PRM, tubes, pn.Supply(P90), V15, sig, 0.06, dt, 2)
+        p_max.append(h.p_pa.max(axis=0))
+    rel = np.abs(p_max[0] - p_max[1]) / p_max[1]
+    assert np.all(rel < 0.005), rel
+
+
+# ---------------------------------------------------------------- valve characterisation (Eq. 8-12)
+
+@pytest.mark.parametrize("port,direction,voltages", [
+    (2, "in", [0.5, 1.5, 2.5, 3.5, 4.0]),
+    (2, "ex", [5.6, 6.5, 8.0, 10.0]),
+    (4, "in", [5.6, 6.5, 8.0, 10.0]),
+    (4, "ex", [0.5, 1.5, 2.5, 3.5, 4.0]),
+])
+def test_valve_characterisation_round_trip(port, direction, voltages):
+    t, p = synthetic_histories(PRM, port, direction, voltages, P90, V15, 0.4, 2e-5)
+    fits = characterise(PRM, port, direction, voltages, t, p, P90, V15)
+    truth = PRM.areas.area(f"{direction}{port}", np.array(voltages))
+    got = np.array([f.area_m2 for f in fits])
+    np.testing.assert_allclose(got, truth, rtol=0.02)
+
+
+def test_valve_area_csv_round_trip(tmp_path):
+    path = tmp_path / "areas.csv"
+    PRM.areas.to_csv(path)
+    back = pn.ValveAreas.from_csv(path)
+    for name in ("voltage_v", "in2", "ex2", "in4", "ex4"):
+        np.testing.assert_allclose(getattr(back, name), getattr(PRM.areas, name), rtol=1e-9)
+    prm = pn.load_params(areas_csv=path)
+    assert prm.areas.area("in2", 1.0) == pytest.approx(PRM.areas.area("in2", 1.0), rel=1e-9)
+
+
+def test_valve_geometry_of_default_tables():
+    a = PRM.areas
+    # port 2 fills below the deadband, port 4 above; both leak inside it
+    assert a.area("in2", 0.0) > 0 and a.area("in2", 6.0) == 0 and a.area("ex2", 3.0) == 0
+    assert a.area("in4", 10.0) > 0 and a.area("in4", 3.0) == 0 and a.area("ex4", 6.0) == 0
+    leak = a.area("in2", 4.8)
+    assert 0 < leak < 0.05 * a.area("in2", 0.0)
+    # the datasheet point: 700 l/min (standard) from 7 bar abs to 6 bar abs fully open
+    m = pn.mass_flow(a.area("in2", 0.0), 7e5 + 1325, 6e5 + 1325, AIR, LAW)
+    assert m == pytest.approx(700e-3 / 60 * 1.185, rel=1e-9)
+
+
+def test_voltage_out_of_range_named():
+    line = pn.PneumaticLine(PRM, pn.Tube(0.0), pn.Supply(P90), 1e-4)
+    with pytest.raises(ParameterError, match=r"valve voltage.*\[0, 10\]"):
+        line.step(11.0, V15)
+
+
+def test_misspelt_valve_key_named(tmp_path):
+    bad = tmp_path / "p.toml"
+    bad.write_text("[valve]\nneutral_volt = 4.8\n")
+    with pytest.raises(ParameterError, match="neutral_volt"):
+        pn.load_params(bad)
