@@ -1,0 +1,657 @@
+"""The morphing skin sample in MuJoCo: FMC flex on rib bodies, stringers, tendons (thesis §3.4).
+
+Built through :class:`mujoco.MjSpec` from the design data in ``skin/`` (``skins.toml`` for the
+geometry, ``laminates.toml`` for the FMC, ``honeycomb.toml`` for the ribs, ``mujoco.toml`` for
+the mesh and the fixture). Axes: x chordwise (along the ribs and the 0 deg fibres), y spanwise
+(the stretch direction), z out of plane, up; pressure acts downwards on the top (FMC) surface.
+
+What carries what:
+  * ribs: rigid bodies ``rib_k`` at the rib pitch of the set strain. Out-of-plane model: a z slide
+    and a hinge about x (the stringer slope) for every rib but the two grips, which the fixture
+    holds (§3.4.2, Fig. 75). In-plane model: a y slide, the last rib driven by a grip servo.
+  * in-plane law: one spatial tendon per cell between rib sites, a linear spring whose stiffness
+    and spring length reproduce the budget's affine law exactly (FMC + adhesive + pre-compressed
+    honeycomb, :mod:`pammorph_mj.skin.budget`). The FMC flex has no MuJoCo elasticity at all
+    (its StVK stretching would give 3x the force at 100 %), so the tendons are the whole law.
+    Out of plane the tendons' tension gives the rib chain its geometric (string) stiffness.
+  * FMC: a 2-D flex (``fmc``) whose rib rows are vertices of the rib bodies (bonded) and whose
+    rows between ribs are vertex bodies ``v_i_j`` with a z slide. Its bending is the orthotropic
+    plate operator of :mod:`pammorph_mj.skin_plate` with the CLPT D matrix (Eq. 22); its spanwise
+    tension (FMC + adhesive share of the budget) stiffens the relative deflection between ribs.
+  * stringers: spanwise carbon rods through all ribs, sliding (no axial coupling), as Hermite
+    beam elements on the ribs' (z, slope) between neighbouring ribs; clamped or pinned at the grips.
+  * Skin #2's rods: a chordwise rod on the FMC row nearest the middle of each cell, as added
+    chordwise bending stiffness EI / hy on that row.
+  * honeycomb: its in-plane force is in the tendons; its bending about the chord is neglected
+    (§3.3.3: the zero-Poisson cells have next to none, which is why the stringers exist).
+
+The plate, membrane and stringer forces and the follower pressure are applied between
+``mj_step1`` and ``mj_step2`` (:meth:`SkinSim.step`), from the current vertex positions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import mujoco
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spl
+
+from pammorph_mj import resources
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.skin import budget, load_materials, load_skin
+from pammorph_mj.skin.materials import Skin
+from pammorph_mj import skin_plate
+from pammorph_mj.validation import build, check_choice, check_range, load_toml
+
+MM = 1e-3
+KPA = 1e3
+
+
+# --- data --------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class MeshParams:
+    chord_vertices: int = 9
+    rows_between_ribs: int = 3
+
+    def __post_init__(self):
+        check_range("chord_vertices", self.chord_vertices, 3, 201)
+        if self.chord_vertices % 2 == 0:
+            raise ParameterError(f"chord_vertices={self.chord_vertices} must be odd (a column on the chord centre)")
+        check_range("rows_between_ribs", self.rows_between_ribs, 1, 41)
+
+
+@dataclasses.dataclass(frozen=True)
+class FixtureParams:
+    stringer_ends: str = "clamped"
+
+    def __post_init__(self):
+        check_choice("stringer_ends", self.stringer_ends, {"clamped", "pinned"})
+
+
+@dataclasses.dataclass(frozen=True)
+class MassParams:
+    fmc_matrix_density_kg_m3: float
+    veroblue_density_kg_m3: float
+    stringer_density_kg_m3: float
+
+
+@dataclasses.dataclass(frozen=True)
+class DynamicParams:
+    courant: float
+    damping_ratio_lowest_mode: float
+    ramp_periods: float
+    settle_periods: float
+    relaxation_frequency_ratio: float = 0.0
+
+    def __post_init__(self):
+        check_range("courant", self.courant, 0.0, 1.0, lo_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class InPlaneParams:
+    strain_max: float
+    hold_periods: float
+    damping_ratio_lowest_mode: float
+    actuator_kp_over_chain: float
+
+
+@dataclasses.dataclass(frozen=True)
+class PlateValidationParams:
+    side_mm: float
+    thickness_mm: float
+    modulus_kpa: float
+    poisson: float
+    pressure_pa: float
+    vertices: int
+    refine: tuple
+
+    def __post_init__(self):
+        check_range("vertices", self.vertices, 5, 201)
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelData:
+    mesh: MeshParams
+    fixture: FixtureParams
+    mass: MassParams
+    dynamic: DynamicParams
+    in_plane: InPlaneParams
+    plate_validation: PlateValidationParams
+
+
+@functools.cache
+def load_model_data() -> ModelData:
+    """``skin/mujoco.toml``, validated."""
+    path = resources.data_path("skin", "mujoco.toml")
+    raw = load_toml(path)
+    pv = dict(raw["plate_validation"])
+    pv["refine"] = tuple(pv.get("refine", ()))
+    return ModelData(
+        mesh=build(MeshParams, raw["mesh"], "mujoco.toml [mesh]"),
+        fixture=build(FixtureParams, raw["fixture"], "mujoco.toml [fixture]"),
+        mass=build(MassParams, raw["mass"], "mujoco.toml [mass]"),
+        dynamic=build(DynamicParams, raw["dynamic"], "mujoco.toml [dynamic]"),
+        in_plane=build(InPlaneParams, raw["in_plane"], "mujoco.toml [in_plane]"),
+        plate_validation=build(PlateValidationParams, pv, "mujoco.toml [plate_validation]"),
+    )
+
+
+# --- closed forms used by the model -------------------------------------------------------------
+
+def rod_bending_stiffness(modulus_pa, diameter_m):
+    """EI of a solid round rod, E pi d^4 / 64 [N m^2]."""
+    return modulus_pa * math.pi * np.asarray(diameter_m, dtype=float) ** 4 / 64.0
+
+
+def hermite_beam_stiffness(ei, length_m):
+    """Euler-Bernoulli beam element ``[4, 4]`` on (w1, theta1, w2, theta2), theta = dw/dy."""
+    L = length_m
+    return ei / L ** 3 * np.array([[12, 6 * L, -12, 6 * L], [6 * L, 4 * L * L, -6 * L, 2 * L * L],
+                                   [-12, -6 * L, 12, -6 * L], [6 * L, 2 * L * L, -6 * L, 4 * L * L]])
+
+
+def tendon_spring(force_per_width_at_rest_n_per_m, stiffness_n_per_m, width_m, pitch_m):
+    """Stiffness [N/m] and spring length [m] of the cell tendon giving n(eps) = n0 + k eps.
+
+    A MuJoCo tendon spring pulls with k_t (L - L0); with L = p (1 + eps) that is the affine law
+    when k_t = k w / p and L0 = p (1 - n0 / k).
+    """
+    k_t = stiffness_n_per_m * width_m / pitch_m
+    l0 = pitch_m * (1.0 - force_per_width_at_rest_n_per_m / stiffness_n_per_m)
+    return k_t, l0
+
+
+# --- the skin sample ----------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class SkinLayout:
+    """Geometry of one skin at one strain on the vertex grid (SI).
+
+    Attributes:
+      nx, ny: vertices along chord and span; rows ``rib_rows`` are bonded to ribs.
+      hx, hy: spacing; pitch: rib pitch at this strain.
+      xs, ys: ``[nx]``, ``[ny]`` vertex coordinates.
+    """
+
+    skin: Skin
+    strain: float
+    nx: int
+    m: int
+    n_ribs: int
+    pitch: float
+    hx: float
+    hy: float
+
+    @property
+    def ny(self) -> int:
+        return (self.n_ribs - 1) * (self.m + 1) + 1
+
+    @property
+    def xs(self) -> np.ndarray:
+        return (np.arange(self.nx) - (self.nx - 1) / 2) * self.hx
+
+    @property
+    def ys(self) -> np.ndarray:
+        return np.arange(self.ny) * self.hy
+
+    @property
+    def rib_rows(self) -> np.ndarray:
+        return np.arange(self.n_ribs) * (self.m + 1)
+
+    def vertex_positions(self) -> np.ndarray:
+        X, Y = np.meshgrid(self.xs, self.ys, indexing="xy")
+        return np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
+
+
+def layout(skin: Skin, strain: float, mesh: MeshParams) -> SkinLayout:
+    check_range("strain", strain, 0.0, 2.0)
+    pitch = skin.rest_pitch_m * (1.0 + strain)
+    return SkinLayout(skin, float(strain), mesh.chord_vertices, mesh.rows_between_ribs, skin.n_ribs, pitch,
+                      skin.width_m / (mesh.chord_vertices - 1), pitch / (mesh.rows_between_ribs + 1))
+
+
+def fmc_tension_n_per_m(skin: Skin, strain: float) -> float:
+    """Spanwise tension the FMC (with its adhesive film) carries at the set strain (budget)."""
+    b = budget.force_per_width(skin, [strain])
+    return float(b.force_per_width_n_per_m["fmc"][0] + b.force_per_width_n_per_m["adhesive"][0])
+
+
+def total_tension_n_per_m(skin: Skin, strain: float) -> float:
+    """Spanwise force per width of the whole skin at the set strain (budget, honeycomb preload)."""
+    return float(budget.force_per_width(skin, [strain]).force_per_width_n_per_m["total"][0])
+
+
+@dataclasses.dataclass
+class OutOfPlaneOperators:
+    """Linear out-of-plane stiffness of the skin on its generalised coordinates.
+
+    Unknowns ``u``: the free FMC vertices' z, then the interior ribs' z, then their slopes.
+    Attributes:
+      k_passive: ``[n, n]`` FMC bending + relative membrane + stringers (applied by us each step).
+      k_chain: ``[n, n]`` the rib chain's string stiffness from the tendon tension (MuJoCo's
+        tendons produce it in the dynamic model; the static solve adds it).
+      p_grid: ``[n_grid, n]`` grid vertex z = p_grid @ u.
+    """
+
+    k_passive: sp.csr_matrix
+    k_chain: sp.csr_matrix
+    p_grid: sp.csr_matrix
+    free_vertices: np.ndarray
+    interior_ribs: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.k_passive.shape[0]
+
+
+def out_of_plane_operators(lay: SkinLayout, stringer_ends: str = "clamped") -> OutOfPlaneOperators:
+    skin = lay.skin
+    nx, ny, m = lay.nx, lay.ny, lay.m
+    rib_rows = lay.rib_rows
+    is_rib_row = np.zeros(ny, bool)
+    is_rib_row[rib_rows] = True
+    free_vertices = np.array([j * nx + i for j in range(ny) if not is_rib_row[j] for i in range(nx)], dtype=int)
+    interior = np.arange(1, lay.n_ribs - 1)
+    nf, nr = len(free_vertices), len(interior)
+    n = nf + 2 * nr
+    # grid -> unknowns
+    rows, cols = list(free_vertices), list(range(nf))
+    for r_i, k in enumerate(interior):
+        for i in range(nx):
+            rows.append(rib_rows[k] * nx + i)
+            cols.append(nf + r_i)
+    p_grid = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(nx * ny, n))
+
+    mats = load_materials()
+    d = skin.fmc.response("eq27").d
+    extra = np.zeros(ny)
+    if skin.rod_diameter_m > 0:
+        ei_rod = rod_bending_stiffness(mats.solid("carbon_rod").modulus_pa, skin.rod_diameter_m)
+        extra[rib_rows[:-1] + (m + 1) // 2] = ei_rod / lay.hy
+    bcs = dict(x_lo="free", x_hi="free", y_lo="clamped", y_hi="clamped")
+    k_plate = skin_plate.plate_stiffness(nx, ny, lay.hx, lay.hy, d, bcs, extra)
+    t_fmc = fmc_tension_n_per_m(skin, lay.strain)
+    k_mem = skin_plate.membrane_stiffness_y(nx, ny, lay.hx, lay.hy, t_fmc)
+    # the part of the membrane energy carried by the rib chain (tendons): remove it, keep the
+    # deflection relative to the straight line between ribs (the cross term vanishes exactly)
+    k_chain_fmc_grid = _rib_row_chain(lay, t_fmc)
+    k_grid = k_plate + k_mem - k_chain_fmc_grid
+    k_passive = p_grid.T @ k_grid @ p_grid
+
+    # stringers on (W_k, theta_k) of all ribs, then drop the grips
+    ei = skin.stringer_count * rod_bending_stiffness(mats.solid("carbon_rod").modulus_pa, skin.stringer_diameter_m)
+    nrib = lay.n_ribs
+    kb = np.zeros((2 * nrib, 2 * nrib))
+    ke = hermite_beam_stiffness(ei, lay.pitch)
+    for k in range(nrib - 1):
+        idx = [2 * k, 2 * k + 1, 2 * k + 2, 2 * k + 3]
+        kb[np.ix_(idx, idx)] += ke
+    keep = [2 * k for k in interior] + [2 * k + 1 for k in interior]
+    if stringer_ends == "pinned":
+        keep += [1, 2 * nrib - 1]  # the grips' slopes are free
+    kb_in = kb[np.ix_(keep, keep)]
+    # unknown order: W interior, theta interior (+ grip slopes if pinned)
+    n_extra = 2 if stringer_ends == "pinned" else 0
+    n_tot = n + n_extra
+    k_full = sp.lil_matrix((n_tot, n_tot))
+    k_full[:n, :n] = k_passive
+    k_full[nf:, nf:] = k_full[nf:, nf:] + kb_in
+    p_full = sp.hstack([p_grid, sp.csr_matrix((nx * ny, n_extra))]).tocsr()
+    # rib chain string stiffness of the total tension (tendons)
+    n_tot_force = total_tension_n_per_m(skin, lay.strain) * skin.width_m
+    kc = np.zeros((nrib, nrib))
+    for k in range(nrib - 1):
+        kc[np.ix_([k, k + 1], [k, k + 1])] += n_tot_force / lay.pitch * np.array([[1, -1], [-1, 1]])
+    k_chain = sp.lil_matrix((n_tot, n_tot))
+    k_chain[nf:nf + nr, nf:nf + nr] = kc[np.ix_(interior, interior)]
+    return OutOfPlaneOperators(sp.csr_matrix(k_full), sp.csr_matrix(k_chain), p_full, free_vertices, interior)
+
+
+def _rib_row_chain(lay: SkinLayout, tension_n_per_m: float) -> sp.csr_matrix:
+    """String stiffness of the tension between consecutive rib rows, on the grid vertices."""
+    nx = lay.nx
+    tx = np.full(nx, lay.hx)
+    tx[[0, -1]] *= 0.5
+    rows, cols, vals = [], [], []
+    for r, (a, b) in enumerate(zip(lay.rib_rows[:-1], lay.rib_rows[1:])):
+        for i in range(nx):
+            rr = r * nx + i
+            rows += [rr, rr]
+            cols += [a * nx + i, b * nx + i]
+            vals += [-1.0 / lay.pitch, 1.0 / lay.pitch]
+    g = sp.csr_matrix((vals, (rows, cols)), shape=((lay.n_ribs - 1) * nx, nx * lay.ny))
+    wts = np.tile(tx * lay.pitch, lay.n_ribs - 1)
+    return sp.csr_matrix(tension_n_per_m * (g.T @ sp.diags(wts) @ g))
+
+
+def static_deflection(lay: SkinLayout, pressure_pa: float, stringer_ends: str = "clamped"):
+    """Linear static solution under a uniform pressure on the flat skin.
+
+    Returns:
+      (w_grid [nx ny] downward-positive deflection [m], rib W [n_ribs] downward [m], operators).
+    """
+    ops = out_of_plane_operators(lay, stringer_ends)
+    pos = lay.vertex_positions()
+    f = skin_plate.pressure_vertex_forces(pos, skin_plate.grid_triangles(lay.nx, lay.ny), pressure_pa)[:, 2]
+    rhs = ops.p_grid.T @ f
+    u = spl.spsolve((ops.k_passive + ops.k_chain).tocsc(), rhs)
+    w = -(ops.p_grid @ u)
+    ribs = np.zeros(lay.n_ribs)
+    nf = len(ops.free_vertices)
+    ribs[ops.interior_ribs] = -u[nf:nf + len(ops.interior_ribs)]
+    return w, ribs, ops
+
+
+def measures(lay: SkinLayout, w_grid, ribs):
+    """(centre rib deflection, FMC deflection mid-cell relative to the mean of its two ribs) [m].
+
+    Fig. 76c: the laser sat under the centre of a cell at the middle of the skin and was zeroed on
+    the FMC and on the adjacent rib; the cell after the centre rib is taken.
+    """
+    kc = (lay.n_ribs - 1) // 2
+    ic = lay.nx // 2
+    j_mid = lay.rib_rows[kc] + (lay.m + 1) // 2
+    if (lay.m + 1) % 2 == 0:
+        w_mid = w_grid[j_mid * lay.nx + ic]
+    else:  # no row at mid-cell: average the two rows around it
+        w_mid = 0.5 * (w_grid[j_mid * lay.nx + ic] + w_grid[(j_mid + 1) * lay.nx + ic])
+    return ribs[kc], w_mid - 0.5 * (ribs[kc] + ribs[kc + 1])
+
+
+# --- MuJoCo model ------------------------------------------------------------------------------
+
+RIB_RGBA = [0.2, 0.4, 0.9, 1.0]
+STRINGER_RGBA = [0.1, 0.1, 0.1, 1.0]
+FMC_RGBA = [0.9, 0.6, 0.2, 0.8]
+
+
+def _rib_mass(skin: Skin, mass: MassParams, lay_hy_rows: float) -> float:
+    """Rib + its share of the honeycomb legs and stringers + the FMC strip it carries [kg]."""
+    hc = skin.honeycomb
+    rib = hc.rib_thickness_m * (hc.depth_m + hc.rib_raise_m) * skin.width_m * mass.veroblue_density_kg_m3
+    legs_per_cell = 2 * skin.width_m / hc.cell_width_m
+    legs = legs_per_cell * hc.leg_length_m * hc.member_thickness_m * hc.depth_m * mass.veroblue_density_kg_m3
+    stringers = (skin.stringer_count * math.pi * skin.stringer_diameter_m ** 2 / 4 * skin.rest_pitch_m
+                 * mass.stringer_density_kg_m3)
+    return rib + legs + stringers + fmc_areal_mass(skin, mass) * skin.width_m * lay_hy_rows
+
+
+def fmc_areal_mass(skin: Skin, mass: MassParams) -> float:
+    """FMC mass per area [kg/m^2]: elastomer plus the carbon sheets."""
+    fibre = load_materials().fibre("carbon")  # laminates.toml: every FMC lay-up uses it
+    n_fibre = sum(1 for p in skin.fmc.plies if p.kind == "fibre")
+    return skin.fmc.thickness_m * mass.fmc_matrix_density_kg_m3 + n_fibre * fibre.areal_mass_kg_m2
+
+
+def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | None = None) -> mujoco.MjSpec:
+    """MjSpec of the skin sample at the layout's strain.
+
+    Args:
+      mode: "out_of_plane" (ribs z + slope, FMC vertices z, grips fixed) or "in_plane" (ribs y,
+        last rib on a grip servo; the flex has only the rib rows).
+    """
+    check_choice("mode", mode, {"out_of_plane", "in_plane"})
+    data = data or load_model_data()
+    skin, nx = lay.skin, lay.nx
+    spec = mujoco.MjSpec()
+    spec.modelname = f"skin_{skin.name}_{mode}"
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    spec.option.gravity = [0.0, 0.0, 0.0]  # the load is the applied pressure (lead shot over sand)
+    spec.compiler.degree = False
+    hc = skin.honeycomb
+    mats = load_materials()
+    world = spec.worldbody
+    m_rows = lay.m if mode == "out_of_plane" else 0
+    hy_rows = lay.pitch / (m_rows + 1)
+    rib_mass = _rib_mass(skin, data.mass, hy_rows)
+    k_total = budget.force_per_width(skin, [0.0]).stiffness_n_per_m["total"]
+    n0 = total_tension_n_per_m(skin, 0.0)
+    kt, l0 = tendon_spring(n0, k_total, skin.width_m, skin.rest_pitch_m)
+    chain_mass = rib_mass * lay.n_ribs
+    chain_k = kt / (lay.n_ribs - 1)
+    omega_axial = math.pi / 2 * math.sqrt(chain_k / chain_mass) if mode == "in_plane" else 0.0
+    ribs = []
+    for k in range(lay.n_ribs):
+        y = k * lay.pitch
+        b = world.add_body(name=f"rib_{k}", pos=[0.0, y, 0.0])
+        grip = k in (0, lay.n_ribs - 1)
+        if mode == "out_of_plane" and not grip:
+            b.add_joint(name=f"rib_{k}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+            b.add_joint(name=f"rib_{k}_rx", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0])
+        if mode == "in_plane" and k > 0:
+            b.add_joint(name=f"rib_{k}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0],
+                        damping=2 * data.in_plane.damping_ratio_lowest_mode * omega_axial * rib_mass)
+        # the rib: a chordwise bar below the FMC plane, raised edge to the FMC (Fig. 71a)
+        depth = hc.depth_m + hc.rib_raise_m
+        b.add_geom(name=f"rib_{k}_geom", type=mujoco.mjtGeom.mjGEOM_BOX,
+                   size=[skin.width_m / 2, hc.rib_thickness_m / 2, depth / 2], pos=[0, 0, -depth / 2],
+                   rgba=RIB_RGBA, contype=0, conaffinity=0, mass=rib_mass)
+        b.add_site(name=f"rib_{k}_site", pos=[0, 0, 0])
+        for s_i, xs in enumerate(skin.stringer_positions_m() - skin.width_m / 2):
+            b.add_geom(name=f"rib_{k}_stringer_{s_i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                       size=[skin.stringer_diameter_m / 2, lay.pitch / 2 if k < lay.n_ribs - 1 else 1e-4],
+                       pos=[xs, lay.pitch / 2 if k < lay.n_ribs - 1 else 0.0, -hc.depth_m / 2],
+                       quat=[math.cos(math.pi / 4), math.sin(math.pi / 4) * -1, 0, 0],
+                       rgba=STRINGER_RGBA, contype=0, conaffinity=0, mass=0.0)
+        ribs.append(b)
+    for k in range(lay.n_ribs - 1):
+        t = spec.add_tendon(name=f"cell_{k}", stiffness=[kt], springlength=[l0, l0], rgba=[0.3, 0.8, 0.3, 1])
+        t.wrap_site(f"rib_{k}_site")
+        t.wrap_site(f"rib_{k + 1}_site")
+    if mode == "in_plane":
+        kp = data.in_plane.actuator_kp_over_chain * chain_k
+        spec.add_actuator(name="grip", target=f"rib_{lay.n_ribs - 1}_y", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gainprm=[kp] + [0] * 9, biasprm=[0, -kp, 0] + [0] * 7,
+                          biastype=mujoco.mjtBias.mjBIAS_AFFINE, ctrlrange=[-1, 1], ctrllimited=False)
+    # FMC flex: rib rows are vertices of the rib bodies, rows between are vertex bodies
+    ny = (lay.n_ribs - 1) * (m_rows + 1) + 1
+    vert_area = lay.hx * hy_rows
+    v_mass = fmc_areal_mass(skin, data.mass) * vert_area
+    vertbody, vert = [], []
+    xs = lay.xs
+    for j in range(ny):
+        k, r = divmod(j, m_rows + 1)
+        for i in range(nx):
+            if r == 0:
+                vertbody.append(f"rib_{k}")
+                vert += [xs[i], 0.0, 0.0]
+            else:
+                name = f"v_{i}_{j}"
+                vb = world.add_body(name=name, pos=[xs[i], j * hy_rows, 0.0])
+                vb.add_joint(name=f"{name}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+                vb.add_geom(name=f"{name}_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1e-4],
+                            contype=0, conaffinity=0, mass=v_mass, group=3)
+                vertbody.append(name)
+                vert += [0.0, 0.0, 0.0]
+    flex = spec.add_flex()
+    flex.name = "fmc"
+    flex.dim = 2
+    flex.vertbody = vertbody
+    flex.vert = vert
+    flex.elem = skin_plate.grid_triangles(nx, ny).ravel().tolist()
+    flex.young = 0.0  # no MuJoCo elasticity: in-plane by tendons, bending by skin_plate
+    flex.contype = 0
+    flex.conaffinity = 0
+    flex.radius = 1e-4
+    # a negligible edge damping marks the flex as carrying passive forces (ours come from
+    # skin_plate, outside MuJoCo's flex); without any MuJoCo compiles with a warning
+    flex.edgedamping = 1e-9
+    flex.rgba = FMC_RGBA
+    return spec
+
+
+def vertex_forces_to_xfrc(model, data, forces, vert_body, vert_xpos):
+    """Write vertex forces into ``data.xfrc_applied`` (force at each body's COM plus the torque).
+
+    Args:
+      forces: ``[nv, 3]`` world-frame forces on the flex vertices [N].
+      vert_body: ``[nv]`` body id of each vertex; vert_xpos: ``[nv, 3]`` vertex positions.
+    Bodies that carry no vertex get zero.
+    """
+    torque = np.cross(vert_xpos - data.xipos[vert_body], forces)
+    xfrc = np.zeros((model.nbody, 6))
+    np.add.at(xfrc, (vert_body, slice(0, 3)), forces)
+    np.add.at(xfrc, (vert_body, slice(3, 6)), torque)
+    data.xfrc_applied[:] = xfrc
+
+
+@dataclasses.dataclass
+class SkinSim:
+    """The out-of-plane skin model in MuJoCo with our plate, stringer and pressure forces.
+
+    Use :meth:`step` instead of ``mujoco.mj_step``: between ``mj_step1`` and ``mj_step2`` it
+    writes ``qfrc_applied`` = -K u (FMC bending, relative membrane, stringers; the rib chain's
+    string stiffness comes from MuJoCo's tendons) and ``xfrc_applied`` = the follower pressure
+    on the current (deformed) triangles.
+    """
+
+    lay: SkinLayout
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    ops: OutOfPlaneOperators
+    q_index: np.ndarray
+    dof_index: np.ndarray
+    triangles: np.ndarray
+    omega_lowest: float
+    omega_max: float
+    pressure_pa: float = 0.0
+
+    @classmethod
+    def create(cls, lay: SkinLayout, data: ModelData | None = None) -> "SkinSim":
+        data = data or load_model_data()
+        spec = build_spec(lay, "out_of_plane", data)
+        model = spec.compile()
+        ops = out_of_plane_operators(lay, "clamped")
+        names = [f"v_{v % lay.nx}_{v // lay.nx}_z" for v in ops.free_vertices]
+        names += [f"rib_{k}_z" for k in ops.interior_ribs] + [f"rib_{k}_rx" for k in ops.interior_ribs]
+        jids = np.array([model.joint(n).id for n in names])
+        q_index, dof_index = model.jnt_qposadr[jids], model.jnt_dofadr[jids]
+        d = mujoco.MjData(model)
+        mujoco.mj_forward(model, d)
+        full_m = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, d, full_m)
+        mass = np.diag(full_m)[dof_index]
+        k = (ops.k_passive + ops.k_chain).tocsc()
+        gersh = abs(k).sum(axis=1).A1
+        dyn = data.dynamic
+
+        def lowest(mass_):
+            lam = spl.eigsh(k, k=1, M=sp.diags(mass_).tocsc(), sigma=0, which="LM", return_eigenvectors=False)
+            return math.sqrt(float(lam[0]))
+
+        if dyn.relaxation_frequency_ratio > 0:
+            # dynamic relaxation: armature (numerical inertia) caps each dof's Gershgorin frequency
+            # at ratio x the lowest mode, so the run settles in few steps; statics unchanged
+            for _ in range(2):
+                cap = (dyn.relaxation_frequency_ratio * lowest(mass)) ** 2
+                extra = np.maximum(0.0, gersh / cap - mass)
+                arm = np.array(model.dof_armature)
+                arm[dof_index] += extra
+                model.dof_armature[:] = arm
+                mass = mass + extra
+        omega_max = math.sqrt(float(np.max(gersh / mass)))
+        omega_lowest = lowest(mass)
+        model.opt.timestep = dyn.courant * 2.0 / omega_max
+        damp = np.array(model.dof_damping)
+        damp[dof_index] = 2.0 * dyn.damping_ratio_lowest_mode * omega_lowest * mass
+        model.dof_damping[:] = damp
+        d = mujoco.MjData(model)
+        return cls(lay, model, d, ops, q_index, dof_index, skin_plate.grid_triangles(lay.nx, lay.ny),
+                   omega_lowest, omega_max)
+
+    def vertex_positions(self) -> np.ndarray:
+        return np.array(self.data.flexvert_xpos)
+
+    def step(self):
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
+        u = d.qpos[self.q_index]
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self.dof_index] = -(self.ops.k_passive @ u)
+        pos = d.flexvert_xpos
+        f = skin_plate.pressure_vertex_forces(pos, self.triangles, self.pressure_pa)
+        vertex_forces_to_xfrc(m, d, f, m.flex_vertbodyid, pos)
+        mujoco.mj_step2(m, d)
+
+    def deflections(self):
+        """(downward grid deflection [nx ny], rib deflection [n_ribs]) [m] from the state."""
+        w = -np.array(self.data.flexvert_xpos[:, 2])
+        ribs = np.zeros(self.lay.n_ribs)
+        for k in self.ops.interior_ribs:
+            ribs[k] = -self.data.qpos[self.model.joint(f"rib_{k}_z").qposadr[0]]
+        return w, ribs
+
+    def settle(self, pressure_pa: float, data: ModelData | None = None, record_every: int = 0):
+        """Ramp the pressure from 0 (smoothstep) and hold until rest; returns the time series.
+
+        Returns:
+          dict of arrays: time_s, pressure_pa, rib_deflection_m, fmc_rel_deflection_m, and
+          ``frames`` (list of (time, vertex positions)) every ``record_every`` steps.
+        """
+        dyn = (data or load_model_data()).dynamic
+        period = 2.0 * math.pi / self.omega_lowest
+        t_ramp, t_end = dyn.ramp_periods * period, (dyn.ramp_periods + dyn.settle_periods) * period
+        n = int(math.ceil(t_end / self.model.opt.timestep))
+        out = {"time_s": [], "pressure_pa": [], "rib_deflection_m": [], "fmc_rel_deflection_m": []}
+        frames = []
+        every = record_every or max(1, n // 200)
+        for s in range(n):
+            x = min(self.data.time / t_ramp, 1.0)
+            self.pressure_pa = pressure_pa * x * x * (3.0 - 2.0 * x)
+            self.step()
+            if s % every == 0 or s == n - 1:
+                w, ribs = self.deflections()
+                rib, rel = measures(self.lay, w, ribs)
+                out["time_s"].append(self.data.time)
+                out["pressure_pa"].append(self.pressure_pa)
+                out["rib_deflection_m"].append(rib)
+                out["fmc_rel_deflection_m"].append(rel)
+                if record_every:
+                    frames.append((self.data.time, self.vertex_positions(), np.array(self.data.xpos)))
+        res = {k: np.array(v) for k, v in out.items()}
+        res["frames"] = frames
+        res["steps"] = n
+        return res
+
+
+def simulate_in_plane(skin: Skin, n_samples: int = 21, data: ModelData | None = None):
+    """Stretch the rib chain quasi-statically in MuJoCo from 0 to ``strain_max``; the grip force.
+
+    The last rib's servo moves to each of ``n_samples`` hold points in one period of the chain's
+    lowest axial mode and holds for ``hold_periods`` periods before the sample. Returns (strain [n], force per width [n] N/m) sampled evenly.
+    """
+    data = data or load_model_data()
+    lay = layout(skin, 0.0, dataclasses.replace(data.mesh, rows_between_ribs=1))
+    model = build_spec(lay, "in_plane", data).compile()
+    d = mujoco.MjData(model)
+    k_total = budget.force_per_width(skin, [0.0]).stiffness_n_per_m["total"]
+    kt, _ = tendon_spring(total_tension_n_per_m(skin, 0.0), k_total, skin.width_m, skin.rest_pitch_m)
+    mass = float(model.body_mass[model.body("rib_1").id])
+    n_cells = lay.n_ribs - 1
+    omega1 = 2.0 * math.sqrt(kt / mass) * math.sin(math.pi / (4 * n_cells + 2))  # fixed-free chain
+    omega_max = 2.0 * math.sqrt((kt + data.in_plane.actuator_kp_over_chain * kt / n_cells) / mass)
+    model.opt.timestep = 0.5 * 2.0 / omega_max
+    period = 2 * math.pi / omega1
+    grip = model.joint(f"rib_{n_cells}_y")
+    jid = model.actuator("grip").id
+    length0 = skin.active_length_m
+    strains, forces = [], []
+    targets = np.linspace(0.0, data.in_plane.strain_max, n_samples)
+    prev = 0.0
+    for target in targets:
+        # move to the next hold point in one period (smoothstep), then settle
+        t0 = d.time
+        n = int(math.ceil(data.in_plane.hold_periods * period / model.opt.timestep))
+        for _ in range(n):
+            x = min((d.time - t0) / period, 1.0)
+            d.ctrl[jid] = length0 * (prev + (target - prev) * x * x * (3 - 2 * x))
+            mujoco.mj_step(model, d)
+        prev = target
+        strains.append(d.qpos[grip.qposadr[0]] / length0)
+        forces.append(d.actuator_force[jid] / skin.width_m)
+    return np.array(strains), np.array(forces)
