@@ -156,8 +156,11 @@ class SptaSimulation:
         self.spta = spta if spta is not None else spta_mod.Spta()
         self.model = self.spta.model
         dt = physics_dt_s if physics_dt_s is not None else self.plumbing.physics_dt_s
-        if dt is not None:
+        if dt is not None and float(dt) != float(self.model.opt.timestep):
             check_range("physics_dt_s", dt, 1e-7, 1e-3)
+            # a model of our own: never change the timestep of a caller's Spta
+            self.spta = spta_mod.Spta(self.spta.params)
+            self.model = self.spta.model
             self.model.opt.timestep = float(dt)
         self.dt = float(self.model.opt.timestep)
         self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
@@ -272,7 +275,6 @@ class SptaSimulation:
         qadr, dadr = sp.qpos_adr, sp.dof_adr
         if lock_plate:
             self._lock_qpos = float(d.qpos[qadr])
-        t0 = self.time_s
         ref_now = math.nan
         self._pending_error = None
 
@@ -304,14 +306,14 @@ class SptaSimulation:
         with self.installed():
             mujoco.mj_forward(m, d)
             if controller is None:
-                self.voltage_v = float(valve(0.0 + self.time_s - t0))
+                self.voltage_v = float(valve(0.0))
             sample(0)
             i_rec = 1
             self._armed = True
             try:
                 for k in range(n_steps):
                     if k % sub == 0:
-                        t = float(d.time) - t0
+                        t = k * self.dt   # time since the start of this run, s
                         if controller is None:
                             self.voltage_v = float(valve(t))
                         else:

@@ -1,0 +1,125 @@
+"""``spta-open-loop``: the SPTA driven by open-loop valve signals (thesis §2.3.8, Fig. 11, 31-33).
+
+Each (signal, frequency, supply, flow) case is one coupled MuJoCo-pneumatics run
+(:class:`pammorph_mj.coupling.SptaSimulation`) from rest at atmospheric PAM pressure. Per case
+the summary gives the peak-to-peak plate displacement and the PAM pressure range over the last
+cycle; ``steady_strain_90psig`` is the PAM strain after holding the valve fully open at 90 psig,
+next to the static equilibrium of :func:`pammorph_mj.spta.static_strain`.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from pammorph_mj import coupling, spta as spta_mod
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.experiments.fixed_volume import SHAPES, valve_signal
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.units import m_to_in, pa_to_kpa_gauge, psig_to_pa
+from pammorph_mj.validation import check_choice, check_range
+
+
+def _check(params):
+    for s in params["signals"]:
+        check_choice("signals", s, SHAPES)
+    check_range("freqs_hz", params["freqs_hz"], 0.01, 100.0)
+    check_range("supplies_psig", params["supplies_psig"], 1.0, 120.0)
+    for k, v in params["flow_amplitudes_v"].items():
+        check_range(f"flow_amplitudes_v.{k}", v, 0.0, 4.8)
+    check_range("cycles", params["cycles"], 1, 1000)
+    check_range("physics_dt_s", params["physics_dt_s"], 1e-6, 1e-3)
+    check_range("record_hz", params["record_hz"], 10.0, 1.0 / params["physics_dt_s"])
+    check_range("steady_hold_s", params["steady_hold_s"], 0.01, 10.0)
+    if not params["signals"] or not params["freqs_hz"]:
+        raise ParameterError("signals and freqs_hz must not be empty")
+
+
+def _name(shape, freq, psig, flow):
+    return f"{shape}_{freq:g}hz_{psig:g}psig_{flow}"
+
+
+def steady_strain(psig: float, dt: float, hold_s: float, spta=None) -> dict:
+    """Valve at 0 V for hold_s from rest: simulated PAM strain and pressure vs the statics."""
+    sim = coupling.SptaSimulation(psig_to_pa(psig), spta=spta, physics_dt_s=dt)
+    h = sim.steady_state(0.0, hold_s)
+    static = spta_mod.static_strain(sim.supply.pressure_pa, sim.spta.params)
+    return {"simulated": float(h.eps[-1]), "static": float(static),
+            "p_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[-1])), "hold_s": hold_s}
+
+
+def run(params: dict, quick: bool = False) -> ExperimentResult:
+    _check(params)
+    dt = float(params["physics_dt_s"])
+    rec_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+    flows = params["flow_amplitudes_v"]
+    model = spta_mod.Spta()
+    sims = {}
+    cases, tables = [], []
+    for shape, freq, psig, flow in itertools.product(params["signals"], params["freqs_hz"],
+                                                     params["supplies_psig"], flows):
+        sim = sims.get(psig)
+        if sim is None:
+            sim = sims[psig] = coupling.SptaSimulation(psig_to_pa(psig), spta=model, physics_dt_s=dt)
+        sim.reset()
+        amp = float(flows[flow])
+        duration = max(params["cycles"] / freq, params["min_duration_s"])
+        duration = np.ceil(duration * freq) / freq   # whole cycles
+        h = sim.run(float(duration), lambda t: float(valve_signal(shape, freq, amp, np.asarray(t))),
+                    record_every=rec_every)
+        last = h.last(1.0 / freq)
+        name = _name(shape, freq, psig, flow)
+        tables.append(Table(name, {
+            "time_s": h.time_s, "voltage_v": h.voltage_v,
+            "p_gauge_kpa": pa_to_kpa_gauge(h.p_pa),
+            "displacement_in": m_to_in(h.displacement_m),
+            "pam_force_n": h.pam_force_n, "spring_force_n": h.spring_force_n,
+            "mdot_valve_g_s": h.mdot_valve_kg_s * 1e3, "mdot_pam_g_s": h.mdot_pam_kg_s * 1e3,
+        }))
+        cases.append({
+            "signal": shape, "freq_hz": freq, "supply_psig": psig, "flow": flow, "amplitude_v": amp,
+            "displacement_pp_in": float(m_to_in(np.ptp(h.displacement_m[last]))),
+            "displacement_mean_in": float(m_to_in(np.mean(h.displacement_m[last]))),
+            "p_min_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[last].min())),
+            "p_max_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[last].max())),
+            "force_pp_n": float(np.ptp(h.pam_force_n[last])),
+            "eps_max": float(h.eps.max()),
+        })
+
+    figures = []
+    for shape in params["signals"]:
+        for psig in params["supplies_psig"]:
+            panels = []
+            for freq in params["freqs_hz"]:
+                for col, label in (("pam_force_n", "PAM force (N)"), ("displacement_in", "displacement (in)"),
+                                   ("p_gauge_kpa", "PAM pressure (kPa gauge)")):
+                    lines = tuple(Line(_name(shape, freq, psig, fl), "time_s", col, label=f"{fl} flow")
+                                  for fl in flows)
+                    panels.append(Panel(f"{freq:g} Hz", "time (s)", label, lines))
+            figures.append(Figure(f"open_loop_{shape}_{psig:g}psig",
+                                  f"SPTA open loop, {shape} valve signal, {psig:g} psig (thesis Fig. 31-33)",
+                                  tuple(panels), ncols=3))
+
+    case_cols = {k: np.array([c[k] for c in cases], dtype=float)
+                 for k in ("freq_hz", "supply_psig", "amplitude_v", "displacement_pp_in", "p_min_gauge_kpa",
+                           "p_max_gauge_kpa", "force_pp_n")}
+    case_cols["signal_index"] = np.array([SHAPES.index(c["signal"]) for c in cases], dtype=float)
+    tables.append(Table("cases", case_cols))
+
+    steady = steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
+    summary = {
+        "cases": cases,
+        "steady_strain_90psig": steady["simulated"],
+        "steady_strain_90psig_static": steady["static"],
+        "steady_90psig": steady,
+        "physics_dt_s": dt,
+        "tube": {"length_in": m_to_in(next(iter(sims.values())).tube.length_m),
+                 "loss_model": next(iter(sims.values())).tube.loss_model},
+        "quick": quick,
+    }
+    notes = [
+        "Displacement is the plate position from rest (PAM at atmospheric pressure), positive = contraction.",
+        "Each case starts from rest with the PAM at atmospheric pressure; peak-to-peak figures use the last cycle.",
+    ]
+    return ExperimentResult("spta-open-loop", tables, figures, summary, notes=notes)

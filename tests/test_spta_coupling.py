@@ -1,0 +1,173 @@
+"""The MuJoCo-pneumatics coupling of the SPTA (pammorph_mj.coupling) against independent references."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from pammorph_mj import control as ctl
+from pammorph_mj import coupling
+from pammorph_mj import pneumatics as pn
+from pammorph_mj import spta as spta_mod
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.units import psig_to_pa
+
+SUPPLY = psig_to_pa(90.0)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return spta_mod.Spta()
+
+
+def _square(t, period=0.04, fill_v=3.6, exhaust_v=6.2):
+    """Fill for the first half period, exhaust for the second (both partly open); switching on
+    whole tenths of a millisecond so that float round-off of t cannot move an edge."""
+    k = int(round(t / 1e-4))
+    n = int(round(period / 1e-4))
+    return fill_v if (k % n) < n // 2 else exhaust_v
+
+
+def test_locked_plate_pressure_matches_solve_ivp(model):
+    """Plate locked at home: fixed PAM volume, lossless zero-length tube (no delay). Eq. 4 with
+    the valve flows of pn.mass_flow, integrated by RK45 at tight tolerance, piecewise over the
+    constant-voltage segments."""
+    prm = pn.load_params()
+    tube = pn.default_tube(0.0, "none")
+    sim = coupling.SptaSimulation(SUPPLY, spta=model, pneumatic_params=prm, tube=tube)
+    hist = sim.run(0.08, _square, lock_plate=True, record_every=10)
+    assert np.ptp(hist.x_m) == 0.0
+    eps = float(hist.eps[0])
+    table = model.params.pam.table
+    air, law = prm.air, prm.orifice
+    p_atm = air_p = air.p_atm_pa
+
+    def rhs(_t, y, u):
+        p = y[0]
+        a_in, a_ex = prm.areas.port(2, u)
+        leak = prm.areas.in_deadband(u)
+        m_in = pn.mass_flow(a_in, SUPPLY, p, air, law, leak) - pn.mass_flow(a_in, p, SUPPLY, air, law, leak)
+        m_ex = pn.mass_flow(a_ex, p, air_p, air, law, leak) - pn.mass_flow(a_ex, air_p, p, air, law, leak)
+        inflow = max(m_in, 0.0) + max(-m_ex, 0.0)
+        outflow = max(-m_in, 0.0) + max(m_ex, 0.0)
+        vol = float(table.volume(p, eps))
+        return [air.rt / vol * (prm.chamber.alpha_in * inflow - prm.chamber.alpha_out * outflow)]
+
+    p = [air_p]
+    t_ref = [0.0]
+    edges = np.arange(0.0, 0.08 + 1e-12, 0.02)
+    for k in range(len(edges) - 1):
+        u = _square(edges[k] + 1e-9)
+        sol = solve_ivp(rhs, (edges[k], edges[k + 1]), [p[-1]], args=(u,), method="RK45",
+                        rtol=1e-10, atol=1e-3, dense_output=True)
+        sel = (hist.time_s > edges[k] + 1e-12) & (hist.time_s <= edges[k + 1] + 1e-12)
+        ref = sol.sol(hist.time_s[sel])[0]
+        span = SUPPLY - p_atm
+        err = np.abs(hist.p_pa[sel] - ref) / span
+        # explicit Euler at dt = 1e-4 s against RK45: within 0.5 % of the supply gauge pressure
+        assert err.max() < 5e-3, (k, err.max())
+        p.append(float(sol.y[0, -1]))
+    # the run actually filled and exhausted
+    assert hist.p_pa.max() > p_atm + 0.5 * span
+    assert hist.p_pa[-1] < hist.p_pa.max() - 0.2 * span
+
+
+def test_reset_rerun_bit_identical(model):
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    con = ctl.DisplacementController(ctl.PIDParams(kp=300.0, ki=2000.0, kd=2.0, dt_s=1e-3),
+                                     ctl.SensorParams(filter_order=2, filter_cutoff_hz=50.0))
+
+    def go():
+        sim.reset()
+        con.reset()
+        return sim.run(0.04, controller=con, reference=lambda t: 0.002 * math.sin(2 * math.pi * 10 * t))
+
+    a, b = go(), go()
+    for name in ("p_pa", "x_m", "voltage_v", "pam_force_n", "mdot_valve_kg_s"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert np.ptp(a.x_m) > 1e-4  # it moved
+
+
+def test_callback_uninstalled_after_run(model):
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    assert mujoco.get_mjcb_control() is None
+    sim.run(0.002, lambda t: 4.8)
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_control_period_must_be_whole_steps(model):
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    with pytest.raises(ParameterError):
+        sim.run(0.01, lambda t: 4.8, control_dt_s=1.5e-4)
+
+
+def test_steady_strain_matches_static_equilibrium(model):
+    """Valve fully open at 90 psig: the dynamic run settles at spta.static_strain(supply)."""
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    hist = sim.steady_state(0.0, 0.15)
+    assert hist.p_pa[-1] == pytest.approx(SUPPLY, rel=1e-3)
+    assert hist.eps[-1] == pytest.approx(spta_mod.static_strain(SUPPLY, model.params), abs=2e-4)
+
+
+def test_halving_dt_changes_little(model):
+    """Sine at 14 Hz, full swing: peak-to-peak displacement and pressure with dt and dt/2."""
+    out = []
+    for dt in (1e-4, 5e-5):
+        sim = coupling.SptaSimulation(SUPPLY, spta=spta_mod.Spta(), physics_dt_s=dt)
+        h = sim.run(0.06, lambda t: 4.8 - 4.8 * math.sin(2 * math.pi * 14 * t),
+                    record_every=int(round(5e-4 / dt)))
+        sel = h.time_s > 0.01
+        out.append((np.ptp(h.displacement_m[sel]), np.ptp(h.p_pa[sel])))
+    assert out[1][0] == pytest.approx(out[0][0], rel=0.01)
+    assert out[1][1] == pytest.approx(out[0][1], rel=0.01)
+
+
+def _p_only(sim, x_ref, p_mid):
+    def simulate(kp):
+        sim.reset(p_mid)
+        con = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=1e-3))
+        h = sim.run(0.08, controller=con, reference=lambda t: x_ref, record_every=1)
+        return h.time_s, h.displacement_m
+    return simulate
+
+
+def test_ziegler_nichols_repeatable():
+    sim = coupling.SptaSimulation(SUPPLY, physics_dt_s=2e-4)
+    p_mid = psig_to_pa(45.0)
+    x_mid = spta_mod.static_equilibrium(p_mid, sim.spta.params) - sim.x_home_m
+    simulate = _p_only(sim, x_mid + 0.00127, p_mid)
+    a = ctl.ultimate_gain(simulate, 200.0, 800.0, rtol=0.25, discard_s=0.02)
+    b = ctl.ultimate_gain(simulate, 200.0, 800.0, rtol=0.25, discard_s=0.02)
+    assert a.ku == b.ku and a.tu_s == b.tu_s
+    assert 0.002 < a.tu_s < 0.1
+
+
+def test_pid_loop_stable_and_tracks_at_low_frequency(model):
+    """A moderate PID (well below the ultimate gain): bounded over a short sweep, gain near 0 dB
+    at 2 Hz and valve signals within 0-10 V."""
+    sim = coupling.SptaSimulation(SUPPLY, spta=model, physics_dt_s=2e-4)
+    p_mid = psig_to_pa(45.0)
+    x_mid = spta_mod.static_equilibrium(p_mid, model.params) - sim.x_home_m
+    pid = ctl.PIDParams(kp=400.0, ki=4000.0, kd=1.0, dt_s=1e-3, derivative_tau_s=1e-3)
+    for f in (2.0, 10.0):
+        sim.reset(p_mid)
+        con = ctl.DisplacementController(pid)
+        ref = lambda t, f=f: float(ctl.sine_reference(t, 0.00254, f, x_mid))
+        h = sim.run(0.05 + 1.0 / f, controller=con, reference=ref, record_every=5)
+        assert np.all(np.abs(h.displacement_m - x_mid) < 0.004)
+        g, _ = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, f, discard_s=0.05)
+        if f == 2.0:
+            assert abs(g) < 1.0, g
+        assert np.all((h.voltage_v >= 0.0) & (h.voltage_v <= 10.0))
+
+
+def test_noisy_valve_signal_no_warnings(model):
+    rng = np.random.default_rng(3)
+    noise = np.clip(4.8 + 3.0 * rng.standard_normal(400), 0.0, 10.0)
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    h = sim.run(0.2, lambda t: float(noise[min(int(t / 5e-4), 399)]), control_dt_s=5e-4, record_every=20)
+    assert np.all(np.isfinite(h.p_pa)) and np.all(np.isfinite(h.x_m))
+    for i in range(len(sim.data.warning)):
+        assert sim.data.warning[i].number == 0, mujoco.mjtWarning(i)
