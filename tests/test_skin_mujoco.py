@@ -1,0 +1,114 @@
+"""MuJoCo skin model: plate operator vs Kirchhoff, follower pressure, in-plane law, statics."""
+
+import dataclasses
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from pammorph_mj import skin_model as sm
+from pammorph_mj import skin_plate
+from pammorph_mj.experiments.skin_out_of_plane import plate_validation
+from pammorph_mj.skin import budget, load_skin
+
+SMALL = sm.MeshParams(chord_vertices=5, rows_between_ribs=1)
+
+
+def test_plate_validation_within_5pct_and_converged():
+    data = sm.load_model_data()
+    v = plate_validation(data.plate_validation.vertices)
+    assert abs(v["rel_error"]) < 0.05  # w = 0.00126 q a^4 / D
+    a, b = (plate_validation(n) for n in data.plate_validation.refine[-2:])
+    assert abs(b["w_centre_m"] / a["w_centre_m"] - 1) < 0.02
+    assert abs(b["rel_error"]) < abs(a["rel_error"]) < abs(v["rel_error"])  # converges from above
+
+
+def test_pressure_resultant_on_cylinder_patch():
+    # cylinder of radius R about the x axis, angle span +-phi, length L: projected area on z is
+    # L * 2 R sin(phi), true area L * 2 R phi
+    r, phi, length, p = 0.1, 0.8, 0.05, 1000.0
+    nx, ny = 6, 41
+    x = np.linspace(0, length, nx)
+    th = np.linspace(-phi, phi, ny)
+    X, T = np.meshgrid(x, th, indexing="xy")
+    pos = np.stack([X.ravel(), r * np.sin(T.ravel()), r * np.cos(T.ravel())], 1)
+    tris = skin_plate.grid_triangles(nx, ny)
+    f = skin_plate.pressure_vertex_forces(pos, tris, p)
+    area = skin_plate.triangle_areas(pos, tris).sum()
+    np.testing.assert_allclose(f.sum(0), [0, 0, -p * length * 2 * r * np.sin(phi)], atol=1e-9 * p)
+    # per-triangle |f| sums to p x area exactly; per-vertex sums to within chord-vs-arc error
+    np.testing.assert_allclose(p * area, p * length * 2 * r * phi, rtol=1e-3)
+    assert np.linalg.norm(f, axis=1).sum() == pytest.approx(p * area, rel=2e-3)
+
+
+def test_zero_pressure_zero_deflection_and_linear_in_load():
+    lay = sm.layout(load_skin("skin1"), 0.25, SMALL)
+    w0, r0, _ = sm.static_deflection(lay, 0.0)
+    assert np.all(w0 == 0) and np.all(r0 == 0)
+    w1, r1, _ = sm.static_deflection(lay, 100.0)
+    w2, r2, _ = sm.static_deflection(lay, 300.0)
+    np.testing.assert_allclose(r2, 3 * r1, rtol=1e-9)
+    assert r1[lay.n_ribs // 2] > 0
+
+
+def test_skin_mesh_convergence_two_finest_within_5pct():
+    skin = load_skin("skin1")
+    out = []
+    for m in (3, 5):
+        lay = sm.layout(skin, 1.0, sm.MeshParams(5, m))
+        w, r, _ = sm.static_deflection(lay, 9580.0)
+        out.append(sm.measures(lay, w, r))
+    assert abs(out[1][0] / out[0][0] - 1) < 0.05
+    assert abs(out[1][1] / out[0][1] - 1) < 0.05
+
+
+def test_stringer_beam_alone_matches_clamped_beam():
+    # with no FMC tension and a negligible FMC, the ribs follow q L^4 / (384 EI) (clamped-clamped)
+    skin = load_skin("skin1")
+    lay = sm.layout(skin, 0.0, SMALL)
+    ops = sm.out_of_plane_operators(lay)
+    nf = len(ops.free_vertices)
+    kb = ops.k_passive[nf:, nf:].toarray()
+    q = 1000.0 * skin.width_m  # N/m on the beam
+    nr = len(ops.interior_ribs)
+    f = np.zeros(2 * nr)
+    f[:nr] = q * lay.pitch
+    u = np.linalg.solve(kb - ops.k_passive[nf:, :nf].toarray() @ np.linalg.solve(
+        ops.k_passive[:nf, :nf].toarray(), ops.k_passive[:nf, nf:].toarray()), f)
+    ei = skin.stringer_count * sm.rod_bending_stiffness(135e9, skin.stringer_diameter_m)
+    length = skin.active_length_m
+    assert u[nr // 2] == pytest.approx(q * length ** 4 / (384 * ei), rel=0.1)
+
+
+@pytest.mark.parametrize("name", ["skin1", "skin2"])
+def test_in_plane_law_matches_budget(name):
+    skin = load_skin(name)
+    e, f = sm.simulate_in_plane(skin, n_samples=5)
+    b = budget.force_per_width(skin, e).force_per_width_n_per_m["total"]
+    assert e[-1] == pytest.approx(1.0, abs=0.01)
+    assert np.max(np.abs(f - b)) / np.max(np.abs(b)) < 0.05
+
+
+def test_models_compile_step_without_warnings_and_settle_to_static():
+    # skin2 (and the 9 x 3 experiment mesh) go unstable: see the report, open issue
+    lay = sm.layout(load_skin("skin1"), 0.25, sm.MeshParams(3, 1))
+    sim = sm.SkinSim.create(lay)
+    res = sim.settle(2000.0)
+    assert all(sim.data.warning[i].number == 0 for i in range(len(sim.data.warning)))
+    w, r, _ = sm.static_deflection(lay, 2000.0)
+    rib, rel = sm.measures(lay, w, r)
+    assert res["rib_deflection_m"][-1] == pytest.approx(rib, rel=0.02)
+    model = sm.build_spec(sm.layout(load_skin("skin1"), 0.0, SMALL), "in_plane").compile()
+    d = mujoco.MjData(model)
+    for _ in range(10):
+        mujoco.mj_step(model, d)
+    assert all(d.warning[i].number == 0 for i in range(len(d.warning)))
+
+
+def test_quick_experiment_writes_summary(tmp_path):
+    from pammorph_mj import cli
+    cli.main(["run", "skin-out-of-plane", "--quick", "--out", str(tmp_path)])
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert {"cases", "plate_validation_rel_error"} <= set(s)
+    assert set(s["cases"][0]) >= {"skin", "strain", "load_kpa", "rib_deflection_mm", "fmc_rel_deflection_mm"}
