@@ -1,0 +1,229 @@
+"""``spta-closed-loop``: displacement control of the SPTA (thesis §2.4-2.5, Fig. 34-47).
+
+1. Ziegler-Nichols on the simulated plant: a P-only loop stepped about mid-stroke, the ultimate
+   gain and period by :func:`pammorph_mj.control.ultimate_gain`, then the ZN PI and PID gains.
+2. Both controllers in the §2.5 experimental variant (ki / 4, low-pass Butterworth on the
+   sensor) track a 0.1 in peak-to-peak sine at each sweep frequency: gain and phase of the plate
+   displacement against the reference (Bode, Fig. 35/41), the frequencies where the lag reaches
+   45 deg and the gain leaves +-3 dB.
+3. Waveforms at a few frequencies (Fig. 36-39), the 4-blade rotor input (Fig. 40) and the PID
+   with a 2 Hz against a 50 Hz Butterworth (Fig. 46).
+
+Every run starts at rest at the static equilibrium of the mid-stroke operating point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from pammorph_mj import control as ctl
+from pammorph_mj import coupling, spta as spta_mod
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.units import in_to_m, m_to_in, psig_to_pa
+from pammorph_mj.validation import check_range
+
+CONTROLLERS = ("PI", "PID")
+
+
+def _check(params):
+    check_range("supply_psig", params["supply_psig"], 1.0, 120.0)
+    check_range("operating_fraction", params["operating_fraction"], 0.05, 0.95)
+    check_range("peak_to_peak_in", params["peak_to_peak_in"], 0.0, 0.3, lo_open=True)
+    check_range("sweep_freqs_hz", params["sweep_freqs_hz"], 0.01, 200.0)
+    check_range("waveform_freqs_hz", params["waveform_freqs_hz"], 0.01, 200.0)
+    check_range("fit_periods", params["fit_periods"], 1, 100)
+    check_range("settle_s", params["settle_s"], 0.0, 10.0)
+    check_range("integral_factor", params["integral_factor"], 0.0, 10.0)
+    check_range("zn_step_in", params["zn_step_in"], 0.0, 0.2, lo_open=True)
+
+
+class _Plant:
+    """The coupled simulation at the operating point: runs that start from the same state."""
+
+    def __init__(self, params):
+        self.sim = coupling.SptaSimulation(psig_to_pa(params["supply_psig"]),
+                                           physics_dt_s=params["physics_dt_s"])
+        sp = self.sim.spta
+        supply = self.sim.supply.pressure_pa
+        x_full = spta_mod.static_equilibrium(supply, sp.params) - self.sim.x_home_m
+        self.x_mid = params["operating_fraction"] * x_full
+        p_atm = self.sim.p_atm_pa
+        self.p_mid = brentq(lambda p: spta_mod.static_equilibrium(p, sp.params) - self.sim.x_home_m - self.x_mid,
+                            p_atm, supply, xtol=1e-6)
+        self.control_dt = float(params["control_dt_s"])
+        self.record_every = max(1, int(round(1.0 / (params["record_hz"] * self.sim.dt))))
+
+    def run(self, controller, reference, duration_s, record_every=None, **kw):
+        self.sim.reset(self.p_mid)
+        controller.reset(measurement_m=self.x_mid)
+        return self.sim.run(duration_s, controller=controller, reference=reference,
+                            record_every=record_every or self.record_every, **kw)
+
+
+def _controller(kind, gains, params, cutoff_hz=None):
+    pid = ctl.PIDParams.from_gains(gains, params["control_dt_s"], derivative_tau_s=params["derivative_tau_s"])
+    pid, sensor = ctl.experimental_variant(pid, cutoff_hz=cutoff_hz or params["filter_cutoff_hz"],
+                                           order=params["filter_order"],
+                                           integral_factor=params["integral_factor"])
+    return ctl.DisplacementController(pid, sensor)
+
+
+def run(params: dict, quick: bool = False) -> ExperimentResult:
+    _check(params)
+    plant = _Plant(params)
+    pp = in_to_m(params["peak_to_peak_in"])
+    x_mid = plant.x_mid
+
+    # 1. Ziegler-Nichols -------------------------------------------------------------------
+    step = in_to_m(params["zn_step_in"])
+
+    def simulate(kp):
+        con = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=params["control_dt_s"]))
+        h = plant.run(con, lambda t: x_mid + step, params["zn_duration_s"], record_every=1)
+        return h.time_s, h.displacement_m
+
+    ug = ctl.ultimate_gain(simulate, params["zn_kp_lo"], params["zn_kp_hi"], rtol=params["zn_rtol"],
+                           discard_s=params["zn_discard_s"])
+    gains = {k: ctl.ziegler_nichols(ug.ku, ug.tu_s, k) for k in CONTROLLERS}
+
+    # 2. sweep ----------------------------------------------------------------------------
+    histories = {}
+    bode = []
+    for f in params["sweep_freqs_hz"]:
+        n_fit = 1 if f < 1.0 else int(params["fit_periods"])
+        duration = params["settle_s"] + n_fit / f
+        for kind in CONTROLLERS:
+            con = _controller(kind, gains[kind], params)
+            ref = lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t)
+            h = plant.run(con, ref, duration)
+            g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, f, discard_s=params["settle_s"])
+            bode.append({"controller": kind, "freq_hz": float(f), "gain_db": g, "phase_deg": ph})
+            histories[(kind, float(f))] = h
+    per = {}
+    for kind in CONTROLLERS:
+        rows = [b for b in bode if b["controller"] == kind]
+        fr = np.array([b["freq_hz"] for b in rows])
+        per[kind] = {"f_phase45_hz": ctl.f_phase45_hz(fr, [b["phase_deg"] for b in rows]),
+                     "f_gain3db_hz": ctl.f_gain3db_hz(fr, [b["gain_db"] for b in rows]),
+                     "max_gain_db": float(max(b["gain_db"] for b in rows))}
+
+    tables = [Table("bode_" + kind.lower(), {
+        "freq_hz": np.array([b["freq_hz"] for b in bode if b["controller"] == kind]),
+        "gain_db": np.array([b["gain_db"] for b in bode if b["controller"] == kind]),
+        "phase_deg": np.array([b["phase_deg"] for b in bode if b["controller"] == kind])}) for kind in CONTROLLERS]
+    figures = [Figure("bode", "Closed-loop displacement response, 0.1 in p-p (thesis Fig. 35, 41)", (
+        Panel("magnitude", "frequency (Hz)", "gain (dB)",
+              tuple(Line("bode_" + k.lower(), "freq_hz", "gain_db", label=k) for k in CONTROLLERS), logx=True),
+        Panel("phase", "frequency (Hz)", "phase (deg)",
+              tuple(Line("bode_" + k.lower(), "freq_hz", "phase_deg", label=k) for k in CONTROLLERS), logx=True)))]
+
+    # 3. waveforms (Fig. 36-39), with a 3-D scene for one of them ---------------------------
+    scene_frames = []
+    sp = plant.sim.spta
+    wave_panels = []
+    for f in params["waveform_freqs_hz"]:
+        cols = {}
+        for kind in CONTROLLERS:
+            h = histories.get((kind, float(f)))
+            record_scene = kind == "PID" and float(f) == float(params["scene_freq_hz"])
+            if h is None or record_scene:
+                con = _controller(kind, gains[kind], params)
+                ref = lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t)
+                kw = {}
+                if record_scene:
+                    every = max(1, int(round(1.0 / (params["scene_frame_hz"] * plant.sim.dt))))
+                    kw = {"on_sample": lambda s: scene_frames.append(spta_mod.scene_frame(sp, s.data)),
+                          "sample_every": every}
+                h = plant.run(con, ref, params["settle_s"] + max(2, params["fit_periods"]) / f, **kw)
+            cols.setdefault("time_s", h.time_s)
+            cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
+            cols[f"{kind.lower()}_in"] = m_to_in(h.displacement_m - x_mid)
+            cols[f"{kind.lower()}_voltage_v"] = h.voltage_v
+            cols[f"{kind.lower()}_p_gauge_kpa"] = (h.p_pa - plant.sim.p_atm_pa) / 1e3
+        n = min(len(c) for c in cols.values())
+        name = f"waveform_{f:g}hz"
+        tables.append(Table(name, {k: v[:n] for k, v in cols.items()}))
+        wave_panels.append(Panel(f"{f:g} Hz", "time (s)", "displacement about mid-stroke (in)",
+                                 (Line(name, "time_s", "reference_in", label="reference", style="k--"),
+                                  Line(name, "time_s", "pi_in", label="PI"),
+                                  Line(name, "time_s", "pid_in", label="PID"))))
+    figures.append(Figure("waveforms", "PI vs PID tracking a 0.1 in p-p sine (thesis Fig. 36-39)",
+                          tuple(wave_panels), ncols=min(2, len(wave_panels))))
+
+    # 4. rotor input (Fig. 40) -------------------------------------------------------------
+    f0 = float(params["rotor_fundamental_hz"])
+    rotor = {}
+    cols = {}
+    for kind in CONTROLLERS:
+        con = _controller(kind, gains[kind], params)
+        ref = lambda t: float(ctl.rotor_reference(t, pp, f0, x_mid))
+        h = plant.run(con, ref, params["settle_s"] + params["rotor_periods"] / f0)
+        sel = h.time_s >= params["settle_s"]
+        rotor[kind] = float(m_to_in(np.sqrt(np.mean((h.displacement_m[sel] - h.reference_m[sel]) ** 2))))
+        cols.setdefault("time_s", h.time_s)
+        cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
+        cols[f"{kind.lower()}_in"] = m_to_in(h.displacement_m - x_mid)
+    tables.append(Table("rotor", cols))
+    figures.append(Figure("rotor", f"4-blade rotor input, {f0:g} Hz + 3/4/5 harmonics (thesis Fig. 40)", (
+        Panel("rotor", "time (s)", "displacement about mid-stroke (in)",
+              (Line("rotor", "time_s", "reference_in", label="reference", style="k--"),
+               Line("rotor", "time_s", "pi_in", label="PI"), Line("rotor", "time_s", "pid_in", label="PID"))),)))
+
+    # 5. Butterworth 2 Hz vs 50 Hz (Fig. 46) -----------------------------------------------
+    fb = float(params["butterworth_freq_hz"])
+    cols = {}
+    butter = {}
+    for cut in params["butterworth_cutoffs_hz"]:
+        h = histories.get(("PID", fb)) if float(cut) == float(params["filter_cutoff_hz"]) else None
+        if h is None:
+            con = _controller("PID", gains["PID"], params, cutoff_hz=cut)
+            ref = lambda t: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * fb * t)
+            h = plant.run(con, ref, params["settle_s"] + max(1, params["fit_periods"]) / fb)
+        g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, fb, discard_s=params["settle_s"])
+        butter[f"{cut:g}hz"] = {"gain_db": g, "phase_deg": ph}
+        cols.setdefault("time_s", h.time_s)
+        cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
+        cols[f"pid_{cut:g}hz_in"] = m_to_in(h.displacement_m - x_mid)
+    n = min(len(c) for c in cols.values())
+    tables.append(Table("butterworth", {k: v[:n] for k, v in cols.items()}))
+    figures.append(Figure("butterworth", f"PID with a 2 Hz vs 50 Hz sensor Butterworth, {fb:g} Hz (thesis Fig. 46)", (
+        Panel("butterworth", "time (s)", "displacement about mid-stroke (in)",
+              (Line("butterworth", "time_s", "reference_in", label="reference", style="k--"),)
+              + tuple(Line("butterworth", "time_s", f"pid_{c:g}hz_in", label=f"{c:g} Hz")
+                      for c in params["butterworth_cutoffs_hz"])),)))
+
+    steady = {}
+    try:
+        from pammorph_mj.experiments.spta_open_loop import steady_strain
+        steady = steady_strain(params["supply_psig"], params["physics_dt_s"], 0.12 if quick else 0.3)
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        steady = {"simulated": math.nan, "error": str(exc)}
+
+    summary = {
+        "steady_strain_90psig": steady["simulated"],
+        "steady_90psig": steady,
+        "operating_point": {"displacement_in": m_to_in(x_mid), "p_gauge_kpa": (plant.p_mid - plant.sim.p_atm_pa) / 1e3},
+        "zn": {"ku": ug.ku, "tu_s": ug.tu_s, "growth_at_ku": ug.growth_per_period, "iterations": ug.iterations,
+               "kp": gains["PID"].kp, "ki": gains["PID"].ki, "kd": gains["PID"].kd,
+               "units": "V/m, V/(m s), V s/m; kp/ki/kd are the ZN PID gains before the experimental variant",
+               "PI": vars(gains["PI"]), "PID": vars(gains["PID"])},
+        "controllers_used": {k: {"kp": gains[k].kp, "ki": gains[k].ki * params["integral_factor"], "kd": gains[k].kd,
+                                 "filter_cutoff_hz": params["filter_cutoff_hz"], "filter_order": params["filter_order"]}
+                             for k in CONTROLLERS},
+        "bode": bode,
+        **per,
+        "rotor_tracking_rms_in": rotor["PID"],
+        "rotor_tracking_rms_in_by_controller": rotor,
+        "butterworth": butter,
+        "physics_dt_s": plant.sim.dt, "control_dt_s": params["control_dt_s"],
+        "quick": quick,
+    }
+    notes = [
+        "Displacement is measured from rest (PAM at atmospheric pressure); references oscillate about mid-stroke.",
+        "Gains are in V per metre of displacement; the thesis reports none, so only the frequency figures compare.",
+    ]
+    return ExperimentResult("spta-closed-loop", tables, figures, summary,
+                            scene=spta_mod.scene(sp, scene_frames) if scene_frames else None, notes=notes)
