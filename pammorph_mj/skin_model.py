@@ -445,6 +445,8 @@ def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | No
         t.wrap_site(f"rib_{k + 1}_site")
     if mode == "in_plane":
         kp = data.in_plane.actuator_kp_over_chain * chain_k
+        # explicit tendon springs: half the stability limit of the stiffest rib
+        spec.option.timestep = 0.5 * 2.0 / (2.0 * math.sqrt((kt + kp) / rib_mass))
         spec.add_actuator(name="grip", target=f"rib_{lay.n_ribs - 1}_y", trntype=mujoco.mjtTrn.mjTRN_JOINT,
                           gainprm=[kp] + [0] * 9, biasprm=[0, -kp, 0] + [0] * 7,
                           biastype=mujoco.mjtBias.mjBIAS_AFFINE, ctrlrange=[-1, 1], ctrllimited=False)
