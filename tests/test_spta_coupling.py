@@ -145,15 +145,17 @@ def test_ziegler_nichols_repeatable():
 
 
 def test_pid_loop_stable_and_tracks_at_low_frequency(model):
-    """A moderate PID (well below the ultimate gain): bounded over a short sweep, gain near 0 dB
-    at 2 Hz and valve signals within 0-10 V."""
+    """The experimental-variant PID of the ZN tuning (kp = 0.6 ku with ku ~ 1150 V/m, ki / 4, 50 Hz
+    Butterworth): bounded over a short sweep, gain within 1 dB at 2 Hz, valve signals in 0-10 V."""
     sim = coupling.SptaSimulation(SUPPLY, spta=model, physics_dt_s=2e-4)
     p_mid = psig_to_pa(45.0)
     x_mid = spta_mod.static_equilibrium(p_mid, model.params) - sim.x_home_m
-    pid = ctl.PIDParams(kp=400.0, ki=4000.0, kd=1.0, dt_s=1e-3, derivative_tau_s=1e-3)
+    pid = ctl.PIDParams(kp=700.0, ki=33000.0, kd=0.9, dt_s=1e-3)
+    sensor = ctl.SensorParams(filter_order=2, filter_cutoff_hz=50.0)
     for f in (2.0, 10.0):
         sim.reset(p_mid)
-        con = ctl.DisplacementController(pid)
+        con = ctl.DisplacementController(pid, sensor)
+        con.reset(measurement_m=x_mid)
         ref = lambda t, f=f: float(ctl.sine_reference(t, 0.00254, f, x_mid))
         h = sim.run(0.05 + 1.0 / f, controller=con, reference=ref, record_every=5)
         assert np.all(np.abs(h.displacement_m - x_mid) < 0.004)
