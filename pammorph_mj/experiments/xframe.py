@@ -379,6 +379,15 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                         float(params["sweep_sample_hz"]))
     for name, count in fe["warnings"].items():
         warn[name] = warn.get(name, 0) + count
+    # Fig. 50 design check: the cell skin's required force (skin budget, pammorph_mj.skin) against
+    # the x-frame's available force, both at the same fraction of their 100 % extension
+    from pammorph_mj.skin import budget as skin_budget, load_skin
+    cell = load_skin("cell_skin")
+    ext_frac = fc["displacement_m"] / g.active_length_start_m
+    required = skin_budget.required_force_n(cell, ext_frac * cell.active_length_m)
+    x_max_cell = curve_intersection(fc["displacement_m"], fc["output_force_n"], required)
+    available_100 = float(np.interp(1.0, ext_frac, fc["output_force_n"]))
+    required_100 = float(skin_budget.required_force_n(cell, cell.active_length_m)[0])
     tables += [
         Table("force_curve", {
             "displacement_in": in_(fc["displacement_m"]),
@@ -387,6 +396,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             "output_force_n": fc["output_force_n"],
             "output_force_eq1_n": fc["output_force_eq1_n"],
             "skin_force_n": skin,
+            "cell_skin_required_n": required,
         }),
         Table("free_extension", {
             "time_s": fe["time_s"],
@@ -400,7 +410,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         Panel("force vs extension", "extension (% of L_y0)", "F_y (N)", (
             Line("force_curve", "extension_pct", "output_force_n", "MuJoCo, PAM table", "o-"),
             Line("force_curve", "extension_pct", "output_force_eq1_n", "Eq. 1 x PAM table"),
-            Line("force_curve", "extension_pct", "skin_force_n", "linear skin (design)", "--"))),
+            Line("force_curve", "extension_pct", "skin_force_n", "linear skin (design)", "--"),
+            Line("force_curve", "extension_pct", "cell_skin_required_n", "cell skin budget (Fig. 50)", ":"))),
         Panel("free extension against the skin", "time (s)", "displacement (in)", (
             Line("free_extension", "time_s", "displacement_in"),)),
     )))
@@ -417,6 +428,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "max_extension_90psig": fe["extension_m"] / g.active_length_start_m,
         "max_extension_curve_90psig": x_max_curve / g.active_length_start_m,
         "skin_stiffness_n_m": k_skin,
+        "fig50_available_force_at_100pct_n": available_100,
+        "fig50_required_force_at_100pct_n": required_100,
+        "fig50_force_margin_at_100pct": available_100 / required_100,
+        "max_extension_vs_cell_skin_90psig": x_max_cell / g.active_length_start_m,
         "mujoco_warnings": warn,
     })
     notes.append("Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.pam (ideal-geometry "
