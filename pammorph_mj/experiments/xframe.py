@@ -177,17 +177,19 @@ def zero_force_displacement(params: xframe.XFrameParams, eps_zero: float) -> flo
 
 
 def force_curve(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_points: int,
-                settle_s: float) -> dict:
+                settle_s: float, displacements_m=None) -> dict:
     """MTS test: cap held at ``n_points`` displacements in [0, max], PAM pull F(eps) of its length.
 
     The PAM pull follows the tendon length of the held configuration (two passes, the
     second at the settled length). Returns columns (n_points,), plus the Eq. 1 prediction
     ``output_force_eq1_n`` = n F(eps) (L_ap/(L/2)) tan(theta) at the simulated angle.
     """
-    xf.reset()
+    if displacements_m is None:
+        xf.reset()
+        displacements_m = np.linspace(0.0, max_displacement_m, n_points)
     p = xf.params
     rows = []
-    for x in np.linspace(0.0, max_displacement_m, n_points):
+    for x in displacements_m:
         g = p.geometry
         theta = xframe.angle_from_active_length(g.active_length_start_m + x, g.leg_length_m)
         la = float(xframe.actuator_length(theta, g.attach_distance_m))
@@ -203,6 +205,28 @@ def force_curve(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_p
     names = ("displacement_m", "leg_angle_rad", "pam_contraction", "pam_tension_n", "output_force_n",
              "output_force_eq1_n", "max_pin_gap_m")
     return dict(zip(names, np.array(rows).T))
+
+
+def mts_cycles(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_points: int, settle_s: float,
+               cycles: int) -> dict:
+    """The MTS protocol of §1.3.3: extend from zero until the force vanishes and return, ``cycles``
+    times without resetting the model; the curve is the average over every pass at each point.
+
+    Returns the averaged columns (as :func:`force_curve`) plus ``hysteresis_n``, the largest
+    difference between any two passes at one displacement.
+    """
+    xf.reset()
+    grid = np.linspace(0.0, max_displacement_m, n_points)
+    passes = []
+    for _ in range(cycles):
+        out = force_curve(xf, pull, max_displacement_m, n_points, settle_s, displacements_m=grid)
+        back = force_curve(xf, pull, max_displacement_m, n_points, settle_s, displacements_m=grid[::-1])
+        passes += [out, {k: v[::-1] for k, v in back.items()}]
+    mean = {k: np.mean([ps[k] for ps in passes], axis=0) for k in passes[0]}
+    forces = np.array([ps["output_force_n"] for ps in passes])
+    mean["hysteresis_n"] = float(np.max(forces.max(axis=0) - forces.min(axis=0)))
+    mean["max_pin_gap_m"] = np.max([ps["max_pin_gap_m"] for ps in passes], axis=0)
+    return mean
 
 
 def free_extension(params: xframe.XFrameParams, pull: PamPull, skin_stiffness_n_m: float,
@@ -369,7 +393,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     pressure_pa = units.psig_to_pa(float(params["pressure_psig"]))
     pull, eps_free = pam_pull_at(pressure_pa)
     x_zero = zero_force_displacement(p, eps_free)
-    fc = force_curve(xf, pull, x_zero, int(params["force_curve_points"]), float(params["settle_s"]))
+    fc = mts_cycles(xf, pull, x_zero, int(params["force_curve_points"]), float(params["settle_s"]),
+                    int(params["mts_cycles"]))
     for name, count in xf.warnings().items():
         warn[name] = warn.get(name, 0) + count
     k_skin = float(params["skin_force_full_n"]) / g.travel_m
@@ -418,6 +443,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     i_fc = np.linspace(0, len(fc["displacement_m"]) - 1, min(21, len(fc["displacement_m"]))).round().astype(int)
     summary.update({
         "blocked_force_n": float(fc["output_force_n"][0]),
+        "mts_cycles": int(params["mts_cycles"]),
+        "force_curve_hysteresis_n": fc["hysteresis_n"],
         "force_curve": {"displacement_in": in_(fc["displacement_m"][i_fc]),
                         "force_n": fc["output_force_n"][i_fc]},
         # largest |MuJoCo - Eq. 1 x table| over the curve, relative to the blocked force
