@@ -173,3 +173,17 @@ def test_noisy_valve_signal_no_warnings(model):
     assert np.all(np.isfinite(h.p_pa)) and np.all(np.isfinite(h.x_m))
     for i in range(len(sim.data.warning)):
         assert sim.data.warning[i].number == 0, mujoco.mjtWarning(i)
+
+
+def test_state_outside_pam_table_raises_diverged_with_partial(model):
+    """A pressure beyond the PAM table (here forced) stops the run with SimulationDiverged,
+    carrying the time, the state and the history recorded so far; the callback is removed."""
+    from pammorph_mj.errors import SimulationDiverged
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    sim.run(0.001, lambda t: 4.8)
+    sim.line.p[:] = 2.0e6
+    with pytest.raises(SimulationDiverged) as info:
+        sim.run(0.01, lambda t: 4.8)
+    assert info.value.state["p_pa"] == 2.0e6
+    assert info.value.partial is not None and len(info.value.partial.time_s) >= 1
+    assert mujoco.get_mjcb_control() is None
