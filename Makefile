@@ -21,5 +21,9 @@ test: $(STAMP)
 bench: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/python -m bench.run
 
+# regenerates the golden extension-vs-pressure curves under tests/golden/
+golden: $(STAMP)
+	MUJOCO_GL=disable $(BIN)/python -m pammorph_mj.golden
+
 clean:
 	rm -rf $(VENV) runs
