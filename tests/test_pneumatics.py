@@ -289,3 +289,25 @@ def test_scalar_fast_path_equals_batch_path(loss, law):
     two = simulate_vessel(prm, [tube, tube], pn.Supply(P90), V15, lambda t: np.full(2, sig(t)), 0.15, 5e-5, 2)
     np.testing.assert_allclose(one.p_pa[:, 0], two.p_pa[:, 0], rtol=1e-10)
     np.testing.assert_allclose(one.mdot_valve_kg_s[:, 0], two.mdot_valve_kg_s[:, 0], rtol=1e-8, atol=1e-12)
+
+
+def test_finite_plenum_sags_during_a_fill_and_recovers():
+    dt = 5e-5
+    plenum = pn.Supply(P90, kind="plenum", line_pressure_pa=psig_to_pa(120.0))
+    sig = lambda t: 0.0 if t < 0.15 else 4.8
+    ideal = simulate_vessel(PRM, pn.default_tube(in_to_m(4)), pn.Supply(P90), V15, sig, 0.6, dt, 1)
+    line = pn.PneumaticLine(PRM, pn.default_tube(in_to_m(4)), plenum, dt)
+    line.reset(volume0_m3=V15)
+    p_supply, p_vessel = [], []
+    for i in range(int(round(0.6 / dt))):
+        line.step(sig(i * dt), V15)
+        p_supply.append(float(line.p_supply[0]))
+        p_vessel.append(float(line.p[0]))
+    p_supply, p_vessel = np.array(p_supply), np.array(p_vessel)
+    # the fill's draw pulls the 130 in^3 plenum below its set point ...
+    assert p_supply.min() < P90 - 5e3
+    # ... so the vessel fills more slowly than from an ideal source ...
+    i20 = int(round(0.02 / dt)) - 1
+    assert p_vessel[i20] < ideal.p_pa[i20, 0]
+    # ... and with the valve closed the regulator brings the plenum back to within its droop
+    assert abs(p_supply[-1] - P90) < plenum.regulator_droop_pa

@@ -154,6 +154,8 @@ class PneumaticLine:
         self.turb_out = np.array([t.exhaust_regime == "turbulent" for t in tubes])
         self.delay_steps = DelayLine.steps_for([t.delay_s(air) for t in tubes], self.dt)
         self.plenum = np.array([s.kind == "plenum" for s in supplies])
+        if self.plenum.any() and any(s != supplies[0] for s in supplies):
+            raise ParameterError("supplies: a batch with a plenum supply needs one Supply shared by all elements")
         self.p_set = np.array([s.pressure_pa for s in supplies])
         self.delay_in = DelayLine(self.delay_steps, self.n)
         self.delay_ex = DelayLine(self.delay_steps, self.n)
