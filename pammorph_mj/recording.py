@@ -77,7 +77,10 @@ def write_png(result: ExperimentResult, fig: Figure, path: Path) -> Path:
         ax.set_xlabel(panel.xlabel)
         ax.set_ylabel(panel.ylabel)
         if panel.logx:
+            from matplotlib.ticker import NullFormatter, ScalarFormatter
             ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
         ax.grid(True, alpha=0.3)
         if len(panel.lines) > 1:
             ax.legend(fontsize=7)
