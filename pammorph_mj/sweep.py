@@ -292,8 +292,13 @@ def _execute(todo: list[tuple[str, dict]], experiment_id: str, quick: bool, exec
                 on_done(pid, data)
         return
     if executor == "process":
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # forkserver, not fork: the parent may hold threads (a dask client, BLAS, MuJoCo pools)
+        # that a forked child would inherit in an unknown state.
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             futures = {pool.submit(_run_point, experiment_id, quick, ov): pid for pid, ov in todo}
             try:
                 for fut in as_completed(futures):
@@ -406,6 +411,8 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
       scheduler: for "dask": an address ``tcp://HOST:PORT``, a ``distributed.Client`` or a
         cluster object with ``scheduler_address``.
       metrics: dotted summary paths to keep (see :func:`select_metrics`); default all scalars.
+        They are applied to the stored summaries after the points ran, so a misspelt metric
+        costs no recomputation: fix it and re-run.
       progress: show a tqdm bar on stderr.
 
     Returns:
