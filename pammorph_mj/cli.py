@@ -2,7 +2,8 @@
 
     pammorph list
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...]
-    pammorph run all [--quick]
+    pammorph run all [--quick]            (then writes runs/index.md)
+    pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
 
 Every expected error (unknown id, bad option, parameter out of range) is one line on stderr
 and exit status 2.
@@ -40,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--spawn", action="store_true", help="open the rerun viewer as well")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override one parameter of the definition (TOML value syntax)")
+    from pammorph_mj import sweep
+    sweep.add_sweep_parser(sub)
     return p
 
 
@@ -83,10 +86,16 @@ def main(argv=None) -> int:
             for exp in experiments.catalogue().values():
                 print(f"{exp.id:20s} {exp.thesis:24s} {exp.title}")
             return 0
+        if args.command == "sweep":
+            from pammorph_mj import sweep
+            return sweep.main_sweep(args)
         if args.id == "all":
+            from pammorph_mj import report
             base = args.out or Path("runs")
+            t0 = time.perf_counter()
             for exp in experiments.catalogue().values():
                 _run_one(exp, args, base / exp.id)
+            print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(base)}")
             return 0
         exp = experiments.get(args.id)
         _run_one(exp, args, args.out or Path("runs") / exp.id)
