@@ -74,6 +74,18 @@ class FixtureParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class StringerParams:
+    """The model's spanwise stringers (replace the skins.toml values, which are uncalibrated)."""
+
+    diameter_mm: float
+    count: int
+
+    def __post_init__(self):
+        check_range("diameter_mm", self.diameter_mm, 0.0, 20.0, lo_open=True)
+        check_range("count", self.count, 1, 1000)
+
+
+@dataclasses.dataclass(frozen=True)
 class MassParams:
     fmc_matrix_density_kg_m3: float
     veroblue_density_kg_m3: float
@@ -118,6 +130,7 @@ class PlateValidationParams:
 class ModelData:
     mesh: MeshParams
     fixture: FixtureParams
+    stringers: StringerParams
     mass: MassParams
     dynamic: DynamicParams
     in_plane: InPlaneParams
@@ -134,6 +147,7 @@ def load_model_data() -> ModelData:
     return ModelData(
         mesh=build(MeshParams, raw["mesh"], "mujoco.toml [mesh]"),
         fixture=build(FixtureParams, raw["fixture"], "mujoco.toml [fixture]"),
+        stringers=build(StringerParams, raw["stringers"], "mujoco.toml [stringers]"),
         mass=build(MassParams, raw["mass"], "mujoco.toml [mass]"),
         dynamic=build(DynamicParams, raw["dynamic"], "mujoco.toml [dynamic]"),
         in_plane=build(InPlaneParams, raw["in_plane"], "mujoco.toml [in_plane]"),
@@ -208,8 +222,22 @@ class SkinLayout:
         return np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
 
 
-def layout(skin: Skin, strain: float, mesh: MeshParams) -> SkinLayout:
+def with_model_stringers(skin: Skin, stringers: StringerParams | None = None) -> Skin:
+    """The skin with the model's (calibrated) stringers of ``mujoco.toml [stringers]``."""
+    st = stringers or load_model_data().stringers
+    return dataclasses.replace(skin, stringer_diameter_m=st.diameter_mm * MM, stringer_count=st.count)
+
+
+def layout(skin: Skin, strain: float, mesh: MeshParams, calibrated_stringers: bool = True) -> SkinLayout:
+    """Vertex grid of ``skin`` at ``strain``.
+
+    Args:
+      calibrated_stringers: replace the skin's stringers by ``mujoco.toml [stringers]`` (the
+        calibrated model); False keeps the skins.toml values (the uncalibrated model).
+    """
     check_range("strain", strain, 0.0, 2.0)
+    if calibrated_stringers:
+        skin = with_model_stringers(skin)
     pitch = skin.rest_pitch_m * (1.0 + strain)
     return SkinLayout(skin, float(strain), mesh.chord_vertices, mesh.rows_between_ribs, skin.n_ribs, pitch,
                       skin.width_m / (mesh.chord_vertices - 1), pitch / (mesh.rows_between_ribs + 1))
@@ -502,6 +530,22 @@ def vertex_forces_to_xfrc(model, data, forces, vert_body, vert_xpos):
     data.xfrc_applied[:] = xfrc
 
 
+def _joint_mass_matrix(model: mujoco.MjModel, joint_names) -> np.ndarray:
+    """MuJoCo's joint-space inertia (``mj_fullM`` at qpos0) restricted to the named 1-dof joints."""
+    d = mujoco.MjData(model)
+    mujoco.mj_forward(model, d)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, d, full)
+    dofs = np.array([model.jnt_dofadr[model.joint(n).id] for n in joint_names])
+    return full[np.ix_(dofs, dofs)]
+
+
+def _lowest_omega(k, m) -> float:
+    """Lowest circular frequency of K u = omega^2 M u [rad/s] (shift-invert about 0)."""
+    lam = spl.eigsh(k, k=1, M=sp.csc_matrix(m), sigma=0, which="LM", return_eigenvectors=False)
+    return math.sqrt(float(lam[0]))
+
+
 @dataclasses.dataclass
 class SkinSim:
     """The out-of-plane skin model in MuJoCo with our plate, stringer and pressure forces.
@@ -525,45 +569,53 @@ class SkinSim:
 
     @classmethod
     def create(cls, lay: SkinLayout, data: ModelData | None = None) -> "SkinSim":
+        """Compile the out-of-plane model with a stable step and critical damping of its lowest mode.
+
+        The plate, stringer and tendon forces are explicit (Euler integrates only the joint
+        damping implicitly), so the step must satisfy dt < 2 / omega_max of the generalised
+        eigenproblem K u = omega^2 M u with K the assembled stiffness (ours plus the tendons')
+        and M MuJoCo's own joint-space inertia (``mj_fullM``, armature included). Both extremes
+        are computed from those matrices (``eigsh``), not estimated.
+
+        Dynamic relaxation (``relaxation_frequency_ratio`` > 0): armature is added to the dofs
+        whose Gershgorin frequency exceeds ratio x the lowest mode. It is set in the MjSpec and
+        the model recompiled: the FMC vertex bodies are "simple" bodies whose inertia MuJoCo
+        computes once at compile time, so changing ``model.dof_armature`` afterwards is silently
+        ignored for them (the cause of the earlier NaN runs: the step was sized for an armature
+        the vertices never had).
+        """
         data = data or load_model_data()
+        dyn = data.dynamic
         spec = build_spec(lay, "out_of_plane", data)
-        model = spec.compile()
-        ops = out_of_plane_operators(lay, "clamped")
+        ops = out_of_plane_operators(lay, data.fixture.stringer_ends)
         names = [f"v_{v % lay.nx}_{v // lay.nx}_z" for v in ops.free_vertices]
         names += [f"rib_{k}_z" for k in ops.interior_ribs] + [f"rib_{k}_rx" for k in ops.interior_ribs]
+        k = (ops.k_passive + ops.k_chain).tocsc()
+        mass = np.diag(_joint_mass_matrix(spec.compile(), names))
+        gersh = abs(k).sum(axis=1).A1
+        arm = np.zeros(len(names))
+        if dyn.relaxation_frequency_ratio > 0:
+            cap = (dyn.relaxation_frequency_ratio * _lowest_omega(k, sp.diags(mass))) ** 2
+            arm = np.maximum(0.0, gersh / cap - mass)
+        omega_lowest = _lowest_omega(k, sp.diags(mass + arm))
+        damping = 2.0 * dyn.damping_ratio_lowest_mode * omega_lowest * (mass + arm)
+        for name, a, c in zip(names, arm, damping):
+            j = spec.joint(name)
+            j.armature = float(a)
+            j.damping = [float(c), 0.0, 0.0]
+        model = spec.compile()
+        m_full = _joint_mass_matrix(model, names)
+        if not np.allclose(np.diag(m_full), mass + arm, rtol=1e-9):
+            raise ParameterError("MuJoCo's inertia does not include the relaxation armature")
+        m_sp = sp.csc_matrix(m_full)
+        omega_lowest = _lowest_omega(k, m_sp)
+        lam_max = spl.eigsh(k, k=1, M=m_sp, which="LA", return_eigenvectors=False, tol=1e-6)
+        omega_max = math.sqrt(float(lam_max[0]))
+        model.opt.timestep = dyn.courant * 2.0 / omega_max
+        model_data = mujoco.MjData(model)
         jids = np.array([model.joint(n).id for n in names])
         q_index, dof_index = model.jnt_qposadr[jids], model.jnt_dofadr[jids]
-        d = mujoco.MjData(model)
-        mujoco.mj_forward(model, d)
-        full_m = np.zeros((model.nv, model.nv))
-        mujoco.mj_fullM(model, d, full_m)
-        mass = np.diag(full_m)[dof_index]
-        k = (ops.k_passive + ops.k_chain).tocsc()
-        gersh = abs(k).sum(axis=1).A1
-        dyn = data.dynamic
-
-        def lowest(mass_):
-            lam = spl.eigsh(k, k=1, M=sp.diags(mass_).tocsc(), sigma=0, which="LM", return_eigenvectors=False)
-            return math.sqrt(float(lam[0]))
-
-        if dyn.relaxation_frequency_ratio > 0:
-            # dynamic relaxation: armature (numerical inertia) caps each dof's Gershgorin frequency
-            # at ratio x the lowest mode, so the run settles in few steps; statics unchanged
-            for _ in range(2):
-                cap = (dyn.relaxation_frequency_ratio * lowest(mass)) ** 2
-                extra = np.maximum(0.0, gersh / cap - mass)
-                arm = np.array(model.dof_armature)
-                arm[dof_index] += extra
-                model.dof_armature[:] = arm
-                mass = mass + extra
-        omega_max = math.sqrt(float(np.max(gersh / mass)))
-        omega_lowest = lowest(mass)
-        model.opt.timestep = dyn.courant * 2.0 / omega_max
-        damp = np.array(model.dof_damping)
-        damp[dof_index] = 2.0 * dyn.damping_ratio_lowest_mode * omega_lowest * mass
-        model.dof_damping[:] = damp
-        d = mujoco.MjData(model)
-        return cls(lay, model, d, ops, q_index, dof_index, skin_plate.grid_triangles(lay.nx, lay.ny),
+        return cls(lay, model, model_data, ops, q_index, dof_index, skin_plate.grid_triangles(lay.nx, lay.ny),
                    omega_lowest, omega_max)
 
     def vertex_positions(self) -> np.ndarray:

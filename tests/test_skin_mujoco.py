@@ -76,7 +76,7 @@ def test_stringer_beam_alone_matches_clamped_beam():
     f[:nr] = q * lay.pitch
     u = np.linalg.solve(kb - ops.k_passive[nf:, :nf].toarray() @ np.linalg.solve(
         ops.k_passive[:nf, :nf].toarray(), ops.k_passive[:nf, nf:].toarray()), f)
-    ei = skin.stringer_count * sm.rod_bending_stiffness(135e9, skin.stringer_diameter_m)
+    ei = lay.skin.stringer_count * sm.rod_bending_stiffness(135e9, lay.skin.stringer_diameter_m)
     length = skin.active_length_m
     assert u[nr // 2] == pytest.approx(q * length ** 4 / (384 * ei), rel=0.1)
 
@@ -90,15 +90,42 @@ def test_in_plane_law_matches_budget(name):
     assert np.max(np.abs(f - b)) / np.max(np.abs(b)) < 0.05
 
 
-def test_models_compile_step_without_warnings_and_settle_to_static():
-    # skin2 (and the 9 x 3 experiment mesh) go unstable: see the report, open issue
-    lay = sm.layout(load_skin("skin1"), 0.25, sm.MeshParams(3, 1))
+@pytest.mark.parametrize("name", ["skin1", "skin2"])
+def test_mujoco_run_settles_to_static_solution(name):
+    # the dynamic model (MuJoCo inertia, tendons, our explicit forces, follower pressure) must come
+    # to rest at the linear static solution; 9.58 kPa gives ~0.6 mm rib deflection, so the
+    # geometric nonlinearity is < 0.1 %
+    lay = sm.layout(load_skin(name), 0.25, sm.MeshParams(3, 1))
     sim = sm.SkinSim.create(lay)
-    res = sim.settle(2000.0)
-    assert all(sim.data.warning[i].number == 0 for i in range(len(sim.data.warning)))
-    w, r, _ = sm.static_deflection(lay, 2000.0)
+    assert sim.model.opt.timestep < 2.0 / sim.omega_max
+    res = sim.settle(9580.0)
+    assert all(w.number == 0 for w in sim.data.warning)
+    assert np.all(np.isfinite(sim.data.qpos))
+    w, r, _ = sm.static_deflection(lay, 9580.0)
     rib, rel = sm.measures(lay, w, r)
-    assert res["rib_deflection_m"][-1] == pytest.approx(rib, rel=0.02)
+    assert res["rib_deflection_m"][-1] == pytest.approx(rib, rel=0.01)
+    assert res["fmc_rel_deflection_m"][-1] == pytest.approx(rel, rel=0.01)
+
+
+def test_stable_step_from_mujoco_inertia():
+    # omega_max of K u = w^2 M u with M = mj_fullM (armature included) must bound the step: the
+    # step is courant x 2 / omega_max, and a dense generalised eigen solve agrees with eigsh
+    import scipy.linalg as sl
+    lay = sm.layout(load_skin("skin2"), 0.0, sm.MeshParams(3, 1))
+    sim = sm.SkinSim.create(lay)
+    d = mujoco.MjData(sim.model)
+    mujoco.mj_forward(sim.model, d)
+    full = np.zeros((sim.model.nv, sim.model.nv))
+    mujoco.mj_fullM(sim.model, d, full)
+    m = full[np.ix_(sim.dof_index, sim.dof_index)]
+    k = (sim.ops.k_passive + sim.ops.k_chain).toarray()
+    lam = sl.eigh(k, m, eigvals_only=True)
+    assert np.sqrt(lam.max()) == pytest.approx(sim.omega_max, rel=1e-4)
+    assert np.sqrt(lam.min()) == pytest.approx(sim.omega_lowest, rel=1e-4)
+    assert sim.model.opt.timestep == pytest.approx(sm.load_model_data().dynamic.courant * 2 / sim.omega_max)
+
+
+def test_in_plane_model_compiles_and_steps_without_warnings():
     model = sm.build_spec(sm.layout(load_skin("skin1"), 0.0, SMALL), "in_plane").compile()
     d = mujoco.MjData(model)
     for _ in range(10):
@@ -106,9 +133,25 @@ def test_models_compile_step_without_warnings_and_settle_to_static():
     assert all(d.warning[i].number == 0 for i in range(len(d.warning)))
 
 
+def test_calibrated_stringers_meet_thesis_criterion_for_skin1():
+    # §3.4.2: of Skin #1's cases only 100 % strain at 9.58 kPa exceeds 2.5 mm
+    from pammorph_mj.experiments.skin_out_of_plane import Params, fig77_cases
+    data = sm.load_model_data()
+    cases, _ = fig77_cases(Params(skins=("skin1",)), data, calibrated_stringers=True)
+    over = [(c["strain"], c["load_kpa"]) for c in cases if c["rib_deflection_mm"] > 2.5]
+    assert over == [(1.0, 9.58)]
+    # and the uncalibrated skins.toml stringers do not (many cases over)
+    unc, _ = fig77_cases(Params(skins=("skin1",), strains=(0.66,), loads_kpa=(9.58,)), data, False)
+    assert unc[0]["rib_deflection_mm"] > 2.5
+
+
 def test_quick_experiment_writes_summary(tmp_path):
     from pammorph_mj import cli
     cli.main(["run", "skin-out-of-plane", "--quick", "--out", str(tmp_path)])
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert {"cases", "plate_validation_rel_error"} <= set(s)
+    assert {"cases", "plate_validation_rel_error", "step_cost", "step_cost_exponent",
+            "cases_uncalibrated", "stringer_calibration"} <= set(s)
+    assert len(s["step_cost"]) >= 3 and np.isfinite(s["step_cost_exponent"])
+    dyn = s["dynamic_check"][0]
+    assert dyn["mujoco_rib_deflection_mm"] == pytest.approx(dyn["static_rib_deflection_mm"], rel=0.01)
     assert set(s["cases"][0]) >= {"skin", "strain", "load_kpa", "rib_deflection_mm", "fmc_rel_deflection_mm"}

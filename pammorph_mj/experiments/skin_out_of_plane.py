@@ -11,6 +11,8 @@ clamped square plate.
 from __future__ import annotations
 
 import dataclasses
+import math
+import time
 
 import numpy as np
 import scipy.sparse.linalg as spl
@@ -31,11 +33,14 @@ class Params:
     strains: tuple = (0.0, 0.25, 0.66, 1.0)
     loads_kpa: tuple = (1.92, 4.79, 9.58)
     limit_mm: float = 2.5
-    dynamic_skin: str = "skin1"
+    dynamic_skins: tuple = ("skin1", "skin2")
     dynamic_strain: float = 0.25
     dynamic_load_kpa: float = 9.58
-    dynamic_chord_vertices: int = 3
-    dynamic_rows_between_ribs: int = 1
+    dynamic_chord_vertices: int = 9
+    dynamic_rows_between_ribs: int = 3
+    # step-cost benchmark: (chord vertices, rows between ribs) meshes and steps timed on each
+    step_cost_meshes: tuple = ((3, 1), (5, 3), (9, 3), (17, 5))
+    step_cost_steps: int = 300
 
     def __post_init__(self):
         check_range("strains", self.strains, 0.0, 1.5)
@@ -67,20 +72,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()},
               "skin-out-of-plane [params]")
     data = sm.load_model_data()
-    cases, cols = [], {k: [] for k in ("skin_index", "strain", "load_kpa", "rib_deflection_mm",
-                                       "fmc_rel_deflection_mm", "limit_mm")}
-    for si, name in enumerate(p.skins):
-        skin = load_skin(name)
-        for eps in p.strains:
-            lay = sm.layout(skin, eps, data.mesh)
-            for q in p.loads_kpa:
-                w, ribs, _ = sm.static_deflection(lay, q * KPA, data.fixture.stringer_ends)
-                rib, rel = sm.measures(lay, w, ribs)
-                cases.append({"skin": name, "strain": eps, "load_kpa": q,
-                              "rib_deflection_mm": rib * MM, "fmc_rel_deflection_mm": rel * MM})
-                for key, v in zip(cols, (si, eps, q, rib * MM, rel * MM, p.limit_mm)):
-                    cols[key].append(v)
-    tables = [Table("fig77_cases", {k: np.array(v, float) for k, v in cols.items()})]
+    cases, cols = fig77_cases(p, data, calibrated_stringers=True)
+    cases_unc, cols_unc = fig77_cases(p, data, calibrated_stringers=False)
+    tables = [Table("fig77_cases", {k: np.array(v, float) for k, v in cols.items()}),
+              Table("fig77_cases_uncalibrated", {k: np.array(v, float) for k, v in cols_unc.items()})]
     panels = []
     for si, name in enumerate(p.skins):
         ccols = {"strain_pct": np.array(p.strains) * 100}
@@ -112,32 +107,47 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                                              "rib_deflection_mm": np.array([c[0] for c in conv]) * MM,
                                              "fmc_rel_deflection_mm": np.array([c[1] for c in conv]) * MM}))
 
-    # MuJoCo dynamic check and scene
-    dyn_lay = sm.layout(load_skin(p.dynamic_skin), p.dynamic_strain,
-                        sm.MeshParams(p.dynamic_chord_vertices, p.dynamic_rows_between_ribs))
-    sim = sm.SkinSim.create(dyn_lay, data)
-    res = sim.settle(p.dynamic_load_kpa * KPA, data, record_every=max(1, int(0.02 / sim.model.opt.timestep)))
-    w_s, r_s, _ = sm.static_deflection(dyn_lay, p.dynamic_load_kpa * KPA)
-    rib_static, rel_static = sm.measures(dyn_lay, w_s, r_s)
-    warnings = [int(sim.data.warning[i].number) for i in range(len(sim.data.warning))]
-    tables.append(Table("dynamic_settle", {"time_s": res["time_s"], "pressure_kpa": res["pressure_pa"] / KPA,
-                                           "rib_deflection_mm": res["rib_deflection_m"] * MM,
-                                           "fmc_rel_deflection_mm": res["fmc_rel_deflection_m"] * MM}))
-    figures.append(Figure("dynamic_settle", "MuJoCo run to rest (dynamic relaxation, pseudo-time)", (
-        Panel("centre rib", "time [s]", "deflection [mm]", (
-            Line("dynamic_settle", "time_s", "rib_deflection_mm", "MuJoCo"),)),)))
-    tris = sim.triangles
-    frames = []
-    rib_ids = [sim.model.body(f"rib_{k}").id for k in range(dyn_lay.n_ribs)]
-    for t, verts, xpos in res["frames"]:
-        f = skin_plate.pressure_vertex_forces(verts, tris, p.dynamic_load_kpa * KPA * min(1.0, t / max(res["time_s"][-1], 1e-9)))
-        scale = 0.01 / max(np.abs(f).max(), 1e-12)
-        arrows = [np.stack([v - scale * fv, v]) for v, fv in zip(verts, f)]
-        ribs_lines = [np.stack([xpos[b] - [dyn_lay.skin.width_m / 2, 0, 0], xpos[b] + [dyn_lay.skin.width_m / 2, 0, 0]])
-                      for b in rib_ids]
-        frames.append(SceneFrame(t, meshes={"skin/fmc": (verts, tris)},
-                                 lines={"skin/pressure": arrows, "skin/ribs": ribs_lines}))
-    scene = Scene(frames=frames)
+    # MuJoCo dynamic check of both skins on the experiment mesh; the first one is the scene
+    dyn_mesh = sm.MeshParams(p.dynamic_chord_vertices, p.dynamic_rows_between_ribs)
+    dynamic_checks, scene = [], None
+    for name in p.dynamic_skins:
+        dyn_lay = sm.layout(load_skin(name), p.dynamic_strain, dyn_mesh)
+        sim = sm.SkinSim.create(dyn_lay, data)
+        first = scene is None
+        every = max(1, int(0.02 * 2 * math.pi / sim.omega_lowest / sim.model.opt.timestep)) if first else 0
+        res = sim.settle(p.dynamic_load_kpa * KPA, data, record_every=every)
+        w_s, r_s, _ = sm.static_deflection(dyn_lay, p.dynamic_load_kpa * KPA, data.fixture.stringer_ends)
+        rib_static, rel_static = sm.measures(dyn_lay, w_s, r_s)
+        dynamic_checks.append({
+            "skin": name, "strain": p.dynamic_strain, "load_kpa": p.dynamic_load_kpa,
+            "mesh": [dyn_lay.nx, dyn_lay.ny], "flex_vertices": int(sim.model.nflexvert),
+            "mujoco_rib_deflection_mm": float(res["rib_deflection_m"][-1] * MM),
+            "static_rib_deflection_mm": rib_static * MM,
+            "mujoco_fmc_rel_deflection_mm": float(res["fmc_rel_deflection_m"][-1] * MM),
+            "static_fmc_rel_deflection_mm": rel_static * MM, "steps": int(res["steps"]),
+            "timestep_s": float(sim.model.opt.timestep), "omega_lowest_rad_s": sim.omega_lowest,
+            "omega_max_rad_s": sim.omega_max,
+            "warnings": [int(w.number) for w in sim.data.warning]})
+        tables.append(Table(f"dynamic_settle_{name}", {
+            "time_s": res["time_s"], "pressure_kpa": res["pressure_pa"] / KPA,
+            "rib_deflection_mm": res["rib_deflection_m"] * MM,
+            "fmc_rel_deflection_mm": res["fmc_rel_deflection_m"] * MM,
+            "static_rib_deflection_mm": np.full(len(res["time_s"]), rib_static * MM)}))
+        if first:
+            scene = _scene(sim, dyn_lay, res, p.dynamic_load_kpa * KPA)
+    figures.append(Figure("dynamic_settle", "MuJoCo run to rest (dynamic relaxation, pseudo-time)", tuple(
+        Panel(f"{name}: centre rib", "pseudo-time [s]", "deflection [mm]", (
+            Line(f"dynamic_settle_{name}", "time_s", "rib_deflection_mm", "MuJoCo"),
+            Line(f"dynamic_settle_{name}", "time_s", "static_rib_deflection_mm", "static solve", "k--")))
+        for name in p.dynamic_skins), ncols=len(p.dynamic_skins)))
+
+    # step cost against flex vertex count (a benchmark: wall-clock, not asserted anywhere)
+    step_cost = [_step_cost(load_skin(p.skins[0]), sm.MeshParams(*mesh), p, data) for mesh in p.step_cost_meshes]
+    nv_arr = np.array([c["vertices"] for c in step_cost], float)
+    us_arr = np.array([c["us_per_step"] for c in step_cost], float)
+    exponent = float(np.polyfit(np.log(nv_arr), np.log(us_arr), 1)[0]) if len(step_cost) >= 2 else float("nan")
+    tables.append(Table("step_cost", {"vertices": nv_arr, "us_per_step": us_arr}))
+    calibration = stringer_calibration_window(p, data)
 
     over = [c for c in cases if c["rib_deflection_mm"] > p.limit_mm]
     summary = {
@@ -149,18 +159,117 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                                   "rib_deflection_mm": [c[0] * MM for c in conv],
                                   "fmc_rel_deflection_mm": [c[1] * MM for c in conv]},
         "cases_over_limit": len(over),
+        "cases_over_limit_list": [(c["skin"], c["strain"], c["load_kpa"]) for c in over],
+        "cases_uncalibrated": cases_unc,
+        "cases_over_limit_uncalibrated": sum(c["rib_deflection_mm"] > p.limit_mm for c in cases_unc),
+        "max_fmc_rel_deflection_mm_uncalibrated": max(c["fmc_rel_deflection_mm"] for c in cases_unc),
+        "stringers": {"calibrated": dataclasses.asdict(data.stringers),
+                      "uncalibrated": {"diameter_mm": load_skin(p.skins[0]).stringer_diameter_m * 1e3,
+                                       "count": load_skin(p.skins[0]).stringer_count}},
+        "stringer_calibration": calibration,
+        "step_cost": step_cost,
+        "step_cost_exponent": exponent,
         "max_fmc_rel_deflection_mm": max(c["fmc_rel_deflection_mm"] for c in cases),
-        "dynamic_check": {"skin": p.dynamic_skin, "strain": p.dynamic_strain, "load_kpa": p.dynamic_load_kpa,
-                          "mujoco_rib_deflection_mm": float(res["rib_deflection_m"][-1] * MM),
-                          "static_rib_deflection_mm": rib_static * MM,
-                          "mujoco_fmc_rel_deflection_mm": float(res["fmc_rel_deflection_m"][-1] * MM),
-                          "static_fmc_rel_deflection_mm": rel_static * MM, "steps": int(res["steps"]),
-                          "warnings": warnings},
+        "dynamic_check": dynamic_checks,
     }
     notes = [
         "Thesis (Fig. 77): only Skin #1 at 100 % strain and 9.58 kPa exceeds 2.5 mm; FMC < 0.25 mm relative to ribs.",
-        "Model: the stringers (5 x 2 mm CF rods, chosen sizes, clamped at the grips) carry the rib load; "
-        "no calibration to Fig. 77 was done.",
-        "Static linear solve; the MuJoCo run (coarse mesh, dynamic relaxation) confirms it.",
+        "Model: the stringers (clamped at the grips, span = active length at the set strain) carry the rib load. "
+        "Uncalibrated (skins.toml 5 x 2 mm rods) and calibrated (mujoco.toml [stringers], against the thesis's "
+        "one-case-over statement for Skin #1) tables are both given.",
+        "Static linear solve; the MuJoCo runs (experiment mesh, both skins, dynamic relaxation) confirm it.",
+        "step_cost is wall-clock on this machine (a benchmark, not a test).",
     ]
     return ExperimentResult("skin-out-of-plane", tables, figures, summary, scene=scene, notes=notes)
+
+
+def fig77_cases(p: Params, data: sm.ModelData, calibrated_stringers: bool = True):
+    """Static centre-rib and FMC deflections of every (skin, strain, load) case."""
+    cases, cols = [], {k: [] for k in ("skin_index", "strain", "load_kpa", "rib_deflection_mm",
+                                       "fmc_rel_deflection_mm", "limit_mm")}
+    for si, name in enumerate(p.skins):
+        skin = load_skin(name)
+        for eps in p.strains:
+            lay = sm.layout(skin, eps, data.mesh, calibrated_stringers)
+            for q in p.loads_kpa:
+                w, ribs, _ = sm.static_deflection(lay, q * KPA, data.fixture.stringer_ends)
+                rib, rel = sm.measures(lay, w, ribs)
+                cases.append({"skin": name, "strain": eps, "load_kpa": q,
+                              "rib_deflection_mm": rib * MM, "fmc_rel_deflection_mm": rel * MM})
+                for key, v in zip(cols, (si, eps, q, rib * MM, rel * MM, p.limit_mm)):
+                    cols[key].append(v)
+    return cases, cols
+
+
+def _rib_deflection_with_stringers(skin, strain, load_pa, diameter_m, data):
+    lay = sm.layout(dataclasses.replace(skin, stringer_diameter_m=diameter_m, stringer_count=data.stringers.count),
+                    strain, data.mesh, calibrated_stringers=False)
+    w, ribs, _ = sm.static_deflection(lay, load_pa, data.fixture.stringer_ends)
+    return sm.measures(lay, w, ribs)[0]
+
+
+def stringer_calibration_window(p: Params, data: sm.ModelData, tol_m: float = 1e-5) -> dict:
+    """Stringer diameters for which only Skin #1's top-strain, top-load case exceeds the limit.
+
+    Bisection (deflection falls monotonically with diameter) for the diameter at which the
+    top-strain case and the next-lower-strain case (both at the top load) reach the limit.
+    """
+    skin = load_skin(p.skins[0])
+    q = max(p.loads_kpa) * KPA
+    strains = sorted(p.strains)
+    limit = p.limit_mm / MM
+
+    def crossing(strain):
+        lo, hi = 0.5e-3, skin.honeycomb.depth_m * 0.99
+        while hi - lo > tol_m:
+            mid = 0.5 * (lo + hi)
+            if _rib_deflection_with_stringers(skin, strain, q, mid, data) > limit:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    d_lo = crossing(strains[-2]) if len(strains) > 1 else 0.0
+    d_hi = crossing(strains[-1])
+    return {"skin": p.skins[0], "count": data.stringers.count, "load_kpa": max(p.loads_kpa),
+            "diameter_min_mm": d_lo * 1e3, "diameter_max_mm": d_hi * 1e3,
+            "chosen_mm": data.stringers.diameter_mm,
+            "chosen_inside": bool(d_lo * 1e3 < data.stringers.diameter_mm < d_hi * 1e3)}
+
+
+def _step_cost(skin, mesh: sm.MeshParams, p: Params, data: sm.ModelData) -> dict:
+    """Wall-clock cost of one :meth:`SkinSim.step` (MuJoCo + our forces) at a mesh [us]."""
+    lay = sm.layout(skin, p.dynamic_strain, mesh)
+    sim = sm.SkinSim.create(lay, data)
+    sim.pressure_pa = p.dynamic_load_kpa * KPA
+    for _ in range(10):
+        sim.step()
+    t0 = time.perf_counter()
+    for _ in range(p.step_cost_steps):
+        sim.step()
+    dt = (time.perf_counter() - t0) / p.step_cost_steps
+    return {"chord_vertices": mesh.chord_vertices, "rows_between_ribs": mesh.rows_between_ribs,
+            "vertices": int(sim.model.nflexvert), "dofs": int(sim.model.nv), "us_per_step": dt * 1e6}
+
+
+def _scene(sim, lay, res, load_pa):
+    """Deforming FMC mesh, pressure arrows, ribs and stringers of a settle run."""
+    tris = sim.triangles
+    frames = []
+    rib_ids = [sim.model.body(f"rib_{k}").id for k in range(lay.n_ribs)]
+    half = lay.skin.width_m / 2
+    xs_str = lay.skin.stringer_positions_m() - half
+    depth = lay.skin.honeycomb.depth_m
+    t_end = max(res["time_s"][-1], 1e-9)
+    for t, verts, xpos in res["frames"]:
+        f = skin_plate.pressure_vertex_forces(verts, tris, load_pa * min(1.0, t / t_end))
+        scale = 0.01 / max(np.abs(f).max(), 1e-12)
+        arrows = [np.stack([v - scale * fv, v]) for v, fv in zip(verts, f)]
+        ribs_lines = [np.stack([xpos[b] - [half, 0, 0], xpos[b] + [half, 0, 0]]) for b in rib_ids]
+        # stringers: polylines through the ribs at mid-depth (the beam's deflected line)
+        stringers = [np.array([[x, xpos[b][1], xpos[b][2] - depth / 2] for b in rib_ids]) for x in xs_str]
+        frames.append(SceneFrame(t, meshes={"skin/fmc": (verts, tris)},
+                                 lines={"skin/pressure": arrows, "skin/ribs": ribs_lines,
+                                        "skin/stringers": stringers},
+                                 radii={"skin/stringers": lay.skin.stringer_diameter_m / 2}))
+    return Scene(frames=frames)
