@@ -219,7 +219,7 @@ class SptaBatch:
         self.line.reset(p0, vol0)
         self.voltage_v = np.full(self.n, self.pneumatic_params.valve.neutral_v)
         self._last = {"force_n": f.copy(), "spring_n": self._ctrl[:, sp.spring_actuator_id].copy(),
-                      "volume_m3": np.asarray(vol0, float).copy(),
+                      "volume_m3": np.asarray(vol0, float).copy(), "eps": eps,
                       "mdot_valve": np.zeros(self.n), "mdot_pam": np.zeros(self.n)}
 
     @property
@@ -247,18 +247,24 @@ class SptaBatch:
         self._ctrl[:, sp.pam_actuator_id] = f
         self._ctrl[:, sp.spring_actuator_id] = fs
         last = self._last
-        last["force_n"], last["spring_n"], last["volume_m3"] = f, fs, v
+        last["force_n"], last["spring_n"], last["volume_m3"], last["eps"] = f, fs, v, eps
         return v, dv * (-self._ten_velocity[:, tid] / sp.rest_length_m)
 
     # running -------------------------------------------------------------------------------
-    def run(self, duration_s, valve=None, *, controller: ctl.DisplacementController | None = None,
+    def run(self, duration_s, valve=None, *,
+            controller: ctl.DisplacementController | Sequence[ctl.DisplacementController] | None = None,
             reference=None, control_dt_s: float | None = None, record_every: int = 1) -> list[SptaHistory]:
         """Advances all simulations from their current state; one history per simulation.
 
         Exactly one of ``valve`` (open loop: t -> (N,) volts, or a sequence of N functions
-        t -> V) or ``controller`` (``n = N``) + ``reference`` (t -> (N,) m, or N functions).
+        t -> V) or ``controller`` + ``reference`` (t -> (N,) m, or N functions). ``controller``
+        is one :class:`~pammorph_mj.control.DisplacementController` with ``n = N``, or several
+        (same ``dt_s``) whose ``n`` add up to N, serving consecutive simulations (e.g. PI and PID
+        in one batch). Controllers are stepped from their current state: reset them first.
         ``duration_s``: a scalar, or (N,) per-simulation durations: all run to the longest and
         each history is cut at its own duration (so it equals a single run of that length).
+        As on the callback path, ``eps``, forces and volume of a sample are those the last step's
+        forces were computed from (the state one step before ``x_m`` and ``p_pa``).
 
         Raises:
           SimulationDiverged: a non-finite state, a PAM state outside the table or a MuJoCo
@@ -268,11 +274,17 @@ class SptaBatch:
         n, sp, dt = self.n, self.spta, self.dt
         if (valve is None) == (controller is None):
             raise ParameterError("give exactly one of valve= (open loop) or controller= (closed loop)")
+        controllers = None
         if controller is not None:
             if reference is None:
                 raise ParameterError("a controller needs a reference (t -> displacement in m)")
-            if controller.n != n:
-                raise ParameterError(f"the controller has n={controller.n}, the batch n={n}")
+            controllers = [controller] if isinstance(controller, ctl.DisplacementController) else list(controller)
+            if sum(c.n for c in controllers) != n:
+                raise ParameterError(f"the controllers have n={[c.n for c in controllers]}, the batch n={n}")
+            if len({c.pid.dt_s for c in controllers}) != 1:
+                raise ParameterError("all controllers of a batch need the same dt_s")
+            controller = controllers[0]
+            bounds = np.cumsum([0] + [c.n for c in controllers])
         durations = _per_sim(duration_s, n, "duration_s")
         for d_ in durations:
             check_range("duration_s", d_, 0.0, 1e4)
@@ -300,7 +312,7 @@ class SptaBatch:
         def sample(i):
             x = self._qpos[:, qadr]
             r = {"time_s": self._time, "voltage_v": self.voltage_v, "p_pa": line.p, "x_m": x,
-                 "displacement_m": x - self.x_home_m, "eps": 1.0 - self._ten_length[:, tid] / sp.rest_length_m,
+                 "displacement_m": x - self.x_home_m, "eps": last["eps"],
                  "pam_force_n": last["force_n"], "spring_force_n": last["spring_n"],
                  "volume_m3": last["volume_m3"], "mdot_valve_kg_s": last["mdot_valve"],
                  "mdot_pam_kg_s": last["mdot_pam"], "reference_m": ref_now}
@@ -336,7 +348,12 @@ class SptaBatch:
                     self.voltage_v = valve_fn(t)
                 else:
                     ref_now = ref_fn(t)
-                    self.voltage_v = controller.step(ref_now, self._qpos[:, qadr] - self.x_home_m)
+                    y = self._qpos[:, qadr] - self.x_home_m
+                    if len(controllers) == 1:
+                        self.voltage_v = controller.step(ref_now, y)
+                    else:
+                        self.voltage_v = np.concatenate([c.step(ref_now[lo:hi], y[lo:hi]) for c, lo, hi
+                                                         in zip(controllers, bounds[:-1], bounds[1:])])
             try:
                 vol, dvdt = self._apply_forces()
             except ParameterError as exc:

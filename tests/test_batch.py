@@ -1,0 +1,125 @@
+"""The batch path (pammorph_mj.batch) against N single runs on the callback path (coupling).
+
+The reference is :class:`pammorph_mj.coupling.SptaSimulation`: MuJoCo's ``mjcb_control`` with
+a plain-float pneumatic line. The batch computes the same equations in numpy between
+``mujoco.batch.Batch`` steps. The mechanics and the PAM / spring lookups are bit-identical;
+the pneumatic line's numpy path (N > 1) orders its floating-point operations differently from
+its plain-float path (N = 1), which leaves differences of a few 1e-16 relative per step. Over
+these runs they stay below 1e-12 of each signal's range (measured: about 2e-15 over 0.5 s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pammorph_mj import batch, control as ctl, coupling
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.units import psig_to_pa
+
+RTOL = 1e-12          # of each signal's largest magnitude in the run
+DURATION_S = 0.15
+COMPARED = ("p_pa", "displacement_m", "eps", "pam_force_n", "spring_force_n", "volume_m3",
+            "mdot_valve_kg_s", "voltage_v")
+
+
+def _assert_histories_equal(hb, hs, rtol=RTOL):
+    for f in ("time_s",) + COMPARED:
+        a, b = getattr(hb, f), getattr(hs, f)
+        assert a.shape == b.shape, f
+        scale = max(float(np.max(np.abs(b))), 1e-300)
+        err = float(np.max(np.abs(a - b))) / scale
+        assert err <= rtol, f"{f}: relative difference {err:.3g} > {rtol:g}"
+
+
+SIGNALS = [
+    lambda t: 5.0 - 4.5 * math.sin(2.0 * math.pi * 8.0 * t),        # sine through the deadband
+    lambda t: 1.0 if (t * 20.0) % 1.0 < 0.5 else 9.0,                # square, fill / exhaust
+    lambda t: 4.8 - 4.0 * (1.0 - abs((t * 10.0) % 2.0 - 1.0)),       # triangle, filling side
+]
+
+
+def test_open_loop_batch_equals_callback_runs_with_per_sim_supply():
+    supplies = [psig_to_pa(90.0), psig_to_pa(60.0), psig_to_pa(90.0)]
+    b = batch.SptaBatch(len(SIGNALS), supplies)
+    hb = b.run(DURATION_S, SIGNALS, record_every=2)
+    for k, (sig, sup) in enumerate(zip(SIGNALS, supplies)):
+        sim = coupling.SptaSimulation(sup)
+        hs = sim.run(DURATION_S, sig, record_every=2)
+        # the runs do something: pressure moves by more than 10 kPa
+        assert np.ptp(hs.p_pa) > 1e4
+        _assert_histories_equal(hb[k], hs)
+    # 60 psig and 90 psig differ: the per-simulation supply is used
+    assert abs(hb[0].p_pa.max() - hb[1].p_pa.max()) > 1e4 or not np.allclose(hb[0].p_pa, hb[1].p_pa)
+
+
+def _pid(gains_kp=600.0, dt_s=1e-3, n=1):
+    pid = ctl.PIDParams(kp=gains_kp, ki=gains_kp * 20.0, kd=gains_kp * 0.002, dt_s=dt_s)
+    pid, sensor = ctl.experimental_variant(pid, cutoff_hz=50.0, order=2, integral_factor=0.25)
+    return ctl.DisplacementController(pid, sensor, n=n)
+
+
+def test_closed_loop_pid_batch_equals_callback_runs_at_two_frequencies():
+    sim = coupling.SptaSimulation()
+    p_mid = 4.0e5
+    sim.reset(p_mid)
+    x_mid = sim.displacement_m()
+    freqs = [5.0, 20.0]
+    pp = 0.1 * 0.0254
+    refs = [lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t) for f in freqs]
+    b = batch.SptaBatch(len(freqs))
+    b.reset(p_mid)
+    con_b = _pid(n=len(freqs))
+    con_b.reset(measurement_m=x_mid)
+    hb = b.run(DURATION_S, controller=con_b, reference=lambda t: np.array([r(t) for r in refs]))
+    for k, ref in enumerate(refs):
+        sim.reset(p_mid)
+        con = _pid()
+        con.reset(measurement_m=x_mid)
+        hs = sim.run(DURATION_S, controller=con, reference=ref)
+        assert np.ptp(hs.voltage_v) > 0.5   # the loop acts
+        _assert_histories_equal(hb[k], hs)
+        np.testing.assert_array_equal(hb[k].reference_m, hs.reference_m)
+
+
+def test_two_controllers_in_one_batch_equal_separate_batches():
+    b2 = batch.SptaBatch(2)
+    b2.reset(4.0e5)
+    x0 = b2.displacement_m()[0]
+    ref = lambda t: x0 + 1e-3 * math.sin(2.0 * math.pi * 10.0 * t)
+    c1, c2 = _pid(500.0), _pid(700.0)
+    for c in (c1, c2):
+        c.reset(measurement_m=x0)
+    hb = b2.run(0.05, controller=[c1, c2], reference=ref)
+    for k, kp in enumerate((500.0, 700.0)):
+        b1 = batch.SptaBatch(1)
+        b1.reset(4.0e5)
+        c = _pid(kp)
+        c.reset(measurement_m=x0)
+        h1 = b1.run(0.05, controller=c, reference=ref)[0]
+        _assert_histories_equal(hb[k], h1)
+    assert not np.allclose(hb[0].voltage_v, hb[1].voltage_v)
+
+
+def test_reset_then_rerun_is_bit_identical_and_durations_cut_histories():
+    b = batch.SptaBatch(3)
+    h1 = b.run([0.05, 0.1, 0.08], SIGNALS, record_every=5)
+    b.reset()
+    h2 = b.run([0.05, 0.1, 0.08], SIGNALS, record_every=5)
+    for a, c in zip(h1, h2):
+        for f in COMPARED + ("time_s", "x_m"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(c, f))
+    assert [len(h.time_s) for h in h1] == [101, 201, 161]
+    assert h1[1].time_s[-1] == pytest.approx(0.1, abs=1e-12)
+
+
+def test_bad_arguments_are_refused():
+    b = batch.SptaBatch(2)
+    with pytest.raises(ParameterError):
+        b.run(0.01)
+    with pytest.raises(ParameterError):
+        b.run(0.01, SIGNALS)          # three functions for two simulations
+    with pytest.raises(ParameterError):
+        b.run(0.01, controller=_pid(n=3), reference=lambda t: 0.0)
