@@ -295,6 +295,7 @@ def build_spec(params: CellParams, *, loaded: bool = False, scene: Path | str | 
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
 
     child = xframe.build_spec(xp)
+    child.option.timestep = params.numerics.timestep_s  # one step for both: no attach conflict
     child.delete(child.actuator(xframe.CROSSHEAD))   # no MTS: the skin loads the cap
     for key in list(child.keys):
         child.delete(key)

@@ -1,0 +1,76 @@
+"""Golden regression curves: ``python -m pammorph_mj.golden`` rewrites ``tests/golden/*.csv``.
+
+* ``cell_static.csv``: the cell's strain vs PAM pressure (cell-static's rising branch, quick sizes);
+* ``xframe_free_extension.csv``: the x-frame's free extension against the linear design skin
+  (``experiments.xframe.free_extension``) vs supply pressure, no mechanism loss.
+
+Each file opens with ``#`` comment lines naming the mujoco and numpy versions.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+CELL_PRESSURES_KPA = (70.0, 207.5, 345.0, 482.5, 585.0, 620.0)
+XFRAME_PRESSURES_PSIG = (30.0, 60.0, 90.0)
+XFRAME_SKIN_STIFFNESS_N_M = 360.0 / (3.5 * 0.0254)  # experiments/xframe.toml: 360 N at 100 % (3.5 in)
+
+
+def cell_static_curve() -> dict[str, np.ndarray]:
+    from pammorph_mj import cell
+    from pammorph_mj.experiments import cell_static
+    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA))
+    up = s["up"] == 1
+    return {"p_gauge_kpa": np.array(CELL_PRESSURES_KPA), "strain": s["strain"][up]}
+
+
+def xframe_free_extension_curve() -> dict[str, np.ndarray]:
+    from pammorph_mj import units, xframe
+    from pammorph_mj.experiments import xframe as xf_exp
+    p = xframe.load_params()
+    ext = []
+    for psig in XFRAME_PRESSURES_PSIG:
+        pull, _ = xf_exp.pam_pull_at(units.psig_to_pa(psig))
+        fe = xf_exp.free_extension(p, pull, XFRAME_SKIN_STIFFNESS_N_M, 0.5, 0.3, 50.0)
+        ext.append(fe["extension_m"] / p.geometry.active_length_start_m)
+    return {"p_gauge_psi": np.array(XFRAME_PRESSURES_PSIG), "extension": np.array(ext)}
+
+
+CURVES = {"cell_static": cell_static_curve, "xframe_free_extension": xframe_free_extension_curve}
+
+
+def golden_dir() -> Path:
+    return Path(__file__).resolve().parent.parent / "tests" / "golden"
+
+
+def write(name: str, cols: dict[str, np.ndarray], folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.csv"
+    keys = list(cols)
+    lines = [f"# golden curve {name}: regenerate with python -m pammorph_mj.golden",
+             f"# mujoco {mujoco.__version__}, numpy {np.__version__}", ",".join(keys)]
+    lines += [",".join(f"{cols[k][i]:.9g}" for k in keys) for i in range(len(cols[keys[0]]))]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read(name: str, folder: Path | None = None) -> dict[str, np.ndarray]:
+    path = (folder or golden_dir()) / f"{name}.csv"
+    rows = [l for l in path.read_text().splitlines() if l and not l.startswith("#")]
+    keys = rows[0].split(",")
+    data = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
+    return {k: data[:, i] for i, k in enumerate(keys)}
+
+
+def main(argv=None) -> int:
+    for name, fn in CURVES.items():
+        print(write(name, fn(), golden_dir()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""Morphing cell (thesis §3.4.3): composition, equilibrium, static curve, calibration, timestep."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from pammorph_mj import cell, units
+from pammorph_mj.experiments import cell_static
+
+
+@pytest.fixture(scope="module")
+def params():
+    return cell.load_params()
+
+
+@pytest.fixture(scope="module")
+def table():
+    return cell.pam_table()
+
+
+@pytest.fixture(scope="module")
+def sweep(params):
+    return cell_static.sweep(params, np.array([70.0, 300.0, 585.0, 620.0]))
+
+
+def test_model_composed_and_steps_without_warnings(params):
+    m = cell.build_model(params)
+    names = [m.tendon(i).name for i in range(m.ntendon)]
+    assert names == ["xf_pam_inboard", "xf_pam_outboard", "skin"]
+    assert m.nu == 2  # the x-frame's crosshead servo is removed
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    for _ in range(400):
+        d.ctrl[:] = rng.uniform(0.0, 300.0, m.nu)
+        mujoco.mj_step(m, d)
+    assert not any(w.number for w in d.warning)
+    assert np.all(np.isfinite(d.qpos))
+
+
+def test_skin_tendon_reproduces_budget(params):
+    from pammorph_mj.skin import budget, load_skin
+    skin = load_skin(params.skin.name)
+    sim = cell.CellSimulation(params)
+    m, d = sim.model, sim.data
+    for x in (0.0, 0.03, 0.09):
+        d.qpos[:] = 0.0
+        d.qpos[sim.cap_qpos] = x  # only the cap moved: the skin tendon sees the extension directly
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        assert sim.skin_force_n() == pytest.approx(float(budget.required_force_n(skin, x)[0]), rel=1e-9, abs=1e-9)
+
+
+def test_equilibrium_reached_and_speed_bounded(params, sweep):
+    assert np.all(sweep["max_speed"] < params.numerics.equilibrium_speed_m_s)
+    assert np.all(np.abs(sweep["p_gauge_kpa"] - np.r_[[70, 300, 585, 620, 585, 300, 70]]) < 0.2 + 1e-9)
+    assert sweep["warnings"] == {}
+
+
+def test_static_curve_monotone_and_matches_closed_form(params, table, sweep):
+    up = sweep["up"] == 1
+    assert np.all(np.diff(sweep["strain"][up]) > 0)
+    for p, e in zip(sweep["p_gauge_kpa"][up], sweep["strain"][up]):
+        assert e == pytest.approx(cell.quasi_static_strain(params, table, units.kpa_gauge_to_pa(p)), abs=2e-3)
+
+
+def test_strains_near_thesis_after_calibration(sweep):
+    assert abs(cell_static.strain_at(sweep, 585.0) - 0.95) < 0.05
+    assert abs(cell_static.strain_at(sweep, 620.0) - 1.00) < 0.05
+
+
+def test_calibration_recovers_efficiency(params, table):
+    # the bisection finds eta back from a strain simulated with a known eta
+    p = units.kpa_gauge_to_pa(500.0)
+    target = cell.quasi_static_strain(params, table, p, 0.9)
+    assert cell.calibrate_efficiency(params, table, 500.0, target) == pytest.approx(0.9, abs=1e-6)
+    # losses lower the strain
+    assert cell.quasi_static_strain(params, table, p, 0.9) < cell.quasi_static_strain(params, table, p, 1.0)
+
+
+def test_halving_timestep_changes_strain_below_1pct(params, sweep):
+    half = cell_static.sweep(params, np.array([70.0, 300.0, 585.0, 620.0]),
+                             physics_dt_s=0.5 * params.numerics.timestep_s)
+    for p in (585.0, 620.0):
+        a, b = cell_static.strain_at(sweep, p), cell_static.strain_at(half, p)
+        assert abs(b / a - 1.0) < 0.01
+
+
+@pytest.mark.parametrize("exp_id,keys", [
+    ("cell-static", ("curve", "strain_at_585kpa", "strain_at_620kpa", "lossless_strain_at_620kpa")),
+    ("cell-dynamic", ("cycle_strain_min", "cycle_strain_max", "tracking_rms_strain",
+                      "loaded_cycle_strain_max", "real_time_factor")),
+])
+def test_quick_experiment_writes_summary(tmp_path, exp_id, keys):
+    import json
+    from pammorph_mj.cli import main
+    assert main(["run", exp_id, "--quick", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for k in keys:
+        assert k in summary
