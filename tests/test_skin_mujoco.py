@@ -155,3 +155,18 @@ def test_quick_experiment_writes_summary(tmp_path):
     dyn = s["dynamic_check"][0]
     assert dyn["mujoco_rib_deflection_mm"] == pytest.approx(dyn["static_rib_deflection_mm"], rel=0.01)
     assert set(s["cases"][0]) >= {"skin", "strain", "load_kpa", "rib_deflection_mm", "fmc_rel_deflection_mm"}
+
+
+def test_skin_in_plane_experiment_simulated_curve_within_5pct_of_budget():
+    from pammorph_mj.experiments import skin_in_plane
+    res = skin_in_plane.run({"n_strains": 3, "simulated_samples": 3}, quick=True)
+    err = res.summary["simulated_vs_budget_max_rel_error"]
+    assert set(err) == {"skin1", "skin2"}
+    assert all(e < 0.05 for e in err.values())
+    # the StVK line is the closed form: 3x the elastic part at 100 % (lambda = 2: 2 * 3 / 2 = 3)
+    t = {tb.name: tb for tb in res.tables}["fig73_simulated_skin1"]
+    c = t.columns
+    el_svk = c["stvk_flex_closed_form_n_per_cm"][-1] - c["budget_n_per_cm"][0]
+    el_bud = c["budget_n_per_cm"][-1] - c["budget_n_per_cm"][0]
+    lam = 1 + c["strain"][-1]
+    assert el_svk / el_bud == pytest.approx(lam * (lam ** 2 - 1) / 2 / (lam - 1), rel=0.02)

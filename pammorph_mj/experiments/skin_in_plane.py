@@ -1,4 +1,4 @@
-"""Experiment ``skin-in-plane`` (analytic part): force vs strain of FMC strips and skins.
+"""Experiment ``skin-in-plane``: force vs strain of FMC strips and skins, analytic and in MuJoCo.
 
 Thesis §3.2.3, §3.3.4, §3.4.1, §3.4.3, Fig. 50, 58, 73-74:
   * Fig. 58: the 51 mm x 152 mm strips of FMC #1-#3 pulled to 100 % (CLPT, free strip);
@@ -6,6 +6,13 @@ Thesis §3.2.3, §3.3.4, §3.4.1, §3.4.3, Fig. 50, 58, 73-74:
   * §3.3.4: the adhesive shear check, the thesis's 10.5 N/cm and the budget's own bond force;
   * Fig. 50 (skin side): the force the 34.3 cm x 14 cm cell skin needs over its 9.1-18.3 cm stroke.
 The budget is linear in engineering strain (see :mod:`pammorph_mj.skin.budget`).
+
+Beside the budget, each skin is stretched quasi-statically to ``strain_max`` in the MuJoCo rib
+chain (:func:`pammorph_mj.skin_model.simulate_in_plane`). Its tendon springs are sized from the
+budget, so the agreement is by construction (it checks the springs, the grip servo and the
+quasi-static protocol, not the law). What a plain MuJoCo 2-D flex would give instead is the
+closed form of its Saint Venant-Kirchhoff membrane at the budget's small-strain stiffness k:
+n = n0 + k lambda (lambda^2 - 1) / 2 with lambda = 1 + strain (SPEC §3), 3x k at 100 %.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ import dataclasses
 
 import numpy as np
 
+from pammorph_mj import skin_model
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.skin import budget, load_laminate, load_skin
 from pammorph_mj.skin.budget import PARTS
@@ -35,6 +43,7 @@ class Params:
     n_strains: int = 101
     transverse: str = "eq27"
     design_margin: float = 0.15
+    simulated_samples: int = 21
 
     def __post_init__(self):
         check_range("strip_width_mm", self.strip_width_mm, 1.0, 1000.0)
@@ -42,6 +51,7 @@ class Params:
         check_range("n_strains", self.n_strains, 2, 100001)
         check_choice("transverse", self.transverse, {"eq19", "eq27"})
         check_range("design_margin", self.design_margin, 0.0, 1.0)
+        check_range("simulated_samples", self.simulated_samples, 2, 1001)
 
 
 def run(params: dict, quick: bool) -> ExperimentResult:
@@ -85,6 +95,29 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         per_skin[name] = float(at100 * N_PER_CM)
         shares[name] = {part: 100.0 * v for part, v in b.share().items()}
         stiff[name] = {part: v * N_PER_CM for part, v in b.stiffness_n_per_m.items()}
+    # Fig. 73: the MuJoCo rib chain stretched quasi-statically, beside the budget and a StVK flex
+    sim_err, sim_panels = {}, []
+    for name in p.skins:
+        skin = load_skin(name)
+        e_sim, n_sim = skin_model.simulate_in_plane(skin, n_samples=p.simulated_samples)
+        n_bud = budget.force_per_width(skin, e_sim, p.transverse).force_per_width_n_per_m["total"]
+        n0 = float(budget.force_per_width(skin, [0.0], p.transverse).force_per_width_n_per_m["total"][0])
+        k = float(budget.force_per_width(skin, [0.0], p.transverse).stiffness_n_per_m["total"])
+        lam = 1.0 + e_sim
+        n_svk = n0 + k * lam * (lam ** 2 - 1.0) / 2.0
+        sim_err[name] = float(np.max(np.abs(n_sim - n_bud)) / np.max(np.abs(n_bud)))
+        tname = f"fig73_simulated_{name}"
+        tables.append(Table(tname, {"strain": e_sim, "mujoco_n_per_cm": n_sim * N_PER_CM,
+                                    "budget_n_per_cm": n_bud * N_PER_CM,
+                                    "stvk_flex_closed_form_n_per_cm": n_svk * N_PER_CM}))
+        sim_panels.append(Panel(f"{name}: MuJoCo rib chain vs budget", "strain", "force per width [N/cm]", (
+            Line(tname, "strain", "budget_n_per_cm", "budget (analytic)", "-"),
+            Line(tname, "strain", "mujoco_n_per_cm", "MuJoCo, tendon-spring law", "o"),
+            Line(tname, "strain", "stvk_flex_closed_form_n_per_cm",
+                 "plain StVK flex at the budget modulus (closed form)", "--"))))
+    figures.append(Figure("fig73_simulated", "Fig. 73: skin force vs strain, MuJoCo quasi-static stretch",
+                          tuple(sim_panels), ncols=len(sim_panels)))
+
     idx = np.arange(len(PARTS), dtype=float)
     share_cols = {"part_index": idx}
     for name in p.skins:
@@ -153,6 +186,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         },
         "free_fraction": {name: load_skin(name).free_fraction for name in p.skins + (p.cell_skin,)},
         "constitutive_law": "linear in engineering strain (secant moduli)",
+        "simulated_vs_budget_max_rel_error": sim_err,
+        "simulated_law": "MuJoCo tendon springs sized from the budget (agreement by construction); "
+                         "StVK flex line is the closed form n0 + k lambda (lambda^2 - 1) / 2",
         "transverse": p.transverse,
     }
     notes = [
@@ -163,6 +199,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "The FMC is bonded over the rib tops (and Skin #2's rods) and strains only between them: its "
         "stiffness is A22 / free_fraction.",
         f"Thesis: Skin #2 'nearly twice' Skin #1; budget: {stiff[s2]['total'] / stiff[s1]['total']:.2f}.",
+        "MuJoCo stretch (fig73_simulated): tendon springs sized from the budget reproduce it by construction; "
+        "a plain StVK flex at the same small-strain modulus would pull 3x the elastic part at 100 % (closed form).",
         "Measured curves of Fig. 58, 73 and the shares of Fig. 74 are only in the figures.",
         "Cell skin: §3.4.3 calls it 'nominally identical to Skin #2' but also says Skin #1 was chosen; "
         "the data follow the Skin #2 statement.",
