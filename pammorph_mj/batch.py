@@ -380,3 +380,49 @@ class SptaBatch:
         if not np.all(np.isfinite(rec["x_m"][:i_rec])):
             fail("non-finite plate position", i_rec)
         return histories(i_rec)
+
+
+# --------------------------------------------------------------------------------------------
+# Grouping runs of different durations into batches
+# --------------------------------------------------------------------------------------------
+
+# Wall time per physics step (ms) on the reference machine (bench/results.json, SPTA with the
+# fv13 tube): one simulation on the plain-float path, and a batch of N on the numpy path,
+# whose cost is nearly independent of N (the fv13 iteration's numpy overhead dominates).
+SINGLE_STEP_MS = 0.30
+BATCH_STEP_MS = (2.0, 0.01)   # a + b N
+
+
+def step_cost_ms(n: int, single_ms: float = SINGLE_STEP_MS, batch_ms: tuple = BATCH_STEP_MS) -> float:
+    """Modelled wall time (ms) of one physics step of a batch of ``n`` simulations."""
+    return single_ms if n == 1 else batch_ms[0] + batch_ms[1] * n
+
+
+def plan_batches(durations_s, single_ms: float = SINGLE_STEP_MS, batch_ms: tuple = BATCH_STEP_MS,
+                 max_n: int = 256) -> list[list[int]]:
+    """Partitions runs into batches that minimise the modelled wall time.
+
+    A batch runs to its longest member, costing ``duration x step_cost_ms(n)``; runs are taken
+    longest first and split into consecutive groups by dynamic programming (exact for this cost
+    model, which only depends on a group's longest run and its size).
+
+    Returns:
+      lists of indices into ``durations_s``, longest runs first; a group of one is best run on
+      the single (callback or N = 1) path.
+    """
+    d = np.asarray(durations_s, dtype=float)
+    order = list(np.argsort(-d, kind="stable"))
+    n = len(order)
+    best = [0.0] + [math.inf] * n
+    cut = [0] * (n + 1)
+    for i in range(1, n + 1):
+        for j in range(max(0, i - max_n), i):
+            c = best[j] + d[order[j]] * step_cost_ms(i - j, single_ms, batch_ms)
+            if c < best[i]:
+                best[i], cut[i] = c, j
+    groups = []
+    i = n
+    while i > 0:
+        groups.append([int(k) for k in order[cut[i]:i]])
+        i = cut[i]
+    return groups[::-1]

@@ -71,6 +71,49 @@ def _controller(kind, gains, params, cutoff_hz=None):
     return ctl.DisplacementController(pid, sensor)
 
 
+def _sweep(plant, gains, params, pp, planner=None):
+    """The Bode sweep's runs, {(controller, freq_hz): SptaHistory}.
+
+    Runs of similar duration share a :class:`pammorph_mj.batch.SptaBatch` (each history cut at
+    its own duration, equal to a single run within 1e-12, tests/test_batch.py); the grouping
+    minimises the modelled wall time (:func:`pammorph_mj.batch.plan_batches`); a group of one
+    runs on the callback path.
+    """
+    from pammorph_mj import batch as batch_mod
+    x_mid = plant.x_mid
+    jobs = []
+    for f in params["sweep_freqs_hz"]:
+        n_fit = 1 if f < 1.0 else int(params["fit_periods"])
+        for kind in CONTROLLERS:
+            jobs.append((kind, float(f), params["settle_s"] + n_fit / f))
+    groups = (planner or batch_mod.plan_batches)([j[2] for j in jobs])
+    out = {}
+    for group in groups:
+        group = sorted(group, key=lambda i: CONTROLLERS.index(jobs[i][0]))
+        refs = [lambda t, f=jobs[i][1]: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t) for i in group]
+        if len(group) == 1:
+            kind, f, duration = jobs[group[0]]
+            out[(kind, f)] = plant.run(_controller(kind, gains[kind], params), refs[0], duration)
+            continue
+        b = batch_mod.SptaBatch(len(group), supplies=[plant.sim.supply] * len(group), spta=plant.sim.spta,
+                                pneumatic_params=plant.sim.pneumatic_params, plumbing=plant.sim.plumbing,
+                                tubes=plant.sim.tube, physics_dt_s=plant.sim.dt)
+        b.reset(plant.p_mid)
+        controllers = []
+        for kind in CONTROLLERS:
+            n_kind = sum(1 for i in group if jobs[i][0] == kind)
+            if n_kind:
+                one = _controller(kind, gains[kind], params)
+                con = ctl.DisplacementController(one.pid, one.sensor, n=n_kind)
+                con.reset(measurement_m=x_mid)
+                controllers.append(con)
+        hs = b.run([jobs[i][2] for i in group], controller=controllers, reference=refs,
+                   record_every=plant.record_every)
+        for i, h in zip(group, hs):
+            out[jobs[i][:2]] = h
+    return out
+
+
 def run(params: dict, quick: bool = False) -> ExperimentResult:
     _check(params)
     plant = _Plant(params)
@@ -90,18 +133,13 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     gains = {k: ctl.ziegler_nichols(ug.ku, ug.tu_s, k) for k in CONTROLLERS}
 
     # 2. sweep ----------------------------------------------------------------------------
-    histories = {}
+    histories = _sweep(plant, gains, params, pp)
     bode = []
     for f in params["sweep_freqs_hz"]:
-        n_fit = 1 if f < 1.0 else int(params["fit_periods"])
-        duration = params["settle_s"] + n_fit / f
         for kind in CONTROLLERS:
-            con = _controller(kind, gains[kind], params)
-            ref = lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t)
-            h = plant.run(con, ref, duration)
+            h = histories[(kind, float(f))]
             g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, f, discard_s=params["settle_s"])
             bode.append({"controller": kind, "freq_hz": float(f), "gain_db": g, "phase_deg": ph})
-            histories[(kind, float(f))] = h
     per = {}
     for kind in CONTROLLERS:
         rows = [b for b in bode if b["controller"] == kind]
