@@ -89,7 +89,7 @@ def cylinder_model():
     p_hi = table.p_range_pa[1]
     area = float(table.force(p_hi, 0.05)) / (p_hi - params.pam.geometry.p_atm_pa)
     act = spec.actuator(spta.PAM_ACTUATOR)
-    act.set_to_cylinder(timeconst=0.005, bias=[0.0, 0.0, 0.0], area=area)
+    act.set_to_cylinder(timeconst=0.005, bias=0.0, area=area)
     act.ctrlrange = [0.0, 7.0e5]
     key = spec.key("home")
     key.act = [0.0]
@@ -332,7 +332,7 @@ def skin_costs():
         skins = load_skins()
         name = next(iter(skins))
         pts = []
-        for nx in (5, 9, 17, 25):
+        for nx in (5, 9, 17):
             lay = sm.layout(load_skin(name), 0.5, sm.MeshParams(nx, 3))
             s = sm.SkinSim.create(lay, data)
             s.pressure_pa = 1000.0
