@@ -436,9 +436,7 @@ class CellSimulation:
     def set_supply_pressure(self, supply_pa: float) -> None:
         """Steps the (ideal) regulator to ``supply_pa`` (absolute)."""
         check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
-        # PneumaticLine keeps the set point in two public arrays (no setter in pneumatics/line.py)
-        self.line.p_set[:] = supply_pa
-        self.line.p_supply[:] = supply_pa
+        self.line.set_supply_pressure(supply_pa)
 
     @property
     def pressure_pa(self) -> float:

@@ -157,6 +157,7 @@ class PneumaticLine:
         if self.plenum.any() and any(s != supplies[0] for s in supplies):
             raise ParameterError("supplies: a batch with a plenum supply needs one Supply shared by all elements")
         self.p_set = np.array([s.pressure_pa for s in supplies])
+        self._plenum_supply = supplies[0]
         self.delay_in = DelayLine(self.delay_steps, self.n)
         self.delay_ex = DelayLine(self.delay_steps, self.n)
         self.reset()
@@ -178,6 +179,19 @@ class PneumaticLine:
         self.delay_ex.reset()
         self.time_s = 0.0
         self.steps = 0
+
+    def set_supply_pressure(self, p_pa):
+        """Changes the regulator set pressure (absolute), e.g. a pressure step of a static test.
+
+        An ideal supply follows at once; a plenum keeps its pressure and is refilled towards the
+        new set point by its regulator.
+        """
+        p = np.broadcast_to(np.asarray(p_pa, dtype=float), (self.n,))
+        check_range("supply pressure_pa", p, 1.0e5, 1.2e6)
+        self.p_set = p.copy()
+        self.p_supply = np.where(self.plenum, self.p_supply, self.p_set)
+        if self.plenum.any():
+            self._plenum_supply = dataclasses.replace(self._plenum_supply, pressure_pa=float(p[0]))
 
     def mass_in_tube(self):
         """Air that has left the valve but not yet reached the chamber (kg), per element."""
@@ -238,7 +252,7 @@ class PneumaticLine:
         volume = np.asarray(volume_m3) + self.tube_volume
         dp = pressure_rate(self.p, volume, dvolume_dt_m3_s, inflow, outflow, air, prm.chamber, self.m)
         if np.any(self.plenum):
-            dps, _ = plenum_rate(self.p_supply, q_in, self.supplies[0], air, prm.orifice, prm.chamber)
+            dps, _ = plenum_rate(self.p_supply, q_in, self._plenum_supply, air, prm.orifice, prm.chamber)
             self.p_supply = np.where(self.plenum, self.p_supply + self.dt * dps, self.p_set)
         self.p = self.p + self.dt * dp
         self.m = self.m + self.dt * (inflow - outflow)
