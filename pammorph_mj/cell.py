@@ -609,7 +609,8 @@ class CellSimulation:
         return (float(np.max(np.abs(self.data.qvel))) < n.equilibrium_speed_m_s
                 and abs(self.pressure_pa - self.supply_pa) < n.equilibrium_pressure_pa)
 
-    def hold_at_supply(self, supply_pa: float, min_s: float = 0.02) -> dict:
+    def hold_at_supply(self, supply_pa: float, min_s: float = 0.02,
+                       on_control: Callable[["CellSimulation"], None] | None = None) -> dict:
         """Steps the regulator to ``supply_pa``, valve fully open (0 V: port 2 to supply), and runs
         until :meth:`settled` (checked after ``min_s``).
 
@@ -622,7 +623,7 @@ class CellSimulation:
         t0 = float(self.data.time)
         n = self.params.numerics
         h = self.run(n.max_settle_s, lambda t: 0.0, record_every=max(1, int(round(n.max_settle_s / self.dt))),
-                     stop_when=lambda s: float(s.data.time) - t0 >= min_s and s.settled())
+                     on_control=on_control, stop_when=lambda s: float(s.data.time) - t0 >= min_s and s.settled())
         if not self.settled():
             raise SimulationDiverged(f"no equilibrium within {n.max_settle_s} s at {supply_pa:g} Pa",
                                      float(self.data.time), {"max_speed": float(np.max(np.abs(self.data.qvel))),
@@ -635,6 +636,103 @@ class CellSimulation:
                 "max_speed": float(np.max(np.abs(self.data.qvel))), "settle_s": float(self.data.time) - t0}
 
 
-def static_sweep(sim: CellSimulation, p_gauge_kpa) -> list[dict]:
-    """Holds each supply pressure in turn (in the given order) to equilibrium; one dict per point."""
-    return [sim.hold_at_supply(units.kpa_gauge_to_pa(float(p))) for p in p_gauge_kpa]
+def static_sweep(sim: CellSimulation, p_gauge_kpa,
+                 on_control: Callable[[CellSimulation], None] | None = None) -> list[dict]:
+    """Holds each supply pressure in turn (in the given order) to equilibrium; one dict per point.
+    ``on_control`` is called every control period (e.g. :class:`SceneRecorder`)."""
+    return [sim.hold_at_supply(units.kpa_gauge_to_pa(float(p)), on_control=on_control) for p in p_gauge_kpa]
+
+
+# --------------------------------------------------------------------------------------------
+# 3-D scene (rerun): x-frame legs and cap as rigid meshes, PAMs as lines, the skin as a mesh
+# --------------------------------------------------------------------------------------------
+
+_SCENE_BODIES = ("root_carrier_left", "root_carrier_right", "centre_carrier", "leg_a", "leg_b", "cap",
+                 "cap_carrier_left", "cap_carrier_right")
+SKIN_Z_M = -0.0145          # drawn just below the root fixture (z = -1.3 cm) so the frame stays visible
+SKIN_BOND_M = 0.0254        # bonded inactive ends, root and tip (thesis §3.4.3)
+
+
+def _box(half) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (8, 3) and triangles (12, 3) of a box of half-sizes ``half`` about the origin."""
+    hx, hy, hz = half
+    v = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, t
+
+
+def scene_static(model: mujoco.MjModel) -> dict:
+    """Box meshes of every box geom: world geoms in world coordinates (entity = geom name), body
+    geoms in body coordinates under ``<body>/<geom>`` (posed by :func:`scene_frame`)."""
+    meshes = {}
+    for g in range(model.ngeom):
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+            continue
+        v, t = _box(model.geom_size[g])
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        v = v @ rot.reshape(3, 3).T + model.geom_pos[g]
+        body = int(model.geom_bodyid[g])
+        name = model.geom(g).name
+        meshes[name if body == 0 else f"{model.body(body).name}/{name}"] = (v, t)
+    return meshes
+
+
+def skin_mesh(sim: "CellSimulation", n_active: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The 34.3 x 14 cm skin as a rectangle mesh in the current state: the root bonded end on the
+    fixture, the active region (9.1 cm at rest) stretched uniformly to the cap edge, the tip
+    bonded end on the cap. Vertices (4 (n_active + 3), 3) in world coordinates."""
+    d, m = sim.data, sim.model
+    root = float(d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")][1])
+    tip = float(d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, PREFIX + "skin_cap_edge")][1])
+    ys = np.concatenate([[root - SKIN_BOND_M], np.linspace(root, tip, n_active + 1), [tip + SKIN_BOND_M]])
+    half = 0.5 * sim.law.width_m
+    xs = np.linspace(-half, half, 4)
+    v = np.array([[x, y, SKIN_Z_M] for y in ys for x in xs])
+    nx = xs.size
+    tris = []
+    for j in range(ys.size - 1):
+        for i in range(nx - 1):
+            a, b = j * nx + i, j * nx + i + 1
+            c, e = a + nx, b + nx
+            tris += [[a, b, e], [a, e, c]]
+    return v, np.array(tris)
+
+
+def scene_frame(sim: "CellSimulation") -> "SceneFrame":
+    """Poses of the moving bodies, the PAMs as lines between their end sites (their current
+    length) and the stretched skin mesh, at the current state (after ``mj_forward`` or a step)."""
+    from pammorph_mj.results import SceneFrame
+
+    m, d = sim.model, sim.data
+    tf = {}
+    for body in _SCENE_BODIES:
+        bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, PREFIX + body)
+        w, x, y, z = d.xquat[bid]
+        tf[PREFIX + body] = (d.xpos[bid].copy(), np.array([x, y, z, w]))
+    pams = [np.array([d.site_xpos[m.wrap_objid[m.tendon_adr[t] + k]] for k in range(m.tendon_num[t])])
+            for t in sim._tendons]
+    skin_root = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")].copy()
+    skin_tip = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, PREFIX + "skin_cap_edge")].copy()
+    pam_radius = 0.5 * sim.params.xframe.pam.braid_diameter_m   # the rest braid diameter
+    return SceneFrame(time_s=float(d.time), transforms=tf, meshes={"skin": skin_mesh(sim)},
+                      lines={"pams": pams, "skin_active": [np.array([skin_root, skin_tip])]},
+                      radii={"pams": pam_radius, "skin_active": 0.001})
+
+
+class SceneRecorder:
+    """An ``on_control`` hook that appends a :func:`scene_frame` every ``period_s`` of simulated time
+    (the first call always records)."""
+
+    def __init__(self, period_s: float):
+        check_range("period_s", period_s, 0.0, 10.0, lo_open=True)
+        self.period_s = float(period_s)
+        self.frames = []
+        self._next = -math.inf
+
+    def __call__(self, sim: "CellSimulation") -> None:
+        t = float(sim.data.time)
+        if t >= self._next - 1e-12:
+            self.frames.append(scene_frame(sim))
+            self._next = t + self.period_s

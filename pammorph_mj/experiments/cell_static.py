@@ -5,16 +5,26 @@ fully open (0 V: port 2 to the supply), each step held until :meth:`CellSimulati
 (every |qvel| below the bound of ``cell.toml [numerics]`` and the PAM pressure at the supply).
 Beside it: the quasi-static closed form (Eq. 1 x PAM table = skin budget) with the calibrated
 efficiency and without loss (the lossless prediction), and the thesis's two reported points.
+
+``strain`` is the cap displacement from the home pose (x-frame at its 18 deg start, skin at its
+9.1 cm rest active length) over 9.1 cm: the thesis's strain, measured from the skin's rest
+length. With the PAMs at atmosphere the pre-compressed honeycomb pushes the cap out, so the
+lowest held point is not zero (0.056 with nothing pulling; ~0.07 at 70 kPa).
+
+A 3-D scene (rerun ``/scene``) shows the cell stretching: x-frame legs and cap, the PAMs as lines
+between their end sites, the 34.3 x 14 cm skin as a mesh whose active region spans root bond
+edge to cap edge, a frame every ``scene_frame_s`` of simulated time through every pressure step.
 """
 
 from __future__ import annotations
 
 import time
 
+import mujoco
 import numpy as np
 
 from pammorph_mj import cell, units
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, Table
 
 THESIS_POINTS = ((585.0, 0.95), (620.0, 1.00))  # §3.4.3: 95 % at 585 kPa, 100 % at slightly over 620 kPa
 
@@ -25,17 +35,26 @@ def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarra
     return np.unique(np.append(p, [585.0] if p_min_kpa < 585.0 < p_max_kpa else []))
 
 
-def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None) -> dict:
+def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
+          scene_frame_s: float | None = None) -> dict:
     """Up and back down; returns columns (p_gauge_kpa, strain, pam_force_n, skin_force_n, eps,
-    max_speed, settle_s, up) and ``wall_s``, ``sim_s``, ``warnings``."""
+    max_speed, settle_s, up) and ``wall_s``, ``sim_s``, ``warnings``, ``scene`` (a
+    :class:`~pammorph_mj.results.Scene` with a frame every ``scene_frame_s``, or None)."""
     sim = cell.CellSimulation(params, physics_dt_s=physics_dt_s)
     order = list(p_up_kpa) + list(p_up_kpa[-2::-1])
+    rec = cell.SceneRecorder(scene_frame_s) if scene_frame_s else None
     t0 = time.perf_counter()
-    pts = cell.static_sweep(sim, order)
+    pts = cell.static_sweep(sim, order, on_control=rec)
     wall = time.perf_counter() - t0
     cols = {k: np.array([pt[k] for pt in pts]) for k in pts[0]}
     cols["up"] = np.array([1] * len(p_up_kpa) + [0] * (len(p_up_kpa) - 1))
-    return {**cols, "wall_s": wall, "sim_s": float(sim.data.time), "warnings": sim.warnings()}
+    if rec is not None:
+        mujoco.mj_forward(sim.model, sim.data)
+        rec.frames.append(cell.scene_frame(sim))
+        scene = Scene(static_meshes=cell.scene_static(sim.model), frames=rec.frames)
+    else:
+        scene = None
+    return {**cols, "wall_s": wall, "sim_s": float(sim.data.time), "warnings": sim.warnings(), "scene": scene}
 
 
 def strain_at(cols: dict, p_kpa: float) -> float:
@@ -48,7 +67,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
     table = cell.pam_table()
     p_up = pressures_up(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["n_points"]))
-    s = sweep(prm, p_up)
+    s = sweep(prm, p_up, scene_frame_s=float(params["scene_frame_s"]))
     # closed-form predictions on a fine grid
     grid = np.linspace(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["prediction_points"]))
     pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": []}
@@ -79,7 +98,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     ]
     figures = [Figure("fig79", "Morphing cell: strain vs PAM pressure and PAM force (cf. Fig. 79a/b)", (
         Panel("static performance (Fig. 79a)", "PAM pressure (kPa gauge)", "active-region strain", (
-            Line("static", "p_gauge_kpa", "strain", "MuJoCo cell, up and down", "s-"),
+            Line("static", "p_gauge_kpa", "strain", "MuJoCo cell, up and down (strain from skin rest length 9.1 cm)", "s-"),
             Line("prediction", "p_gauge_kpa", "strain_calibrated", "closed form, calibrated eta"),
             Line("prediction", "p_gauge_kpa", "strain_lossless", "lossless prediction", "--"),
             Line("thesis", "p_gauge_kpa", "strain", "thesis §3.4.3", "o"))),
@@ -113,6 +132,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "monotone": bool(np.all(np.diff(s["strain"][up]) > 0.0)),
         "skin_stiffness_n_m": law.stiffness_n_m,
         "skin_preload_n": law.preload_n,
+        "strain_definition": "cap displacement from the home pose / 9.1 cm skin rest active length",
+        "rest_strain_at_atmosphere": -law.preload_n / law.stiffness_n_m / law.active_length_m,
+        "loss_below_lossless_strain_at_620kpa": 1.0 - strain_at(s, 620.0) / lossless_620,
+        "thesis_loss_below_lossless": 0.15,
         "real_time_factor": s["sim_s"] / s["wall_s"],
         "mujoco_warnings": s["warnings"],
     }
@@ -124,4 +147,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "retraces the up branch.",
         "pam_force_n is the PAM's own pull F(p, eps) (the load cell in line with one PAM), before the loss.",
     ]
-    return ExperimentResult("cell-static", tables, figures, summary, notes=notes)
+    notes.append(
+        f"The thesis's cell sits ~15 % below its lossless prediction; ours sits "
+        f"{100 * (1 - strain_at(s, 620.0) / lossless_620):.1f} % below in strain at 620 kPa "
+        f"({strain_at(s, 620.0):.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
+        "(3.2 % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
+        "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
+    return ExperimentResult("cell-static", tables, figures, summary, scene=s["scene"], notes=notes)
