@@ -83,17 +83,25 @@ def fv13_flow(area, p_u, p_d, length, bore, tube_upstream, turbulent, air: Air, 
     if abs(g_hi) <= tol * m0:
         return m0, drop(m0), abs(g_hi) / m0, 0
     m, g = hi, g_hi
-    if guess is not None:
-        m_g = min(max(guess, 0.0), 1.0) * m0
-        g_g = residual(m_g)
-        if abs(g_g) <= tol * m0:
-            return m_g, drop(m_g), abs(g_g) / m0, 0
-        if g_g > 0:
-            hi, g_hi = m_g, g_g
-        else:
-            lo, g_lo = m_g, g_g
-    side = 0
     it = 0
+    if guess is not None:
+        # the same warm-started secant phase as the numpy path, then the bracketed fallback
+        x0 = min(max(guess, 0.0), 1.0) * m0
+        g0 = residual(x0)
+        x1 = min(max(x0 - g0, 0.0), m0)
+        g1 = residual(x1)
+        for _ in range(6):
+            if abs(g1) <= tol * m0:
+                break
+            denom = g1 - g0
+            x2 = x1 - g1 * (x1 - x0) / denom if denom != 0 else x1
+            x2 = min(max(x2, 0.0), m0)
+            g2 = residual(x2)
+            x0, g0, x1, g1 = x1, g1, x2, g2
+            it += 1
+        if abs(g1) <= tol * m0:
+            return x1, drop(x1), abs(g1) / m0, it
+    side = 0
     while it < max_iter:
         it += 1
         denom = g_hi - g_lo

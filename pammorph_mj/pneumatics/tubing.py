@@ -159,19 +159,34 @@ def fv13_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, turbulen
     it = 0
     done = (m0 <= 0) | (np.abs(g_hi) <= tol * scale)
     m = np.where(m0 <= 0, 0.0, m)
-    if guess is not None:
-        m_g = np.minimum(np.maximum(np.broadcast_to(guess, shape), 0.0), 1.0) * hi
-        g_g, _ = residual(m_g)
-        pos = (g_g > 0) & ~done
-        neg = (g_g <= 0) & ~done
-        hi = np.where(pos, m_g, hi)
-        g_hi = np.where(pos, g_g, g_hi)
-        lo = np.where(neg, m_g, lo)
-        g_lo = np.where(neg, g_g, g_lo)
-        hit = np.abs(g_g) <= tol * scale
-        m = np.where(hit & ~done, m_g, m)
-        g = np.where(hit & ~done, g_g, g)
-        done = done | hit
+    if guess is not None and not np.all(done):
+        # warm start: an unmasked secant iteration from the previous step's solution, which
+        # converges in two or three evaluations; the bracketed iteration below takes over for
+        # any element that has not converged (a kink of the orifice law, a new flow direction)
+        top = np.maximum(m0, 0.0)
+        x0 = np.minimum(np.maximum(np.broadcast_to(guess, shape), 0.0), 1.0) * top
+        g0, _ = residual(x0)
+        x1 = np.minimum(np.maximum(x0 - g0, 0.0), top)   # one fixed-point step m <- m_orifice(m)
+        g1, _ = residual(x1)
+        for _ in range(6):
+            conv = np.abs(g1) <= tol * scale
+            if np.all(conv | done):
+                break
+            denom = g1 - g0
+            safe = denom != 0
+            x2 = np.where(safe, x1 - g1 * (x1 - x0) / np.where(safe, denom, 1.0), x1)
+            x2 = np.minimum(np.maximum(x2, 0.0), top)
+            # a converged element keeps its value: each element's iterates are those it would
+            # have alone, so a batch gives the numbers of its single runs
+            x2 = np.where(conv, x1, x2)
+            g2, _ = residual(x2)
+            g2 = np.where(conv, g1, g2)
+            x0, g0, x1, g1 = x1, g1, x2, g2
+            it += 1
+        conv = (np.abs(g1) <= tol * scale) & ~done
+        m = np.where(conv, x1, m)
+        g = np.where(conv, g1, g)
+        done = done | conv
     while not np.all(done) and it < max_iter:
         it += 1
         denom = g_hi - g_lo
