@@ -113,6 +113,22 @@ class CellControl:
     filter_order: int
     kp_lo_v_m: float
     kp_hi_v_m: float
+    zn_mid_strain: float = 0.5
+    zn_step_strain: float = 0.05
+    zn_hold_s: float = 0.6
+    zn_window_s: float = 1.0
+    zn_sustained_p2p_strain: float = 0.05
+    zn_hold_kp_v_m: float = 100.0
+    zn_hold_ki_v_m_s: float = 2000.0
+
+    def __post_init__(self):
+        check_range("kp_lo_v_m", self.kp_lo_v_m, 0.0, lo_open=True)
+        check_range("kp_hi_v_m", self.kp_hi_v_m, self.kp_lo_v_m, lo_open=True)
+        check_range("zn_mid_strain", self.zn_mid_strain, 0.06, 0.95)
+        check_range("zn_step_strain", self.zn_step_strain, 0.0, 0.3, lo_open=True)
+        check_range("zn_hold_s", self.zn_hold_s, 0.0, 10.0, lo_open=True)
+        check_range("zn_window_s", self.zn_window_s, 0.1, 10.0)
+        check_range("zn_sustained_p2p_strain", self.zn_sustained_p2p_strain, 0.0, 1.0, lo_open=True)
 
 
 @dataclasses.dataclass(frozen=True)

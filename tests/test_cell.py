@@ -97,3 +97,60 @@ def test_quick_experiment_writes_summary(tmp_path, exp_id, keys):
     summary = json.loads((tmp_path / "summary.json").read_text())
     for k in keys:
         assert k in summary
+
+
+# --- closed-loop span tracking and the ultimate gain (cell-dynamic) -------------------------
+
+def _quick_tracking_rms(pid, sensor):
+    from pammorph_mj.experiments import cell_dynamic
+    sim = cell.CellSimulation(supply_pa=units.kpa_gauge_to_pa(650.0))
+    ref = lambda t: 0.10 + 0.85 * 0.5 * (1.0 - np.cos(2.0 * np.pi * t))   # 1 Hz, 0.10 -> 0.95 strain
+    _, rms, _, sat = cell_dynamic.tracking(sim, pid, sensor, ref, 2.0, 1.0, record_every=10)
+    return rms, sat
+
+
+# Bound: the mid-stroke ZN PID tracks a 1 Hz 0.10-0.95 cycle at 0.025 strain RMS (cell-dynamic,
+# table "tuning"); the large-signal ZN gains of the first version give 0.315 with the valve
+# saturated ~90 % of the time. 0.05 (4.5 mm span) separates them with margin either side.
+TRACKING_RMS_BOUND = 0.05
+
+
+def test_mid_stroke_zn_tracks_1hz_cycle_and_large_signal_zn_does_not(params):
+    from pammorph_mj.experiments import cell_dynamic
+    good = cell_dynamic.pid_from_ultimate(290.0, 0.030, "ZN", params)   # Ku, Tu measured about mid-stroke
+    rms, sat = _quick_tracking_rms(*good)
+    assert rms < TRACKING_RMS_BOUND and sat < 0.05
+    bad = cell_dynamic.pid_from_ultimate(cell_dynamic.LARGE_SIGNAL_KU_V_M, cell_dynamic.LARGE_SIGNAL_TU_S, "ZN", params)
+    rms_bad, sat_bad = _quick_tracking_rms(*bad)
+    assert rms_bad > TRACKING_RMS_BOUND and sat_bad > 0.5   # the bang-bang limit cycle
+
+
+def test_mid_stroke_p_loop_onset_of_sustained_oscillation(params):
+    # below the onset only a deadband chatter survives, above it a valve-saturation limit cycle:
+    # the ultimate gain lies between 200 and 400 V/m (the first version's 2625 V/m does not)
+    from pammorph_mj.experiments import cell_dynamic
+    sim = cell.CellSimulation(params, units.kpa_gauge_to_pa(650.0))
+    prm = params.replace(control={"kp_lo_v_m": 200.0, "kp_hi_v_m": 400.0})
+    u = cell_dynamic.mid_stroke_ultimate_gain(sim, prm, rtol=0.5)   # bracket check + one bisection
+    assert u["p2p_below_strain"] < params.control.zn_sustained_p2p_strain <= u["p2p_above_strain"]
+    assert 200.0 < u["ku_v_m"] < 400.0
+    assert 0.015 < u["tu_s"] < 0.06
+
+
+def test_scene_skin_stretches_with_cap(params):
+    sim = cell.CellSimulation(params)
+    mujoco.mj_forward(sim.model, sim.data)
+    f0 = cell.scene_frame(sim)
+    v0, tris = f0.meshes["skin"]
+    assert np.ptp(v0[:, 0]) == pytest.approx(0.343)                                    # chord
+    assert np.ptp(v0[:, 1]) == pytest.approx(0.091 + 2 * 0.0254, abs=1e-9)             # 14.2 cm span
+    assert tris.max() < len(v0)
+    sim.data.qpos[sim.cap_qpos] = 0.5 * 0.091
+    mujoco.mj_forward(sim.model, sim.data)
+    v1 = cell.scene_frame(sim).meshes["skin"][0]
+    assert np.ptp(v1[:, 1]) - np.ptp(v0[:, 1]) == pytest.approx(0.5 * 0.091, abs=1e-9)  # active region only
+    static = cell.scene_static(sim.model)
+    assert "xf_leg_a/xf_leg_a_bar" in static and "root_fixture" in static
+    # PAM lines have the tendons' current lengths
+    for line, t in zip(cell.scene_frame(sim).lines["pams"], sim._tendons):
+        assert np.linalg.norm(line[-1] - line[0]) == pytest.approx(sim.data.ten_length[t], rel=1e-9)

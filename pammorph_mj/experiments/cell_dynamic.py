@@ -4,8 +4,11 @@
     open to exhaust (10 V), supply slightly over 620 kPa (``supply_kpa``): rest to ~100 % strain.
 (b) Closed loop: span tracking of a 1 Hz raised cosine between ``ref_min_strain`` and
     ``ref_max_strain`` with the PID retuned for the cell: Ziegler-Nichols on the cell's own
-    P-only loop (``control.ultimate_gain``, step to ``zn_strain``), PID rule, then the thesis's
-    experimental variant (integral / 4, 50 Hz Butterworth on the sensor).
+    P-only loop measured about mid-stroke with a small step (:func:`mid_stroke_ultimate_gain`;
+    ``cell.toml [control]`` says why not from rest), PID rule, then the thesis's experimental
+    variant (integral / 4, 50 Hz Butterworth on the sensor). Candidate tunings (the old
+    large-signal ZN, Tyreus-Luyben, the chosen gains scaled) are tracked too: table ``tuning``.
+    A 3-D scene of the last closed-loop cycle goes to rerun ``/scene``.
 (c) The open-loop cycle of (a) with the skin under the 9.58 kPa out-of-plane load: the in-plane
     model takes it as the extra stretch of the sagging skin (``cell.load_extension_m``), which is
     tiny (the honeycomb reacts the pressure; not modelled in plane).
@@ -19,29 +22,109 @@ import numpy as np
 
 from pammorph_mj import cell, units
 from pammorph_mj import control as ctl
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, Table
 
 
 def square_valve(freq_hz: float):
     return lambda t: 0.0 if (t * freq_hz) % 1.0 < 0.5 else 10.0
 
 
-def tune(sim: cell.CellSimulation, prm: cell.CellParams, zn_strain: float, duration_s: float, rtol: float):
-    """ZN PID for the cell, then the experimental variant; returns (pid, sensor, UltimateGain)."""
+class GainSwitch:
+    """Runs controller ``first`` up to ``switch_s`` (control time from the first call), then
+    ``second``; quacks like :class:`~pammorph_mj.control.DisplacementController` for
+    :meth:`CellSimulation.run` (``.pid.dt_s``, ``.step``)."""
+
+    def __init__(self, first: ctl.DisplacementController, second: ctl.DisplacementController, switch_s: float):
+        if first.pid.dt_s != second.pid.dt_s:
+            raise ValueError("both controllers must share one control period")
+        self.first, self.second, self.switch_s = first, second, float(switch_s)
+        self.pid = first.pid
+        self._k = 0
+
+    def step(self, reference_m, measurement_m):
+        self._k += 1
+        active = self.first if (self._k - 1) * self.pid.dt_s < self.switch_s - 1e-12 else self.second
+        return active.step(reference_m, measurement_m)
+
+
+def mid_stroke_ultimate_gain(sim: cell.CellSimulation, prm: cell.CellParams, rtol: float) -> dict:
+    """Ultimate gain about mid-stroke (``cell.toml [control]``): PI hold at ``zn_mid_strain``, then
+    P-only with gain kp and a ``zn_step_strain`` step; "oscillating" = peak-to-peak strain in the
+    last third of the window >= ``zn_sustained_p2p_strain``. Bisection on kp to ``rtol``.
+
+    Returns:
+      dict: ku_v_m, tu_s (period measured at the smallest oscillating kp), p2p_below, p2p_above
+      (strain swings at the final bracket), iterations.
+    """
     c = prm.control
     dt = prm.pneumatics.control_dt_s
+    a_len = sim.law.active_length_m
 
     def simulate(kp):
         sim.reset()
-        ctrl = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=dt))
-        h = sim.run(duration_s, controller=ctrl, reference=lambda t: zn_strain, record_every=1)
-        return h.time_s, h.extension_m
+        hold = ctl.DisplacementController(ctl.PIDParams(kp=c.zn_hold_kp_v_m, ki=c.zn_hold_ki_v_m_s, kd=0.0, dt_s=dt))
+        p_only = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=dt))
+        ts = c.zn_hold_s
+        h = sim.run(ts + c.zn_window_s, controller=GainSwitch(hold, p_only, ts),
+                    reference=lambda t: c.zn_mid_strain + (c.zn_step_strain if t >= ts else 0.0))
+        last = h.time_s >= ts + c.zn_window_s * 2.0 / 3.0
+        p2p = float(np.ptp(h.strain[last]))
+        osc = ctl.measure_oscillation(h.time_s, h.extension_m, discard_s=ts + c.zn_window_s / 3.0)
+        return p2p, osc.period_s
 
-    u = ctl.ultimate_gain(simulate, c.kp_lo_v_m, c.kp_hi_v_m, rtol=rtol, discard_s=0.3 * duration_s)
-    gains = ctl.ziegler_nichols(u.ku, u.tu_s, c.zn_kind)
-    pid, sensor = ctl.experimental_variant(ctl.PIDParams.from_gains(gains, dt), c.filter_cutoff_hz,
-                                           c.filter_order, c.integral_factor)
-    return pid, sensor, u
+    calls = 0
+    lo, hi = c.kp_lo_v_m, c.kp_hi_v_m
+    p2p_lo, _ = simulate(lo)
+    p2p_hi, tu = simulate(hi)
+    calls += 2
+    if p2p_lo >= c.zn_sustained_p2p_strain or p2p_hi < c.zn_sustained_p2p_strain:
+        raise ValueError(f"ultimate-gain bracket [{lo}, {hi}] V/m does not straddle the onset "
+                         f"(swings {p2p_lo:.3g}, {p2p_hi:.3g})")
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        p2p, period = simulate(mid)
+        calls += 1
+        if p2p >= c.zn_sustained_p2p_strain:
+            hi, p2p_hi, tu = mid, p2p, period
+        else:
+            lo, p2p_lo = mid, p2p
+    return {"ku_v_m": 0.5 * (lo + hi), "tu_s": float(tu), "p2p_below_strain": p2p_lo,
+            "p2p_above_strain": p2p_hi, "iterations": calls}
+
+
+#: Ultimate gain and period found by the first version (large-signal step from rest, growth
+#: criterion), kept as the reference candidate of the tuning table.
+LARGE_SIGNAL_KU_V_M, LARGE_SIGNAL_TU_S = 2625.0, 0.0223
+
+TYREUS_LUYBEN_PID = (1.0 / 2.2, 2.2, 1.0 / 6.3)  # kp/Ku, Ti/Tu, Td/Tu
+
+
+def pid_from_ultimate(ku: float, tu: float, rule: str, prm: cell.CellParams):
+    """(PIDParams, SensorParams): the rule's PID ("ZN" or "TL") then the §2.5 experimental variant."""
+    dt = prm.pneumatics.control_dt_s
+    c = prm.control
+    if rule == "ZN":
+        g = ctl.ziegler_nichols(ku, tu, c.zn_kind)
+    elif rule == "TL":
+        a, ti, td = TYREUS_LUYBEN_PID
+        g = ctl.Gains(kp=a * ku, ki=a * ku / (ti * tu), kd=a * ku * td * tu)
+    else:
+        raise ValueError(f"rule={rule!r}: 'ZN' or 'TL'")
+    return ctl.experimental_variant(ctl.PIDParams.from_gains(g, dt), c.filter_cutoff_hz, c.filter_order,
+                                    c.integral_factor)
+
+
+def tracking(sim: cell.CellSimulation, pid: ctl.PIDParams, sensor: ctl.SensorParams | None, reference,
+             duration_s: float, eval_from_s: float, record_every: int = 1, on_control=None):
+    """Closed-loop run from rest; returns (history, rms strain error, max |error|, valve-saturated
+    fraction) over ``t >= eval_from_s``."""
+    sim.reset()
+    h = sim.run(duration_s, controller=ctl.DisplacementController(pid, sensor), reference=reference,
+                record_every=record_every, on_control=on_control)
+    last = h.tail(eval_from_s)
+    err = last.strain - last.reference_strain
+    sat = float(np.mean((last.voltage_v <= pid.v_min + 1e-9) | (last.voltage_v >= pid.v_max - 1e-9)))
+    return h, float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))), sat
 
 
 def _table(name: str, h: cell.CellHistory) -> Table:
@@ -62,29 +145,60 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     wall = sim_s = 0.0
 
     def timed(fn):
+        """Runs fn (which may reset the clock) and adds its simulated and wall time."""
         nonlocal wall, sim_s
-        t0, s0 = time.perf_counter(), float(sim.data.time)
+        t0 = time.perf_counter()
         out = fn()
         wall += time.perf_counter() - t0
-        sim_s += float(sim.data.time) - s0
+        sim_s += float(sim.data.time)
         return out
 
     sim.reset()
     open_h = timed(lambda: sim.run(dur, square_valve(f), record_every=every))
     last = open_h.tail(dur - 1.0 / f)   # the final cycle
-    pid, sensor, u = tune(sim, prm, float(params["zn_strain"]), float(params["zn_duration_s"]), float(params["zn_rtol"]))
+    if "kp_lo_v_m" in params:   # a narrower bracket (quick runs)
+        prm = prm.replace(control={"kp_lo_v_m": float(params["kp_lo_v_m"]), "kp_hi_v_m": float(params["kp_hi_v_m"])})
+    u = mid_stroke_ultimate_gain(sim, prm, float(params["zn_rtol"]))
     lo, hi = float(params["ref_min_strain"]), float(params["ref_max_strain"])
     ref = lambda t: lo + (hi - lo) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f * t))
-    sim.reset()
-    closed_h = timed(lambda: sim.run(dur, controller=ctl.DisplacementController(pid, sensor), reference=ref,
-                                     record_every=every))
+    # candidate tunings, each tracked for tuning_cycles (the last one evaluated)
+    tc = int(params["tuning_cycles"])
+    chosen_pid, sensor = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "ZN", prm)
+    cands = {}
+    if params.get("tuning_reference_candidates", True):
+        cands["zn_large_signal"] = pid_from_ultimate(LARGE_SIGNAL_KU_V_M, LARGE_SIGNAL_TU_S, "ZN", prm)
+        cands["tyreus_luyben_mid"] = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "TL", prm)
+    for scale in params["gain_scales"]:
+        g = chosen_pid.replace(kp=scale * chosen_pid.kp, ki=scale * chosen_pid.ki, kd=scale * chosen_pid.kd)
+        cands[f"zn_mid_x{scale:g}"] = (g, sensor)
+    rows = []
+    if params.get("tuning_reference_candidates", True):
+        cands["p_only_100"] = (ctl.PIDParams(kp=100.0, ki=0.0, kd=0.0, dt_s=prm.pneumatics.control_dt_s), sensor)
+    for name, (p_c, s_c) in cands.items():
+        _, rms_c, max_c, sat_c = tracking(sim, p_c, s_c, ref, tc / f, (tc - 1) / f, record_every=every)
+        rows.append((name, p_c.kp, p_c.ki, p_c.kd, rms_c, max_c, sat_c))
+    pid = chosen_pid
+    scene_rec = cell.SceneRecorder(float(params["scene_frame_s"]))
+
+    def scene_last_cycle(s_):
+        if float(s_.data.time) >= dur - 1.0 / f - 1e-9:
+            scene_rec(s_)
+
+    closed_h, rms, max_err, sat = timed(lambda: tracking(sim, pid, sensor, ref, dur, dur - 1.0 / f,
+                                                         record_every=every, on_control=scene_last_cycle))
+    scene = Scene(static_meshes=cell.scene_static(sim.model), frames=scene_rec.frames)
     closed_last = closed_h.tail(dur - 1.0 / f)
     err = closed_last.strain - closed_last.reference_strain
     warn = sim.warnings()
     loaded = cell.CellSimulation(prm, supply, loaded=True)
     loaded_h = loaded.run(dur, square_valve(f), record_every=every)
     loaded_last = loaded_h.tail(dur - 1.0 / f)
-    tables = [_table("open_loop", open_h), _table("closed_loop", closed_h), _table("loaded", loaded_h)]
+    tuning = Table("tuning", {"candidate": np.arange(len(rows)), "kp_v_m": np.array([r[1] for r in rows]),
+                              "ki_v_m_s": np.array([r[2] for r in rows]), "kd_v_s_m": np.array([r[3] for r in rows]),
+                              "rms_strain": np.array([r[4] for r in rows]),
+                              "max_abs_strain": np.array([r[5] for r in rows]),
+                              "saturated_fraction": np.array([r[6] for r in rows])})
+    tables = [_table("open_loop", open_h), _table("closed_loop", closed_h), _table("loaded", loaded_h), tuning]
     figs = [Figure("cycling", "Morphing cell cycled at 1 Hz (open loop, closed loop, 9.58 kPa load)", (
         Panel("strain", "time (s)", "active-region strain", (
             Line("open_loop", "time_s", "strain", "open loop"),
@@ -103,13 +217,20 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     summary = {
         "cycle_strain_min": float(last.strain.min()),
         "cycle_strain_max": float(last.strain.max()),
-        "tracking_rms_strain": float(np.sqrt(np.mean(err ** 2))),
+        "tracking_rms_strain": rms,
         "tracking_max_abs_strain": float(np.max(np.abs(err))),
         "loaded_cycle_strain_max": float(loaded_last.strain.max()),
         "loaded_cycle_strain_min": float(loaded_last.strain.min()),
         "load_extra_stretch_m": cell.load_extension_m(prm),
-        "real_time_factor": sim_s / wall,
-        "zn_ku_v_m": u.ku, "zn_tu_s": u.tu_s,
+        "real_time_factor": sim_s / wall,   # open-loop cycling + the final closed-loop run
+        "zn_ku_v_m": u["ku_v_m"], "zn_tu_s": u["tu_s"],
+        "zn_method": "P-only about mid-stroke (PI hold to zn_mid_strain, zn_step_strain step), "
+                     "onset of a sustained >= zn_sustained_p2p_strain swing",
+        "zn_swing_below_above_strain": [u["p2p_below_strain"], u["p2p_above_strain"]],
+        "tracking_saturated_fraction": sat,
+        "tuning_candidates": {r[0]: {"kp_v_m": r[1], "ki_v_m_s": r[2], "kd_v_s_m": r[3], "rms_strain": r[4],
+                                     "max_abs_strain": r[5], "saturated_fraction": r[6]} for r in rows},
+        "chosen_tuning": "zn_mid_x1: ZN PID on the mid-stroke ultimate gain, integral / 4, 50 Hz filter",
         "pid": {"kp_v_m": pid.kp, "ki_v_m_s": pid.ki, "kd_v_s_m": pid.kd, "filter_hz": sensor.filter_cutoff_hz},
         "open_loop_peak_pressure_kpa": float(units.pa_to_kpa_gauge(last.p_pa.max())),
         "mujoco_warnings": warn,
@@ -117,4 +238,15 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     notes = ["Out-of-plane load: modelled only as the extra in-plane stretch of a sine-shaped 2.5 mm sag "
              "(pi^2 delta^2 / 4 l); the pressure resultant on the honeycomb and any friction it causes in "
              "the guides are not in the in-plane model."]
-    return ExperimentResult("cell-dynamic", tables, figs, summary, notes=notes)
+    notes += [
+        "Tuning: ZN measured from rest with a large step lands on the valve-saturation limit cycle "
+        f"(Ku {LARGE_SIGNAL_KU_V_M:g} V/m, Tu {1e3 * LARGE_SIGNAL_TU_S:g} ms), not the linear ultimate gain; measured "
+        f"about mid-stroke with a small step it is Ku {u['ku_v_m']:.0f} V/m, Tu {1e3 * u['tu_s']:.1f} ms. "
+        "Table 'tuning' lists the candidates' tracking RMS (candidate index = order of summary tuning_candidates).",
+        "Deadband compensation (+/-0.45 V added outside neutral, tanh blend) was tried by hand: RMS 0.025 at "
+        "kp 100 V/m, no better than the plain ZN-mid PID (0.026) and worse at kp 165 (0.055): the deadband "
+        "costs lag at the start of the rise but is not the limiting factor, so it is not used.",
+        "strain: cap displacement from the home pose / 9.1 cm skin rest active length (rest with PAMs at "
+        "atmosphere: 0.056, the honeycomb preload).",
+    ]
+    return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes)
