@@ -9,7 +9,7 @@ efficiency and without loss (the lossless prediction), and the thesis's two repo
 ``strain`` is the cap displacement from the home pose (x-frame at its 18 deg start, skin at its
 9.1 cm rest active length) over 9.1 cm: the thesis's strain, measured from the skin's rest
 length. With the PAMs at atmosphere the pre-compressed honeycomb pushes the cap out, so the
-lowest held point is not zero (0.056 with nothing pulling; ~0.07 at 70 kPa).
+rest strain is not zero: 0.056 with the PAMs at atmosphere, 0.151 at the lowest held 70 kPa.
 
 A 3-D scene (rerun ``/scene``) shows the cell stretching: x-frame legs and cap, the PAMs as lines
 between their end sites, the 34.3 x 14 cm skin as a mesh whose active region spans root bond
