@@ -20,6 +20,9 @@ volume V_inboard + V_outboard + tube, dV/dt = sum dV/deps deps/dt).
 the "lossless prediction" at ``efficiency = 1``. :class:`CellSimulation` is the coupled
 simulation, designed as :class:`pammorph_mj.coupling.SptaSimulation`: it owns model, data, line
 and controller; an ``mjcb_control`` callback applies the PAM pulls and advances the line.
+
+:func:`scene_static`, :func:`scene_frame` and :class:`SceneRecorder` (an ``on_control`` hook)
+build the rerun 3-D scene: x-frame bodies, PAM lines, the stretching 34.3 x 14 cm skin mesh.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from pammorph_mj import pam as pam_mod
 from pammorph_mj import pneumatics as pn
 from pammorph_mj import resources, units, xframe
 from pammorph_mj.errors import ParameterError, SimulationDiverged
+from pammorph_mj.results import SceneFrame
 from pammorph_mj.skin import budget, load_skin
 from pammorph_mj.validation import build, check_range, load_toml
 
@@ -716,11 +720,9 @@ def skin_mesh(sim: "CellSimulation", n_active: int = 8) -> tuple[np.ndarray, np.
     return v, np.array(tris)
 
 
-def scene_frame(sim: "CellSimulation") -> "SceneFrame":
+def scene_frame(sim: "CellSimulation") -> SceneFrame:
     """Poses of the moving bodies, the PAMs as lines between their end sites (their current
     length) and the stretched skin mesh, at the current state (after ``mj_forward`` or a step)."""
-    from pammorph_mj.results import SceneFrame
-
     m, d = sim.model, sim.data
     tf = {}
     for body in _SCENE_BODIES:
