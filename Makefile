@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
-	MUJOCO_GL=disable $(BIN)/pammorph run fixed-volume
+	MUJOCO_GL=disable $(BIN)/pammorph run cell-static
 
 test: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/python -m pytest -q

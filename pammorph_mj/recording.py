@@ -117,6 +117,23 @@ def _blueprint(result: ExperimentResult):
     return rrb.Blueprint(rrb.Grid(*views), collapse_panels=False)
 
 
+_PALETTE = [(0x4c, 0x72, 0xb0), (0x55, 0xa8, 0x68), (0x81, 0x72, 0xb2), (0x93, 0x78, 0x60),
+            (0x8c, 0x8c, 0x8c), (0x64, 0xb5, 0xcd), (0xcc, 0xb9, 0x74)]
+_KEYWORDS = [("skin", (0xf2, 0xa0, 0x5a)), ("fmc", (0xf2, 0xa0, 0x5a)), ("pam", (0xc4, 0x4e, 0x52)),
+             ("spring", (0x55, 0xa8, 0x68)), ("pressure", (0xd6, 0x27, 0x28)), ("stringer", (0x33, 0x33, 0x33)),
+             ("rib", (0x4c, 0x72, 0xb0)), ("frame", (0x9a, 0x9a, 0xa0))]
+
+
+def _colour(entity: str):
+    """A fixed colour per entity: by physical part where the name says it, else by a stable hash."""
+    low = entity.lower()
+    for key, rgb in _KEYWORDS:
+        if key in low:
+            return rgb
+    import zlib
+    return _PALETTE[zlib.crc32(entity.encode()) % len(_PALETTE)]
+
+
 def _slug(text: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in text).strip("_") or "panel"
 
@@ -160,15 +177,17 @@ def write_rrd(result: ExperimentResult, path: Path, spawn: bool = False) -> Path
     scene = result.scene
     if scene is not None:
         for ent, (verts, tris) in scene.static_meshes.items():
-            rec.log(f"/scene/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris), static=True)
+            rec.log(f"/scene/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
+                                               albedo_factor=_colour(ent)), static=True)
         for frame in scene.frames:
             rec.set_time(TIMELINE, duration=frame.time_s)
             for ent, (trans, quat) in frame.transforms.items():
                 rec.log(f"/scene/{ent}", rr.Transform3D(translation=trans, quaternion=rr.Quaternion(xyzw=quat)))
             for ent, (verts, tris) in frame.meshes.items():
-                rec.log(f"/scene/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris))
+                rec.log(f"/scene/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
+                                                   albedo_factor=_colour(ent)))
             for ent, strips in frame.lines.items():
-                rec.log(f"/scene/{ent}", rr.LineStrips3D(strips, radii=frame.radii.get(ent)))
+                rec.log(f"/scene/{ent}", rr.LineStrips3D(strips, radii=frame.radii.get(ent), colors=_colour(ent)))
     rec.flush()
     rec.disconnect()
     return path
