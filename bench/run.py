@@ -167,64 +167,51 @@ def _pid(n=1):
     return ctl.DisplacementController(pid, sensor, n=n)
 
 
-class ScipyReference:
-    """The SPTA equations integrated by ``solve_ivp`` between control updates (zero-order hold).
+# The scipy reference lives in the package (pammorph_mj/reference_ode.py, tested against the
+# callback path in tests/test_scipy_reference.py); re-exported here for older callers.
+from pammorph_mj.reference_ode import ScipyReference  # noqa: E402
 
-    State (x, v, P, m_air, u_spool): plate Eq. 3 (M a = F_pam(P, eps) - F_spring(x) - W - c v),
-    Eq. 4 for P with the valve/orifice/fv13 flows of :class:`PneumaticLine` (its ``valve_flows``,
-    evaluated at the current P), the spool's first-order lag. The tube's transport delay
-    (L/c, 0.2 ms for the 3 in tube) is left out: an ODE has no delay line.
+MATCH_TOL_REL_PTP = 0.01
+MATCH_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6)
+
+
+def _match_scipy_at_10hz(mk_sim):
+    """Closed loop at 10 Hz (0.05 s + 1 period) on the callback path and by solve_ivp, same sim.
+
+    Returns ({rtol: (displacement error, pressure error)} relative to the callback run's
+    peak-to-peak, the first rtol with both <= MATCH_TOL_REL_PTP (None if none), self-error of
+    the chosen rtol against rtol 1e-8).
     """
+    from pammorph_mj.reference_ode import compare
+    sim = mk_sim()
+    sim.reset(P_MID_PA)
+    x_mid = sim.displacement_m()
+    pp = 0.1 * 0.0254
+    dur = SWEEP_SETTLE_S + 1.0 / 10.0
+    ref = lambda t: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * 10.0 * t)
+    c = _pid()
+    c.reset(measurement_m=x_mid)
+    h = sim.run(dur, controller=c, reference=ref, record_every=int(round(1e-3 / sim.dt)))
+    rs = ScipyReference(sim)
 
-    def __init__(self, sim):
-        self.sim = sim
-        sp = sim.spta
-        self.sp = sp
-        self.prm = sp.params
-        self.line = sim.line
-        self.table = self.prm.pam.table
-        self.L0 = sp.rest_length_m
-        mech = self.prm.mechanics
-        self.M, self.c, self.g = mech.moving_mass_kg, mech.damping_n_s_per_m, mech.gravity_m_s2
-        self.v_tube = float(self.line.tube_volume[0])
-        pp = sim.pneumatic_params
-        self.air, self.law, self.tau = pp.air, pp.chamber, pp.valve.spool_time_constant_s
-        self.u_cmd = pp.valve.neutral_v
-
-    def rhs(self, t, y):
-        from pammorph_mj.pneumatics.chamber import pressure_rate
-        x, v, p, m, u = y
-        eps = x / self.L0
-        f, vol, dv = self.table.lookup(p, eps)
-        fs = self.sp.spring_force_scalar(self.prm.extension_at_zero_m + x)
-        a = (f - fs - self.M * self.g - self.c * v) / self.M
-        self.line.p[0] = p
-        q_in, q_ex = self.line.valve_flows(min(max(u, 0.0), 10.0))
-        q_in, q_ex = float(q_in[0]), float(q_ex[0])
-        inflow = max(q_in, 0.0) + max(q_ex, 0.0)
-        outflow = max(-q_in, 0.0) + max(-q_ex, 0.0)
-        dp = float(pressure_rate(p, vol + self.v_tube, dv * v / self.L0, inflow, outflow, self.air, self.law, m))
-        du = (self.u_cmd - u) / self.tau if self.tau > 0 else 0.0
-        return [v, a, dp, inflow - outflow, du]
-
-    def run(self, duration_s, controller, reference, x_home, rtol, control_dt_s=1e-3):
-        from scipy.integrate import solve_ivp
-        sim = self.sim
-        x0 = sim.spta.plate_position(sim.data)
-        p0 = float(sim.line.p[0])
-        vol0 = float(self.table.volume(p0, x0 / self.L0))
-        y = np.array([x0, 0.0, p0, p0 * (vol0 + self.v_tube) / self.air.rt, sim.pneumatic_params.valve.neutral_v])
-        n = int(round(duration_s / control_dt_s))
-        ts, xs = [0.0], [x0 - x_home]
-        for k in range(n):
-            t = k * control_dt_s
-            self.u_cmd = float(controller.step(reference(t), y[0] - x_home)[0])
-            sol = solve_ivp(self.rhs, (t, t + control_dt_s), y, method="RK45", rtol=rtol,
-                            atol=[1e-9, 1e-6, 1e-2 * rtol / 1e-3, 1e-12, 1e-6])
-            y = sol.y[:, -1]
-            ts.append(t + control_dt_s)
-            xs.append(y[0] - x_home)
-        return np.array(ts), np.array(xs)
+    def scipy_run(rtol):
+        sim.reset(P_MID_PA)
+        c = _pid()
+        c.reset(measurement_m=x_mid)
+        return rs.run(dur, controller=c, reference=ref, rtol=rtol)
+    out, chosen, run_chosen = {}, None, None
+    for rtol in MATCH_RTOLS:
+        r = scipy_run(rtol)
+        e = compare(h, r)
+        out[f"{rtol:g}"] = {"x": e["x_rel_ptp"], "p": e["p_rel_ptp"]}
+        if e["x_rel_ptp"] <= MATCH_TOL_REL_PTP and e["p_rel_ptp"] <= MATCH_TOL_REL_PTP:
+            chosen, run_chosen = rtol, r
+            break
+    self_err = None
+    if chosen is not None:
+        b = scipy_run(1e-8)
+        self_err = float(np.max(np.abs(run_chosen.displacement_m - b.displacement_m)) / np.ptp(b.displacement_m))
+    return out, chosen, self_err
 
 
 def sweep_costs():
@@ -279,35 +266,34 @@ def sweep_costs():
     eq = max(float(np.max(np.abs(a.displacement_m - s.displacement_m)) / np.max(np.abs(s.displacement_m)))
              for hs in (hp, ha) for a, s in zip(hs, seq))
 
-    # scipy: rtol matched at 10 Hz, then the sweep
+    # scipy: rtol matched at 10 Hz with a zero-length tube in both paths (the ODE has no
+    # transport delay; the 3 in tube's 0.2 ms alone is ~1.7 % of peak-to-peak at 10 Hz),
+    # then the sweep timed on the bench's own model (3 in tube, fv13 loss, delay left out)
+    from pammorph_mj.reference_ode import compare, zero_length_tube_simulation
+    match, chosen, self_err = _match_scipy_at_10hz(zero_length_tube_simulation)
+    matched = chosen is not None
+    chosen = chosen if matched else MATCH_RTOLS[-1]
     ref_sp = ScipyReference(sim)
     i10 = SWEEP_FREQS_HZ.index(10.0)
-    match = {}
-    chosen = None
-    for rtol in (1e-3, 1e-4, 1e-5, 1e-6):
-        sim.reset(P_MID_PA)
-        c = _pid()
-        c.reset(measurement_m=x_mid)
-        t_s, x_s = ref_sp.run(durations[i10], c, refs[i10], x_home, rtol)
-        h = seq[i10]
-        err = float(np.max(np.abs(np.interp(t_s, h.time_s, h.displacement_m) - x_s)) / np.ptp(h.displacement_m))
-        match[f"{rtol:g}"] = err
-        if err <= 0.01:
-            chosen = rtol
-            break
-    chosen = chosen if chosen is not None else 1e-6
+    sim.reset(P_MID_PA)
+    c = _pid()
+    c.reset(measurement_m=x_mid)
+    e3 = compare(seq[i10], ref_sp.run(durations[i10], controller=c, reference=refs[i10], rtol=chosen))
+    match_3in = {"x": e3["x_rel_ptp"], "p": e3["p_rel_ptp"]}
 
     def scipy_sweep():
         for ref, dur in zip(refs, durations):
             sim.reset(P_MID_PA)
             c = _pid()
             c.reset(measurement_m=x_mid)
-            ref_sp.run(dur, c, ref, x_home, chosen)
+            ref_sp.run(dur, controller=c, reference=ref, rtol=chosen)
     t0 = time.perf_counter()
     scipy_sweep()
     t_sp = time.perf_counter() - t0
     base = {"section": "b", "freqs_hz": list(SWEEP_FREQS_HZ), "durations_s": durations,
-            "note": "reduced sweep: 6 frequencies, PID, 0.05 s + 1 period each, dt 1e-4 s"}
+            "note": ("reduced sweep: 6 frequencies, PID, 0.05 s + 1 period each, dt 1e-4 s; scipy sweep on the "
+                     "same model (3 in tube, fv13) minus the tube's 0.2 ms transport delay, at the rtol matched "
+                     "at 10 Hz with a zero-length tube")}
     rows.append({**base, "what": "sweep: planned batches vs sequential", "ours_s": t_plan, "other_s": t_seq,
                  "ratio": t_seq / t_plan, "groups": planned})
     rows.append({**base, "what": "sweep: one batch (all to longest) vs sequential", "ours_s": t_all,
@@ -315,7 +301,15 @@ def sweep_costs():
     best = min(t_plan, t_all, t_seq)
     rows.append({**base, "what": "sweep: best MuJoCo path vs scipy solve_ivp", "ours_s": best, "other_s": t_sp,
                  "ratio": t_sp / best, "target": TARGET_SWEEP_OVER_SCIPY, "met": t_sp / best >= TARGET_SWEEP_OVER_SCIPY,
-                 "scipy_rtol": chosen, "scipy_match_at_10hz_rel_to_pp": match,
+                 "scipy_over_sequential": t_sp / t_seq, "scipy_over_planned": t_sp / t_plan,
+                 "scipy_over_one_batch": t_sp / t_all,
+                 "scipy_rtol": chosen, "scipy_matched": matched, "match_tol_rel_ptp": MATCH_TOL_REL_PTP,
+                 "scipy_match_at_10hz_rel_to_pp": match,
+                 "scipy_match_note": ("closed loop 10 Hz, max |callback - scipy| / callback peak-to-peak of "
+                                      "displacement (x) and pressure (p), zero-length tube in both paths; "
+                                      "the residual is the callback path's explicit dt = 1e-4 s step"),
+                 "scipy_self_error_vs_rtol_1e-8": self_err,
+                 "scipy_match_3in_tube_with_delay_in_callback_only": match_3in,
                  "batch_vs_loop_max_rel_displacement": eq})
     return rows
 
@@ -385,7 +379,13 @@ WHY = {
           "lookup in C (a MuJoCo actuator/engine plugin with the pneumatic state in act or plugin_state, "
           "so Batch/rollout step N sims with nstep > 1 without Python), or a fixed-iteration fv13 "
           "in numpy/numba (pammorph_mj/pneumatics, not ours)."),
-    "b": "",
+    "b": ("missed: at matched accuracy solve_ivp needs only rtol 1e-3 (its own error ~2e-5 of p-p; the "
+          "residual 0.4 % is the callback path's explicit 1e-4 s step) and then takes one RK45 step (~8 "
+          "RHS calls) per 1 ms control period, against 10 coupled steps (mj_step + Python callback + "
+          "fv13) per period on our paths; the batch does not help here (plan_batches keeps the 6 runs "
+          "apart, one batch pads to the longest run and costs ~2 ms/step in numpy fv13). Would reach "
+          "it: the pneumatics in C (actuator plugin) so a step costs ~ a bare mj_step, and batching "
+          "across the sweep with nstep > 1."),
     "d": ("missed: the cell steps a Python mjcb_control per physics step with the plain-float "
           "pneumatics (~0.3 ms/step); reaching 1x needs the pneumatic line in C (actuator plugin) "
           "or a larger physics step."),
@@ -438,7 +438,15 @@ def main(argv=None) -> int:
             tgt = f">= {r['target']:g}x {'met' if r['met'] else 'MISSED'}" if "target" in r else ""
             print(f"{sec:3s} {what:58s} {'':4s} {r['ours_s']:11.2f}s {r['other_s']:11.2f}s {r['ratio']:8.1f}  {tgt}")
             if "scipy_rtol" in r:
-                print(f"    scipy rtol {r['scipy_rtol']:g}, match at 10 Hz {r['scipy_match_at_10hz_rel_to_pp']}, "
+                mt = ", ".join(f"rtol {k}: x {v['x']:.2%} p {v['p']:.2%}" for k, v in r["scipy_match_at_10hz_rel_to_pp"].items())
+                m3 = r["scipy_match_3in_tube_with_delay_in_callback_only"]
+                print(f"    scipy / sequential {r['scipy_over_sequential']:.2f}x, scipy / planned batches "
+                      f"{r['scipy_over_planned']:.2f}x, scipy / one batch {r['scipy_over_one_batch']:.2f}x")
+                print(f"    matched accuracy: scipy rtol {r['scipy_rtol']:g} "
+                      f"({'within' if r['scipy_matched'] else 'NOT within'} {r['match_tol_rel_ptp']:.0%} of p-p of the "
+                      f"callback run, closed loop 10 Hz, zero-length tube: {mt}); scipy self-error vs rtol 1e-8 "
+                      f"{r['scipy_self_error_vs_rtol_1e-8'] if r['scipy_self_error_vs_rtol_1e-8'] is None else format(r['scipy_self_error_vs_rtol_1e-8'], '.1e')}; "
+                      f"3 in tube (delay in callback only): x {m3['x']:.2%} p {m3['p']:.2%}; "
                       f"batch vs loop {r['batch_vs_loop_max_rel_displacement']:.2g}")
         elif "scaling_exponent" in r:
             pts = ", ".join(f"{v:.0f}:{c:.0f}us" for v, c in zip(r["vertices"], r["per_step_us"]))
