@@ -311,3 +311,15 @@ def test_finite_plenum_sags_during_a_fill_and_recovers():
     assert p_vessel[i20] < ideal.p_pa[i20, 0]
     # ... and with the valve closed the regulator brings the plenum back to within its droop
     assert abs(p_supply[-1] - P90) < plenum.regulator_droop_pa
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.005])
+def test_spool_state_keeps_its_batch_shape(tau):
+    from pammorph_mj.pneumatics.valve import spool_step
+    u = spool_step(np.full(3, 4.8), 2.0, 1e-4, tau)
+    assert u.shape == (3,)
+    if tau == 0.0:
+        assert np.all(u == 2.0)
+    else:
+        # first-order lag: one step covers 1 - exp(-dt/tau) of the way
+        np.testing.assert_allclose(u, 4.8 - 2.8 * (1 - np.exp(-1e-4 / 0.005)), rtol=1e-12)

@@ -157,7 +157,7 @@ def areas_from_nominal_flow(spec: ValveSpec, air: Air, law: OrificeLaw) -> Valve
 def spool_step(u_eff_v, u_cmd_v, dt_s: float, time_constant_s: float):
     """First-order spool response (datasheet: 5 ms), exact for a command held over dt."""
     if time_constant_s <= 0.0:
-        return np.asarray(u_cmd_v, dtype=float)
+        return np.broadcast_to(np.asarray(u_cmd_v, dtype=float), np.shape(u_eff_v)).copy()
     k = 1.0 - np.exp(-dt_s / time_constant_s)
     return u_eff_v + (u_cmd_v - u_eff_v) * k
 
