@@ -13,7 +13,7 @@ import itertools
 
 import numpy as np
 
-from pammorph_mj import coupling, spta as spta_mod
+from pammorph_mj import batch as batch_mod, coupling, spta as spta_mod
 from pammorph_mj.errors import ParameterError
 from pammorph_mj.experiments.fixed_volume import SHAPES, valve_signal
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
@@ -55,19 +55,36 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     rec_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
     flows = params["flow_amplitudes_v"]
     model = spta_mod.Spta()
-    sims = {}
-    cases, tables = [], []
-    for shape, freq, psig, flow in itertools.product(params["signals"], params["freqs_hz"],
-                                                     params["supplies_psig"], flows):
-        sim = sims.get(psig)
-        if sim is None:
-            sim = sims[psig] = coupling.SptaSimulation(psig_to_pa(psig), spta=model, physics_dt_s=dt)
-        sim.reset()
-        amp = float(flows[flow])
+    combos = list(itertools.product(params["signals"], params["freqs_hz"], params["supplies_psig"], flows))
+    durations = []
+    for shape, freq, psig, flow in combos:
         duration = max(params["cycles"] / freq, params["min_duration_s"])
-        duration = np.ceil(duration * freq) / freq   # whole cycles
-        h = sim.run(float(duration), lambda t: float(valve_signal(shape, freq, amp, np.asarray(t))),
-                    record_every=rec_every)
+        durations.append(float(np.ceil(duration * freq) / freq))   # whole cycles
+    signals = [lambda t, shape=shape, freq=freq, amp=float(flows[flow]):
+               float(valve_signal(shape, freq, amp, np.asarray(t))) for shape, freq, _, flow in combos]
+    # the cases run in the batches that batch.plan_batches finds fastest (a batch gives the numbers
+    # of its single runs, tests/test_batch.py); a group of one runs on the callback path
+    histories = [None] * len(combos)
+    sims = {}
+    for group in batch_mod.plan_batches(durations):
+        if len(group) == 1:
+            k = group[0]
+            psig = combos[k][2]
+            sim = sims.get(psig)
+            if sim is None:
+                sim = sims[psig] = coupling.SptaSimulation(psig_to_pa(psig), spta=model, physics_dt_s=dt)
+            sim.reset()
+            histories[k] = sim.run(durations[k], signals[k], record_every=rec_every)
+        else:
+            b = batch_mod.SptaBatch(len(group), np.array([psig_to_pa(combos[k][2]) for k in group]),
+                                    spta=model, physics_dt_s=dt)
+            b.reset()
+            for k, h in zip(group, b.run(np.array([durations[k] for k in group]), [signals[k] for k in group],
+                                         record_every=rec_every)):
+                histories[k] = h
+    cases, tables = [], []
+    for (shape, freq, psig, flow), h in zip(combos, histories):
+        amp = float(flows[flow])
         last = h.last(1.0 / freq)
         name = _name(shape, freq, psig, flow)
         tables.append(Table(name, {
