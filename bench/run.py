@@ -373,12 +373,12 @@ def run_all_quick():
 
 
 WHY = {
-    "a": ("missed: the batch's per-step cost is the numpy PneumaticLine (fv13: an Illinois iteration "
-          "of ~20 numpy calls per iteration until every element converges, ~2 ms per step whatever N) "
-          "plus Python per step; the cylinder batch is one C call. Would reach it: the line and PAM "
-          "lookup in C (a MuJoCo actuator/engine plugin with the pneumatic state in act or plugin_state, "
-          "so Batch/rollout step N sims with nstep > 1 without Python), or a fixed-iteration fv13 "
-          "in numpy/numba (pammorph_mj/pneumatics, not ours)."),
+    "a": ("missed: the batch's per-step cost is the numpy PneumaticLine (fv13: 3-6 residual "
+          "evaluations of ~25 numpy calls each per path per step, ~0.8 ms per step at N = 16-64, see the "
+          "'pneumatic line step' rows) plus Python per step; the cylinder batch is one C call. Would reach "
+          "it: the line and PAM lookup in C (a MuJoCo actuator/engine plugin with the pneumatic state in "
+          "act or plugin_state, so Batch/rollout step N sims with nstep > 1 without Python), or a "
+          "compiled fv13 (numba) in pammorph_mj/pneumatics."),
     "b": ("missed: at matched accuracy solve_ivp needs only rtol 1e-3 (its own error ~2e-5 of p-p; the "
           "residual 0.4 % is the callback path's explicit 1e-4 s step) and then takes one RK45 step (~8 "
           "RHS calls) per 1 ms control period, against 10 coupled steps (mj_step + Python callback + "
