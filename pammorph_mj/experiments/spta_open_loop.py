@@ -125,14 +125,14 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     tables.append(Table("cases", case_cols))
 
     steady = steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
+    tube = coupling.load_spta_pneumatics().tube()   # the plumbing every case (single or batched) uses
     summary = {
         "cases": cases,
         "steady_strain_90psig": steady["simulated"],
         "steady_strain_90psig_static": steady["static"],
         "steady_90psig": steady,
         "physics_dt_s": dt,
-        "tube": {"length_in": m_to_in(next(iter(sims.values())).tube.length_m),
-                 "loss_model": next(iter(sims.values())).tube.loss_model},
+        "tube": {"length_in": m_to_in(tube.length_m), "loss_model": tube.loss_model},
         "quick": quick,
     }
     notes = [
