@@ -209,5 +209,11 @@ def test_quick_experiment_writes_summary(tmp_path):
     assert summary["kinematics_max_rel_error"] < 0.01
     for key in ("blocked_force_n", "force_curve", "max_extension_90psig"):
         assert key in summary
+    curve = summary["force_curve"]
+    assert all(set(p) == {"displacement_in", "force_n"} for p in curve)
+    # from zero displacement (the blocked force) out to where the output force vanishes
+    assert curve[0]["displacement_in"] == pytest.approx(0.0, abs=1e-3)
+    assert curve[0]["force_n"] == pytest.approx(summary["blocked_force_n"])
+    assert abs(curve[-1]["force_n"]) < 0.05 * summary["blocked_force_n"]
     assert summary["mujoco_warnings"] == {}
     assert (tmp_path / "kinematics.csv").exists() and (tmp_path / "recording.rrd").exists()

@@ -445,8 +445,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "blocked_force_n": float(fc["output_force_n"][0]),
         "mts_cycles": int(params["mts_cycles"]),
         "force_curve_hysteresis_n": fc["hysteresis_n"],
-        "force_curve": {"displacement_in": in_(fc["displacement_m"][i_fc]),
-                        "force_n": fc["output_force_n"][i_fc]},
+        "force_curve": [{"displacement_in": float(in_(d)), "force_n": float(f)}
+                        for d, f in zip(fc["displacement_m"][i_fc], fc["output_force_n"][i_fc])],
         # largest |MuJoCo - Eq. 1 x table| over the curve, relative to the blocked force
         "force_curve_max_rel_error_vs_eq1": float(np.max(np.abs(
             fc["output_force_n"] - fc["output_force_eq1_n"])) / fc["output_force_eq1_n"][0]),
