@@ -41,6 +41,7 @@ from pammorph_mj import pam as pam_mod
 from pammorph_mj import pneumatics as pn
 from pammorph_mj import resources, units, xframe
 from pammorph_mj.errors import ParameterError, SimulationDiverged
+from pammorph_mj.meshes import box_mesh
 from pammorph_mj.results import SceneFrame
 from pammorph_mj.skin import budget, load_skin
 from pammorph_mj.validation import build, check_range, load_toml
@@ -673,15 +674,6 @@ SKIN_Z_M = -0.0145          # drawn just below the root fixture (z = -1.3 cm) so
 SKIN_BOND_M = 0.0254        # bonded inactive ends, root and tip (thesis §3.4.3)
 
 
-def _box(half) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (8, 3) and triangles (12, 3) of a box of half-sizes ``half`` about the origin."""
-    hx, hy, hz = half
-    v = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
-    return v, t
-
-
 def scene_static(model: mujoco.MjModel) -> dict:
     """Box meshes of every box geom: world geoms in world coordinates (entity = geom name), body
     geoms in body coordinates under ``<body>/<geom>`` (posed by :func:`scene_frame`)."""
@@ -689,7 +681,7 @@ def scene_static(model: mujoco.MjModel) -> dict:
     for g in range(model.ngeom):
         if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
             continue
-        v, t = _box(model.geom_size[g])
+        v, t = box_mesh(model.geom_size[g])
         rot = np.empty(9)
         mujoco.mju_quat2Mat(rot, model.geom_quat[g])
         v = v @ rot.reshape(3, 3).T + model.geom_pos[g]

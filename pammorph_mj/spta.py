@@ -28,6 +28,7 @@ from scipy.optimize import brentq
 from pammorph_mj import pam as pam_mod
 from pammorph_mj import resources, units
 from pammorph_mj.errors import ParameterError
+from pammorph_mj.meshes import box_mesh, cylinder_mesh
 from pammorph_mj.results import Scene, SceneFrame
 from pammorph_mj.validation import build, check_range, load_toml
 
@@ -405,33 +406,10 @@ class Spta:
 # 3-D scene for rerun (results.Scene / SceneFrame)
 # --------------------------------------------------------------------------------------------
 
-def _box_mesh(half):
-    hx, hy, hz = half
-    v = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    t = np.array([[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
-                  [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]])
-    return v, t
-
-
-def cylinder_mesh(radius: float, half_length: float, n: int = 24):
-    """Closed cylinder along z centred on the origin: (vertices[2n+2, 3], triangles[4n, 3])."""
-    a = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
-    ring = np.column_stack([radius * np.cos(a), radius * np.sin(a)])
-    bottom = np.column_stack([ring, np.full(n, -half_length)])
-    top = np.column_stack([ring, np.full(n, half_length)])
-    v = np.vstack([bottom, top, [[0, 0, -half_length], [0, 0, half_length]]])
-    i = np.arange(n)
-    j = (i + 1) % n
-    side = np.vstack([np.column_stack([i, j, n + j]), np.column_stack([i, n + j, n + i])])
-    caps = np.vstack([np.column_stack([np.full(n, 2 * n), j, i]),
-                      np.column_stack([np.full(n, 2 * n + 1), n + i, n + j])])
-    return v, np.vstack([side, caps])
-
-
 def _geom_mesh(model, gid):
     size = model.geom_size[gid]
     if model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_BOX:
-        return _box_mesh(size)
+        return box_mesh(size)
     if model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_CYLINDER:
         return cylinder_mesh(size[0], size[1])
     return None

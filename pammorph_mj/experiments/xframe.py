@@ -24,6 +24,7 @@ import numpy as np
 
 from pammorph_mj import units, xframe
 from pammorph_mj.errors import ParameterError
+from pammorph_mj.meshes import box_mesh
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, SceneFrame, Table
 from pammorph_mj.validation import check_range, load_toml
 
@@ -71,22 +72,13 @@ def active_length_at_pam_length(sweep: dict, pam_length_m: float) -> float:
     return float(ly[i - 1] + (ly[i] - ly[i - 1]) * (pam_length_m - la[i - 1]) / (la[i] - la[i - 1]))
 
 
-def _box(half) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (8, 3) and triangles (12, 3) of a box of half-sizes ``half`` about the origin."""
-    hx, hy, hz = half
-    v = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
-    return v, t
-
-
 def _scene_static(xf: xframe.XFrame) -> dict:
     m = xf.model
     meshes = {}
     for geom, entity in (("root_rail", "root_rail"), ("leg_a_bar", "leg_a/bar"), ("leg_b_bar", "leg_b/bar"),
                          ("cap_plate", "cap/plate")):
         gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
-        v, t = _box(m.geom_size[gid])
+        v, t = box_mesh(m.geom_size[gid])
         meshes[entity] = (v + m.geom_pos[gid], t)
     return meshes
 
