@@ -27,7 +27,6 @@ build the rerun 3-D scene: x-frame bodies, PAM lines, the stretching 34.3 x 14 c
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 from pathlib import Path
@@ -516,15 +515,10 @@ class CellSimulation:
         flows = self.line.step(self.voltage_v, vol, dvdt)
         self.last["mdot_valve"] = float(flows.valve_net[0])
 
-    @contextlib.contextmanager
     def installed(self):
         """Installs the coupling as ``mjcb_control`` for the block; restores the previous one."""
-        previous = mujoco.get_mjcb_control()
-        mujoco.set_mjcb_control(self._callback)
-        try:
-            yield self
-        finally:
-            mujoco.set_mjcb_control(previous)
+        from pammorph_mj.coupling import control_callback
+        return control_callback(self._callback, self)
 
     # running -------------------------------------------------------------------------------
     def run(self, duration_s: float, valve: Callable[[float], float] | None = None, *,

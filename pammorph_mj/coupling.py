@@ -47,6 +47,18 @@ from pammorph_mj.units import in_to_m, psig_to_pa
 from pammorph_mj.validation import check_range, load_toml
 
 
+@contextlib.contextmanager
+def control_callback(callback, owner=None):
+    """Installs ``callback`` as MuJoCo's global ``mjcb_control`` for a ``with`` block and puts
+    back whatever was installed before, also when the block raises. Yields ``owner``."""
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(callback)
+    try:
+        yield owner
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
 # --------------------------------------------------------------------------------------------
 # SPTA-specific pneumatic choices (pammorph_mj/data/spta_pneumatics.toml)
 # --------------------------------------------------------------------------------------------
@@ -223,15 +235,9 @@ class SptaSimulation:
         self.last["mdot_valve"] = float(flows.valve_net[0])
         self.last["mdot_pam"] = float(flows.chamber_net[0])
 
-    @contextlib.contextmanager
     def installed(self):
         """Installs the coupling as ``mjcb_control`` for the duration of the block."""
-        previous = mujoco.get_mjcb_control()
-        mujoco.set_mjcb_control(self._callback)
-        try:
-            yield self
-        finally:
-            mujoco.set_mjcb_control(previous)
+        return control_callback(self._callback, self)
 
     # running -------------------------------------------------------------------------------
     def run(self, duration_s: float, valve: Callable[[float], float] | None = None, *,
