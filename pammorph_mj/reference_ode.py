@@ -31,6 +31,7 @@ import numpy as np
 from pammorph_mj import pneumatics as pn
 from pammorph_mj.errors import ParameterError
 from pammorph_mj.pneumatics.chamber import pressure_rate
+from pammorph_mj.pneumatics.valve import check_voltage
 
 
 @dataclasses.dataclass
@@ -73,7 +74,8 @@ class ScipyReference:
     def flows(self, p_pa: float, u_v: float) -> tuple[float, float]:
         """(supply-path flow, exhaust-path flow) at the valve, kg/s, + into the PAM."""
         self.line.p[0] = p_pa
-        q_in, q_ex = self.line.valve_flows(min(max(u_v, 0.0), 10.0))
+        check_voltage(u_v)   # the same 0-10 V refusal as the MuJoCo path
+        q_in, q_ex = self.line.valve_flows(u_v)
         return float(q_in[0]), float(q_ex[0])
 
     def rhs(self, t, y):

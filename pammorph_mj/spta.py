@@ -473,6 +473,8 @@ def scene_frame(spta: Spta, data, time_s: float | None = None) -> SceneFrame:
     top = data.site("pam_top").xpos
     bottom = data.site("pam_bottom").xpos
     length = float(np.linalg.norm(top - bottom))
+    # drawing only: the braid formula is kept in its geometric range; a state outside the PAM
+    # table has already been refused by the coupling
     eps = min(max(1.0 - length / spta.rest_length_m, -0.5), 0.6)
     diameter = float(pam_mod.braid_diameter(eps, spta.params.pam.geometry))
     v, t = cylinder_mesh(0.5 * diameter, 0.5 * length)

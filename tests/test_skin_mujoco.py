@@ -147,8 +147,11 @@ def test_calibrated_stringers_meet_thesis_criterion_for_skin1():
 
 def test_quick_experiment_writes_summary(tmp_path):
     from pammorph_mj import cli
-    cli.main(["run", "skin-out-of-plane", "--quick", "--out", str(tmp_path)])
+    assert cli.main(["run", "skin-out-of-plane", "--quick", "--out", str(tmp_path)]) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
+    # the plate check of issue 6: within 5 % of Kirchhoff, the two finest meshes within 2 %
+    assert s["plate_validation_rel_error"] < 0.05
+    assert s["plate_mesh_convergence_rel_diff"] < 0.02
     assert {"cases", "plate_validation_rel_error", "step_cost", "step_cost_exponent",
             "cases_uncalibrated", "stringer_calibration"} <= set(s)
     assert len(s["step_cost"]) >= 3 and np.isfinite(s["step_cost_exponent"])

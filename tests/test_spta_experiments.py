@@ -13,7 +13,7 @@ def summaries(tmp_path_factory):
     out = {}
     for eid in ("spta-open-loop", "spta-closed-loop"):
         d = tmp_path_factory.mktemp(eid)
-        assert cli.main(["run", eid, "--quick", "--out", str(d)]) in (0, None)
+        assert cli.main(["run", eid, "--quick", "--out", str(d)]) == 0
         out[eid] = (json.loads((d / "summary.json").read_text()), d)
     return out
 
@@ -31,7 +31,9 @@ def test_open_loop_summary(summaries):
 
 def test_closed_loop_summary(summaries):
     s, d = summaries["spta-closed-loop"]
-    assert math.isfinite(s["steady_strain_90psig"])
+    # the steady 90 psig strain of the closed-loop run's plant is the statics' ~3 %
+    assert s["steady_strain_90psig"] == pytest.approx(s["steady_90psig"]["static"], abs=5e-4)
+    assert 0.025 < s["steady_strain_90psig"] < 0.035
     for k in ("ku", "tu_s", "kp", "ki", "kd"):
         assert s["zn"][k] > 0.0
     # ZN PID rules applied to the measured ku, tu

@@ -14,6 +14,7 @@ from scipy import signal as sps
 
 from pammorph_mj import pneumatics as pn
 from pammorph_mj.errors import ParameterError
+from pammorph_mj.pneumatics.valve import check_voltage
 from pammorph_mj.pneumatics.vessel import simulate_vessel
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.units import in3_to_m3, in_to_m, pa_to_kpa_gauge, psig_to_pa
@@ -34,8 +35,11 @@ def waveform(shape: str, phase):
 
 
 def valve_signal(shape, freq_hz, amplitude_v, t, neutral_v=4.8):
-    """4.8 V minus amplitude x waveform: the first half-cycle opens port 2 to the supply."""
-    return np.clip(neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t), 0.0, 10.0)
+    """4.8 V minus amplitude x waveform: the first half-cycle opens port 2 to the supply.
+
+    Raises ParameterError if the signal leaves the valve's 0-10 V range (amplitude too large)."""
+    u = neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t)
+    return check_voltage(u, f"valve signal (neutral {neutral_v:g} V - amplitude {amplitude_v:g} V)")
 
 
 def rise_time_10_90(t, p, t0, t1):
@@ -67,6 +71,7 @@ def _check(params):
     for s in params["signals"]:
         check_choice("signals", s, SHAPES)
     for k, v in params["flow_amplitudes_v"].items():
+        # the neutral 4.8 V (data/pneumatics.toml) minus/plus the amplitude must stay in 0-10 V
         check_range(f"flow_amplitudes_v.{k}", v, 0.0, 4.8)
     for f in params["freqs_hz"]:
         if str(float(f)) not in params["cycles"]:
@@ -95,7 +100,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             w = np.zeros(len(combos))
             for s, mask in shape_ids.items():
                 w = np.where(mask, waveform(s, phase), w)
-            return np.clip(prm.valve.neutral_v - amps * w, 0.0, 10.0)
+            return prm.valve.neutral_v - amps * w   # amplitudes checked against the 0-10 V range above
 
         n_cycles = int(params["cycles"][str(float(freq))])
         duration = n_cycles / freq

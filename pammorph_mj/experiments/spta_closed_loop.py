@@ -233,12 +233,8 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
               + tuple(Line("butterworth", "time_s", f"pid_{c:g}hz_in", label=f"{c:g} Hz")
                       for c in params["butterworth_cutoffs_hz"])),)))
 
-    steady = {}
-    try:
-        from pammorph_mj.experiments.spta_open_loop import steady_strain
-        steady = steady_strain(params["supply_psig"], params["physics_dt_s"], 0.12 if quick else 0.3)
-    except Exception as exc:  # noqa: BLE001 - reported, not hidden
-        steady = {"simulated": math.nan, "error": str(exc)}
+    from pammorph_mj.experiments.spta_open_loop import steady_strain
+    steady = steady_strain(params["supply_psig"], params["physics_dt_s"], float(params["steady_hold_s"]))
 
     summary = {
         "steady_strain_90psig": steady["simulated"],
