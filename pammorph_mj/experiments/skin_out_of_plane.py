@@ -220,6 +220,8 @@ def stringer_calibration_window(p: Params, data: sm.ModelData, tol_m: float = 1e
     limit = p.limit_mm / MM
 
     def crossing(strain):
+        # stringer diameters searched from 0.5 mm (thinner than any stock carbon rod) up to the
+        # honeycomb depth the rods slide through
         lo, hi = 0.5e-3, skin.honeycomb.depth_m * 0.99
         while hi - lo > tol_m:
             mid = 0.5 * (lo + hi)

@@ -231,7 +231,9 @@ def free_extension(params: xframe.XFrameParams, pull: PamPull, skin_stiffness_n_
     """
     check_range("skin_stiffness_n_m", skin_stiffness_n_m, 0.0, 1e6, lo_open=True)
     spec = xframe.build_spec(params)
-    # Critical damping of the cap on the skin spring keeps the hold short; no effect at rest.
+    # Critical damping 2 sqrt(k m) of the cap on the skin spring keeps the hold short, with the
+    # moving mass taken as twice the cap's (the legs and carriers move with it); a numerical
+    # choice of the quasi-static test with no effect on the settled extension.
     kv = 2.0 * math.sqrt(skin_stiffness_n_m * params.structure.cap_mass_kg * 2.0)
     spec.actuator(xframe.CROSSHEAD).set_to_position(kp=skin_stiffness_n_m, kv=kv)
     xf = xframe.XFrame(params, spec.compile())
