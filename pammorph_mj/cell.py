@@ -59,10 +59,14 @@ class CellSkin:
     transverse: str
     damping_ns_m: float
     moving_mass_kg: float
+    tip_mass_half_thickness_m: float
+    tip_mass_z_m: float
 
     def __post_init__(self):
         check_range("damping_ns_m", self.damping_ns_m, 0.0, 1e4)
-        check_range("moving_mass_kg", self.moving_mass_kg, 0.0, 10.0)
+        check_range("moving_mass_kg", self.moving_mass_kg, 0.0, 10.0, lo_open=True)
+        check_range("tip_mass_half_thickness_m", self.tip_mass_half_thickness_m, 0.0, 0.05, lo_open=True)
+        check_range("tip_mass_z_m", self.tip_mass_z_m, -0.5, 0.5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,6 +121,9 @@ class CellControl:
     filter_order: int
     kp_lo_v_m: float
     kp_hi_v_m: float
+    p_only_kp_v_m: float
+    large_signal_ku_v_m: float
+    large_signal_tu_s: float
     zn_mid_strain: float = 0.5
     zn_step_strain: float = 0.05
     zn_hold_s: float = 0.6
@@ -128,6 +135,9 @@ class CellControl:
     def __post_init__(self):
         check_range("kp_lo_v_m", self.kp_lo_v_m, 0.0, lo_open=True)
         check_range("kp_hi_v_m", self.kp_hi_v_m, self.kp_lo_v_m, lo_open=True)
+        check_range("p_only_kp_v_m", self.p_only_kp_v_m, 0.0, 1e5, lo_open=True)
+        check_range("large_signal_ku_v_m", self.large_signal_ku_v_m, 0.0, 1e6, lo_open=True)
+        check_range("large_signal_tu_s", self.large_signal_tu_s, 0.0, 10.0, lo_open=True)
         check_range("zn_mid_strain", self.zn_mid_strain, 0.06, 0.95)
         check_range("zn_step_strain", self.zn_step_strain, 0.0, 0.3, lo_open=True)
         check_range("zn_hold_s", self.zn_hold_s, 0.0, 10.0, lo_open=True)
@@ -329,8 +339,11 @@ def build_spec(params: CellParams, *, loaded: bool = False, scene: Path | str | 
         child.delete(floor)
     cap = child.body("cap")
     cap.add_site(name="skin_cap_edge", pos=[0.0, 0.0, 0.0], size=[0.002, 0, 0], group=3)
-    cap.add_geom(name="skin_tip_mass", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1715, 0.0127, 0.001],
-                 pos=[0.0, 0.0127, -0.01], mass=max(params.skin.moving_mass_kg, 1e-6),
+    # the moving skin mass under the tip bonded end: full chord, one bond length, outboard of the cap edge
+    chord = load_skin(params.skin.name).width_m
+    cap.add_geom(name="skin_tip_mass", type=mujoco.mjtGeom.mjGEOM_BOX,
+                 size=[0.5 * chord, 0.5 * SKIN_BOND_M, params.skin.tip_mass_half_thickness_m],
+                 pos=[0.0, 0.5 * SKIN_BOND_M, params.skin.tip_mass_z_m], mass=params.skin.moving_mass_kg,
                  contype=0, conaffinity=0, group=2, rgba=[0.2, 0.7, 0.3, 1.0])
     child.joint("cap_slide").frictionloss = params.mechanism.cap_frictionloss_n
     spec.attach(child, frame="xframe_mount", prefix=PREFIX)

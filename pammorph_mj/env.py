@@ -2,7 +2,7 @@
 
 Observation (dict of float64 arrays): ``span_m`` (1,) active length of the skin, ``velocity_m_s``
 (1,) cap speed, ``pressure_pa`` (1,) PAM absolute pressure (both PAMs share one tee-fed line).
-Action: valve voltage (1,) in [0, 10] V, held for one control period (``control_dt_s``, a whole
+Action: valve voltage (1,) in [0, 10] V (outside: ParameterError, no clipping), held for one control period (``control_dt_s``, a whole
 number of physics steps). Reward: -|span - target span| (m). Fixed episode length.
 The target span is drawn per episode from ``[target_min_strain, target_max_strain]`` with the
 environment's own seeded generator (deterministic for a given seed).
@@ -16,6 +16,9 @@ from dm_env import specs
 
 from pammorph_mj import cell, units
 from pammorph_mj.control import control_substeps
+from pammorph_mj.errors import ParameterError
+
+V_MIN, V_MAX = 0.0, 10.0   # valve command range (V): 0 V port 2 to supply, 10 V to exhaust
 
 
 class SpanTrackingEnv(dm_env.Environment):
@@ -61,7 +64,9 @@ class SpanTrackingEnv(dm_env.Environment):
     def step(self, action) -> dm_env.TimeStep:
         if self._reset_next:
             return self.reset()
-        v = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], 0.0, 10.0))
+        v = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        if not V_MIN <= v <= V_MAX:   # also rejects NaN
+            raise ParameterError(f"action={v!r} outside [{V_MIN:g}, {V_MAX:g}] V (action_spec bounds)")
         self._sim.run(self._sub * self._sim.dt, lambda t: v, control_dt_s=self._sub * self._sim.dt,
                       record_every=self._sub)
         self._t += 1
@@ -78,7 +83,7 @@ class SpanTrackingEnv(dm_env.Environment):
                 "pressure_pa": specs.Array((1,), np.float64, "pressure_pa")}
 
     def action_spec(self):
-        return specs.BoundedArray((1,), np.float64, 0.0, 10.0, "valve_voltage_v")
+        return specs.BoundedArray((1,), np.float64, V_MIN, V_MAX, "valve_voltage_v")
 
     def reward_spec(self):
         return specs.Array((), np.float64, "reward")

@@ -85,18 +85,39 @@ def test_halving_timestep_changes_strain_below_1pct(params, sweep):
         assert abs(b / a - 1.0) < 0.01
 
 
-@pytest.mark.parametrize("exp_id,keys", [
-    ("cell-static", ("curve", "strain_at_585kpa", "strain_at_620kpa", "lossless_strain_at_620kpa")),
-    ("cell-dynamic", ("cycle_strain_min", "cycle_strain_max", "tracking_rms_strain",
-                      "loaded_cycle_strain_max", "real_time_factor")),
-])
-def test_quick_experiment_writes_summary(tmp_path, exp_id, keys):
+def _quick_summary(tmp_path, exp_id):
     import json
     from pammorph_mj.cli import main
     assert main(["run", exp_id, "--quick", "--out", str(tmp_path)]) == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    for k in keys:
-        assert k in summary
+    return json.loads((tmp_path / "summary.json").read_text())
+
+
+def test_quick_cell_static_physics(tmp_path):
+    s = _quick_summary(tmp_path, "cell-static")
+    assert s["monotone"] is True
+    # the same 2e-3 strain bound as test_static_curve_monotone_and_matches_closed_form
+    assert s["max_closed_form_error"] < 2e-3
+    # no hysteresis is modelled: the down branch retraces the up branch to within the settle tolerance
+    assert s["max_up_down_difference"] < 1e-3
+    (p_lo, e_lo), _ = cell_static.THESIS_POINTS
+    assert p_lo == 585.0   # the summary key strain_at_585kpa is the first thesis point
+    assert abs(s["strain_at_585kpa"] - e_lo) < 0.05
+    assert s["mujoco_warnings"] == {}
+
+
+def test_quick_cell_dynamic_physics(tmp_path):
+    import tomllib
+    from pammorph_mj import resources
+    s = _quick_summary(tmp_path, "cell-dynamic")
+    exp = tomllib.loads(resources.data_path("experiments", "cell-dynamic.toml").read_text())
+    run_params = {**exp["params"], **exp.get("quick", {})}
+    lo, hi = run_params["ref_min_strain"], run_params["ref_max_strain"]
+    # the open-loop 1 Hz square wave covers the whole reference stroke (rest ~0.056 to ~1)
+    assert s["cycle_strain_min"] < lo and s["cycle_strain_max"] > hi
+    assert s["cycle_strain_max"] - s["cycle_strain_min"] > 0.8
+    assert s["tracking_rms_strain"] < TRACKING_RMS_BOUND
+    assert s["tracking_saturated_fraction"] < 0.05
+    assert s["mujoco_warnings"] == {}
 
 
 # --- closed-loop span tracking and the ultimate gain (cell-dynamic) -------------------------
@@ -109,32 +130,46 @@ def _quick_tracking_rms(pid, sensor):
     return rms, sat
 
 
-# Bound: the mid-stroke ZN PID tracks a 1 Hz 0.10-0.95 cycle at 0.025 strain RMS (cell-dynamic,
-# table "tuning"); the large-signal ZN gains of the first version give 0.315 with the valve
-# saturated ~90 % of the time. 0.05 (4.5 mm span) separates them with margin either side.
+# Bound: the mid-stroke ZN PID tracks a 1 Hz 0.10-0.95 cycle at ~0.025 strain RMS (cell-dynamic,
+# table "tuning"); ZN on the first version's historical large-signal Ku/Tu (cell.toml [control])
+# gave 0.315 with the valve saturated ~90 % of the time. 0.05 (4.5 mm span) separates them.
 TRACKING_RMS_BOUND = 0.05
 
 
-def test_mid_stroke_zn_tracks_1hz_cycle_and_large_signal_zn_does_not(params):
+@pytest.fixture(scope="module")
+def mid_stroke_u(params):
+    """The mid-stroke ultimate gain, measured here with a coarse bisection (bracket 200-400 V/m,
+    rtol 0.1: 5 simulations) instead of copied from a run."""
     from pammorph_mj.experiments import cell_dynamic
-    good = cell_dynamic.pid_from_ultimate(290.0, 0.030, "ZN", params)   # Ku, Tu measured about mid-stroke
+    sim = cell.CellSimulation(params, units.kpa_gauge_to_pa(650.0))
+    prm = params.replace(control={"kp_lo_v_m": 200.0, "kp_hi_v_m": 400.0})
+    return cell_dynamic.mid_stroke_ultimate_gain(sim, prm, rtol=0.1)
+
+
+def test_mid_stroke_zn_tracks_1hz_cycle_and_large_signal_zn_does_not(params, mid_stroke_u):
+    from pammorph_mj.experiments import cell_dynamic
+    good = cell_dynamic.pid_from_ultimate(mid_stroke_u["ku_v_m"], mid_stroke_u["tu_s"], "ZN", params)
     rms, sat = _quick_tracking_rms(*good)
     assert rms < TRACKING_RMS_BOUND and sat < 0.05
-    bad = cell_dynamic.pid_from_ultimate(cell_dynamic.LARGE_SIGNAL_KU_V_M, cell_dynamic.LARGE_SIGNAL_TU_S, "ZN", params)
+    c = params.control
+    bad = cell_dynamic.pid_from_ultimate(c.large_signal_ku_v_m, c.large_signal_tu_s, "ZN", params)
     rms_bad, sat_bad = _quick_tracking_rms(*bad)
     assert rms_bad > TRACKING_RMS_BOUND and sat_bad > 0.5   # the bang-bang limit cycle
 
 
-def test_mid_stroke_p_loop_onset_of_sustained_oscillation(params):
+def test_mid_stroke_p_loop_onset_of_sustained_oscillation(params, mid_stroke_u):
     # below the onset only a deadband chatter survives, above it a valve-saturation limit cycle:
     # the ultimate gain lies between 200 and 400 V/m (the first version's 2625 V/m does not)
-    from pammorph_mj.experiments import cell_dynamic
-    sim = cell.CellSimulation(params, units.kpa_gauge_to_pa(650.0))
-    prm = params.replace(control={"kp_lo_v_m": 200.0, "kp_hi_v_m": 400.0})
-    u = cell_dynamic.mid_stroke_ultimate_gain(sim, prm, rtol=0.5)   # bracket check + one bisection
+    u = mid_stroke_u
     assert u["p2p_below_strain"] < params.control.zn_sustained_p2p_strain <= u["p2p_above_strain"]
     assert 200.0 < u["ku_v_m"] < 400.0
     assert 0.015 < u["tu_s"] < 0.06
+
+
+def test_zero_moving_mass_rejected(params):
+    from pammorph_mj.errors import ParameterError
+    with pytest.raises(ParameterError, match=r"moving_mass_kg=0.0 is outside the allowed range \(0, 10\]"):
+        params.replace(skin={"moving_mass_kg": 0.0})
 
 
 def test_scene_skin_stretches_with_cap(params):

@@ -6,10 +6,12 @@
     ``ref_max_strain`` with the PID retuned for the cell: Ziegler-Nichols on the cell's own
     P-only loop measured about mid-stroke with a small step (:func:`mid_stroke_ultimate_gain`;
     ``cell.toml [control]`` says why not from rest), PID rule, then the thesis's experimental
-    variant (integral / 4, 50 Hz Butterworth on the sensor). Candidate tunings (the old
-    large-signal ZN, Tyreus-Luyben, the chosen gains scaled) are tracked too: table ``tuning``.
+    variant (``integral_factor``, Butterworth at ``filter_cutoff_hz`` on the sensor). Candidate
+    tunings (ZN on the first version's large-signal Ku/Tu, a historical reference value kept in
+    ``cell.toml [control]`` and not recomputed; Tyreus-Luyben; P-only at ``p_only_kp_v_m``; the
+    chosen gains scaled) are tracked too: table ``tuning``.
     A 3-D scene of the last closed-loop cycle goes to rerun ``/scene``.
-(c) The open-loop cycle of (a) with the skin under the 9.58 kPa out-of-plane load: the in-plane
+(c) The open-loop cycle of (a) with the skin under the ``cell.toml [load]`` out-of-plane load: the in-plane
     model takes it as the extra stretch of the sagging skin (``cell.load_extension_m``), which is
     tiny (the honeycomb reacts the pressure; not modelled in plane).
 """
@@ -92,10 +94,6 @@ def mid_stroke_ultimate_gain(sim: cell.CellSimulation, prm: cell.CellParams, rto
             "p2p_above_strain": p2p_hi, "iterations": calls}
 
 
-#: Ultimate gain and period found by the first version (large-signal step from rest, growth
-#: criterion), kept as the reference candidate of the tuning table.
-LARGE_SIGNAL_KU_V_M, LARGE_SIGNAL_TU_S = 2625.0, 0.0223
-
 TYREUS_LUYBEN_PID = (1.0 / 2.2, 2.2, 1.0 / 6.3)  # kp/Ku, Ti/Tu, Td/Tu
 
 
@@ -166,14 +164,17 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     chosen_pid, sensor = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "ZN", prm)
     cands = {}
     if params.get("tuning_reference_candidates", True):
-        cands["zn_large_signal"] = pid_from_ultimate(LARGE_SIGNAL_KU_V_M, LARGE_SIGNAL_TU_S, "ZN", prm)
+        # historical reference Ku/Tu (cell.toml [control]): not measured in this run
+        cands["zn_large_signal_historical"] = pid_from_ultimate(prm.control.large_signal_ku_v_m,
+                                                                prm.control.large_signal_tu_s, "ZN", prm)
         cands["tyreus_luyben_mid"] = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "TL", prm)
     for scale in params["gain_scales"]:
         g = chosen_pid.replace(kp=scale * chosen_pid.kp, ki=scale * chosen_pid.ki, kd=scale * chosen_pid.kd)
         cands[f"zn_mid_x{scale:g}"] = (g, sensor)
     rows = []
     if params.get("tuning_reference_candidates", True):
-        cands["p_only_100"] = (ctl.PIDParams(kp=100.0, ki=0.0, kd=0.0, dt_s=prm.pneumatics.control_dt_s), sensor)
+        kp0 = prm.control.p_only_kp_v_m
+        cands[f"p_only_{kp0:g}"] = (ctl.PIDParams(kp=kp0, ki=0.0, kd=0.0, dt_s=prm.pneumatics.control_dt_s), sensor)
     for name, (p_c, s_c) in cands.items():
         _, rms_c, max_c, sat_c = tracking(sim, p_c, s_c, ref, tc / f, (tc - 1) / f, record_every=every)
         rows.append((name, p_c.kp, p_c.ki, p_c.kd, rms_c, max_c, sat_c))
@@ -199,10 +200,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                               "max_abs_strain": np.array([r[5] for r in rows]),
                               "saturated_fraction": np.array([r[6] for r in rows])})
     tables = [_table("open_loop", open_h), _table("closed_loop", closed_h), _table("loaded", loaded_h), tuning]
-    figs = [Figure("cycling", "Morphing cell cycled at 1 Hz (open loop, closed loop, 9.58 kPa load)", (
+    load_kpa = prm.load.pressure_kpa
+    figs = [Figure("cycling", f"Morphing cell cycled at {f:g} Hz (open loop, closed loop, {load_kpa:g} kPa load)", (
         Panel("strain", "time (s)", "active-region strain", (
             Line("open_loop", "time_s", "strain", "open loop"),
-            Line("loaded", "time_s", "strain", "open loop, 9.58 kPa", "--"),
+            Line("loaded", "time_s", "strain", f"open loop, {load_kpa:g} kPa", "--"),
             Line("closed_loop", "time_s", "strain", "closed loop (ZN PID, variant)"),
             Line("closed_loop", "time_s", "reference_strain", "reference", ":"))),
         Panel("span error (closed loop)", "time (s)", "strain error", (
@@ -230,23 +232,35 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "tracking_saturated_fraction": sat,
         "tuning_candidates": {r[0]: {"kp_v_m": r[1], "ki_v_m_s": r[2], "kd_v_s_m": r[3], "rms_strain": r[4],
                                      "max_abs_strain": r[5], "saturated_fraction": r[6]} for r in rows},
-        "chosen_tuning": "zn_mid_x1: ZN PID on the mid-stroke ultimate gain, integral / 4, 50 Hz filter",
+        "chosen_tuning": (f"zn_mid_x1: ZN {prm.control.zn_kind} on the mid-stroke ultimate gain, integral x "
+                          f"{prm.control.integral_factor:g}, {sensor.filter_cutoff_hz:g} Hz order-"
+                          f"{prm.control.filter_order} Butterworth filter"),
+        "historical_reference": {"large_signal_ku_v_m": prm.control.large_signal_ku_v_m,
+                                 "large_signal_tu_s": prm.control.large_signal_tu_s,
+                                 "provenance": "first cell-dynamic version (parent of ce330ef), from rest; "
+                                               "cell.toml [control]; not recomputed by this run"},
         "pid": {"kp_v_m": pid.kp, "ki_v_m_s": pid.ki, "kd_v_s_m": pid.kd, "filter_hz": sensor.filter_cutoff_hz},
         "open_loop_peak_pressure_kpa": float(units.pa_to_kpa_gauge(last.p_pa.max())),
         "mujoco_warnings": warn,
     }
-    notes = ["Out-of-plane load: modelled only as the extra in-plane stretch of a sine-shaped 2.5 mm sag "
-             "(pi^2 delta^2 / 4 l); the pressure resultant on the honeycomb and any friction it causes in "
-             "the guides are not in the in-plane model."]
+    law = sim.law
+    notes = [f"Out-of-plane load: modelled only as the extra in-plane stretch of a sine-shaped "
+             f"{prm.load.deflection_mm:g} mm sag (pi^2 delta^2 / 4 l = {1e3 * cell.load_extension_m(prm):.3g} mm); "
+             "the pressure resultant on the honeycomb and any friction it causes in the guides are not in "
+             "the in-plane model."]
+    rms_of = {r[0]: r[4] for r in rows}
+    tuning_note = (f"Tuning: measured in this run about mid-stroke with a small step, Ku {u['ku_v_m']:.0f} V/m, "
+                   f"Tu {1e3 * u['tu_s']:.1f} ms. Tracking RMS strain (last of {tc} cycles): "
+                   + ", ".join(f"{k} {v:.3f}" for k, v in rms_of.items()) + ".")
+    if "zn_large_signal_historical" in rms_of:
+        tuning_note += (f" zn_large_signal_historical uses the first version's from-rest, large-step Ku "
+                        f"{prm.control.large_signal_ku_v_m:g} V/m, Tu {1e3 * prm.control.large_signal_tu_s:g} ms: a "
+                        "historical reference value from cell.toml [control], not measured in this run.")
+    tuning_note += " Table 'tuning': candidate index = order of summary tuning_candidates."
     notes += [
-        "Tuning: ZN measured from rest with a large step lands on the valve-saturation limit cycle "
-        f"(Ku {LARGE_SIGNAL_KU_V_M:g} V/m, Tu {1e3 * LARGE_SIGNAL_TU_S:g} ms), not the linear ultimate gain; measured "
-        f"about mid-stroke with a small step it is Ku {u['ku_v_m']:.0f} V/m, Tu {1e3 * u['tu_s']:.1f} ms. "
-        "Table 'tuning' lists the candidates' tracking RMS (candidate index = order of summary tuning_candidates).",
-        "Deadband compensation (+/-0.45 V added outside neutral, tanh blend) was tried by hand: RMS 0.025 at "
-        "kp 100 V/m, no better than the plain ZN-mid PID (0.026) and worse at kp 165 (0.055): the deadband "
-        "costs lag at the start of the rise but is not the limiting factor, so it is not used.",
-        "strain: cap displacement from the home pose / 9.1 cm skin rest active length (rest with PAMs at "
-        "atmosphere: 0.056, the honeycomb preload).",
+        tuning_note,
+        f"strain: cap displacement from the home pose / {1e2 * law.active_length_m:.1f} cm skin rest active length "
+        f"(rest with PAMs at atmosphere: {-law.preload_n / law.stiffness_n_m / law.active_length_m:.3f}, the "
+        "honeycomb preload).",
     ]
     return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes)

@@ -27,12 +27,15 @@ from pammorph_mj import cell, units
 from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, Table
 
 THESIS_POINTS = ((585.0, 0.95), (620.0, 1.00))  # §3.4.3: 95 % at 585 kPa, 100 % at slightly over 620 kPa
+(P_LO_KPA, E_LO), (P_HI_KPA, E_HI) = THESIS_POINTS
+THESIS_LOSS_BELOW_LOSSLESS = 0.15   # §3.4.3: the measured cell sits ~15 % below its lossless prediction
 
 
 def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarray:
-    """Evenly spaced supply pressures with the thesis's 585 kPa point included, increasing."""
+    """Evenly spaced supply pressures with the thesis's first point (585 kPa) included, increasing."""
     p = np.linspace(p_min_kpa, p_max_kpa, n_points)
-    return np.unique(np.append(p, [585.0] if p_min_kpa < 585.0 < p_max_kpa else []))
+    p_thesis = THESIS_POINTS[0][0]
+    return np.unique(np.append(p, [p_thesis] if p_min_kpa < p_thesis < p_max_kpa else []))
 
 
 def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
@@ -109,19 +112,19 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     ), ncols=2)]
     curve = [{"p_gauge_kpa": float(p), "strain": float(e), "pam_force_n": float(f)}
              for p, e, f in zip(s["p_gauge_kpa"], s["strain"], s["pam_force_n"])]
-    lossless_620 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(620.0), 1.0)
-    lossless_585 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(585.0), 1.0)
+    lossless_620 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_HI_KPA), 1.0)
+    lossless_585 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_LO_KPA), 1.0)
     down = ~up
     summary = {
         "curve": curve,
-        "strain_at_585kpa": strain_at(s, 585.0),
-        "strain_at_620kpa": strain_at(s, 620.0),
+        "strain_at_585kpa": strain_at(s, P_LO_KPA),
+        "strain_at_620kpa": strain_at(s, P_HI_KPA),
         "lossless_strain_at_620kpa": lossless_620,
         "lossless_strain_at_585kpa": lossless_585,
-        "thesis_strain_at_585kpa": 0.95,
-        "thesis_strain_at_620kpa": 1.00,
+        "thesis_strain_at_585kpa": E_LO,
+        "thesis_strain_at_620kpa": E_HI,
         "calibrated": {"mechanism.efficiency": prm.mechanism.efficiency,
-                       "against": "95 % strain at 585 kPa (thesis §3.4.3, Fig. 79a)"},
+                       "against": f"{100 * E_LO:.0f} % strain at {P_LO_KPA:g} kPa (thesis §3.4.3, Fig. 79a)"},
         "uncalibrated_strain_at_585kpa": lossless_585,
         "uncalibrated_strain_at_620kpa": lossless_620,
         "max_closed_form_error": float(np.max(np.abs(s["strain"][up] - np.interp(
@@ -132,15 +135,15 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "monotone": bool(np.all(np.diff(s["strain"][up]) > 0.0)),
         "skin_stiffness_n_m": law.stiffness_n_m,
         "skin_preload_n": law.preload_n,
-        "strain_definition": "cap displacement from the home pose / 9.1 cm skin rest active length",
+        "strain_definition": f"cap displacement from the home pose / {1e2 * law.active_length_m:.1f} cm skin rest active length",
         "rest_strain_at_atmosphere": -law.preload_n / law.stiffness_n_m / law.active_length_m,
-        "loss_below_lossless_strain_at_620kpa": 1.0 - strain_at(s, 620.0) / lossless_620,
-        "thesis_loss_below_lossless": 0.15,
+        "loss_below_lossless_strain_at_620kpa": 1.0 - strain_at(s, P_HI_KPA) / lossless_620,
+        "thesis_loss_below_lossless": THESIS_LOSS_BELOW_LOSSLESS,
         "real_time_factor": s["sim_s"] / s["wall_s"],
         "mujoco_warnings": s["warnings"],
     }
     notes = [
-        "Strain = cap displacement / 9.1 cm active length. The honeycomb's preload makes the skin push "
+        f"Strain = cap displacement / {1e2 * law.active_length_m:.1f} cm active length. The honeycomb's preload makes the skin push "
         f"at rest ({law.preload_n:.1f} N), so the cell rests at strain {-law.preload_n / law.stiffness_n_m / law.active_length_m:.3f} "
         "with the PAMs at atmospheric pressure.",
         "Mechanism loss: one transmission efficiency on the PAM pull (no hysteresis); the down branch "
@@ -148,9 +151,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "pam_force_n is the PAM's own pull F(p, eps) (the load cell in line with one PAM), before the loss.",
     ]
     notes.append(
-        f"The thesis's cell sits ~15 % below its lossless prediction; ours sits "
-        f"{100 * (1 - strain_at(s, 620.0) / lossless_620):.1f} % below in strain at 620 kPa "
-        f"({strain_at(s, 620.0):.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
-        "(3.2 % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
+        f"The thesis's cell sits ~{100 * THESIS_LOSS_BELOW_LOSSLESS:.0f} % below its lossless prediction; ours sits "
+        f"{100 * (1 - strain_at(s, P_HI_KPA) / lossless_620):.1f} % below in strain at {P_HI_KPA:g} kPa "
+        f"({strain_at(s, P_HI_KPA):.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
+        f"({100 * (1 - prm.mechanism.efficiency):.1f} % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
         "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
     return ExperimentResult("cell-static", tables, figures, summary, scene=s["scene"], notes=notes)
