@@ -47,7 +47,14 @@ def test_honeycomb_design_summary(results):
 
 def test_skin_in_plane_summary(results):
     s = results["skin-in-plane"].summary
+    # §3.3.4: 10.5 N/cm over a 2.54 cm bond is 41.3 kPa against DC-700's 83 kPa first tear
     assert s["adhesive_safety_factor"] == pytest.approx(83 / 41.34, rel=1e-3)
+    # the model's own bond force at 100 %: shear = force / depth, factor = tear / shear
+    chk = s["adhesive_check"]
+    for name, m in chk["model_at_100pct"].items():
+        assert m["shear_kpa"] == pytest.approx(m["bond_force_n_per_cm"] / chk["bond_depth_cm"] * 10.0, rel=1e-9)
+        assert m["safety_factor"] == pytest.approx(chk["first_tear_kpa"] / m["shear_kpa"], rel=1e-9)
+        assert m["safety_factor"] > 1.0, name
     f = s["force_per_width_n_per_cm_at_100pct"]
     assert {"skin1", "skin2", "cell_skin"} <= set(f)
     assert f["skin2"] > f["skin1"] > 0
