@@ -288,14 +288,8 @@ class SptaBatch:
         durations = _per_sim(duration_s, n, "duration_s")
         for d_ in durations:
             check_range("duration_s", d_, 0.0, 1e4)
-        if control_dt_s is None:
-            control_dt_s = controller.pid.dt_s if controller is not None else self.plumbing.control_dt_s
-        if controller is not None and abs(controller.pid.dt_s - control_dt_s) > 1e-12 * control_dt_s:
-            raise ParameterError(f"control_dt_s={control_dt_s!r} differs from the controller's "
-                                 f"dt_s={controller.pid.dt_s!r}")
-        sub = ctl.control_substeps(dt, control_dt_s)
-        if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
-            raise ParameterError(f"record_every={record_every!r} must be a positive integer")
+        control_dt_s, sub = ctl.loop_timing(dt, control_dt_s, self.plumbing.control_dt_s,
+                                            controller, record_every)
         valve_fn = _signal(valve, n, "valve")
         ref_fn = _signal(reference, n, "reference")
         steps_each = np.array([int(round(d_ / dt)) for d_ in durations])

@@ -558,11 +558,8 @@ class CellSimulation:
         if controller is not None and reference is None:
             raise ParameterError("a controller needs a reference (t -> strain)")
         check_range("duration_s", duration_s, 0.0, 1e4)
-        if control_dt_s is None:
-            control_dt_s = controller.pid.dt_s if controller is not None else self.params.pneumatics.control_dt_s
-        sub = ctl.control_substeps(self.dt, control_dt_s)
-        if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
-            raise ParameterError(f"record_every={record_every!r} must be a positive integer")
+        control_dt_s, sub = ctl.loop_timing(self.dt, control_dt_s, self.params.pneumatics.control_dt_s,
+                                            controller, record_every)
         n_steps = int(round(duration_s / self.dt))
         rec = {k: np.empty(n_steps // record_every + 1) for k in _FIELDS}
         m, d = self.model, self.data

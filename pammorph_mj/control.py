@@ -87,6 +87,26 @@ def control_substeps(physics_dt_s: float, control_dt_s: float) -> int:
     return int(n)
 
 
+def loop_timing(physics_dt_s: float, control_dt_s, default_control_dt_s: float, controller=None,
+                record_every: int = 1) -> tuple[float, int]:
+    """Checks the timing arguments of a coupled run and returns (control_dt_s, substeps).
+
+    The one place where every simulation (SPTA, batch, cell) resolves its control period:
+    ``control_dt_s`` defaults to the controller's ``pid.dt_s``, else ``default_control_dt_s``; it
+    must equal the controller's period and be a whole number of physics steps; ``record_every``
+    must be a positive integer.
+    """
+    if control_dt_s is None:
+        control_dt_s = controller.pid.dt_s if controller is not None else default_control_dt_s
+    if controller is not None and abs(controller.pid.dt_s - control_dt_s) > 1e-12 * control_dt_s:
+        raise ParameterError(f"control_dt_s={control_dt_s!r} differs from the controller's "
+                             f"dt_s={controller.pid.dt_s!r}")
+    sub = control_substeps(physics_dt_s, control_dt_s)
+    if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
+        raise ParameterError(f"record_every={record_every!r} must be a positive integer")
+    return float(control_dt_s), sub
+
+
 # ---------------------------------------------------------------------------------------------
 # PID parameters, state and the step law
 

@@ -266,14 +266,8 @@ class SptaSimulation:
         if controller is not None and reference is None:
             raise ParameterError("a controller needs a reference (t -> displacement in m)")
         check_range("duration_s", duration_s, 0.0, 1e4)
-        if control_dt_s is None:
-            control_dt_s = controller.pid.dt_s if controller is not None else self.plumbing.control_dt_s
-        if controller is not None and abs(controller.pid.dt_s - control_dt_s) > 1e-12 * control_dt_s:
-            raise ParameterError(f"control_dt_s={control_dt_s!r} differs from the controller's "
-                                 f"dt_s={controller.pid.dt_s!r}")
-        sub = ctl.control_substeps(self.dt, control_dt_s)
-        if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
-            raise ParameterError(f"record_every={record_every!r} must be a positive integer")
+        control_dt_s, sub = ctl.loop_timing(self.dt, control_dt_s, self.plumbing.control_dt_s,
+                                            controller, record_every)
         n_steps = int(round(duration_s / self.dt))
         n_rec = n_steps // record_every + 1
         rec = {k: np.empty(n_rec) for k in _FIELDS}

@@ -469,3 +469,16 @@ def test_sensor_params_and_batch_shape_validation():
     ctrl = c.DisplacementController(c.PIDParams(1.0, 0.0, 0.0, dt_s=1e-3), n=3)
     with pytest.raises(ParameterError, match="measurement_m"):
         ctrl.step(0.0, np.zeros(2))
+
+
+def test_loop_timing_resolves_and_refuses():
+    pid = c.PIDParams(kp=1.0, ki=0.0, kd=0.0, dt_s=1e-3)
+    ctrl = c.DisplacementController(pid)
+    assert c.loop_timing(1e-4, None, 2e-3) == (2e-3, 20)          # open loop: the default period
+    assert c.loop_timing(1e-4, None, 2e-3, ctrl) == (1e-3, 10)       # closed loop: the controller's
+    with pytest.raises(ParameterError, match="differs from the controller"):
+        c.loop_timing(1e-4, 2e-3, 2e-3, ctrl)
+    with pytest.raises(ParameterError, match="record_every"):
+        c.loop_timing(1e-4, None, 1e-3, record_every=0)
+    with pytest.raises(ParameterError):
+        c.loop_timing(1e-4, 3e-4 + 1e-5, 1e-3)                    # not a whole number of steps
