@@ -52,8 +52,8 @@ def _best_of(fn, repeats: int = 2) -> float:
 
 
 def pneumatic_line(n_batch: int, loss_model: str, steps: int = 400) -> float:
-    from pammorph_mj import pneumatics as pn
-    from pammorph_mj.units import in3_to_m3, in_to_m, psig_to_pa
+    from pammorph_mj.physics import pneumatics as pn
+    from pammorph_mj.core.units import in3_to_m3, in_to_m, psig_to_pa
     prm = pn.load_params()
     line = pn.PneumaticLine(prm, pn.default_tube(in_to_m(24), loss_model), pn.Supply(psig_to_pa(90)), 5e-5, n=n_batch)
     vol = in3_to_m3(15.0)
@@ -64,7 +64,7 @@ def pneumatic_line(n_batch: int, loss_model: str, steps: int = 400) -> float:
 
 def mujoco_step(model_name: str, steps: int = 2000) -> float:
     import mujoco
-    from pammorph_mj import resources
+    from pammorph_mj.core import resources
     model = mujoco.MjModel.from_xml_path(str(resources.data_path("mjcf", model_name, "scene.xml")))
     data = mujoco.MjData(model)
     return _per_call(lambda: mujoco.mj_step(model, data), steps)
@@ -81,8 +81,7 @@ def cylinder_model():
     timeconst 5 ms (the spool's); ctrl = gauge pressure, Pa. The spring pull stays a constant
     motor ctrl (its home value): the model is stepped with plain ``mj_step``, no callback.
     """
-    import mujoco
-    from pammorph_mj import spta
+    from pammorph_mj.models import spta
     params = spta.load_params()
     spec = spta.build_spec(params)
     table = params.pam.table
@@ -99,7 +98,7 @@ def cylinder_model():
 def spta_costs(ns=(1, 16, 64), duration_s: float = 0.02):
     import mujoco
     import mujoco.batch
-    from pammorph_mj import batch, coupling
+    from pammorph_mj.sim import batch, coupling
     rows = []
     sig = lambda t: 5.0 - 4.5 * math.sin(2.0 * math.pi * 10.0 * t)
     # callback path, single
@@ -147,7 +146,7 @@ def spta_costs(ns=(1, 16, 64), duration_s: float = 0.02):
 
 
 def spta_pam_name():
-    from pammorph_mj import spta
+    from pammorph_mj.models import spta
     return spta.PAM_ACTUATOR
 
 
@@ -169,7 +168,7 @@ def _pid(n=1):
 
 # The scipy reference lives in the package (pammorph_mj/reference_ode.py, tested against the
 # callback path in tests/test_scipy_reference.py); re-exported here for older callers.
-from pammorph_mj.reference_ode import ScipyReference  # noqa: E402
+from pammorph_mj.sim.reference_ode import ScipyReference  # noqa: E402
 
 MATCH_TOL_REL_PTP = 0.01
 MATCH_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6)
@@ -182,7 +181,7 @@ def _match_scipy_at_10hz(mk_sim):
     peak-to-peak, the first rtol with both <= MATCH_TOL_REL_PTP (None if none), self-error of
     the chosen rtol against rtol 1e-8).
     """
-    from pammorph_mj.reference_ode import compare
+    from pammorph_mj.sim.reference_ode import compare
     sim = mk_sim()
     sim.reset(P_MID_PA)
     x_mid = sim.displacement_m()
@@ -215,7 +214,7 @@ def _match_scipy_at_10hz(mk_sim):
 
 
 def sweep_costs():
-    from pammorph_mj import batch, coupling
+    from pammorph_mj.sim import batch, coupling
     rows = []
     sim = coupling.SptaSimulation()
     sim.reset(P_MID_PA)
@@ -269,7 +268,7 @@ def sweep_costs():
     # scipy: rtol matched at 10 Hz with a zero-length tube in both paths (the ODE has no
     # transport delay; the 3 in tube's 0.2 ms alone is ~1.7 % of peak-to-peak at 10 Hz),
     # then the sweep timed on the bench's own model (3 in tube, fv13 loss, delay left out)
-    from pammorph_mj.reference_ode import compare, zero_length_tube_simulation
+    from pammorph_mj.sim.reference_ode import compare, zero_length_tube_simulation
     match, chosen, self_err = _match_scipy_at_10hz(zero_length_tube_simulation)
     matched = chosen is not None
     chosen = chosen if matched else MATCH_RTOLS[-1]
@@ -320,15 +319,16 @@ def sweep_costs():
 
 def skin_costs():
     try:
-        from pammorph_mj import skin_model as sm
-        from pammorph_mj.skin import load_skin, load_skins
+        from pammorph_mj.models import skin_sample as sm
+        from pammorph_mj.sim import skin_sample as skin_sim
+        from pammorph_mj.physics.skin import load_skin, load_skins
         data = sm.load_model_data()
         skins = load_skins()
         name = next(iter(skins))
         pts = []
         for nx in (5, 9, 17):
             lay = sm.layout(load_skin(name), 0.5, sm.MeshParams(nx, 3))
-            s = sm.SkinSim.create(lay, data)
+            s = skin_sim.SkinSim.create(lay, data)
             s.pressure_pa = 1000.0
             nv = int(s.model.nflexvert)
             cost = _per_call(s.step, 200, repeats=2)
@@ -343,8 +343,8 @@ def skin_costs():
 
 def cell_rtf():
     try:
-        from pammorph_mj import cell
-        sim = cell.CellSimulation()
+        from pammorph_mj.sim import cell as cell_sim
+        sim = cell_sim.CellSimulation()
         sim.reset()
         dur = 0.2
         t0 = time.perf_counter()

@@ -12,13 +12,12 @@ and exit status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
 from pathlib import Path
 
-from pammorph_mj.errors import PammorphError, SimulationDiverged
+from pammorph_mj.core.errors import PammorphError, SimulationDiverged
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,7 +60,7 @@ def _parse_overrides(items):
 
 
 def _run_one(exp, args, out_dir: Path):
-    from pammorph_mj import recording
+    from pammorph_mj.output import recording
     t0 = time.perf_counter()
     try:
         result = exp.run(quick=args.quick, overrides=_parse_overrides(args.set))
@@ -90,12 +89,12 @@ def main(argv=None) -> int:
             from pammorph_mj import sweep
             return sweep.main_sweep(args)
         if args.id == "all":
-            from pammorph_mj import report
+            from pammorph_mj.output import report
             base = args.out or Path("runs")
             t0 = time.perf_counter()
             for exp in experiments.catalogue().values():
                 _run_one(exp, args, base / exp.id)
-            print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(base)}")
+            print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(experiments.catalogue(), base)}")
             return 0
         exp = experiments.get(args.id)
         _run_one(exp, args, args.out or Path("runs") / exp.id)

@@ -21,7 +21,7 @@ XFRAME_SKIN_STIFFNESS_N_M = 360.0 / (3.5 * 0.0254)  # experiments/xframe.toml: 3
 
 
 def cell_static_curve() -> dict[str, np.ndarray]:
-    from pammorph_mj import cell
+    from pammorph_mj.models import cell
     from pammorph_mj.experiments import cell_static
     s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA))
     up = s["up"] == 1
@@ -29,7 +29,8 @@ def cell_static_curve() -> dict[str, np.ndarray]:
 
 
 def xframe_free_extension_curve() -> dict[str, np.ndarray]:
-    from pammorph_mj import units, xframe
+    from pammorph_mj.core import units
+    from pammorph_mj.models import xframe
     from pammorph_mj.experiments import xframe as xf_exp
     p = xframe.load_params()
     ext = []

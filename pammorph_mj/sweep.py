@@ -47,9 +47,9 @@ import sys
 import time
 import tomllib
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
-from pammorph_mj.errors import ParameterError, PammorphError
+from pammorph_mj.core.errors import ParameterError, PammorphError
 
 EXECUTORS = ("serial", "process", "dask")
 POINTS = "points"
@@ -180,7 +180,7 @@ def _run_point(experiment_id: str, quick: bool, overrides: dict[str, Any]) -> di
     """Runs one point (in whichever process or worker the executor chose); returns JSON data."""
     os.environ.setdefault("MUJOCO_GL", "disable")
     from pammorph_mj import experiments
-    from pammorph_mj.recording import to_jsonable
+    from pammorph_mj.output.recording import to_jsonable
 
     t0 = time.perf_counter()
     result = experiments.get(experiment_id).run(quick=quick, overrides=overrides)

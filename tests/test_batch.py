@@ -1,6 +1,6 @@
-"""The batch path (pammorph_mj.batch) against N single runs on the callback path (coupling).
+"""The batch path (pammorph_mj.sim.batch) against N single runs on the callback path (coupling).
 
-The reference is :class:`pammorph_mj.coupling.SptaSimulation`: MuJoCo's ``mjcb_control`` with
+The reference is :class:`pammorph_mj.sim.coupling.SptaSimulation`: MuJoCo's ``mjcb_control`` with
 a plain-float pneumatic line. The batch computes the same equations in numpy between
 ``mujoco.batch.Batch`` steps. The mechanics and the PAM / spring lookups are bit-identical;
 the pneumatic line's numpy path (N > 1) orders its floating-point operations differently from
@@ -15,9 +15,11 @@ import math
 import numpy as np
 import pytest
 
-from pammorph_mj import batch, control as ctl, coupling
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.units import psig_to_pa
+from pammorph_mj.sim import batch, coupling
+
+from pammorph_mj import control as ctl
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.units import psig_to_pa
 
 RTOL = 1e-12          # of each signal's largest magnitude in the run
 DURATION_S = 0.15

@@ -4,7 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from pammorph_mj import cell, units
+from pammorph_mj.models import cell
+
+from pammorph_mj.sim import cell as cell_sim
+
+from pammorph_mj.core import units
 from pammorph_mj.experiments import cell_static
 
 
@@ -38,9 +42,9 @@ def test_model_composed_and_steps_without_warnings(params):
 
 
 def test_skin_tendon_reproduces_budget(params):
-    from pammorph_mj.skin import budget, load_skin
+    from pammorph_mj.physics.skin import budget, load_skin
     skin = load_skin(params.skin.name)
-    sim = cell.CellSimulation(params)
+    sim = cell_sim.CellSimulation(params)
     m, d = sim.model, sim.data
     for x in (0.0, 0.03, 0.09):
         d.qpos[:] = 0.0
@@ -107,7 +111,7 @@ def test_quick_cell_static_physics(tmp_path):
 
 def test_quick_cell_dynamic_physics(tmp_path):
     import tomllib
-    from pammorph_mj import resources
+    from pammorph_mj.core import resources
     s = _quick_summary(tmp_path, "cell-dynamic")
     exp = tomllib.loads(resources.data_path("experiments", "cell-dynamic.toml").read_text())
     run_params = {**exp["params"], **exp.get("quick", {})}
@@ -124,7 +128,7 @@ def test_quick_cell_dynamic_physics(tmp_path):
 
 def _quick_tracking_rms(pid, sensor):
     from pammorph_mj.experiments import cell_dynamic
-    sim = cell.CellSimulation(supply_pa=units.kpa_gauge_to_pa(650.0))
+    sim = cell_sim.CellSimulation(supply_pa=units.kpa_gauge_to_pa(650.0))
     ref = lambda t: 0.10 + 0.85 * 0.5 * (1.0 - np.cos(2.0 * np.pi * t))   # 1 Hz, 0.10 -> 0.95 strain
     _, rms, _, sat = cell_dynamic.tracking(sim, pid, sensor, ref, 2.0, 1.0, record_every=10)
     return rms, sat
@@ -141,7 +145,7 @@ def mid_stroke_u(params):
     """The mid-stroke ultimate gain, measured here with a coarse bisection (bracket 200-400 V/m,
     rtol 0.1: 5 simulations) instead of copied from a run."""
     from pammorph_mj.experiments import cell_dynamic
-    sim = cell.CellSimulation(params, units.kpa_gauge_to_pa(650.0))
+    sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(650.0))
     prm = params.replace(control={"kp_lo_v_m": 200.0, "kp_hi_v_m": 400.0})
     return cell_dynamic.mid_stroke_ultimate_gain(sim, prm, rtol=0.1)
 
@@ -167,25 +171,25 @@ def test_mid_stroke_p_loop_onset_of_sustained_oscillation(params, mid_stroke_u):
 
 
 def test_zero_moving_mass_rejected(params):
-    from pammorph_mj.errors import ParameterError
+    from pammorph_mj.core.errors import ParameterError
     with pytest.raises(ParameterError, match=r"moving_mass_kg=0.0 is outside the allowed range \(0, 10\]"):
         params.replace(skin={"moving_mass_kg": 0.0})
 
 
 def test_scene_skin_stretches_with_cap(params):
-    sim = cell.CellSimulation(params)
+    sim = cell_sim.CellSimulation(params)
     mujoco.mj_forward(sim.model, sim.data)
-    f0 = cell.scene_frame(sim)
+    f0 = cell_sim.scene_frame(sim)
     v0, tris = f0.meshes["skin"]
     assert np.ptp(v0[:, 0]) == pytest.approx(0.343)                                    # chord
     assert np.ptp(v0[:, 1]) == pytest.approx(0.091 + 2 * 0.0254, abs=1e-9)             # 14.2 cm span
     assert tris.max() < len(v0)
     sim.data.qpos[sim.cap_qpos] = 0.5 * 0.091
     mujoco.mj_forward(sim.model, sim.data)
-    v1 = cell.scene_frame(sim).meshes["skin"][0]
+    v1 = cell_sim.scene_frame(sim).meshes["skin"][0]
     assert np.ptp(v1[:, 1]) - np.ptp(v0[:, 1]) == pytest.approx(0.5 * 0.091, abs=1e-9)  # active region only
-    static = cell.scene_static(sim.model)
+    static = cell_sim.scene_static(sim.model)
     assert "xf_leg_a/xf_leg_a_bar" in static and "root_fixture" in static
     # PAM lines have the tendons' current lengths
-    for line, t in zip(cell.scene_frame(sim).lines["pams"], sim._tendons):
+    for line, t in zip(cell_sim.scene_frame(sim).lines["pams"], sim._tendons):
         assert np.linalg.norm(line[-1] - line[0]) == pytest.approx(sim.data.ten_length[t], rel=1e-9)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pammorph_mj import cli, experiments
-from pammorph_mj.recording import read_csv
+from pammorph_mj.output.recording import read_csv
 
 
 def test_list_names_every_experiment(capsys):

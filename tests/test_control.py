@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from scipy.optimize import brentq
 
 from pammorph_mj import control as c
-from pammorph_mj.errors import ParameterError
+from pammorph_mj.core.errors import ParameterError
 
 
 # ---------------------------------------------------------------------------------------------

@@ -5,7 +5,7 @@ import pytest
 from absl.testing import absltest
 from dm_env import test_utils
 
-from pammorph_mj.env import SpanTrackingEnv
+from pammorph_mj.sim.env import SpanTrackingEnv
 
 
 class SpanTrackingEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
@@ -31,7 +31,7 @@ def test_filling_extends_span_and_reward_is_minus_error():
 
 @pytest.mark.parametrize("v", [-0.1, 10.5, float("nan")])
 def test_action_outside_spec_raises_not_clipped(v):
-    from pammorph_mj.errors import ParameterError
+    from pammorph_mj.core.errors import ParameterError
     env = SpanTrackingEnv(episode_steps=3, control_dt_s=0.005)
     env.reset()
     with pytest.raises(ParameterError, match=r"action=.*outside \[0, 10\] V"):

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.skin import honeycomb as hcm
-from pammorph_mj.skin import load_honeycomb
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.physics.skin import honeycomb as hcm
+from pammorph_mj.physics.skin import load_honeycomb
 
 
 def _cell(**kw):

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pammorph_mj.skin import laminate as clpt
-from pammorph_mj.skin import load_laminate
+from pammorph_mj.physics.skin import laminate as clpt
+from pammorph_mj.physics.skin import load_laminate
 
 E_M, NU_M = 330e3, 0.49
 E_F, NU_F = 230e9, 0.2

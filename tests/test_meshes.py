@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pammorph_mj.meshes import box_mesh, cylinder_mesh
+from pammorph_mj.scene.meshes import box_mesh, cylinder_mesh
 
 
 def _signed_volume(v, t):

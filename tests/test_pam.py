@@ -8,8 +8,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.interpolate import RegularGridInterpolator
 
-from pammorph_mj import pam, units
-from pammorph_mj.errors import ParameterError
+from pammorph_mj.physics import pam
+
+from pammorph_mj.core import units
+from pammorph_mj.core.errors import ParameterError
 
 DATA = pam.load_pam()
 GEOM = DATA.geometry

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pammorph_mj import pneumatics as pn
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.pneumatics.characterisation import characterise, synthetic_histories
-from pammorph_mj.pneumatics.vessel import simulate_vessel
-from pammorph_mj.units import in3_to_m3, in_to_m, psig_to_pa
+from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.physics.pneumatics.characterisation import characterise, synthetic_histories
+from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
+from pammorph_mj.core.units import in3_to_m3, in_to_m, psig_to_pa
 
 PRM = pn.load_params()
 AIR = PRM.air
@@ -315,7 +315,7 @@ def test_finite_plenum_sags_during_a_fill_and_recovers():
 
 @pytest.mark.parametrize("tau", [0.0, 0.005])
 def test_spool_state_keeps_its_batch_shape(tau):
-    from pammorph_mj.pneumatics.valve import spool_step
+    from pammorph_mj.physics.pneumatics.valve import spool_step
     u = spool_step(np.full(3, 4.8), 2.0, 1e-4, tau)
     assert u.shape == (3,)
     if tau == 0.0:

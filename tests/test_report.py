@@ -7,7 +7,9 @@ import re
 
 import pytest
 
-from pammorph_mj import cli, experiments, report
+from pammorph_mj import cli, experiments
+
+from pammorph_mj.output import report
 
 RUN = ("fmc-design", "honeycomb-design")
 
@@ -27,7 +29,7 @@ def _section(text: str, exp_id: str) -> str:
 
 
 def test_report_has_each_run_with_figures_images_notes_and_recording(runs):
-    path = report.write_report(runs)
+    path = report.write_report(experiments.catalogue(), runs)
     assert path == runs / "index.md"
     text = path.read_text()
     for exp_id in RUN:
@@ -53,7 +55,7 @@ def test_report_has_each_run_with_figures_images_notes_and_recording(runs):
 
 
 def test_missing_runs_are_listed_not_raised(runs):
-    text = report.write_report(runs).read_text()
+    text = report.write_report(experiments.catalogue(), runs).read_text()
     missing = [e for e in experiments.catalogue() if e not in RUN]
     assert missing
     for exp_id in missing:
@@ -63,7 +65,7 @@ def test_missing_runs_are_listed_not_raised(runs):
 
 
 def test_empty_folder_and_long_values(tmp_path):
-    text = report.write_report(tmp_path / "nothing").read_text()
+    text = report.write_report(experiments.catalogue(), tmp_path / "nothing").read_text()
     assert text.count("**missing**") == len(experiments.catalogue())
     lines = report.summary_markdown({"experiment": "x", "notes": ["n"], "curve": list(range(50)),
                                      "pair": [1.0, 2.5], "cases": [{"a": i} for i in range(40)],
@@ -76,6 +78,6 @@ def test_report_is_deterministic_and_links_sweeps(runs, tmp_path):
     from pammorph_mj import sweep
     sweep.run_sweep("fmc-design", {"n_angles": [5, 7]}, quick=True, out_dir=runs / "sweep-fmc-design",
                     executor="serial", metrics=["matrix_modulus_kpa"])
-    first = report.write_report(runs).read_text()
+    first = report.write_report(experiments.catalogue(), runs).read_text()
     assert "- sweep-fmc-design: 2 points, [sweep.csv](sweep-fmc-design/sweep.csv)" in first
-    assert report.write_report(runs).read_text() == first
+    assert report.write_report(experiments.catalogue(), runs).read_text() == first

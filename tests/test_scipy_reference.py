@@ -1,4 +1,4 @@
-"""The solve_ivp reference (pammorph_mj.reference_ode) against the MuJoCo callback path.
+"""The solve_ivp reference (pammorph_mj.sim.reference_ode) against the MuJoCo callback path.
 
 Both paths integrate the same SPTA equations; the comparison uses a zero-length tube in both,
 because the tube's transport delay (2 physics steps = 0.2 ms for the default 3 in tube) has no
@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from pammorph_mj import control as ctl
-from pammorph_mj.pneumatics.tubing import DelayLine
-from pammorph_mj.reference_ode import ScipyReference, compare, zero_length_tube_simulation
+from pammorph_mj.physics.pneumatics.tubing import DelayLine
+from pammorph_mj.sim.reference_ode import ScipyReference, compare, zero_length_tube_simulation
 
 P_MID_PA = 4.0e5
 DURATION_S = 0.15
@@ -47,7 +47,7 @@ def test_zero_length_tube_has_no_delay(sim):
 def test_rhs_equals_callback_step(state):
     """At one state: plate acceleration, valve flows and dP/dt of the ODE equal the callback
     path's (mj_forward + one PneumaticLine step), default 3 in tube with its delay lines emptied."""
-    from pammorph_mj import coupling
+    from pammorph_mj.sim import coupling
     u, p, v = state
     s = coupling.SptaSimulation()
     ref = ScipyReference(s)

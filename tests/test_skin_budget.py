@@ -6,11 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pammorph_mj import resources
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.skin import budget, load_laminate, load_materials, load_skin, load_skins
-from pammorph_mj.skin import materials as mat
-from pammorph_mj.validation import load_toml
+from pammorph_mj.core import resources
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.physics.skin import budget, load_laminate, load_materials, load_skin, load_skins
+from pammorph_mj.physics.skin import materials as mat
+from pammorph_mj.core.validation import load_toml
 
 
 def _raw(name):

@@ -7,7 +7,7 @@ import pytest
 
 from pammorph_mj import cli
 from pammorph_mj.experiments import get
-from pammorph_mj.results import ExperimentResult
+from pammorph_mj.output.results import ExperimentResult
 
 ANGLES = ("0", "10", "20")
 
@@ -68,7 +68,7 @@ def test_cli_writes_summary(tmp_path):
 
 
 def test_unknown_parameter_is_refused_by_name():
-    from pammorph_mj.errors import ParameterError
+    from pammorph_mj.core.errors import ParameterError
     from pammorph_mj.experiments import fmc_design
 
     with pytest.raises(ParameterError, match="'angle_mx_deg'"):

@@ -1,16 +1,17 @@
 """MuJoCo skin model: plate operator vs Kirchhoff, follower pressure, in-plane law, statics."""
 
-import dataclasses
 import json
 
 import mujoco
 import numpy as np
 import pytest
 
-from pammorph_mj import skin_model as sm
-from pammorph_mj import skin_plate
+from pammorph_mj.models import skin_sample as sm
+
+from pammorph_mj.sim import skin_sample as skin_sim
+from pammorph_mj.physics import plate as skin_plate
 from pammorph_mj.experiments.skin_out_of_plane import plate_validation
-from pammorph_mj.skin import budget, load_skin
+from pammorph_mj.physics.skin import budget, load_skin
 
 SMALL = sm.MeshParams(chord_vertices=5, rows_between_ribs=1)
 
@@ -84,7 +85,7 @@ def test_stringer_beam_alone_matches_clamped_beam():
 @pytest.mark.parametrize("name", ["skin1", "skin2"])
 def test_in_plane_law_matches_budget(name):
     skin = load_skin(name)
-    e, f = sm.simulate_in_plane(skin, n_samples=5)
+    e, f = skin_sim.simulate_in_plane(skin, n_samples=5)
     b = budget.force_per_width(skin, e).force_per_width_n_per_m["total"]
     assert e[-1] == pytest.approx(1.0, abs=0.01)
     assert np.max(np.abs(f - b)) / np.max(np.abs(b)) < 0.05
@@ -96,7 +97,7 @@ def test_mujoco_run_settles_to_static_solution(name):
     # to rest at the linear static solution; 9.58 kPa gives ~0.6 mm rib deflection, so the
     # geometric nonlinearity is < 0.1 %
     lay = sm.layout(load_skin(name), 0.25, sm.MeshParams(3, 1))
-    sim = sm.SkinSim.create(lay)
+    sim = skin_sim.SkinSim.create(lay)
     assert sim.model.opt.timestep < 2.0 / sim.omega_max
     res = sim.settle(9580.0)
     assert all(w.number == 0 for w in sim.data.warning)
@@ -112,7 +113,7 @@ def test_stable_step_from_mujoco_inertia():
     # step is courant x 2 / omega_max, and a dense generalised eigen solve agrees with eigsh
     import scipy.linalg as sl
     lay = sm.layout(load_skin("skin2"), 0.0, sm.MeshParams(3, 1))
-    sim = sm.SkinSim.create(lay)
+    sim = skin_sim.SkinSim.create(lay)
     d = mujoco.MjData(sim.model)
     mujoco.mj_forward(sim.model, d)
     full = np.zeros((sim.model.nv, sim.model.nv))

@@ -1,4 +1,4 @@
-"""The MuJoCo-pneumatics coupling of the SPTA (pammorph_mj.coupling) against independent references."""
+"""The MuJoCo-pneumatics coupling of the SPTA (pammorph_mj.sim.coupling) against independent references."""
 
 import math
 
@@ -8,11 +8,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pammorph_mj import control as ctl
-from pammorph_mj import coupling
-from pammorph_mj import pneumatics as pn
-from pammorph_mj import spta as spta_mod
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.units import psig_to_pa
+from pammorph_mj.sim import coupling
+from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.models import spta as spta_mod
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.units import psig_to_pa
 
 SUPPLY = psig_to_pa(90.0)
 
@@ -178,7 +178,7 @@ def test_noisy_valve_signal_no_warnings(model):
 def test_state_outside_pam_table_raises_diverged_with_partial(model):
     """A pressure beyond the PAM table (here forced) stops the run with SimulationDiverged,
     carrying the time, the state and the history recorded so far; the callback is removed."""
-    from pammorph_mj.errors import SimulationDiverged
+    from pammorph_mj.core.errors import SimulationDiverged
     sim = coupling.SptaSimulation(SUPPLY, spta=model)
     sim.run(0.001, lambda t: 4.8)
     sim.line.p[:] = 2.0e6

@@ -1,7 +1,6 @@
 """The two SPTA experiments run in quick mode through the CLI and report the promised figures."""
 
 import json
-import math
 
 import pytest
 

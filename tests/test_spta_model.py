@@ -1,13 +1,18 @@
 """Tests of the SPTA MuJoCo model, its spring and its statics (thesis §2.2-2.3.2, Eq. 3)."""
 
-import dataclasses
 
 import mujoco
 import numpy as np
 import pytest
 
-from pammorph_mj import pam, spta, units
-from pammorph_mj.errors import ParameterError
+from pammorph_mj.physics import pam
+
+from pammorph_mj.models import spta
+
+from pammorph_mj.physics import spring
+
+from pammorph_mj.core import units
+from pammorph_mj.core.errors import ParameterError
 
 PARAMS = spta.load_params()
 SPTA = spta.Spta(PARAMS)
@@ -139,7 +144,7 @@ def test_free_oscillation_decays_at_the_damping_rate():
     x_eq = SPTA.set_static_state(data, P90)
     f_pam = data.ctrl[SPTA.pam_actuator_id]
     s_eq = PARAMS.extension_at_zero_m + x_eq
-    k = float(spta.spring_rate(s_eq, PARAMS.spring))
+    k = float(spring.spring_rate(s_eq, PARAMS.spring))
     data.qpos[SPTA.qpos_adr] = x_eq + 1e-5
     mujoco.mj_forward(MODEL, data)
     m, c = PARAMS.mechanics.moving_mass_kg, PARAMS.mechanics.damping_n_s_per_m
@@ -193,7 +198,7 @@ def test_calibration_recovers_the_installation():
 def test_spring_is_continuous_monotone_and_follows_its_pieces():
     c = PARAMS.spring
     s = np.linspace(-0.002, 2 * c.knee_end_m, 20001)
-    f = spta.spring_force(s, c)
+    f = spring.spring_force(s, c)
     assert np.all(f >= 0.0)
     assert np.all(np.diff(f) >= 0.0)
     assert np.all(np.diff(f[s > 0]) > 0.0)
@@ -205,25 +210,25 @@ def test_spring_is_continuous_monotone_and_follows_its_pieces():
     # the vectorised law is the pieces
     for lo, hi, coef in pieces:
         ss = s[(s > lo) & (s < hi)]
-        np.testing.assert_allclose(spta.spring_force(ss, c), np.polyval(coef, ss), rtol=1e-12)
-    assert float(spta.spring_force(-1e-3, c)) == 0.0  # slack
+        np.testing.assert_allclose(spring.spring_force(ss, c), np.polyval(coef, ss), rtol=1e-12)
+    assert float(spring.spring_force(-1e-3, c)) == 0.0  # slack
     # two-part rate: steep initial slope, then the actual spring constant
-    np.testing.assert_allclose(spta.spring_rate([0.5 * c.knee_start_m, 2 * c.knee_end_m], c),
+    np.testing.assert_allclose(spring.spring_rate([0.5 * c.knee_start_m, 2 * c.knee_end_m], c),
                                [c.k_initial_n_per_m, c.k_final_n_per_m])
     h = 1e-9
     mid = 0.5 * (c.knee_start_m + c.knee_end_m)
-    fd = (spta.spring_force(mid + h, c) - spta.spring_force(mid - h, c)) / (2 * h)
-    assert float(spta.spring_rate(mid, c)) == pytest.approx(float(fd), rel=1e-5)
+    fd = (spring.spring_force(mid + h, c) - spring.spring_force(mid - h, c)) / (2 * h)
+    assert float(spring.spring_rate(mid, c)) == pytest.approx(float(fd), rel=1e-5)
     # the scalar hot path equals the vectorised law
     for si in np.linspace(-1e-3, 3 * c.knee_end_m, 101):
-        assert SPTA.spring_force_scalar(si) == pytest.approx(float(spta.spring_force(si, c)), rel=1e-12, abs=1e-12)
+        assert SPTA.spring_force_scalar(si) == pytest.approx(float(spring.spring_force(si, c)), rel=1e-12, abs=1e-12)
 
 
 def test_spring_curve_rejects_bad_pieces():
     with pytest.raises(ParameterError, match="knee_end_m"):
-        spta.SpringCurve(1e5, 0.004, 0.003, 2e4)
+        spring.SpringCurve(1e5, 0.004, 0.003, 2e4)
     with pytest.raises(ParameterError, match="k_final_n_per_m"):
-        spta.SpringCurve(1e5, 0.003, 0.006, 2e5)
+        spring.SpringCurve(1e5, 0.003, 0.006, 2e5)
 
 
 def test_params_file_rejects_unknown_keys(tmp_path):
@@ -283,4 +288,4 @@ def test_apply_pam_reads_the_tendon_and_writes_the_table_force():
     assert rate == pytest.approx(-0.02 / PARAMS.rest_length_m, rel=1e-9)
     assert data.ctrl[SPTA.pam_actuator_id] == f
     np.testing.assert_allclose(spta.spring_tension(np.array([0.0, 1e-3]), PARAMS),
-                               spta.spring_force(PARAMS.extension_at_zero_m + np.array([0.0, 1e-3]), PARAMS.spring))
+                               spring.spring_force(PARAMS.extension_at_zero_m + np.array([0.0, 1e-3]), PARAMS.spring))

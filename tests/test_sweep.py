@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 
 import pyarrow.parquet as pq
 import pytest
 
 from pammorph_mj import experiments, sweep
-from pammorph_mj.errors import ParameterError
+from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.experiments import fmc_design
 
 EXP = "fmc-design"

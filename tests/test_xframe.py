@@ -8,8 +8,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from pammorph_mj import units, xframe
-from pammorph_mj.errors import ParameterError
+from pammorph_mj.core import units
+
+from pammorph_mj.models import xframe
+
+from pammorph_mj.sim import xframe as xframe_sim
+
+from pammorph_mj.physics import linkage
+from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.experiments import xframe as xframe_exp
 
 IN = units.INCH_M
@@ -47,18 +53,18 @@ def test_eq1_is_virtual_work_of_eq2_geometry():
     leg, theta, h = 0.3, np.linspace(0.2, 1.2, 7), 1e-6
     for ratio in (1.0, 0.6):
         lap = 0.5 * ratio * leg
-        d_ly = xframe.active_length(theta + h, leg) - xframe.active_length(theta - h, leg)
-        d_la = xframe.actuator_length(theta + h, lap) - xframe.actuator_length(theta - h, lap)
-        np.testing.assert_allclose(-d_la / d_ly, xframe.force_ratio(theta, ratio), rtol=1e-8)
-        np.testing.assert_allclose(xframe.active_length(theta, leg) / xframe.actuator_length(theta, lap),
-                                   xframe.length_ratio(theta, ratio), rtol=1e-12)
+        d_ly = linkage.active_length(theta + h, leg) - linkage.active_length(theta - h, leg)
+        d_la = linkage.actuator_length(theta + h, lap) - linkage.actuator_length(theta - h, lap)
+        np.testing.assert_allclose(-d_la / d_ly, linkage.force_ratio(theta, ratio), rtol=1e-8)
+        np.testing.assert_allclose(linkage.active_length(theta, leg) / linkage.actuator_length(theta, lap),
+                                   linkage.length_ratio(theta, ratio), rtol=1e-12)
 
 
 def test_free_contraction_closed_form():
     # 1 - cos(54.74 deg)/cos(theta0); zero at the neutral angle itself
-    assert xframe.mckibben_free_contraction(math.radians(25.0)) == pytest.approx(
+    assert linkage.mckibben_free_contraction(math.radians(25.0)) == pytest.approx(
         1.0 - 1.0 / (math.sqrt(3.0) * math.cos(math.radians(25.0))), rel=1e-12)
-    assert xframe.mckibben_free_contraction(xframe.NEUTRAL_BRAID_ANGLE_RAD) == pytest.approx(0.0, abs=1e-12)
+    assert linkage.mckibben_free_contraction(xframe.NEUTRAL_BRAID_ANGLE_RAD) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_parameter_validation(params):
@@ -155,7 +161,7 @@ def test_pin_constraint_violation_bound(params, sweep):
     assert np.max(sweep["max_pin_gap_m"]) < 5e-6
     # and the connected sites give the same L_y as the legs' own end sites
     np.testing.assert_allclose(sweep["active_length_m"],
-                               xframe.active_length(sweep["leg_angle_rad"], params.geometry.leg_length_m),
+                               linkage.active_length(sweep["leg_angle_rad"], params.geometry.leg_length_m),
                                rtol=1e-4)
 
 
@@ -163,7 +169,7 @@ def test_mechanism_stays_symmetric(params, sweep):
     assert np.max(sweep["symmetry_error_m"]) < 1e-9
     # a chordwise push on one root carrier is reacted by the centre guide and pins
     xf = xframe.XFrame(params)
-    xframe.hold(xf, 0.5 * params.geometry.travel_m, PULL_N)
+    xframe_sim.hold(xf, 0.5 * params.geometry.travel_m, PULL_N)
     dof = xf.model.jnt_dofadr[mujoco.mj_name2id(xf.model, mujoco.mjtObj.mjOBJ_JOINT, "root_carrier_left_x")]
     xf.data.qfrc_applied[dof] = 20.0
     xf.step(400)
@@ -178,10 +184,10 @@ def test_other_attachment_ratio(params):
     p = dataclasses.replace(params, geometry=g, pam=pam)
     xf = xframe.XFrame(p)
     for x in (0.2 * g.travel_m, g.travel_m):
-        pt = xframe.hold(xf, x, PULL_N)
+        pt = xframe_sim.hold(xf, x, PULL_N)
         th = pt.leg_angle_rad
-        assert pt.output_force_n / pt.pam_tension_n == pytest.approx(xframe.force_ratio(th, 0.6), rel=0.01)
-        assert pt.active_length_m / pt.pam_length_m == pytest.approx(xframe.length_ratio(th, 0.6), rel=0.01)
+        assert pt.output_force_n / pt.pam_tension_n == pytest.approx(linkage.force_ratio(th, 0.6), rel=0.01)
+        assert pt.active_length_m / pt.pam_length_m == pytest.approx(linkage.length_ratio(th, 0.6), rel=0.01)
 
 
 def test_force_curve_with_a_given_pam_pull(params):

@@ -7,7 +7,7 @@
   top fitting (site pam_top, on the fixed beam) and the top of the bottom fitting (site
   pam_bottom, on the plate): its length is the PAM's active length.
 
-  Values marked "pushed" are placeholders overwritten by pammorph_mj.spta through MjSpec from
+  Values marked "pushed" are placeholders overwritten by pammorph_mj.models.spta through MjSpec from
   pammorph_mj/data/spta.toml and the PAM data file: the plate height (so that the tendon
   length at qpos = 0 is L0), the moving mass, the damping, the actuator ranges, the timestep,
   gravity and the home keyframe. See README.md for where every number comes from.
@@ -16,7 +16,7 @@
   newtons, >= 0, and the actuatorfrc sensors read that pull. "pam_pull" acts along the PAM tendon (shortens it, lifts the plate);
   "spring_pull" acts on the slide joint (pulls the plate down) and carries the total tension
   of the four springs, a nonlinear function of x computed in Python each step
-  (pammorph_mj.spta.spring_force). The PAM pressure is a Python state (no sensor here).
+  (pammorph_mj.physics.spring.spring_force). The PAM pressure is a Python state (no sensor here).
 -->
 <mujoco model="spta">
   <compiler angle="degree" autolimits="true"/>

@@ -6,7 +6,7 @@
   y = 0 and is fixed to the wing; the wingtip cap slides spanwise on x = 0.
 
   The numbers below are the nominal design (18 deg start, L_y 3.5 in, L_ap/(L/2) = 1) so that this
-  file compiles and views on its own; pammorph_mj.xframe.build_spec() overwrites every
+  file compiles and views on its own; pammorph_mj.models.xframe.build_spec() overwrites every
   dimension, mass and numerical setting from pammorph_mj/data/xframe.toml through MjSpec.
 
   Closed loops: the tree is world -> {root carriers, centre carrier -> legs, cap -> cap carriers};

@@ -22,9 +22,9 @@ import importlib
 from pathlib import Path
 from typing import Any, Callable
 
-from pammorph_mj import resources
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.validation import load_toml
+from pammorph_mj.core import resources
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.validation import load_toml
 
 _KEYS = {"id", "title", "thesis", "runner", "params", "quick"}
 

@@ -22,9 +22,14 @@ import time
 
 import numpy as np
 
-from pammorph_mj import cell, units
+from pammorph_mj.models import cell
+
+from pammorph_mj.sim import cell as cell_sim
+
+from pammorph_mj.core import units
 from pammorph_mj import control as ctl
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, Table
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.scene.frames import Scene
 
 
 def square_valve(freq_hz: float):
@@ -49,7 +54,7 @@ class GainSwitch:
         return active.step(reference_m, measurement_m)
 
 
-def mid_stroke_ultimate_gain(sim: cell.CellSimulation, prm: cell.CellParams, rtol: float) -> dict:
+def mid_stroke_ultimate_gain(sim: cell_sim.CellSimulation, prm: cell.CellParams, rtol: float) -> dict:
     """Ultimate gain about mid-stroke (``cell.toml [control]``): PI hold at ``zn_mid_strain``, then
     P-only with gain kp and a ``zn_step_strain`` step; "oscillating" = peak-to-peak strain in the
     last third of the window >= ``zn_sustained_p2p_strain``. Bisection on kp to ``rtol``.
@@ -112,7 +117,7 @@ def pid_from_ultimate(ku: float, tu: float, rule: str, prm: cell.CellParams):
                                     c.integral_factor)
 
 
-def tracking(sim: cell.CellSimulation, pid: ctl.PIDParams, sensor: ctl.SensorParams | None, reference,
+def tracking(sim: cell_sim.CellSimulation, pid: ctl.PIDParams, sensor: ctl.SensorParams | None, reference,
              duration_s: float, eval_from_s: float, record_every: int = 1, on_control=None):
     """Closed-loop run from rest; returns (history, rms strain error, max |error|, valve-saturated
     fraction) over ``t >= eval_from_s``."""
@@ -125,7 +130,7 @@ def tracking(sim: cell.CellSimulation, pid: ctl.PIDParams, sensor: ctl.SensorPar
     return h, float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))), sat
 
 
-def _table(name: str, h: cell.CellHistory) -> Table:
+def _table(name: str, h: cell_sim.CellHistory) -> Table:
     return Table(name, {"time_s": h.time_s, "strain": h.strain, "reference_strain": h.reference_strain,
                         "span_error_strain": h.strain - h.reference_strain, "voltage_v": h.voltage_v,
                         "p_gauge_kpa": units.pa_to_kpa_gauge(h.p_pa), "mdot_valve_g_s": 1e3 * h.mdot_valve_kg_s,
@@ -139,7 +144,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     cycles = int(params["cycles"])
     dur = cycles / f
     every = max(1, int(round(1.0 / (float(params["sample_hz"]) * prm.numerics.timestep_s))))
-    sim = cell.CellSimulation(prm, supply)
+    sim = cell_sim.CellSimulation(prm, supply)
     wall = sim_s = 0.0
 
     def timed(fn):
@@ -179,7 +184,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         _, rms_c, max_c, sat_c = tracking(sim, p_c, s_c, ref, tc / f, (tc - 1) / f, record_every=every)
         rows.append((name, p_c.kp, p_c.ki, p_c.kd, rms_c, max_c, sat_c))
     pid = chosen_pid
-    scene_rec = cell.SceneRecorder(float(params["scene_frame_s"]))
+    scene_rec = cell_sim.SceneRecorder(float(params["scene_frame_s"]))
 
     def scene_last_cycle(s_):
         if float(s_.data.time) >= dur - 1.0 / f - 1e-9:
@@ -187,11 +192,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
 
     closed_h, rms, max_err, sat = timed(lambda: tracking(sim, pid, sensor, ref, dur, dur - 1.0 / f,
                                                          record_every=every, on_control=scene_last_cycle))
-    scene = Scene(static_meshes=cell.scene_static(sim.model), frames=scene_rec.frames)
+    scene = Scene(static_meshes=cell_sim.scene_static(sim.model), frames=scene_rec.frames)
     closed_last = closed_h.tail(dur - 1.0 / f)
     err = closed_last.strain - closed_last.reference_strain
     warn = sim.warnings()
-    loaded = cell.CellSimulation(prm, supply, loaded=True)
+    loaded = cell_sim.CellSimulation(prm, supply, loaded=True)
     loaded_h = loaded.run(dur, square_valve(f), record_every=every)
     loaded_last = loaded_h.tail(dur - 1.0 / f)
     tuning = Table("tuning", {"candidate": np.arange(len(rows)), "kp_v_m": np.array([r[1] for r in rows]),

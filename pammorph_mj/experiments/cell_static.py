@@ -23,8 +23,13 @@ import time
 import mujoco
 import numpy as np
 
-from pammorph_mj import cell, units
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, Table
+from pammorph_mj.models import cell
+
+from pammorph_mj.sim import cell as cell_sim
+
+from pammorph_mj.core import units
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.scene.frames import Scene
 
 THESIS_POINTS = ((585.0, 0.95), (620.0, 1.00))  # §3.4.3: 95 % at 585 kPa, 100 % at slightly over 620 kPa
 (P_LO_KPA, E_LO), (P_HI_KPA, E_HI) = THESIS_POINTS
@@ -42,19 +47,19 @@ def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
           scene_frame_s: float | None = None) -> dict:
     """Up and back down; returns columns (p_gauge_kpa, strain, pam_force_n, skin_force_n, eps,
     max_speed, settle_s, up) and ``wall_s``, ``sim_s``, ``warnings``, ``scene`` (a
-    :class:`~pammorph_mj.results.Scene` with a frame every ``scene_frame_s``, or None)."""
-    sim = cell.CellSimulation(params, physics_dt_s=physics_dt_s)
+    :class:`~pammorph_mj.scene.frames.Scene` with a frame every ``scene_frame_s``, or None)."""
+    sim = cell_sim.CellSimulation(params, physics_dt_s=physics_dt_s)
     order = list(p_up_kpa) + list(p_up_kpa[-2::-1])
-    rec = cell.SceneRecorder(scene_frame_s) if scene_frame_s else None
+    rec = cell_sim.SceneRecorder(scene_frame_s) if scene_frame_s else None
     t0 = time.perf_counter()
-    pts = cell.static_sweep(sim, order, on_control=rec)
+    pts = cell_sim.static_sweep(sim, order, on_control=rec)
     wall = time.perf_counter() - t0
     cols = {k: np.array([pt[k] for pt in pts]) for k in pts[0]}
     cols["up"] = np.array([1] * len(p_up_kpa) + [0] * (len(p_up_kpa) - 1))
     if rec is not None:
         mujoco.mj_forward(sim.model, sim.data)
-        rec.frames.append(cell.scene_frame(sim))
-        scene = Scene(static_meshes=cell.scene_static(sim.model), frames=rec.frames)
+        rec.frames.append(cell_sim.scene_frame(sim))
+        scene = Scene(static_meshes=cell_sim.scene_static(sim.model), frames=rec.frames)
     else:
         scene = None
     return {**cols, "wall_s": wall, "sim_s": float(sim.data.time), "warnings": sim.warnings(), "scene": scene}

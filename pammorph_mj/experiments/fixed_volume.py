@@ -12,13 +12,13 @@ import itertools
 import numpy as np
 from scipy import signal as sps
 
-from pammorph_mj import pneumatics as pn
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.pneumatics.valve import check_voltage
-from pammorph_mj.pneumatics.vessel import simulate_vessel
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.units import in3_to_m3, in_to_m, pa_to_kpa_gauge, psig_to_pa
-from pammorph_mj.validation import check_choice, check_range
+from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.physics.pneumatics.valve import check_voltage
+from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.core.units import in3_to_m3, in_to_m, pa_to_kpa_gauge, psig_to_pa
+from pammorph_mj.core.validation import check_choice, check_range
 
 SHAPES = ("sine", "triangle", "square")
 

@@ -13,10 +13,10 @@ import dataclasses
 
 import numpy as np
 
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.skin import load_laminate
-from pammorph_mj.skin import laminate as clpt
-from pammorph_mj.validation import build, check_range
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.physics.skin import load_laminate
+from pammorph_mj.physics.skin import laminate as clpt
+from pammorph_mj.core.validation import build, check_range
 
 LAWS = clpt.TRANSVERSE_LAWS
 COUPON_ANGLES_DEG = (0.0, 10.0, 20.0)  # §3.2.2: the three coupons

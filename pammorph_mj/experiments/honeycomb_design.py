@@ -13,12 +13,12 @@ import math
 
 import numpy as np
 
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.skin import honeycomb as hcm
-from pammorph_mj.skin import load_honeycomb
-from pammorph_mj.skin.materials import load_honeycomb_sweep
-from pammorph_mj.validation import build, check_range
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.physics.skin import honeycomb as hcm
+from pammorph_mj.physics.skin import load_honeycomb
+from pammorph_mj.physics.skin.materials import load_honeycomb_sweep
+from pammorph_mj.core.validation import build, check_range
 
 
 @dataclasses.dataclass(frozen=True)

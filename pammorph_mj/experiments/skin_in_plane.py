@@ -5,10 +5,10 @@ Thesis §3.2.3, §3.3.4, §3.4.1, §3.4.3, Fig. 50, 58, 73-74:
   * Fig. 74: each part's force per width and stiffness share for Skin #1 and Skin #2;
   * §3.3.4: the adhesive shear check, the thesis's 10.5 N/cm and the budget's own bond force;
   * Fig. 50 (skin side): the force the 34.3 cm x 14 cm cell skin needs over its 9.1-18.3 cm stroke.
-The budget is linear in engineering strain (see :mod:`pammorph_mj.skin.budget`).
+The budget is linear in engineering strain (see :mod:`pammorph_mj.physics.skin.budget`).
 
 Beside the budget, each skin is stretched quasi-statically to ``strain_max`` in the MuJoCo rib
-chain (:func:`pammorph_mj.skin_model.simulate_in_plane`). Its tendon springs are sized from the
+chain (:func:`pammorph_mj.sim.skin_sample.simulate_in_plane`). Its tendon springs are sized from the
 budget, so the agreement is by construction (it checks the springs, the grip servo and the
 quasi-static protocol, not the law). What a plain MuJoCo 2-D flex would give instead is the
 closed form of its Saint Venant-Kirchhoff membrane at the budget's small-strain stiffness k:
@@ -21,11 +21,12 @@ import dataclasses
 
 import numpy as np
 
-from pammorph_mj import skin_model
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.skin import budget, load_laminate, load_skin
-from pammorph_mj.skin.budget import PARTS
-from pammorph_mj.validation import build, check_choice, check_range
+
+from pammorph_mj.sim import skin_sample as skin_sim
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.physics.skin import budget, load_laminate, load_skin
+from pammorph_mj.physics.skin.budget import PARTS
+from pammorph_mj.core.validation import build, check_choice, check_range
 
 N_PER_CM = 1e-2  # N/m -> N/cm
 
@@ -99,7 +100,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     sim_err, sim_panels = {}, []
     for name in p.skins:
         skin = load_skin(name)
-        e_sim, n_sim = skin_model.simulate_in_plane(skin, n_samples=p.simulated_samples)
+        e_sim, n_sim = skin_sim.simulate_in_plane(skin, n_samples=p.simulated_samples)
         n_bud = budget.force_per_width(skin, e_sim, p.transverse).force_per_width_n_per_m["total"]
         n0 = float(budget.force_per_width(skin, [0.0], p.transverse).force_per_width_n_per_m["total"][0])
         k = float(budget.force_per_width(skin, [0.0], p.transverse).stiffness_n_per_m["total"])

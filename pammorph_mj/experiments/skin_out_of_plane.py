@@ -3,7 +3,7 @@
 Thesis §3.4.2, Fig. 75-77: Skin #1 and #2 held at 0, 25, 66 and 100 % strain, loaded by 1.92,
 4.79 and 9.58 kPa; the centre rib's deflection, the FMC's deflection relative to its ribs, and
 the 2.5 mm limit. The numbers come from the linear static solve of the skin model
-(:func:`pammorph_mj.skin_model.static_deflection`); one case is stepped in MuJoCo to rest as a
+(:func:`pammorph_mj.models.skin_sample.static_deflection`); one case is stepped in MuJoCo to rest as a
 check and recorded as a deforming mesh. The plate operator is validated against the Kirchhoff
 clamped square plate.
 """
@@ -17,11 +17,14 @@ import time
 import numpy as np
 import scipy.sparse.linalg as spl
 
-from pammorph_mj import skin_model as sm
-from pammorph_mj import skin_plate
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, SceneFrame, Table
-from pammorph_mj.skin import load_skin
-from pammorph_mj.validation import build, check_range
+from pammorph_mj.models import skin_sample as sm
+
+from pammorph_mj.sim import skin_sample as skin_sim
+from pammorph_mj.physics import plate as skin_plate
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.scene.frames import Scene, SceneFrame
+from pammorph_mj.physics.skin import load_skin
+from pammorph_mj.core.validation import build, check_range
 
 KPA = 1e3
 MM = 1e3  # m -> mm
@@ -112,7 +115,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     dynamic_checks, scene = [], None
     for name in p.dynamic_skins:
         dyn_lay = sm.layout(load_skin(name), p.dynamic_strain, dyn_mesh)
-        sim = sm.SkinSim.create(dyn_lay, data)
+        sim = skin_sim.SkinSim.create(dyn_lay, data)
         first = scene is None
         every = max(1, int(0.02 * 2 * math.pi / sim.omega_lowest / sim.model.opt.timestep)) if first else 0
         res = sim.settle(p.dynamic_load_kpa * KPA, data, record_every=every)
@@ -242,7 +245,7 @@ def stringer_calibration_window(p: Params, data: sm.ModelData, tol_m: float = 1e
 def _step_cost(skin, mesh: sm.MeshParams, p: Params, data: sm.ModelData) -> dict:
     """Wall-clock cost of one :meth:`SkinSim.step` (MuJoCo + our forces) at a mesh [us]."""
     lay = sm.layout(skin, p.dynamic_strain, mesh)
-    sim = sm.SkinSim.create(lay, data)
+    sim = skin_sim.SkinSim.create(lay, data)
     sim.pressure_pa = p.dynamic_load_kpa * KPA
     for _ in range(10):
         sim.step()

@@ -20,10 +20,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from pammorph_mj import control as ctl
-from pammorph_mj import coupling, spta as spta_mod
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.units import in_to_m, m_to_in, psig_to_pa
-from pammorph_mj.validation import check_range
+from pammorph_mj.sim import coupling
+from pammorph_mj.models import spta as spta_mod
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.core.units import in_to_m, m_to_in, psig_to_pa
+from pammorph_mj.core.validation import check_range
 
 CONTROLLERS = ("PI", "PID")
 
@@ -74,12 +75,12 @@ def _controller(kind, gains, params, cutoff_hz=None):
 def _sweep(plant, gains, params, pp, planner=None):
     """The Bode sweep's runs, {(controller, freq_hz): SptaHistory}.
 
-    Runs of similar duration share a :class:`pammorph_mj.batch.SptaBatch` (each history cut at
+    Runs of similar duration share a :class:`pammorph_mj.sim.batch.SptaBatch` (each history cut at
     its own duration, equal to a single run within 1e-12, tests/test_batch.py); the grouping
-    minimises the modelled wall time (:func:`pammorph_mj.batch.plan_batches`); a group of one
+    minimises the modelled wall time (:func:`pammorph_mj.sim.batch.plan_batches`); a group of one
     runs on the callback path.
     """
-    from pammorph_mj import batch as batch_mod
+    from pammorph_mj.sim import batch as batch_mod
     x_mid = plant.x_mid
     jobs = []
     for f in params["sweep_freqs_hz"]:

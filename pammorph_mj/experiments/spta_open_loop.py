@@ -1,10 +1,10 @@
 """``spta-open-loop``: the SPTA driven by open-loop valve signals (thesis §2.3.8, Fig. 11, 31-33).
 
 Each (signal, frequency, supply, flow) case is one coupled MuJoCo-pneumatics run
-(:class:`pammorph_mj.coupling.SptaSimulation`) from rest at atmospheric PAM pressure. Per case
+(:class:`pammorph_mj.sim.coupling.SptaSimulation`) from rest at atmospheric PAM pressure. Per case
 the summary gives the peak-to-peak plate displacement and the PAM pressure range over the last
 cycle; ``steady_strain_90psig`` is the PAM strain after holding the valve fully open at 90 psig,
-next to the static equilibrium of :func:`pammorph_mj.spta.static_strain`.
+next to the static equilibrium of :func:`pammorph_mj.models.spta.static_strain`.
 """
 
 from __future__ import annotations
@@ -13,12 +13,14 @@ import itertools
 
 import numpy as np
 
-from pammorph_mj import batch as batch_mod, coupling, spta as spta_mod
-from pammorph_mj.errors import ParameterError
+from pammorph_mj.sim import batch as batch_mod, coupling
+
+from pammorph_mj.models import spta as spta_mod
+from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.experiments.fixed_volume import SHAPES, valve_signal
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.units import m_to_in, pa_to_kpa_gauge, psig_to_pa
-from pammorph_mj.validation import check_choice, check_range
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.core.units import m_to_in, pa_to_kpa_gauge, psig_to_pa
+from pammorph_mj.core.validation import check_choice, check_range
 
 
 def _check(params):

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from pammorph_mj import pneumatics as pn
-from pammorph_mj.pneumatics.characterisation import characterise, synthetic_histories
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.units import in3_to_m3, pa_to_kpa_gauge, psig_to_pa
-from pammorph_mj.validation import check_range
+from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.physics.pneumatics.characterisation import characterise, synthetic_histories
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.core.units import in3_to_m3, pa_to_kpa_gauge, psig_to_pa
+from pammorph_mj.core.validation import check_range
 
 
 def run(params: dict, quick: bool = False) -> ExperimentResult:

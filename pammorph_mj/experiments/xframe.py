@@ -10,7 +10,7 @@ Parts:
   (c) :func:`free_extension`: the cap loaded by a linear skin stiffness (Fig. 50), the PAM pull
       ramped up, the equilibrium extension found by simulation. Takes any PAM pull F(eps).
 
-(b) and (c) use ``pammorph_mj.pam`` (the PAM force table at constant pressure) through
+(b) and (c) use ``pammorph_mj.physics.pam`` (the PAM force table at constant pressure) through
 :func:`pam_pull_at`; nothing here models PAM force.
 """
 
@@ -22,11 +22,18 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from pammorph_mj import units, xframe
-from pammorph_mj.errors import ParameterError
-from pammorph_mj.meshes import box_mesh
-from pammorph_mj.results import ExperimentResult, Figure, Line, Panel, Scene, SceneFrame, Table
-from pammorph_mj.validation import check_range, load_toml
+from pammorph_mj.core import units
+
+from pammorph_mj.models import xframe
+
+from pammorph_mj.sim import xframe as xframe_sim
+
+from pammorph_mj.physics import linkage
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.scene.meshes import box_mesh
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.scene.frames import Scene, SceneFrame
+from pammorph_mj.core.validation import check_range, load_toml
 
 PamPull = Callable[[np.ndarray], np.ndarray]  # contraction ratio eps -> pull of one PAM (N)
 
@@ -44,12 +51,12 @@ def kinematics(xf: xframe.XFrame, n_points: int, pam_tension_n: float, settle_s:
       integral of F_y dL_y against F_x times the PAM shortening).
     """
     a = xf.params.geometry.attach_ratio
-    r = xframe.quasi_static_sweep(xf, n_points, pam_tension_n, settle_s=settle_s)
+    r = xframe_sim.quasi_static_sweep(xf, n_points, pam_tension_n, settle_s=settle_s)
     th = r["leg_angle_rad"]
     r["force_ratio_sim"] = r["output_force_n"] / r["pam_tension_n"]
-    r["force_ratio_eq1"] = xframe.force_ratio(th, a)
+    r["force_ratio_eq1"] = linkage.force_ratio(th, a)
     r["length_ratio_sim"] = r["active_length_m"] / r["pam_length_m"]
-    r["length_ratio_eq2"] = xframe.length_ratio(th, a)
+    r["length_ratio_eq2"] = linkage.length_ratio(th, a)
     r["force_rel_error"] = r["force_ratio_sim"] / r["force_ratio_eq1"] - 1.0
     r["length_rel_error"] = r["length_ratio_sim"] / r["length_ratio_eq2"] - 1.0
     r["vw_rel_error"] = r["vw_force_ratio"] / r["force_ratio_eq1"] - 1.0
@@ -104,7 +111,7 @@ def slow_sweep(xf: xframe.XFrame, pam_tension_n: float, duration_s: float, sampl
     """
     check_range("duration_s", duration_s, 0.0, 600.0, lo_open=True)
     xf.reset()
-    xframe.hold(xf, 0.0, pam_tension_n)  # start from rest under the pull
+    xframe_sim.hold(xf, 0.0, pam_tension_n)  # start from rest under the pull
     offset = float(xf.data.ctrl[xf._head])  # servo target that holds zero displacement
     xf.data.time = 0.0
     dt = xf.model.opt.timestep
@@ -119,7 +126,7 @@ def slow_sweep(xf: xframe.XFrame, pam_tension_n: float, duration_s: float, sampl
             mujoco.mj_forward(xf.model, xf.data)
             th = float(np.mean(xf.leg_angles_rad()))
             rows.append((xf.data.time, xf.displacement_m(), xf.active_length_m(), th, xf.output_force_n(),
-                         float(np.sum(xf.pam_tension_n())), float(xframe.force_ratio(th, a)),
+                         float(np.sum(xf.pam_tension_n())), float(linkage.force_ratio(th, a)),
                          float(np.max(xf.pin_gaps_m())), xf.symmetry_error_m()))
         if i % every_frame == 0:
             scene.frames.append(_scene_frame(xf))
@@ -141,10 +148,11 @@ def pam_pull_at(pressure_pa: float, params_path=None) -> tuple[PamPull, float]:
     """The x-frame PAM's pull F(eps) at constant absolute pressure, and its free contraction.
 
     Builds the force table of ``[pam.geometry]`` / ``[pam.grid]`` of ``xframe.toml`` with
-    :mod:`pammorph_mj.pam`.
+    :mod:`pammorph_mj.physics.pam`.
     """
-    from pammorph_mj import pam, resources
-    from pammorph_mj.validation import build
+    from pammorph_mj.physics import pam
+    from pammorph_mj.core import resources
+    from pammorph_mj.core.validation import build
 
     path = params_path or resources.package_data("xframe.toml")
     doc = load_toml(path)["pam"]
@@ -165,7 +173,7 @@ def zero_force_displacement(params: xframe.XFrameParams, eps_zero: float) -> flo
     g = params.geometry
     la = g.actuator_length_start_m - eps_zero * params.pam.active_length_m
     theta = math.acos(la / (2.0 * g.attach_distance_m))
-    return float(xframe.active_length(theta, g.leg_length_m) - g.active_length_start_m)
+    return float(linkage.active_length(theta, g.leg_length_m) - g.active_length_start_m)
 
 
 def force_curve(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_points: int,
@@ -183,16 +191,16 @@ def force_curve(xf: xframe.XFrame, pull: PamPull, max_displacement_m: float, n_p
     rows = []
     for x in displacements_m:
         g = p.geometry
-        theta = xframe.angle_from_active_length(g.active_length_start_m + x, g.leg_length_m)
-        la = float(xframe.actuator_length(theta, g.attach_distance_m))
+        theta = linkage.angle_from_active_length(g.active_length_start_m + x, g.leg_length_m)
+        la = float(linkage.actuator_length(theta, g.attach_distance_m))
         for _ in range(2):
             tension = float(pull(p.pam_contraction(la)))
-            pt = xframe.hold(xf, float(x), p.pam.count * tension, settle_s=settle_s)
+            pt = xframe_sim.hold(xf, float(x), p.pam.count * tension, settle_s=settle_s)
             la = pt.pam_length_m
         eps = float(p.pam_contraction(pt.pam_length_m))
         rows.append((pt.active_length_m - g.active_length_start_m, pt.leg_angle_rad, eps, pt.pam_tension_n,
                      pt.output_force_n,
-                     p.pam.count * float(pull(eps)) * float(xframe.force_ratio(pt.leg_angle_rad, g.attach_ratio)),
+                     p.pam.count * float(pull(eps)) * float(linkage.force_ratio(pt.leg_angle_rad, g.attach_ratio)),
                      pt.max_pin_gap_m))
     names = ("displacement_m", "leg_angle_rad", "pam_contraction", "pam_tension_n", "output_force_n",
              "output_force_eq1_n", "max_pin_gap_m")
@@ -306,10 +314,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     th = np.linspace(g.start_angle_rad, g.full_angle_rad, 200)
     closed = Table("closed_form", {
         "leg_angle_deg": np.degrees(th),
-        "force_ratio_eq1": xframe.force_ratio(th, g.attach_ratio),
-        "length_ratio_eq2": xframe.length_ratio(th, g.attach_ratio),
-        "active_length_in": in_(xframe.active_length(th, g.leg_length_m)),
-        "pam_length_in": in_(xframe.actuator_length(th, g.attach_distance_m)),
+        "force_ratio_eq1": linkage.force_ratio(th, g.attach_ratio),
+        "length_ratio_eq2": linkage.length_ratio(th, g.attach_ratio),
+        "active_length_in": in_(linkage.active_length(th, g.leg_length_m)),
+        "pam_length_in": in_(linkage.actuator_length(th, g.attach_distance_m)),
     })
 
     # slow sweep -------------------------------------------------------------------------------
@@ -398,9 +406,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                         float(params["sweep_sample_hz"]))
     for name, count in fe["warnings"].items():
         warn[name] = warn.get(name, 0) + count
-    # Fig. 50 design check: the cell skin's required force (skin budget, pammorph_mj.skin) against
+    # Fig. 50 design check: the cell skin's required force (skin budget, pammorph_mj.physics.skin) against
     # the x-frame's available force, both at the same fraction of their 100 % extension
-    from pammorph_mj.skin import budget as skin_budget, load_skin
+    from pammorph_mj.physics.skin import budget as skin_budget, load_skin
     cell = load_skin("cell_skin")
     ext_frac = fc["displacement_m"] / g.active_length_start_m
     required = skin_budget.required_force_n(cell, ext_frac * cell.active_length_m)
@@ -455,7 +463,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "max_extension_vs_cell_skin_90psig": x_max_cell / g.active_length_start_m,
         "mujoco_warnings": warn,
     })
-    notes.append("Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.pam (ideal-geometry "
+    notes.append("Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.physics.pam (ideal-geometry "
                  "table with the bladder's elastic loss), no friction in the linkage; the thesis's "
                  "measured curve (Fig. 7) lies below its prediction because of mechanism losses.")
     return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=notes)

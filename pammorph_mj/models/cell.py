@@ -1,0 +1,361 @@
+"""The morphing cell (thesis §3.4.3, Fig. 78-79): x-frame + cell skin + one pneumatic line.
+
+Composition (``mjcf/cell/README.md``): :func:`build_spec` loads ``mjcf/cell/scene.xml`` and
+attaches the x-frame spec of :func:`pammorph_mj.models.xframe.build_spec` to its frame
+``xframe_mount`` (prefix ``xf_``) with ``MjSpec.attach``. The x-frame's MTS crosshead servo is
+removed; the cell skin is one spatial tendon from the root fixture to the cap, a linear spring
+whose stiffness and rest length reproduce ``skin.budget.required_force_n`` of the cell skin (the
+budget is linear in extension, with the honeycomb's preload making the skin push at rest).
+
+Strain = cap displacement / skin active length (9.1 cm): the skin is bonded to fixture and cap.
+
+Mechanism losses: a transmission efficiency ``eta`` (``cell.toml [mechanism]``): the PAM tendon
+carries ``eta F(p, eps)``. ``pam_force_n`` everywhere is the PAM's own pull F (the load cell in
+line with one PAM of §3.4.3), before the loss.
+
+Pneumatics: one valve port through a tee to both PAMs (one :class:`~pammorph_mj.physics.pneumatics.PneumaticLine`,
+volume V_inboard + V_outboard + tube, dV/dt = sum dV/deps deps/dt).
+
+:func:`quasi_static_strain` is the closed-form equilibrium (Eq. 1 x PAM table = skin budget),
+the "lossless prediction" at ``efficiency = 1``. :class:`CellSimulation` is the coupled
+simulation, designed as :class:`pammorph_mj.sim.coupling.SptaSimulation`: it owns model, data, line
+and controller; an ``mjcb_control`` callback applies the PAM pulls and advances the line.
+
+:func:`scene_static`, :func:`scene_frame` and :class:`SceneRecorder` (an ``on_control`` hook)
+build the rerun 3-D scene: x-frame bodies, PAM lines, the stretching 34.3 x 14 cm skin mesh.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from pammorph_mj.physics import pam as pam_mod
+from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.core import resources, units
+from pammorph_mj.models import xframe
+from pammorph_mj.physics import linkage
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.physics.skin import budget, load_skin
+from pammorph_mj.core.validation import build, check_range, load_toml
+
+PREFIX = "xf_"
+SKIN_BOND_M = 0.0254        # bonded inactive ends, root and tip (thesis §3.4.3)
+SKIN_TENDON = "skin"
+
+
+# --------------------------------------------------------------------------------------------
+# Parameters (pammorph_mj/data/cell.toml)
+# --------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class CellSkin:
+    name: str
+    transverse: str
+    damping_ns_m: float
+    moving_mass_kg: float
+    tip_mass_half_thickness_m: float
+    tip_mass_z_m: float
+
+    def __post_init__(self):
+        check_range("damping_ns_m", self.damping_ns_m, 0.0, 1e4)
+        check_range("moving_mass_kg", self.moving_mass_kg, 0.0, 10.0, lo_open=True)
+        check_range("tip_mass_half_thickness_m", self.tip_mass_half_thickness_m, 0.0, 0.05, lo_open=True)
+        check_range("tip_mass_z_m", self.tip_mass_z_m, -0.5, 0.5)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellMechanism:
+    efficiency: float
+    cap_frictionloss_n: float = 0.0
+
+    def __post_init__(self):
+        check_range("efficiency", self.efficiency, 0.0, 1.0, lo_open=True)
+        check_range("cap_frictionloss_n", self.cap_frictionloss_n, 0.0, 1e3)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellPneumatics:
+    plumbing: str
+    tube_length_in: float
+    loss_model: str
+    inflow_regime: str
+    exhaust_regime: str
+    control_dt_s: float
+
+    def __post_init__(self):
+        if self.plumbing != "tee":
+            raise ParameterError(f"plumbing={self.plumbing!r}: only 'tee' (one line for both PAMs) is modelled")
+        check_range("tube_length_in", self.tube_length_in, 0.0, 500.0)
+        check_range("control_dt_s", self.control_dt_s, 1e-6, 0.1)
+
+    def tube(self) -> pn.Tube:
+        return pn.default_tube(units.in_to_m(self.tube_length_in), self.loss_model,
+                               inflow_regime=self.inflow_regime, exhaust_regime=self.exhaust_regime)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellNumerics:
+    timestep_s: float
+    equilibrium_speed_m_s: float
+    equilibrium_pressure_pa: float
+    max_settle_s: float
+
+    def __post_init__(self):
+        check_range("timestep_s", self.timestep_s, 1e-6, 0.005)
+        check_range("equilibrium_speed_m_s", self.equilibrium_speed_m_s, 0.0, 1.0, lo_open=True)
+        check_range("equilibrium_pressure_pa", self.equilibrium_pressure_pa, 0.0, 1e5, lo_open=True)
+        check_range("max_settle_s", self.max_settle_s, 0.0, 100.0, lo_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellControl:
+    zn_kind: str
+    integral_factor: float
+    filter_cutoff_hz: float
+    filter_order: int
+    kp_lo_v_m: float
+    kp_hi_v_m: float
+    p_only_kp_v_m: float
+    large_signal_ku_v_m: float
+    large_signal_tu_s: float
+    zn_mid_strain: float = 0.5
+    zn_step_strain: float = 0.05
+    zn_hold_s: float = 0.6
+    zn_window_s: float = 1.0
+    zn_sustained_p2p_strain: float = 0.05
+    zn_hold_kp_v_m: float = 100.0
+    zn_hold_ki_v_m_s: float = 2000.0
+
+    def __post_init__(self):
+        check_range("kp_lo_v_m", self.kp_lo_v_m, 0.0, lo_open=True)
+        check_range("kp_hi_v_m", self.kp_hi_v_m, self.kp_lo_v_m, lo_open=True)
+        check_range("p_only_kp_v_m", self.p_only_kp_v_m, 0.0, 1e5, lo_open=True)
+        check_range("large_signal_ku_v_m", self.large_signal_ku_v_m, 0.0, 1e6, lo_open=True)
+        check_range("large_signal_tu_s", self.large_signal_tu_s, 0.0, 10.0, lo_open=True)
+        check_range("zn_mid_strain", self.zn_mid_strain, 0.06, 0.95)
+        check_range("zn_step_strain", self.zn_step_strain, 0.0, 0.3, lo_open=True)
+        check_range("zn_hold_s", self.zn_hold_s, 0.0, 10.0, lo_open=True)
+        check_range("zn_window_s", self.zn_window_s, 0.1, 10.0)
+        check_range("zn_sustained_p2p_strain", self.zn_sustained_p2p_strain, 0.0, 1.0, lo_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellLoad:
+    pressure_kpa: float
+    deflection_mm: float
+
+    def __post_init__(self):
+        check_range("pressure_kpa", self.pressure_kpa, 0.0, 100.0)
+        check_range("deflection_mm", self.deflection_mm, 0.0, 50.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellParams:
+    skin: CellSkin
+    mechanism: CellMechanism
+    pneumatics: CellPneumatics
+    numerics: CellNumerics
+    control: CellControl
+    load: CellLoad
+    xframe: xframe.XFrameParams
+
+    def replace(self, **sections) -> "CellParams":
+        """A copy with whole sections or single fields changed, e.g.
+        ``replace(mechanism={"efficiency": 1.0})``."""
+        out = {}
+        for key, value in sections.items():
+            if isinstance(value, dict):
+                out[key] = dataclasses.replace(getattr(self, key), **value)
+            else:
+                out[key] = value
+        return dataclasses.replace(self, **out)
+
+
+_SECTIONS = {"skin": CellSkin, "mechanism": CellMechanism, "pneumatics": CellPneumatics,
+             "numerics": CellNumerics, "control": CellControl, "load": CellLoad}
+
+
+def load_params(path: Path | str | None = None, xframe_path: Path | str | None = None) -> CellParams:
+    """Reads ``pammorph_mj/data/cell.toml`` (and ``xframe.toml``)."""
+    path = Path(path) if path is not None else resources.package_data("cell.toml")
+    doc = load_toml(path)
+    unknown = sorted(set(doc) - set(_SECTIONS))
+    if unknown:
+        raise ParameterError(f"unknown table [{unknown[0]}] in {path}")
+    parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
+    return CellParams(**parts, xframe=xframe.load_params(xframe_path))
+
+
+# --------------------------------------------------------------------------------------------
+# The skin law and the PAM table
+# --------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class SkinLaw:
+    """The cell skin's in-plane force F(x) = preload + k x (N, x = extension in m), from the budget.
+
+    Attributes:
+      stiffness_n_m: k.
+      preload_n: F(0) (negative: the pre-compressed honeycomb pushes at rest).
+      active_length_m: active region at rest.
+      width_m: chord of the skin.
+    """
+
+    stiffness_n_m: float
+    preload_n: float
+    active_length_m: float
+    width_m: float
+
+    def force_n(self, extension_m):
+        return self.preload_n + self.stiffness_n_m * np.asarray(extension_m, dtype=float)
+
+
+def skin_law(params: CellParams) -> SkinLaw:
+    """Fits the linear law to ``budget.required_force_n`` and checks it is linear (to 1e-9 rel.)."""
+    skin = load_skin(params.skin.name)
+    x = np.linspace(0.0, skin.active_length_m, 11)
+    f = budget.required_force_n(skin, x, params.skin.transverse)
+    k, f0 = np.polyfit(x, f, 1)
+    if np.max(np.abs(f0 + k * x - f)) > 1e-9 * np.max(np.abs(f)):
+        raise ParameterError("the skin budget is not linear in extension: a tendon spring cannot represent it")
+    return SkinLaw(float(k), float(f0), float(skin.active_length_m), float(skin.width_m))
+
+
+def pam_table(xframe_path: Path | str | None = None) -> pam_mod.PamTable:
+    """The x-frame PAM's force/volume table (``xframe.toml [pam.geometry]``, ``[pam.grid]``)."""
+    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
+    doc = load_toml(path)["pam"]
+    geom = pam_mod.geometry_from_mapping(doc["geometry"], f"{path} [pam.geometry]")
+    grid = build(pam_mod.TableGrid, doc["grid"], f"{path} [pam.grid]")
+    return pam_mod.PamTable.from_model(geom, grid.p_pa(), grid.eps())
+
+
+def load_extension_m(params: CellParams, active_length_m: float | None = None) -> float:
+    """Extra stretch of the skin sagging under the out-of-plane load: pi^2 delta^2 / (4 l)."""
+    law_l = active_length_m if active_length_m is not None else 2.0 * load_skin(params.skin.name).active_length_m
+    delta = 1e-3 * params.load.deflection_mm
+    return math.pi ** 2 * delta ** 2 / (4.0 * law_l)
+
+
+# --------------------------------------------------------------------------------------------
+# Closed-form quasi-static equilibrium (the "prediction")
+# --------------------------------------------------------------------------------------------
+
+def _kinematics(params: CellParams, extension_m):
+    g = params.xframe.geometry
+    th = linkage.angle_from_active_length(g.active_length_start_m + np.asarray(extension_m), g.leg_length_m)
+    la = linkage.actuator_length(th, g.attach_distance_m)
+    return th, params.xframe.pam_contraction(la)
+
+
+def available_force_n(params: CellParams, table: pam_mod.PamTable, p_pa: float, extension_m,
+                      efficiency: float | None = None):
+    """Eq. 1 x PAM table: output force on the cap at a held extension, constant pressure (N)."""
+    eta = params.mechanism.efficiency if efficiency is None else efficiency
+    th, eps = _kinematics(params, extension_m)
+    f = table.force(np.full_like(eps, p_pa), eps)
+    return eta * params.xframe.pam.count * f * linkage.force_ratio(th, params.xframe.geometry.attach_ratio)
+
+
+def quasi_static_strain(params: CellParams, table: pam_mod.PamTable, p_pa: float,
+                        efficiency: float | None = None, extra_extension_m: float = 0.0) -> float:
+    """Strain where the available force equals the skin force (bisection, 1e-10 m)."""
+    law = skin_law(params)
+    g = params.xframe.geometry
+
+    def residual(x):
+        return float(available_force_n(params, table, p_pa, np.array([x]), efficiency)[0]
+                     - law.force_n(x + extra_extension_m))
+
+    # the largest extension the PAM table covers
+    la_min = g.actuator_length_start_m - table.eps_range[1] * params.xframe.pam.active_length_m
+    th_max = math.acos(la_min / (2.0 * g.attach_distance_m))
+    lo = 0.0
+    hi = float(linkage.active_length(th_max, g.leg_length_m) - g.active_length_start_m) * (1 - 1e-9)
+    if residual(lo) <= 0.0:
+        return 0.0
+    if residual(hi) > 0.0:
+        raise ParameterError(f"p_pa={p_pa!r}: no equilibrium inside the PAM table's contraction range")
+    while hi - lo > 1e-10:
+        mid = 0.5 * (lo + hi)
+        if residual(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi) / law.active_length_m
+
+
+def calibrate_efficiency(params: CellParams, table: pam_mod.PamTable, p_gauge_kpa: float = 585.0,
+                         strain: float = 0.95) -> float:
+    """eta that puts the quasi-static strain at ``p_gauge_kpa`` on ``strain`` (bisection)."""
+    p = units.kpa_gauge_to_pa(p_gauge_kpa)
+    lo, hi = 0.3, 1.0
+    if quasi_static_strain(params, table, p, 1.0) < strain:
+        raise ParameterError(f"even the lossless model stays below strain {strain} at {p_gauge_kpa} kPa")
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if quasi_static_strain(params, table, p, mid) < strain:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+# --------------------------------------------------------------------------------------------
+# MJCF through MjSpec
+# --------------------------------------------------------------------------------------------
+
+def build_spec(params: CellParams, *, loaded: bool = False, scene: Path | str | None = None) -> mujoco.MjSpec:
+    """The cell: ``mjcf/cell/scene.xml`` (including ``model.xml``) + the attached x-frame + the skin tendon.
+
+    Args:
+      loaded: True: the skin under the out-of-plane load of ``[load]`` (its rest length shortened
+        by :func:`load_extension_m`).
+    """
+    path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "scene.xml")
+    spec = mujoco.MjSpec.from_file(str(path))
+    xp = params.xframe
+    spec.option.timestep = params.numerics.timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
+
+    # the x-frame's model (mjcf/xframe/model.xml), not its bench scene
+    child = xframe.build_spec(xp, scene=resources.data_path("mjcf", "xframe", "model.xml"))
+    child.option.timestep = params.numerics.timestep_s  # one step for both: no attach conflict
+    child.delete(child.actuator(xframe.CROSSHEAD))   # no MTS: the skin loads the cap
+    for key in list(child.keys):
+        child.delete(key)
+    cap = child.body("cap")
+    cap.add_site(name="skin_cap_edge", pos=[0.0, 0.0, 0.0], size=[0.002, 0, 0], group=3)
+    # the moving skin mass under the tip bonded end: full chord, one bond length, outboard of the cap edge
+    chord = load_skin(params.skin.name).width_m
+    cap.add_geom(name="skin_tip_mass", type=mujoco.mjtGeom.mjGEOM_BOX,
+                 size=[0.5 * chord, 0.5 * SKIN_BOND_M, params.skin.tip_mass_half_thickness_m],
+                 pos=[0.0, 0.5 * SKIN_BOND_M, params.skin.tip_mass_z_m], mass=params.skin.moving_mass_kg,
+                 contype=0, conaffinity=0, group=2, rgba=[0.2, 0.7, 0.3, 1.0])
+    child.joint("cap_slide").frictionloss = params.mechanism.cap_frictionloss_n
+    spec.attach(child, frame="xframe_mount", prefix=PREFIX)
+
+    law = skin_law(params)
+    # root bond edge: 9.1 cm inboard of the cap at rest
+    spec.site("skin_root_edge").pos = [0.0, xp.geometry.active_length_start_m - law.active_length_m, 0.0]
+    ten = spec.add_tendon(name=SKIN_TENDON, width=0.003, rgba=[0.2, 0.8, 0.3, 1.0])
+    ten.wrap_site("skin_root_edge")
+    ten.wrap_site(PREFIX + "skin_cap_edge")
+    rest = law.active_length_m - law.preload_n / law.stiffness_n_m
+    if loaded:
+        rest -= load_extension_m(params)
+    ten.stiffness = [law.stiffness_n_m, 0.0, 0.0]  # linear spring (higher coefficients zero)
+    ten.springlength = [rest, rest]
+    ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
+    model = spec.compile()
+    spec.add_key(name="home", qpos=[0.0] * model.nq, ctrl=[0.0] * model.nu)
+    return spec
+
+
+def build_model(params: CellParams, **kw) -> mujoco.MjModel:
+    return build_spec(params, **kw).compile()

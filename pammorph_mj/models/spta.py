@@ -1,0 +1,430 @@
+"""The Single PAM Test Apparatus in MuJoCo: model building, named accessors, spring, statics.
+
+Thesis §2.2-2.3, Eq. 3: ``M x'' + F_f + F_s = F_p - W`` with x the plate (PAM) position,
+positive up = PAM contraction. The model is ``mjcf/spta/scene.xml``; the parameters of
+``pammorph_mj/data/spta.toml`` and of the PAM data file reach it through ``MjSpec``.
+
+* x = qpos of ``plate_slide``, 0 where the PAM has its rest active length L0, so the
+  contraction ratio is ``eps = 1 - L_tendon / L0 = x / L0``.
+* ``F_p``: the PAM pull, written by the coupling as ``ctrl`` of actuator ``pam_pull`` (N, >= 0).
+* ``F_s``: the four springs' total tension, :func:`spring_force` of the spring extension
+  ``s = extension_at_zero + x``, written as ``ctrl`` of ``spring_pull`` (N, >= 0) by
+  :meth:`Spta.apply_spring` every step. MuJoCo's own tendon springs are linear (with an
+  optional dead band), so they cannot hold this softening two-rate curve; Python applies it.
+* ``F_f``: viscous, the joint damping of ``plate_slide``. ``W``: gravity on the plate's mass.
+* The PAM pressure is a Python state of the coupling; the model has no sensor for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy.optimize import brentq
+
+from pammorph_mj.physics import pam as pam_mod
+from pammorph_mj.core import resources
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.scene.meshes import box_mesh, cylinder_mesh
+from pammorph_mj.scene.frames import Scene, SceneFrame
+from pammorph_mj.core.validation import build, check_range, load_toml
+from pammorph_mj.physics.spring import SpringCurve, spring_force
+
+PAM_ACTUATOR = "pam_pull"
+SPRING_ACTUATOR = "spring_pull"
+JOINT = "plate_slide"
+PAM_TENDON = "pam"
+SPRING_TENDONS = ("spring_1", "spring_2", "spring_3", "spring_4")
+
+
+
+
+@dataclasses.dataclass(frozen=True)
+class SptaMechanics:
+    moving_mass_kg: float
+    damping_n_s_per_m: float
+    gravity_m_s2: float
+    timestep_s: float
+
+    def __post_init__(self):
+        check_range("moving_mass_kg", self.moving_mass_kg, 0.0, 100.0, lo_open=True)
+        check_range("damping_n_s_per_m", self.damping_n_s_per_m, 0.0, 1e5)
+        check_range("gravity_m_s2", self.gravity_m_s2, 0.0, 100.0)
+        check_range("timestep_s", self.timestep_s, 1e-7, 1e-2)
+
+
+@dataclasses.dataclass(frozen=True)
+class SpringInstallation:
+    k_initial_n_per_m: float
+    knee_start_m: float
+    knee_end_m: float
+    k_final_n_per_m: float
+    extension_at_zero_m: float
+
+    def __post_init__(self):
+        check_range("extension_at_zero_m", self.extension_at_zero_m, -0.05, 0.1)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SptaParams:
+    """Everything that defines the SPTA model.
+
+    Attributes:
+      mechanics: moving mass, viscous damping, gravity, timestep.
+      spring: the springs' force curve.
+      extension_at_zero_m: spring extension when x = 0 (installation, calibrated).
+      pam: the PAM geometry and tables.
+    """
+
+    mechanics: SptaMechanics
+    spring: SpringCurve
+    extension_at_zero_m: float
+    pam: pam_mod.PamData
+
+    def __post_init__(self):
+        check_range("extension_at_zero_m", self.extension_at_zero_m, -0.05, 0.1)
+
+    @property
+    def rest_length_m(self) -> float:
+        return self.pam.geometry.active_length_m
+
+    @property
+    def weight_n(self) -> float:
+        return self.mechanics.moving_mass_kg * self.mechanics.gravity_m_s2
+
+    def with_spring_installation(self, extension_at_zero_m: float) -> "SptaParams":
+        return dataclasses.replace(self, extension_at_zero_m=extension_at_zero_m)
+
+
+def load_params(path: Path | str | None = None) -> SptaParams:
+    """Reads ``spta.toml`` (default: the package's) and the PAM data file it names."""
+    path = Path(path) if path is not None else resources.package_data("spta.toml")
+    doc = load_toml(path)
+    allowed = {"pam_file", "mechanics", "spring"}
+    unknown = sorted(set(doc) - allowed)
+    if unknown:
+        raise ParameterError(f"unknown key {unknown[0]!r} in {path}; allowed keys: {sorted(allowed)}")
+    if "pam_file" not in doc:
+        raise ParameterError(f"missing key 'pam_file' in {path}")
+    mech = build(SptaMechanics, doc.get("mechanics", {}), f"{path} [mechanics]")
+    inst = build(SpringInstallation, doc.get("spring", {}), f"{path} [spring]")
+    curve = SpringCurve(inst.k_initial_n_per_m, inst.knee_start_m, inst.knee_end_m, inst.k_final_n_per_m)
+    pam_path = path.parent / doc["pam_file"]
+    pam_data = pam_mod.load_pam(path=pam_path)
+    return SptaParams(mech, curve, inst.extension_at_zero_m, pam_data)
+
+
+# --------------------------------------------------------------------------------------------
+# Statics (pure)
+# --------------------------------------------------------------------------------------------
+
+def net_static_force(x_m, p_pa, params: SptaParams):
+    """F_p - F_s - W at rest (N) for plate position x and PAM pressure p (any shapes)."""
+    eps = np.asarray(x_m, dtype=float) / params.rest_length_m
+    f_pam = params.pam.table.force(p_pa, eps)
+    f_spring = spring_force(params.extension_at_zero_m + np.asarray(x_m, dtype=float), params.spring)
+    return f_pam - f_spring - params.weight_n
+
+
+def static_equilibrium(p_pa: float, params: SptaParams) -> float:
+    """Plate position x (m) where F_p(P, x/L0) = F_s(x) + W (Eq. 3 at rest), by brentq.
+
+    The net force decreases with x (the PAM pull falls and the spring tension rises), so the
+    root inside the table's eps range is unique. Raises ParameterError if there is none.
+    """
+    lo_eps, hi_eps = params.pam.table.eps_range
+    lo, hi = lo_eps * params.rest_length_m, hi_eps * params.rest_length_m
+    g_lo = float(net_static_force(lo, p_pa, params))
+    g_hi = float(net_static_force(hi, p_pa, params))
+    if not (g_lo >= 0.0 >= g_hi):
+        raise ParameterError(
+            f"p_pa={p_pa!r}: no static equilibrium with eps in [{lo_eps:g}, {hi_eps:g}]"
+            f" (net force {g_lo:.3g} N at the bottom, {g_hi:.3g} N at the top)")
+    return brentq(lambda x: float(net_static_force(x, p_pa, params)), lo, hi, xtol=1e-15, rtol=1e-15)
+
+
+def static_strain(p_pa: float, params: SptaParams) -> float:
+    """PAM contraction ratio at the static equilibrium for pressure p_pa."""
+    return static_equilibrium(p_pa, params) / params.rest_length_m
+
+
+def spring_tension(x_m, params: SptaParams):
+    """Total spring tension (N) at plate position(s) x (any shape), for batched stepping."""
+    return spring_force(params.extension_at_zero_m + np.asarray(x_m, dtype=float), params.spring)
+
+
+def calibrate_spring_installation(params: SptaParams, p_pa: float, eps_target: float) -> float:
+    """Spring extension at x = 0 that puts the equilibrium at eps_target for pressure p_pa."""
+    x = eps_target * params.rest_length_m
+    need = float(params.pam.table.force(p_pa, eps_target)) - params.weight_n
+    if need <= 0.0:
+        raise ParameterError(f"eps_target={eps_target!r}: the PAM does not lift the plate there")
+    s = brentq(lambda s: float(spring_force(s, params.spring)) - need, 0.0, 1.0, xtol=1e-15)
+    return s - x
+
+
+# --------------------------------------------------------------------------------------------
+# Model
+# --------------------------------------------------------------------------------------------
+
+def scene_path() -> Path:
+    return resources.data_path("mjcf", "spta", "scene.xml")
+
+
+def _home_state(params: SptaParams) -> tuple[float, float, float]:
+    """(x, PAM pull, spring pull) of the static equilibrium at atmospheric pressure."""
+    p = params.pam.geometry.p_atm_pa
+    x = static_equilibrium(p, params)
+    f_pam = float(params.pam.table.force(p, x / params.rest_length_m))
+    f_spring = float(spring_force(params.extension_at_zero_m + x, params.spring))
+    return x, f_pam, f_spring
+
+
+def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
+    """Loads ``mjcf/spta/scene.xml`` and pushes ``params`` into it (see model.xml header)."""
+    params = params if params is not None else load_params()
+    spec = mujoco.MjSpec.from_file(str(scene_path()))
+    mech = params.mechanics
+    spec.option.timestep = mech.timestep_s
+    spec.option.gravity = [0.0, 0.0, -mech.gravity_m_s2]
+
+    # plate height: tendon length at qpos = 0 equals the PAM's rest active length
+    frame, plate = spec.body("frame"), spec.body("plate")
+    top_z = frame.pos[2] + spec.site("pam_top").pos[2]
+    plate.pos = [plate.pos[0], plate.pos[1], top_z - params.rest_length_m - spec.site("pam_bottom").pos[2]]
+
+    plate.mass = mech.moving_mass_kg
+    # inertia of a 100 mm square plate of that mass; irrelevant for the slide dof
+    plate.inertia = mech.moving_mass_kg * np.array([0.1**2 / 12, 0.1**2 / 12, 0.1**2 / 6])
+    plate.explicitinertial = True
+    spec.joint(JOINT).damping = [mech.damping_n_s_per_m, 0.0, 0.0]  # linear term only
+    spec.tendon(PAM_TENDON).width = 0.5 * params.pam.geometry.braid_diameter_m
+
+    table = params.pam.table
+    spec.actuator(PAM_ACTUATOR).ctrlrange = [0.0, table.max_force_n]
+    s_top = params.extension_at_zero_m + table.eps_range[1] * params.rest_length_m
+    spec.actuator(SPRING_ACTUATOR).ctrlrange = [0.0, float(spring_force(s_top, params.spring))]
+
+    x, f_pam, f_spring = _home_state(params)
+    key = spec.key("home")
+    key.qpos = [x]
+    key.qvel = [0.0]
+    key.ctrl = [f_pam, f_spring]
+    return spec
+
+
+class Spta:
+    """A compiled SPTA model with named accessors (the ``Physics`` of dm_control suites).
+
+    Accessors take an ``MjData`` of this model; positions in m, forces in N.
+    """
+
+    def __init__(self, params: SptaParams | None = None):
+        self.params = params if params is not None else load_params()
+        self.spec = build_spec(self.params)
+        self.model = self.spec.compile()
+        m = self.model
+        self.joint_id = m.joint(JOINT).id
+        self.qpos_adr = int(m.jnt_qposadr[self.joint_id])
+        self.dof_adr = int(m.jnt_dofadr[self.joint_id])
+        self.pam_tendon_id = m.tendon(PAM_TENDON).id
+        self.spring_tendon_ids = [m.tendon(n).id for n in SPRING_TENDONS]
+        self.pam_actuator_id = m.actuator(PAM_ACTUATOR).id
+        self.spring_actuator_id = m.actuator(SPRING_ACTUATOR).id
+        self.home_key_id = m.key("home").id
+        self.rest_length_m = self.params.rest_length_m
+        self._lookup = self.params.pam.table.lookup
+        self._pam_hi = float(m.actuator_ctrlrange[self.pam_actuator_id, 1])
+        self._spring_hi = float(m.actuator_ctrlrange[self.spring_actuator_id, 1])
+        c = self.params.spring
+        self._s0 = self.params.extension_at_zero_m
+        self._k1, self._k2 = c.k_initial_n_per_m, c.k_final_n_per_m
+        self._s1, self._s2 = c.knee_start_m, c.knee_end_m
+        self._f2 = c.force_at_knee_end_n
+        self._a = 0.5 * (self._k2 - self._k1) / (self._s2 - self._s1)
+
+    def make_data(self, keyframe: str | None = "home") -> mujoco.MjData:
+        """New MjData, reset to ``keyframe`` (None: qpos0) and forwarded."""
+        data = mujoco.MjData(self.model)
+        if keyframe is not None:
+            mujoco.mj_resetDataKeyframe(self.model, data, self.model.key(keyframe).id)
+        mujoco.mj_forward(self.model, data)
+        return data
+
+    # state -----------------------------------------------------------------------------------
+    def plate_position(self, data) -> float:
+        """x (m), up positive, 0 at the PAM's rest length."""
+        return float(data.qpos[self.qpos_adr])
+
+    def plate_velocity(self, data) -> float:
+        return float(data.qvel[self.dof_adr])
+
+    def pam_length(self, data) -> float:
+        """Active length of the PAM = length of tendon ``pam`` (m)."""
+        return float(data.ten_length[self.pam_tendon_id])
+
+    def pam_length_rate(self, data) -> float:
+        return float(data.ten_velocity[self.pam_tendon_id])
+
+    def pam_contraction(self, data) -> float:
+        """eps = 1 - L / L0 (positive = contraction)."""
+        return 1.0 - float(data.ten_length[self.pam_tendon_id]) / self.rest_length_m
+
+    def pam_contraction_rate(self, data) -> float:
+        """deps/dt (1/s), for the chamber ODE's dV/dt = dV/deps deps/dt."""
+        return -float(data.ten_velocity[self.pam_tendon_id]) / self.rest_length_m
+
+    def spring_extension(self, data) -> float:
+        return self._s0 + float(data.qpos[self.qpos_adr])
+
+    # forces ----------------------------------------------------------------------------------
+    def spring_force_scalar(self, extension_m: float) -> float:
+        """Same as :func:`spring_force` for one float, without numpy (hot path)."""
+        s = extension_m
+        if s <= 0.0:
+            return 0.0
+        if s <= self._s1:
+            return self._k1 * s
+        if s <= self._s2:
+            u = s - self._s1
+            return self._k1 * self._s1 + self._k1 * u + self._a * u * u
+        return self._f2 + self._k2 * (s - self._s2)
+
+    def apply_spring(self, data) -> float:
+        """Writes the spring tension for the current x into ``spring_pull``; returns it (N)."""
+        f = self.spring_force_scalar(self._s0 + data.qpos[self.qpos_adr])
+        if f > self._spring_hi:
+            raise ParameterError(
+                f"spring force {f:g} N at x = {data.qpos[self.qpos_adr]:g} m exceeds the actuator range"
+                f" [0, {self._spring_hi:g}] (plate beyond the PAM table's eps range)")
+        data.ctrl[self.spring_actuator_id] = f
+        return f
+
+    def set_pam_force(self, data, force_n: float) -> None:
+        """Writes the PAM pull (N) into ``pam_pull``; refuses values outside [0, table max]."""
+        if not (0.0 <= force_n <= self._pam_hi):
+            raise ParameterError(f"pam force_n={force_n!r} is outside the allowed range [0, {self._pam_hi:g}]")
+        data.ctrl[self.pam_actuator_id] = force_n
+
+    def apply_pam(self, data, p_pa: float) -> tuple[float, float, float, float]:
+        """Hot path of the coupling: PAM state from the tendon, pull written into ``pam_pull``.
+
+        Args:
+          data: MjData of this model, positions and velocities current (e.g. inside
+            ``mjcb_control``, or after ``mj_forward``).
+          p_pa: PAM absolute pressure.
+        Returns:
+          (force_n, volume_m3, dvolume_deps_m3, deps_dt): the pull applied, the internal
+          volume, dV/deps and the contraction rate, so that dV/dt = dvolume_deps * deps_dt.
+        """
+        tid = self.pam_tendon_id
+        eps = 1.0 - data.ten_length[tid] / self.rest_length_m
+        f, v, dv = self._lookup(p_pa, eps)
+        data.ctrl[self.pam_actuator_id] = f
+        return f, v, dv, -data.ten_velocity[tid] / self.rest_length_m
+
+    def pam_force(self, data) -> float:
+        """PAM pull (N) as MuJoCo applied it: the actuator force (= ctrl; gear -1 makes it tension)."""
+        return float(data.actuator_force[self.pam_actuator_id])
+
+    # statics ---------------------------------------------------------------------------------
+    def static_equilibrium(self, p_pa: float) -> float:
+        return static_equilibrium(p_pa, self.params)
+
+    def set_static_state(self, data, p_pa: float) -> float:
+        """Puts ``data`` at rest at the static equilibrium for p_pa (ctrl set); returns x."""
+        x = static_equilibrium(p_pa, self.params)
+        data.qpos[self.qpos_adr] = x
+        data.qvel[:] = 0.0
+        self.set_pam_force(data, float(self.params.pam.table.force(p_pa, x / self.rest_length_m)))
+        self.apply_spring(data)
+        mujoco.mj_forward(self.model, data)
+        return x
+
+
+# --------------------------------------------------------------------------------------------
+# 3-D scene for rerun (results.Scene / SceneFrame)
+# --------------------------------------------------------------------------------------------
+
+def _geom_mesh(model, gid):
+    size = model.geom_size[gid]
+    if model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_BOX:
+        return box_mesh(size)
+    if model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return cylinder_mesh(size[0], size[1])
+    return None
+
+
+def _helix(p0, p1, radius, turns=12, n=240):
+    t = np.linspace(0.0, 1.0, n)
+    axis = p1 - p0
+    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 * np.linalg.norm(axis) else np.array([0.0, 1.0, 0.0])
+    u = np.cross(axis, ref)
+    u /= np.linalg.norm(u)
+    w = np.cross(axis / np.linalg.norm(axis), u)
+    ang = 2 * math.pi * turns * t
+    # straight eye-hook ends, coil in the middle 80 %
+    r = radius * np.clip(np.minimum(t, 1 - t) / 0.1, 0.0, 1.0)
+    return p0 + t[:, None] * axis + (r * np.cos(ang))[:, None] * u + (r * np.sin(ang))[:, None] * w
+
+
+def scene_static(spta: Spta) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Meshes logged once: the fixed frame in world coordinates, and the plate's parts in
+    the plate body's frame under ``plate/...`` (moved by the ``plate`` transform of each frame).
+    """
+    m = spta.model
+    data = spta.make_data(None)
+    plate_id = m.body("plate").id
+    out = {}
+    for gid in range(m.ngeom):
+        mesh = _geom_mesh(m, gid)
+        if mesh is None:
+            continue
+        v, t = mesh
+        name = m.geom(gid).name
+        if m.geom_bodyid[gid] == plate_id:
+            rot = np.eye(3)
+            q = m.geom_quat[gid]
+            mujoco.mju_quat2Mat(rot.ravel(), q)
+            out[f"plate/{name}"] = (v @ rot.T + m.geom_pos[gid], t)
+        elif m.geom_bodyid[gid] == m.body("frame").id:
+            out[f"frame/{name}"] = (v @ data.geom_xmat[gid].reshape(3, 3).T + data.geom_xpos[gid], t)
+    return out
+
+
+def scene_frame(spta: Spta, data, time_s: float | None = None) -> SceneFrame:
+    """Time-varying part of the scene for the state in ``data`` (after mj_forward/mj_step).
+
+    The plate transform, the springs as helices, and the PAM as a cylinder of its current
+    active length and braid diameter (McKibben kinematics, :func:`pam.braid_diameter`).
+    """
+    m = spta.model
+    plate = m.body("plate").id
+    quat_wxyz = data.xquat[plate]
+    frame = SceneFrame(time_s=float(data.time if time_s is None else time_s))
+    frame.transforms["plate"] = (data.xpos[plate].copy(), np.array([*quat_wxyz[1:], quat_wxyz[0]]))
+    springs = []
+    for n in range(1, 5):
+        p0 = data.site(f"plate_hook_{n}").xpos.copy()
+        p1 = data.site(f"base_hook_{n}").xpos.copy()
+        springs.append(_helix(p0, p1, radius=0.006))
+    frame.lines["springs"] = springs
+    frame.radii["springs"] = 0.0008
+    top = data.site("pam_top").xpos
+    bottom = data.site("pam_bottom").xpos
+    length = float(np.linalg.norm(top - bottom))
+    # drawing only: the braid formula is kept in its geometric range; a state outside the PAM
+    # table has already been refused by the coupling
+    eps = min(max(1.0 - length / spta.rest_length_m, -0.5), 0.6)
+    diameter = float(pam_mod.braid_diameter(eps, spta.params.pam.geometry))
+    v, t = cylinder_mesh(0.5 * diameter, 0.5 * length)
+    frame.meshes["pam"] = (v + 0.5 * (top + bottom), t)  # the PAM hangs vertically
+    return frame
+
+
+def scene(spta: Spta, frames: list[SceneFrame] | None = None) -> Scene:
+    """A :class:`Scene` with the static meshes and the given frames."""
+    return Scene(static_meshes=scene_static(spta), frames=list(frames or []))

@@ -1,0 +1,93 @@
+"""A dm_env environment for span tracking on the morphing cell (thesis §3.4.3).
+
+Observation (dict of float64 arrays): ``span_m`` (1,) active length of the skin, ``velocity_m_s``
+(1,) cap speed, ``pressure_pa`` (1,) PAM absolute pressure (both PAMs share one tee-fed line).
+Action: valve voltage (1,) in [0, 10] V (outside: ParameterError, no clipping), held for one control period (``control_dt_s``, a whole
+number of physics steps). Reward: -|span - target span| (m). Fixed episode length.
+The target span is drawn per episode from ``[target_min_strain, target_max_strain]`` with the
+environment's own seeded generator (deterministic for a given seed).
+"""
+
+from __future__ import annotations
+
+import dm_env
+import numpy as np
+from dm_env import specs
+
+from pammorph_mj.models import cell
+
+from pammorph_mj.sim import cell as cell_sim
+
+from pammorph_mj.core import units
+from pammorph_mj.control import control_substeps
+from pammorph_mj.core.errors import ParameterError
+
+V_MIN, V_MAX = 0.0, 10.0   # valve command range (V): 0 V port 2 to supply, 10 V to exhaust
+
+
+class SpanTrackingEnv(dm_env.Environment):
+    """Args:
+      episode_steps: control periods per episode.
+      control_dt_s: control period, s.
+      supply_kpa: regulator pressure, kPa gauge.
+      target_min_strain, target_max_strain: range of the episode's target strain.
+      seed: generator seed.
+    """
+
+    def __init__(self, episode_steps: int = 200, control_dt_s: float = 0.005, supply_kpa: float = 650.0,
+                 target_min_strain: float = 0.2, target_max_strain: float = 0.9, seed: int = 0,
+                 params: cell.CellParams | None = None):
+        self._sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa))
+        self._sub = control_substeps(self._sim.dt, control_dt_s)
+        self._control_dt = control_dt_s
+        self._n = int(episode_steps)
+        self._lo, self._hi = target_min_strain, target_max_strain
+        self._rng = np.random.default_rng(seed)
+        self._t = 0
+        self._target_m = self._sim.law.active_length_m
+        self._reset_next = True
+
+    def _obs(self):
+        s = self._sim
+        return {"span_m": np.array([s.span_m()]), "velocity_m_s": np.array([s.velocity_m_s()]),
+                "pressure_pa": np.array([s.pressure_pa])}
+
+    @property
+    def target_span_m(self) -> float:
+        return self._target_m
+
+    def reset(self) -> dm_env.TimeStep:
+        self._sim.reset()
+        self._sim.data.time = 0.0
+        strain = float(self._rng.uniform(self._lo, self._hi))
+        self._target_m = self._sim.law.active_length_m * (1.0 + strain)
+        self._t = 0
+        self._reset_next = False
+        return dm_env.restart(self._obs())
+
+    def step(self, action) -> dm_env.TimeStep:
+        if self._reset_next:
+            return self.reset()
+        v = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        if not V_MIN <= v <= V_MAX:   # also rejects NaN
+            raise ParameterError(f"action={v!r} outside [{V_MIN:g}, {V_MAX:g}] V (action_spec bounds)")
+        self._sim.run(self._sub * self._sim.dt, lambda t: v, control_dt_s=self._sub * self._sim.dt,
+                      record_every=self._sub)
+        self._t += 1
+        obs = self._obs()
+        reward = -abs(float(obs["span_m"][0]) - self._target_m)
+        if self._t >= self._n:
+            self._reset_next = True
+            return dm_env.truncation(reward, obs)
+        return dm_env.transition(reward, obs)
+
+    def observation_spec(self):
+        return {"span_m": specs.Array((1,), np.float64, "span_m"),
+                "velocity_m_s": specs.Array((1,), np.float64, "velocity_m_s"),
+                "pressure_pa": specs.Array((1,), np.float64, "pressure_pa")}
+
+    def action_spec(self):
+        return specs.BoundedArray((1,), np.float64, V_MIN, V_MAX, "valve_voltage_v")
+
+    def reward_spec(self):
+        return specs.Array((), np.float64, "reward")

@@ -1,0 +1,179 @@
+"""The skin sample stepped in MuJoCo: out-of-plane settling under pressure and in-plane stretch."""
+
+from __future__ import annotations
+import dataclasses
+import math
+import mujoco
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spl
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.physics.skin import budget
+from pammorph_mj.physics.skin.materials import Skin
+from pammorph_mj.physics import plate as skin_plate
+from pammorph_mj.models.skin_sample import ModelData, OutOfPlaneOperators, SkinLayout, _joint_mass_matrix, _lowest_omega, build_spec, layout, load_model_data, measures, out_of_plane_operators, tendon_spring, total_tension_n_per_m, vertex_forces_to_xfrc
+
+
+@dataclasses.dataclass
+class SkinSim:
+    """The out-of-plane skin model in MuJoCo with our plate, stringer and pressure forces.
+
+    Use :meth:`step` instead of ``mujoco.mj_step``: between ``mj_step1`` and ``mj_step2`` it
+    writes ``qfrc_applied`` = -K u (FMC bending, relative membrane, stringers; the rib chain's
+    string stiffness comes from MuJoCo's tendons) and ``xfrc_applied`` = the follower pressure
+    on the current (deformed) triangles.
+    """
+
+    lay: SkinLayout
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    ops: OutOfPlaneOperators
+    q_index: np.ndarray
+    dof_index: np.ndarray
+    triangles: np.ndarray
+    omega_lowest: float
+    omega_max: float
+    pressure_pa: float = 0.0
+
+    @classmethod
+    def create(cls, lay: SkinLayout, data: ModelData | None = None) -> "SkinSim":
+        """Compile the out-of-plane model with a stable step and critical damping of its lowest mode.
+
+        The plate, stringer and tendon forces are explicit (Euler integrates only the joint
+        damping implicitly), so the step must satisfy dt < 2 / omega_max of the generalised
+        eigenproblem K u = omega^2 M u with K the assembled stiffness (ours plus the tendons')
+        and M MuJoCo's own joint-space inertia (``mj_fullM``, armature included). Both extremes
+        are computed from those matrices (``eigsh``), not estimated.
+
+        Dynamic relaxation (``relaxation_frequency_ratio`` > 0): armature is added to the dofs
+        whose Gershgorin frequency exceeds ratio x the lowest mode. It is set in the MjSpec and
+        the model recompiled: the FMC vertex bodies are "simple" bodies whose inertia MuJoCo
+        computes once at compile time, so changing ``model.dof_armature`` afterwards is silently
+        ignored for them (the cause of the earlier NaN runs: the step was sized for an armature
+        the vertices never had).
+        """
+        data = data or load_model_data()
+        dyn = data.dynamic
+        spec = build_spec(lay, "out_of_plane", data)
+        ops = out_of_plane_operators(lay, data.fixture.stringer_ends)
+        names = [f"v_{v % lay.nx}_{v // lay.nx}_z" for v in ops.free_vertices]
+        names += [f"rib_{k}_z" for k in ops.interior_ribs] + [f"rib_{k}_rx" for k in ops.interior_ribs]
+        k = (ops.k_passive + ops.k_chain).tocsc()
+        mass = np.diag(_joint_mass_matrix(spec.compile(), names))
+        gersh = abs(k).sum(axis=1).A1
+        arm = np.zeros(len(names))
+        if dyn.relaxation_frequency_ratio > 0:
+            cap = (dyn.relaxation_frequency_ratio * _lowest_omega(k, sp.diags(mass))) ** 2
+            arm = np.maximum(0.0, gersh / cap - mass)
+        omega_lowest = _lowest_omega(k, sp.diags(mass + arm))
+        damping = 2.0 * dyn.damping_ratio_lowest_mode * omega_lowest * (mass + arm)
+        for name, a, c in zip(names, arm, damping):
+            j = spec.joint(name)
+            j.armature = float(a)
+            j.damping = [float(c), 0.0, 0.0]
+        model = spec.compile()
+        m_full = _joint_mass_matrix(model, names)
+        if not np.allclose(np.diag(m_full), mass + arm, rtol=1e-9):
+            raise ParameterError("MuJoCo's inertia does not include the relaxation armature")
+        m_sp = sp.csc_matrix(m_full)
+        omega_lowest = _lowest_omega(k, m_sp)
+        lam_max = spl.eigsh(k, k=1, M=m_sp, which="LA", return_eigenvectors=False, tol=1e-6)
+        omega_max = math.sqrt(float(lam_max[0]))
+        model.opt.timestep = dyn.courant * 2.0 / omega_max
+        model_data = mujoco.MjData(model)
+        jids = np.array([model.joint(n).id for n in names])
+        q_index, dof_index = model.jnt_qposadr[jids], model.jnt_dofadr[jids]
+        return cls(lay, model, model_data, ops, q_index, dof_index, skin_plate.grid_triangles(lay.nx, lay.ny),
+                   omega_lowest, omega_max)
+
+    def vertex_positions(self) -> np.ndarray:
+        return np.array(self.data.flexvert_xpos)
+
+    def step(self):
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
+        u = d.qpos[self.q_index]
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self.dof_index] = -(self.ops.k_passive @ u)
+        pos = d.flexvert_xpos
+        f = skin_plate.pressure_vertex_forces(pos, self.triangles, self.pressure_pa)
+        vertex_forces_to_xfrc(m, d, f, m.flex_vertbodyid, pos)
+        mujoco.mj_step2(m, d)
+
+    def deflections(self):
+        """(downward grid deflection [nx ny], rib deflection [n_ribs]) [m] from the state."""
+        w = -np.array(self.data.flexvert_xpos[:, 2])
+        ribs = np.zeros(self.lay.n_ribs)
+        for k in self.ops.interior_ribs:
+            ribs[k] = -self.data.qpos[self.model.joint(f"rib_{k}_z").qposadr[0]]
+        return w, ribs
+
+    def settle(self, pressure_pa: float, data: ModelData | None = None, record_every: int = 0):
+        """Ramp the pressure from 0 (smoothstep) and hold until rest; returns the time series.
+
+        Returns:
+          dict of arrays: time_s, pressure_pa, rib_deflection_m, fmc_rel_deflection_m, and
+          ``frames`` (list of (time, vertex positions)) every ``record_every`` steps.
+        """
+        dyn = (data or load_model_data()).dynamic
+        period = 2.0 * math.pi / self.omega_lowest
+        t_ramp, t_end = dyn.ramp_periods * period, (dyn.ramp_periods + dyn.settle_periods) * period
+        n = int(math.ceil(t_end / self.model.opt.timestep))
+        out = {"time_s": [], "pressure_pa": [], "rib_deflection_m": [], "fmc_rel_deflection_m": []}
+        frames = []
+        every = record_every or max(1, n // 200)
+        for s in range(n):
+            x = min(self.data.time / t_ramp, 1.0)
+            self.pressure_pa = pressure_pa * x * x * (3.0 - 2.0 * x)
+            self.step()
+            if s % every == 0 or s == n - 1:
+                w, ribs = self.deflections()
+                rib, rel = measures(self.lay, w, ribs)
+                out["time_s"].append(self.data.time)
+                out["pressure_pa"].append(self.pressure_pa)
+                out["rib_deflection_m"].append(rib)
+                out["fmc_rel_deflection_m"].append(rel)
+                if record_every:
+                    frames.append((self.data.time, self.vertex_positions(), np.array(self.data.xpos)))
+        res = {k: np.array(v) for k, v in out.items()}
+        res["frames"] = frames
+        res["steps"] = n
+        return res
+
+
+def simulate_in_plane(skin: Skin, n_samples: int = 21, data: ModelData | None = None):
+    """Stretch the rib chain quasi-statically in MuJoCo from 0 to ``strain_max``; the grip force.
+
+    The last rib's servo moves to each of ``n_samples`` hold points in one period of the chain's
+    lowest axial mode and holds for ``hold_periods`` periods before the sample. Returns (strain [n], force per width [n] N/m) sampled evenly.
+    """
+    data = data or load_model_data()
+    lay = layout(skin, 0.0, dataclasses.replace(data.mesh, rows_between_ribs=1))
+    model = build_spec(lay, "in_plane", data).compile()
+    d = mujoco.MjData(model)
+    k_total = budget.force_per_width(skin, [0.0]).stiffness_n_per_m["total"]
+    kt, _ = tendon_spring(total_tension_n_per_m(skin, 0.0), k_total, skin.width_m, skin.rest_pitch_m)
+    mass = float(model.body_mass[model.body("rib_1").id])
+    n_cells = lay.n_ribs - 1
+    omega1 = 2.0 * math.sqrt(kt / mass) * math.sin(math.pi / (4 * n_cells + 2))  # fixed-free chain
+    omega_max = 2.0 * math.sqrt((kt + data.in_plane.actuator_kp_over_chain * kt / n_cells) / mass)
+    model.opt.timestep = 0.5 * 2.0 / omega_max
+    period = 2 * math.pi / omega1
+    grip = model.joint(f"rib_{n_cells}_y")
+    jid = model.actuator("grip").id
+    length0 = skin.active_length_m
+    strains, forces = [], []
+    targets = np.linspace(0.0, data.in_plane.strain_max, n_samples)
+    prev = 0.0
+    for target in targets:
+        # move to the next hold point in one period (smoothstep), then settle
+        t0 = d.time
+        n = int(math.ceil(data.in_plane.hold_periods * period / model.opt.timestep))
+        for _ in range(n):
+            x = min((d.time - t0) / period, 1.0)
+            d.ctrl[jid] = length0 * (prev + (target - prev) * x * x * (3 - 2 * x))
+            mujoco.mj_step(model, d)
+        prev = target
+        strains.append(d.qpos[grip.qposadr[0]] / length0)
+        forces.append(d.actuator_force[jid] / skin.width_m)
+    return np.array(strains), np.array(forces)
