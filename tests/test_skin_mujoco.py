@@ -174,3 +174,14 @@ def test_skin_in_plane_experiment_simulated_curve_within_5pct_of_budget():
     el_bud = c["budget_n_per_cm"][-1] - c["budget_n_per_cm"][0]
     lam = 1 + c["strain"][-1]
     assert el_svk / el_bud == pytest.approx(lam * (lam ** 2 - 1) / 2 / (lam - 1), rel=0.02)
+
+
+def test_stable_step_is_deterministic():
+    """The step comes from eigsh: with a fixed start vector two builds give the same bits."""
+    from pammorph_mj.models import skin_sample as sm
+    from pammorph_mj.physics.skin import load_skin
+    from pammorph_mj.sim.skin_sample import SkinSim
+    lay = sm.layout(load_skin("skin1"), 0.25, sm.MeshParams(chord_vertices=5, rows_between_ribs=1))
+    a, b = SkinSim.create(lay), SkinSim.create(lay)
+    assert a.model.opt.timestep == b.model.opt.timestep
+    assert (a.omega_lowest, a.omega_max) == (b.omega_lowest, b.omega_max)

@@ -540,5 +540,7 @@ def _joint_mass_matrix(model: mujoco.MjModel, joint_names) -> np.ndarray:
 
 def _lowest_omega(k, m) -> float:
     """Lowest circular frequency of K u = omega^2 M u [rad/s] (shift-invert about 0)."""
-    lam = spl.eigsh(k, k=1, M=sp.csc_matrix(m), sigma=0, which="LM", return_eigenvectors=False)
+    # a fixed start vector: ARPACK's default is random, which made reruns differ at 1e-13
+    lam = spl.eigsh(k, k=1, M=sp.csc_matrix(m), sigma=0, which="LM", return_eigenvectors=False,
+                    v0=np.ones(k.shape[0]))
     return math.sqrt(float(lam[0]))

@@ -77,7 +77,8 @@ class SkinSim:
             raise ParameterError("MuJoCo's inertia does not include the relaxation armature")
         m_sp = sp.csc_matrix(m_full)
         omega_lowest = _lowest_omega(k, m_sp)
-        lam_max = spl.eigsh(k, k=1, M=m_sp, which="LA", return_eigenvectors=False, tol=1e-6)
+        lam_max = spl.eigsh(k, k=1, M=m_sp, which="LA", return_eigenvectors=False, tol=1e-6,
+                            v0=np.ones(k.shape[0]))  # fixed start: deterministic reruns
         omega_max = math.sqrt(float(lam_max[0]))
         model.opt.timestep = dyn.courant * 2.0 / omega_max
         model_data = mujoco.MjData(model)
