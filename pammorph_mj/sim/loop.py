@@ -1,0 +1,356 @@
+"""The one simulation loop: every apparatus, one driver for one simulation and one for a batch.
+
+MuJoCo owns the per-physics-step work (mechanics, and through the ``pammorph.pam`` actuator
+plugin the valve, tube and chamber). Python runs only at control instants, a whole number
+``sub`` of physics steps apart (:func:`pammorph_mj.control.loop_timing`)::
+
+    t_0 = data.time at the start of the run; k = 0, 1, ...  (t = k sub dt since the start)
+    at each control instant:  hooks (controller or open-loop signal -> ctrl; on_control)
+                              stop_when -> end the run early
+    then advance sub physics steps, in chunks of gcd(sub, record_every) (mj_step nstep=chunk),
+    recording every record_every physics steps; after each chunk the divergence policy.
+
+**One time base.** The open-loop signal and the reference are functions of the time since the
+start of the run, ``t = data.time - t_0``; the recorded ``time_s`` is MuJoCo's ``data.time``.
+The first sample is the state at the start (after ``mj_forward``), so a history of a run of
+``n`` recording intervals has ``n + 1`` rows.
+
+**One divergence policy.** After each chunk: MuJoCo's bad-state warnings (BADQACC, BADQVEL,
+BADQPOS), non-finite ``qpos``/``qvel``/``act``, and the plant's own check (e.g. a PAM state
+outside its table). The run stops with :class:`SimulationDiverged` giving the time, the plant's
+state and the history recorded so far (``partial``).
+
+A :class:`Plant` describes an apparatus to the loop without owning a loop: its channels (named
+quantities read from a state view), its controller measurement and its checks. A state view is
+an ``MjData`` for one simulation or the live ``(nsim, ...)`` arrays of a ``mujoco.batch.Batch``
+for N: channel functions index with ``[..., i]`` so the same function serves both.
+
+:func:`run` drives one ``MjData``; :func:`run_batch` drives a ``mujoco.batch.Batch`` of N
+simulations of one model behind the same arguments (per-simulation signals or a vectorised
+controller), recording with ``Batch.rollout`` so no Python runs per physics step there either.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable, Mapping, Protocol, Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from pammorph_mj.control import loop_timing
+from pammorph_mj.core.errors import ParameterError, SimulationDiverged
+from pammorph_mj.core.validation import check_range
+
+BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                mujoco.mjtWarning.mjWARN_BADQPOS)
+
+#: MjData fields a plant's channels may read (bound in a batch).
+VIEW_FIELDS = ("time", "qpos", "qvel", "act", "ctrl", "actuator_force", "actuator_length",
+               "actuator_velocity", "ten_length", "ten_velocity", "sensordata", "plugin_state")
+
+
+class Plant(Protocol):
+    """What the loop needs to know of an apparatus (an adapter over its model).
+
+    Attributes:
+      model: the compiled model.
+      channels: recorded name -> function(view) -> value (scalar per simulation).
+      valve_actuators: indices of the actuators whose ``ctrl`` is the valve signal (V).
+      default_control_dt_s: the apparatus's control period when the caller gives none.
+    """
+
+    model: mujoco.MjModel
+    channels: Mapping[str, Callable]
+    valve_actuators: Sequence[int]
+    default_control_dt_s: float
+
+    def measurement(self, view):
+        """What a controller sees (m), per simulation."""
+
+    def check(self, view) -> str | None:
+        """A failure message if the state left the model's valid range, else None."""
+
+    def failure_state(self, view) -> dict:
+        """Named state values to report with a failure."""
+
+
+class History:
+    """Time series of one run: ``time_s`` plus one 1-D array per channel, all of one length.
+
+    Channels read as attributes (``h.p_pa``) or items (``h["p_pa"]``); ``fields`` names them in
+    recording order. ``complete`` is False for the part of a run that failed.
+    """
+
+    def __init__(self, columns: Mapping[str, np.ndarray], complete: bool = True):
+        lengths = {len(v) for v in columns.values()}
+        if len(lengths) > 1:
+            raise ParameterError(f"history columns differ in length: {sorted(lengths)}")
+        self.columns = dict(columns)
+        self.complete = complete
+
+    @property
+    def fields(self) -> tuple[str, ...]:
+        return tuple(self.columns)
+
+    def __getattr__(self, name):
+        columns = self.__dict__.get("columns", {})
+        if name in columns:
+            return columns[name]
+        raise AttributeError(f"history has no channel {name!r}; channels: {sorted(columns)}")
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.columns["time_s"])
+
+    def tail(self, start_s: float) -> "History":
+        """The rows at or after ``start_s``."""
+        sel = self.time_s >= start_s - 1e-12
+        return History({k: v[sel] for k, v in self.columns.items()}, self.complete)
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        return dict(self.columns)
+
+
+@dataclasses.dataclass(frozen=True)
+class Timing:
+    """Control period and recording interval of a run, in physics steps."""
+
+    dt_s: float
+    sub: int            # physics steps per control period
+    record_every: int   # physics steps per recorded row
+    chunk: int          # physics steps per mj_step call: gcd(sub, record_every)
+    n_steps: int
+
+
+def timing(plant: Plant, duration_s: float, control_dt_s, controller, record_every: int) -> Timing:
+    check_range("duration_s", duration_s, 0.0, 1e4)
+    if isinstance(record_every, bool) or int(record_every) != record_every or record_every < 1:
+        raise ParameterError(f"record_every={record_every!r} must be a positive whole number of physics steps")
+    dt = float(plant.model.opt.timestep)
+    _, sub = loop_timing(dt, control_dt_s, plant.default_control_dt_s, controller)
+    record_every = int(record_every)
+    return Timing(dt, sub, record_every, math.gcd(sub, record_every), int(round(duration_s / dt)))
+
+
+def _signal_hook(valve, controller, reference, n: int):
+    """The control-instant law: returns (t, view) -> (valve volts (n,), reference (n,))."""
+    if (valve is None) == (controller is None):
+        raise ParameterError("give exactly one of valve= (open loop) or controller= (closed loop)")
+    if controller is not None and reference is None:
+        raise ParameterError("a controller needs a reference (t -> measurement units)")
+    nan = np.full(n, math.nan)
+
+    def law(t, measurement):
+        if controller is None:
+            v = np.broadcast_to(np.asarray(valve(t), dtype=float), (n,)) if not isinstance(valve, list) \
+                else np.array([float(f(t)) for f in valve])
+            return v, nan
+        r = np.broadcast_to(np.asarray(reference(t), dtype=float), (n,)) if not isinstance(reference, list) \
+            else np.array([float(f(t)) for f in reference])
+        return np.asarray(controller.step(r, measurement), dtype=float).reshape(n), r
+    return law
+
+
+class _Recorder:
+    def __init__(self, plant: Plant, n_rows: int, n: int):
+        self.plant, self.n = plant, n
+        names = ["time_s", "voltage_v", "reference", *plant.channels]
+        self.rec = {k: np.full((n_rows, n), math.nan) for k in names}
+        self.i = 0
+
+    def sample(self, view, voltage, reference):
+        i, rec = self.i, self.rec
+        rec["time_s"][i] = view.time
+        rec["voltage_v"][i] = voltage
+        rec["reference"][i] = reference
+        for name, fn in self.plant.channels.items():
+            rec[name][i] = fn(view)
+        self.i += 1
+
+    def histories(self, complete: bool) -> list[History]:
+        return [History({k: v[:self.i, j].copy() for k, v in self.rec.items()}, complete) for j in range(self.n)]
+
+
+def _bad(model, view, plant, data_warnings) -> str | None:
+    if data_warnings:
+        return "MuJoCo reported a bad state (" + ", ".join(data_warnings) + ")"
+    for field in ("qpos", "qvel", "act"):
+        arr = getattr(view, field)
+        if arr.size and not np.all(np.isfinite(arr)):
+            return f"non-finite {field}"
+    return plant.check(view)
+
+
+def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[float], float] | None = None, *,
+        controller=None, reference: Callable[[float], float] | None = None,
+        control_dt_s: float | None = None, record_every: int = 1,
+        on_control: Callable[[mujoco.MjData], None] | None = None,
+        stop_when: Callable[[mujoco.MjData], bool] | None = None) -> History:
+    """Advances ``data`` by ``duration_s`` (from its current state) and records the plant's channels.
+
+    Args:
+      valve: open loop, t (s since the start of the run) -> valve signal (V).
+      controller: closed loop: ``controller.step(reference, measurement) -> (1,)`` volts, called
+        once per control period with ``plant.measurement(data)``.
+      reference: t -> reference (the measurement's units), with ``controller``.
+      control_dt_s: control period (default: the controller's ``pid.dt_s``, else the plant's).
+      record_every: physics steps per recorded row.
+      on_control: called with ``data`` at every control instant (scene frames, logging).
+      stop_when: checked at every control instant after the first; True ends the run.
+    Returns:
+      History: ``time_s``, ``voltage_v``, ``reference`` (nan in open loop) and the plant's channels.
+    Raises:
+      SimulationDiverged: see the module docstring; ``partial`` holds the history so far.
+    """
+    tm = timing(plant, duration_s, control_dt_s, controller, record_every)
+    law = _signal_hook(valve, controller, reference, 1)
+    m = plant.model
+    rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, 1)
+    for w in BAD_WARNINGS:
+        data.warning[w].number = 0
+
+    def fail(message):
+        raise SimulationDiverged(message, float(data.time), plant.failure_state(data),
+                                 partial=rec.histories(complete=False)[0])
+
+    mujoco.mj_forward(m, data)
+    voltage, ref = law(0.0, plant.measurement(data))
+    data.ctrl[list(plant.valve_actuators)] = voltage[0]
+    mujoco.mj_forward(m, data)
+    message = plant.check(data)
+    if message:
+        fail(message)
+    rec.sample(data, voltage[0], ref[0])
+    valves = list(plant.valve_actuators)
+    k = 0
+    while k < tm.n_steps:
+        if k % tm.sub == 0:
+            if k > 0:
+                voltage, ref = law(k * tm.dt_s, plant.measurement(data))
+                data.ctrl[valves] = voltage[0]
+            if on_control is not None:
+                on_control(data)
+            if stop_when is not None and k > 0 and stop_when(data):
+                break
+        n = min(tm.chunk, tm.n_steps - k)
+        mujoco.mj_step(m, data, nstep=n)
+        k += n
+        message = _bad(m, data, plant, [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number])
+        if message:
+            fail(message)
+        if k % tm.record_every == 0:
+            rec.sample(data, voltage[0], ref[0])
+    return rec.histories(complete=True)[0]
+
+
+class BatchView:
+    """The live (nsim, ...) arrays of a ``mujoco.batch.Batch``, read by field name."""
+
+    def __init__(self, batch, fields=VIEW_FIELDS):
+        self._batch = batch
+        self._arrays = {}
+        for f in fields:
+            self._arrays[f] = batch.bind(f)
+
+    def __getattr__(self, name):
+        arrays = self.__dict__.get("_arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+
+def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=None, reference=None,
+              control_dt_s: float | None = None, record_every: int = 1) -> list[History]:
+    """N simulations of ``plant.model`` in a ``mujoco.batch.Batch``, from their current states.
+
+    The arguments are those of :func:`run`, vectorised: ``valve`` is one function for all
+    (returning a scalar or (N,)) or a list of N functions; ``controller`` steps N loops
+    (``step(reference (N,), measurement (N,)) -> (N,)``); ``reference`` likewise. Between
+    control instants one ``Batch.rollout`` call advances every simulation ``sub`` steps and
+    records the channel inputs after each, so a batch run equals N :func:`run` calls bit for
+    bit. A simulation that diverges fails the whole call (``partial``: every history so far).
+    """
+    tm = timing(plant, duration_s, control_dt_s, controller, record_every)
+    view = BatchView(batch)
+    n = view.qpos.shape[0]
+    law = _signal_hook(valve, controller, reference, n)
+    rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, n)
+    act_idx = list(plant.valve_actuators)
+
+    def fail(message, sims):
+        j = int(np.asarray(sims)[0])
+        state = {"simulation": j, **plant.failure_state(_Row(view, j))}
+        raise SimulationDiverged(message, float(view.time[j]), state, partial=rec.histories(complete=False))
+
+    batch.forward()
+    voltage, ref = law(0.0, plant.measurement(view))
+    ctrl = view.ctrl
+    ctrl[:, act_idx] = voltage[:, None]
+    batch.forward()
+    message = plant.check(view)
+    if message:
+        fail(message, [0])
+    rec.sample(view, voltage, ref)
+    record = [mujoco.mjtState.mjSTATE_TIME, *[f for f in _BATCH_RECORD if f in _needed(plant)]]
+    k = 0
+    while k < tm.n_steps:
+        if k % tm.sub == 0 and k > 0:
+            voltage, ref = law(k * tm.dt_s, plant.measurement(view))
+            ctrl[:, act_idx] = voltage[:, None]
+        nstep = min(tm.sub - k % tm.sub, tm.n_steps - k)
+        t_before = view.time.copy()
+        try:
+            out = batch.rollout(nstep, record=record)
+        except mujoco.batch.SimulationError as exc:
+            fail(f"MuJoCo raised: {exc}", exc.ids)
+        for j_step in range(nstep):
+            if (k + j_step + 1) % tm.record_every == 0:
+                rec.sample(_StepView(out, j_step), voltage, ref)
+        k += nstep
+        # a simulation whose warning counters rise stops stepping: its clock lags
+        stalled = np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s)
+        if stalled.size:
+            fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
+        message = _bad(plant.model, view, plant, [])
+        if message:
+            fail(message, [0])
+    return rec.histories(complete=True)
+
+
+_BATCH_RECORD = ("qpos", "qvel", "act", "ctrl", "actuator_force", "actuator_length", "actuator_velocity",
+                 "ten_length", "ten_velocity", "sensordata", "plugin_state")
+
+
+def _needed(plant) -> tuple[str, ...]:
+    """The MjData fields the plant's channels read (``plant.view_fields``, default all)."""
+    return tuple(getattr(plant, "view_fields", _BATCH_RECORD))
+
+
+class _StepView:
+    """One substep of a ``Batch.rollout`` record, read like a state view (arrays (nsim, ...))."""
+
+    def __init__(self, out, j):
+        self._out, self._j = out, j
+
+    def __getattr__(self, name):
+        out, j = self.__dict__["_out"], self.__dict__["_j"]
+        if name == "time":
+            return out[mujoco.mjtState.mjSTATE_TIME][:, j, 0]
+        if name in out:
+            return out[name][:, j]
+        raise AttributeError(name)
+
+
+class _Row:
+    """Simulation ``j`` of a batch view, read like one MjData."""
+
+    def __init__(self, view, j):
+        self._view, self._j = view, j
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["_view"], name)[self.__dict__["_j"]]
