@@ -4,6 +4,7 @@
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...]
     pammorph run all [--quick]            (then writes runs/index.md)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
+    pammorph view MODEL                   (MuJoCo's viewer; spta, xframe, cell, skin)
 
 Every expected error (unknown id, bad option, parameter out of range) is one line on stderr
 and exit status 2.
@@ -42,6 +43,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="override one parameter of the definition (TOML value syntax)")
     from pammorph_mj import sweep
     sweep.add_sweep_parser(sub)
+    view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
+    view.add_argument("model", help="spta, xframe, cell or skin")
     return p
 
 
@@ -85,6 +88,9 @@ def main(argv=None) -> int:
             for exp in experiments.catalogue().values():
                 print(f"{exp.id:20s} {exp.thesis:24s} {exp.title}")
             return 0
+        if args.command == "view":
+            from pammorph_mj import viewer
+            return viewer.view(args.model)
         if args.command == "sweep":
             from pammorph_mj import sweep
             return sweep.main_sweep(args)

@@ -77,3 +77,17 @@ def test_quick_valve_char_recovers_areas(tmp_path):
     # noisy synthetic histories (500 Pa): areas within 2 % on both ports, both directions
     assert set(summary["max_rel_error"]) == {"in2", "ex2", "in4", "ex4"}
     assert summary["round_trip_max_rel_error"] < 0.02
+
+
+@pytest.mark.parametrize("name", ["spta", "xframe", "cell", "skin"])
+def test_view_headless_is_one_line_and_exit_2(name, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert cli.main(["view", name]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs a display" in err and "compiled" in err
+
+
+def test_view_unknown_model_is_refused(capsys):
+    assert cli.main(["view", "wing"]) == 2
+    assert "unknown model 'wing'" in capsys.readouterr().err

@@ -25,7 +25,7 @@ RANK = {
     "sim": 4,
     "output": 5,
     "experiments": 6,
-    "cli": 7, "sweep": 7, "golden": 7, "__init__": 7,
+    "cli": 7, "sweep": 7, "golden": 7, "viewer": 7, "__init__": 7,
 }
 
 
