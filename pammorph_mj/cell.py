@@ -39,7 +39,7 @@ from pammorph_mj import control as ctl
 from pammorph_mj import pam as pam_mod
 from pammorph_mj import pneumatics as pn
 from pammorph_mj import resources, units, xframe
-from pammorph_mj.errors import ParameterError, SimulationDiverged
+from pammorph_mj.errors import ParameterError, RunInterrupted, SimulationDiverged, interrupted
 from pammorph_mj.meshes import box_mesh
 from pammorph_mj.results import SceneFrame
 from pammorph_mj.skin import budget, load_skin
@@ -623,6 +623,11 @@ class CellSimulation:
                     if (k + 1) % record_every == 0:
                         sample(i_rec)
                         i_rec += 1
+            except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: hand back what was recorded
+                if isinstance(exc, RunInterrupted):
+                    raise
+                raise interrupted(exc, d.time, {"extension_m": float(d.qpos[self.cap_qpos]),
+                                                "p_pa": float(self.line.p[0])}, history(i_rec)) from None
             finally:
                 self._armed = False
         return history(i_rec)

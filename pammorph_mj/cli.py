@@ -5,8 +5,21 @@
     pammorph run all [--quick]            (then writes runs/index.md)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
 
-Every expected error (unknown id, bad option, parameter out of range) is one line on stderr
-and exit status 2.
+Exit status and what stays on disk:
+
+* 0: the run finished; ``--out`` holds its outputs, ``summary.json`` says ``"complete": true``.
+* 2: bad input (unknown id, bad option, a parameter of the wrong type or out of range, an
+  unusable ``--out``, a folder locked by another run): one line on stderr, found before any
+  computation; ``--out`` is untouched.
+* 3: the simulation failed (diverged): ``--out`` holds what it had recorded, with
+  ``"complete": false`` and the time and state of the failure; one line on stderr.
+* 130 (SIGINT) / 143 (SIGTERM): interrupted; as for 3 when the interrupt came during the
+  computation; an interrupt while writing leaves ``--out`` as it was.
+* 1: an unexpected internal error: one line (``PAMMORPH_TRACEBACK=1`` prints the traceback),
+  what was computed is kept as for 3.
+
+``--out`` is replaced whole and atomically (:mod:`pammorph_mj.rundir`): it holds the previous
+complete result or the new one, never a mix.
 """
 
 from __future__ import annotations
@@ -18,7 +31,10 @@ import sys
 import time
 from pathlib import Path
 
-from pammorph_mj.errors import PammorphError, SimulationDiverged
+from pammorph_mj.errors import PammorphError, SimulationDiverged, Terminated
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,6 +44,20 @@ class _Parser(argparse.ArgumentParser):
 
 class _UsageError(Exception):
     pass
+
+
+class _RunEnded(Exception):
+    """A run that ended without a complete result: exit ``code``, one-line ``message``."""
+
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code = code
+
+
+def _interrupt_code(exc: BaseException) -> int:
+    if isinstance(exc, Terminated) or getattr(exc, "signal_name", "") == "SIGTERM":
+        return EXIT_SIGTERM
+    return EXIT_SIGINT
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -47,68 +77,157 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _parse_overrides(items):
-    import tomllib
+    from pammorph_mj.inputs import parse_value
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
+        key = key.strip()
         if not sep or not key:
             raise _UsageError(f"--set expects KEY=VALUE, got {item!r}")
-        try:
-            out[key] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key] = value
+        out[key] = parse_value(value, f"--set {key}")
     return out
 
 
-def _run_one(exp, args, out_dir: Path):
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _keep(folder, result, spawn=False) -> bool:
+    """Writes ``result`` into the folder's temporary copy and swaps it in; False if a second
+    interrupt stopped the write (``--out`` then stays as it was)."""
     from pammorph_mj import recording
-    t0 = time.perf_counter()
     try:
-        result = exp.run(quick=args.quick, overrides=_parse_overrides(args.set))
-    except SimulationDiverged as exc:
-        if exc.partial is not None:
-            recording.write_all(exc.partial, out_dir, spawn=False)
-            print(f"pammorph: partial results kept in {out_dir}", file=sys.stderr)
-        raise
-    wall = time.perf_counter() - t0
-    result.summary.setdefault("wall_time_s", wall)
-    paths = recording.write_all(result, out_dir, spawn=args.spawn)
-    print(f"{exp.id}: {len(paths)} files in {out_dir} ({wall:.1f} s)")
+        recording.write_all(result, folder.fresh(), spawn=spawn)
+        folder.commit()
+        return True
+    except KeyboardInterrupt:
+        return False
+
+
+def _run_one(exp, args, out_dir: Path):
+    from pammorph_mj import outcome, recording, rundir
+    params = exp.resolve(args.quick, _parse_overrides(args.set))   # every value checked first
+    runner = exp.load_runner()
+    with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
+        t0 = time.perf_counter()
+        try:
+            result = runner(params, args.quick)
+        except SimulationDiverged as exc:
+            res = outcome.failure_result(exp.id, exc, "diverged", params, time.perf_counter() - t0)
+            kept = _keep(folder, res)
+            where = f"partial results (complete: false) in {folder.out}" if kept else f"{folder.out} unchanged"
+            raise _RunEnded(EXIT_FAILED, f"{exp.id}: simulation failed: {_one_line(exc)}; {where}") from None
+        except KeyboardInterrupt as exc:
+            code = _interrupt_code(exc)
+            res = outcome.failure_result(exp.id, exc, "interrupted", params, time.perf_counter() - t0)
+            kept = _keep(folder, res)
+            where = f"partial results (complete: false) in {folder.out}" if kept else f"{folder.out} unchanged"
+            raise _RunEnded(code, f"{exp.id}: interrupted ({'SIGTERM' if code == EXIT_SIGTERM else 'SIGINT'}); "
+                                  f"{where}") from None
+        except PammorphError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a bug: one line, and the work so far is kept
+            if os.environ.get("PAMMORPH_TRACEBACK"):
+                import traceback
+                traceback.print_exc()
+            res = outcome.failure_result(exp.id, exc, "error", params, time.perf_counter() - t0)
+            kept = _keep(folder, res)
+            where = f"summary (complete: false) in {folder.out}" if kept else f"{folder.out} unchanged"
+            raise _RunEnded(EXIT_ERROR, f"{exp.id}: internal error {type(exc).__name__}: {_one_line(exc)}; "
+                                        f"{where} (PAMMORPH_TRACEBACK=1 shows the traceback)") from None
+        wall = time.perf_counter() - t0
+        result.summary.setdefault("wall_time_s", wall)
+        result.summary["complete"] = True
+        try:
+            paths = recording.write_all(result, folder.tmp, spawn=args.spawn)
+            folder.commit()
+        except KeyboardInterrupt as exc:
+            raise _RunEnded(_interrupt_code(exc), f"{exp.id}: interrupted while writing; "
+                                                  f"{folder.out} unchanged") from None
+    print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s)")
     return result
+
+
+class _SigtermAsInterrupt:
+    """SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) while the CLI runs."""
+
+    def __enter__(self):
+        import signal
+        import threading
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            def handler(signum, frame):
+                raise Terminated("SIGTERM")
+            self._old = signal.signal(signal.SIGTERM, handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            import signal
+            signal.signal(signal.SIGTERM, self._old)
 
 
 def main(argv=None) -> int:
     os.environ.setdefault("MUJOCO_GL", "disable")
-    try:
-        args = _parser().parse_args(argv)
-        from pammorph_mj import experiments
-        if args.command == "list":
-            for exp in experiments.catalogue().values():
+    with _SigtermAsInterrupt():
+        try:
+            return _main(argv)
+        except _UsageError as exc:
+            print(f"pammorph: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_USAGE
+        except _RunEnded as exc:
+            print(f"pammorph: {exc}", file=sys.stderr)
+            return exc.code
+        except PammorphError as exc:
+            print(f"pammorph: {_one_line(exc)}", file=sys.stderr)
+            return getattr(exc, "exit_status", EXIT_USAGE)
+        except KeyboardInterrupt as exc:
+            code = _interrupt_code(exc)
+            print(f"pammorph: interrupted ({'SIGTERM' if code == EXIT_SIGTERM else 'SIGINT'})", file=sys.stderr)
+            return code
+        except Exception as exc:  # noqa: BLE001 - never a traceback for the user
+            if os.environ.get("PAMMORPH_TRACEBACK"):
+                raise
+            print(f"pammorph: internal error {type(exc).__name__}: {_one_line(exc)} "
+                  "(PAMMORPH_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+            return EXIT_ERROR
+
+
+def _main(argv) -> int:
+    args = _parser().parse_args(argv)
+    from pammorph_mj import experiments
+    if args.command == "list":
+        for exp in experiments.catalogue(include_broken=True).values():
+            if exp.broken is not None:
+                print(f"{exp.id:20s} BROKEN: {_one_line(exp.broken)}")
+            else:
                 print(f"{exp.id:20s} {exp.thesis:24s} {exp.title}")
-            return 0
-        if args.command == "sweep":
-            from pammorph_mj import sweep
-            return sweep.main_sweep(args)
-        if args.id == "all":
-            from pammorph_mj import report
-            base = args.out or Path("runs")
-            t0 = time.perf_counter()
-            for exp in experiments.catalogue().values():
+        return EXIT_OK
+    if args.command == "sweep":
+        from pammorph_mj import sweep
+        return sweep.main_sweep(args)
+    if args.id == "all":
+        from pammorph_mj import report
+        base = args.out or Path("runs")
+        t0 = time.perf_counter()
+        failed = []
+        for exp in experiments.catalogue().values():
+            try:
                 _run_one(exp, args, base / exp.id)
-            print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(base)}")
-            return 0
-        exp = experiments.get(args.id)
-        _run_one(exp, args, args.out or Path("runs") / exp.id)
-        return 0
-    except _UsageError as exc:
-        print(f"pammorph: {exc}", file=sys.stderr)
-        return 2
-    except PammorphError as exc:
-        print(f"pammorph: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("pammorph: interrupted", file=sys.stderr)
-        return 130
+            except _RunEnded as exc:
+                if exc.code in (EXIT_SIGINT, EXIT_SIGTERM):
+                    raise
+                print(f"pammorph: {exc}", file=sys.stderr)
+                failed.append((exp.id, exc.code))
+        print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(base)}")
+        if failed:
+            print(f"pammorph: {len(failed)} experiments did not finish: {', '.join(i for i, _ in failed)}",
+                  file=sys.stderr)
+            return max(code for _, code in failed)
+        return EXIT_OK
+    exp = experiments.get(args.id)
+    _run_one(exp, args, args.out or Path("runs") / exp.id)
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj import pneumatics as pn
 from pammorph_mj import resources, spta as spta_mod
-from pammorph_mj.errors import ParameterError, SimulationDiverged
+from pammorph_mj.errors import ParameterError, RunInterrupted, SimulationDiverged, interrupted
 from pammorph_mj.units import in_to_m, psig_to_pa
 from pammorph_mj.validation import check_range, load_toml
 
@@ -340,6 +340,11 @@ class SptaSimulation:
                         i_rec += 1
                     if on_sample is not None and sample_every and (k + 1) % sample_every == 0:
                         on_sample(self)
+            except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: hand back what was recorded
+                if isinstance(exc, RunInterrupted):
+                    raise
+                raise interrupted(exc, d.time, {"x_m": float(d.qpos[qadr]), "p_pa": float(self.line.p[0])},
+                                  history(i_rec)) from None
             finally:
                 self._armed = False
         if not np.all(np.isfinite(rec["x_m"][:i_rec])):

@@ -12,7 +12,12 @@ A definition names its runner and its parameters::
     [quick]           # overrides of [params] for --quick (tests)
     ...
 
-The runner is called as ``run(params: dict, quick: bool) -> ExperimentResult``.
+The runner is called as ``run(params: dict, quick: bool) -> ExperimentResult``, with parameters
+already checked against :mod:`pammorph_mj.experiments.schemas` (types, ranges, cross-field rules).
+
+A definition that cannot be read or whose values fail those checks does not break the
+catalogue: it is kept as a :class:`BrokenExperiment` that ``pammorph list`` names with its error,
+and that refuses to run with the same one-line error.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ from typing import Any, Callable
 from pammorph_mj import resources
 from pammorph_mj.errors import ParameterError
 from pammorph_mj.validation import load_toml
+
+_RUNNER_FORMAT = "package.module:function"
 
 _KEYS = {"id", "title", "thesis", "runner", "params", "quick"}
 
@@ -49,18 +56,63 @@ class Experiment:
             merged.update(self.quick)
         return merged
 
+    broken = None   # a BrokenExperiment's error message
+
     def load_runner(self) -> Callable[..., Any]:
         module_name, _, func = self.runner.partition(":")
-        module = importlib.import_module(module_name)
-        return getattr(module, func)
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as exc:
+            raise ParameterError(f"{self.path.name}: runner {self.runner!r} cannot be imported ({exc})") from None
+        fn = getattr(module, func, None)
+        if not callable(fn):
+            raise ParameterError(f"{self.path.name}: runner {self.runner!r}: {module_name} has no function {func!r}")
+        return fn
 
-    def run(self, quick: bool = False, overrides: dict[str, Any] | None = None):
+    def resolve(self, quick: bool = False, overrides: dict[str, Any] | None = None,
+                option: str = "--set") -> dict[str, Any]:
+        """The parameters of a run: definition, [quick], then ``overrides``, all checked.
+
+        Raises:
+          ParameterError: an unknown key, or a value refused by the schema; the message names
+            ``option`` for an overridden key and the definition file for the others.
+        """
+        from pammorph_mj.experiments import schemas
         params = self.parameters(quick)
-        for key, value in (overrides or {}).items():
+        overrides = dict(overrides or {})
+        for key, value in overrides.items():
             if key not in params:
-                raise ParameterError(f"{self.id}: unknown parameter {key!r}; allowed: {sorted(params)}")
+                raise ParameterError(f"{self.id}: unknown parameter {key!r} ({option}); allowed: {sorted(params)}")
             params[key] = value
+
+        def origin(key):
+            if key in overrides:
+                return f"{self.id} {option}"
+            table = "[quick]" if quick and key in self.quick else "[params]"
+            return f"{self.path.name} {table}"
+        return schemas.schema(self.id).validate(params, self.params, origin)
+
+    def run(self, quick: bool = False, overrides: dict[str, Any] | None = None, option: str = "--set"):
+        params = self.resolve(quick, overrides, option)
         return self.load_runner()(params, quick)
+
+
+@dataclasses.dataclass(frozen=True)
+class BrokenExperiment:
+    """A definition that failed to load; listed with its error, refuses to run."""
+
+    id: str
+    path: Path
+    broken: str
+    title: str = "BROKEN"
+    thesis: str = ""
+    params: dict = dataclasses.field(default_factory=dict)
+    quick: dict = dataclasses.field(default_factory=dict)
+
+    def _refuse(self, *args, **kwargs):
+        raise ParameterError(f"experiment {self.id!r} is broken: {self.broken}")
+
+    parameters = resolve = run = load_runner = _refuse
 
 
 def _read(path: Path) -> Experiment:
@@ -71,20 +123,48 @@ def _read(path: Path) -> Experiment:
     missing = sorted({"id", "title", "thesis", "runner"} - set(raw))
     if missing:
         raise ParameterError(f"{path.name}: missing key {missing[0]!r}")
+    for key in ("id", "title", "thesis", "runner"):
+        if not isinstance(raw[key], str) or not raw[key].strip():
+            raise ParameterError(f"{path.name}: {key}={raw[key]!r} must be a non-empty string")
     if raw["id"] != path.stem:
         raise ParameterError(f"{path.name}: id {raw['id']!r} must equal the file name {path.stem!r}")
-    return Experiment(raw["id"], raw["title"], raw["thesis"], raw["runner"],
-                      dict(raw.get("params", {})), dict(raw.get("quick", {})), path)
+    module, sep, func = raw["runner"].partition(":")
+    if not sep or not module or not func.isidentifier():
+        raise ParameterError(f"{path.name}: runner={raw['runner']!r} must look like {_RUNNER_FORMAT!r}")
+    for table in ("params", "quick"):
+        if not isinstance(raw.get(table, {}), dict):
+            raise ParameterError(f"{path.name}: {table} must be a table [{table}]")
+    exp = Experiment(raw["id"], raw["title"], raw["thesis"], raw["runner"],
+                     dict(raw.get("params", {})), dict(raw.get("quick", {})), path)
+    exp.resolve(False)   # the definition's own values pass the schema (full and quick)
+    if exp.quick:
+        exp.resolve(True)
+    return exp
 
 
-def catalogue() -> dict[str, Experiment]:
-    """All experiment definitions, by id, in file-name order."""
+def _read_or_broken(path: Path):
+    try:
+        return _read(path)
+    except ParameterError as exc:
+        return BrokenExperiment(path.stem, path, str(exc))
+    except Exception as exc:  # noqa: BLE001 - one bad file must not hide the others
+        return BrokenExperiment(path.stem, path, f"{path.name}: {type(exc).__name__}: {exc}")
+
+
+def catalogue(include_broken: bool = False) -> dict[str, Experiment]:
+    """Experiment definitions, by id, in file-name order (broken ones only if asked)."""
     root = resources.data_root("experiments")
-    return {p.stem: _read(p) for p in sorted(root.glob("*.toml"))}
+    cat = {p.stem: _read_or_broken(p) for p in sorted(root.glob("*.toml"))}
+    return cat if include_broken else {k: v for k, v in cat.items() if v.broken is None}
 
 
 def get(experiment_id: str) -> Experiment:
-    cat = catalogue()
+    """The definition ``experiment_id``; a broken one raises its error."""
+    cat = catalogue(include_broken=True)
     if experiment_id not in cat:
-        raise ParameterError(f"unknown experiment {experiment_id!r}; known: {', '.join(cat) or 'none'}")
-    return cat[experiment_id]
+        ok = [k for k, v in cat.items() if v.broken is None]
+        raise ParameterError(f"unknown experiment {experiment_id!r}; known: {', '.join(ok) or 'none'}")
+    exp = cat[experiment_id]
+    if exp.broken is not None:
+        exp._refuse()
+    return exp

@@ -1,0 +1,219 @@
+"""The allowed values of every experiment parameter, and the rules that relate them.
+
+Read by :mod:`pammorph_mj.experiments` before a runner is called (and when the catalogue loads a
+definition), so a bad ``--set``/``--grid`` value or a bad TOML value is refused in one line before
+any computation. A parameter without an entry here is still checked against the type of its
+value in the definition (:func:`pammorph_mj.inputs.infer`).
+
+Ranges are the physically meaningful or numerically safe ones, not the thesis values: e.g. a
+supply pressure may not exceed the top of the PAM table the simulation interpolates in
+(``p_gauge_psi_max`` of ``pam_spta.toml`` / ``xframe.toml [pam.grid]``), because the run would
+leave the table and diverge.
+
+Choice lists are spelt out so that loading the catalogue imports no physics module;
+``tests/test_faults.py`` checks them against the modules' own constants.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from pammorph_mj import resources, units
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.inputs import Bool, ListOf, Num, Schema, Str, TableOf, less_than, rule
+from pammorph_mj.validation import load_toml
+
+SHAPES = ("sine", "triangle", "square")          # experiments/fixed_volume.py SHAPES
+LOSS_MODELS = ("none", "fv7", "fv13")            # pneumatics/tubing.py LOSS_MODELS
+ORIFICE_LAWS = ("continuous", "thesis", "iso6358")   # pneumatics/orifice.py LAWS
+TRANSVERSE = ("eq19", "eq27")                    # skin/laminate.py TRANSVERSE_LAWS
+
+
+@functools.lru_cache(maxsize=None)
+def pam_table_max_psig(which: str) -> float:
+    """Top of the pressure grid (gauge psi) of the SPTA PAM table ("spta") or the x-frame's ("xframe")."""
+    if which == "spta":
+        path = resources.package_data("pam_spta.toml")
+        grid = load_toml(path).get("grid", {})
+    else:
+        path = resources.package_data("xframe.toml")
+        grid = load_toml(path).get("pam", {}).get("grid", {})
+    value = grid.get("p_gauge_psi_max")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{path}: p_gauge_psi_max={value!r} is not a number")
+    return float(value)
+
+
+def _record_rate(rate_key: str, dt_key: str):
+    @rule(rate_key, dt_key)
+    def check(p):
+        if rate_key in p and dt_key in p and p[rate_key] * p[dt_key] > 1.0 + 1e-9:
+            raise ParameterError(f"{rate_key}={p[rate_key]!r} exceeds the physics rate 1/{dt_key} = "
+                                 f"{1.0 / p[dt_key]:g} Hz")
+    return check
+
+
+@rule("cycles", "freqs_hz")
+def _cycles_cover_freqs(p):
+    if "cycles" in p and "freqs_hz" in p:
+        for f in p["freqs_hz"]:
+            if str(float(f)) not in p["cycles"]:
+                raise ParameterError(f"cycles={p['cycles']!r} has no entry for frequency {float(f)!r} "
+                                     f"(keys are frequencies as written by str(float(f)))")
+
+
+@functools.lru_cache(maxsize=None)
+def schemas() -> dict[str, Schema]:
+    """Every experiment's schema, by id (read once: the PAM table tops come from the data files)."""
+    top_s = pam_table_max_psig("spta")      # psig
+    top_x = pam_table_max_psig("xframe")    # psig
+    top_x_kpa = round(float(units.pa_to_kpa_gauge(units.psig_to_pa(top_x))), 1)
+    spta_supply = Num(1.0, top_s, unit="psig (top of the SPTA PAM table, pam_spta.toml)")
+    cell_supply = dict(lo=0.0, hi=top_x_kpa, unit="kPa gauge (top of the x-frame PAM table, xframe.toml)")
+    return _schemas(spta_supply, cell_supply, top_x)
+
+
+def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
+    return {
+    "cell-static": Schema({
+        "p_min_kpa": Num(**cell_supply),
+        "p_max_kpa": Num(**cell_supply, lo_open=True),
+        "n_points": Num(2, 200, integer=True),
+        "prediction_points": Num(2, 10000, integer=True),
+        "scene_frame_s": Num(0.0, 1.0, unit="s (0: no scene)"),
+    }, (less_than("p_min_kpa", "p_max_kpa"),)),
+    "cell-dynamic": Schema({
+        "supply_kpa": Num(**cell_supply, lo_open=True),
+        "freq_hz": Num(0.0, 20.0, lo_open=True, unit="Hz"),
+        "cycles": Num(1, 100, integer=True),
+        "sample_hz": Num(1.0, 1e5, unit="Hz"),
+        "ref_min_strain": Num(0.0, 1.5),
+        "ref_max_strain": Num(0.0, 1.5),
+        "zn_rtol": Num(0.0, 0.5, lo_open=True),
+        "tuning_cycles": Num(1, 100, integer=True),
+        "gain_scales": ListOf(Num(0.0, 10.0, lo_open=True)),
+        "scene_frame_s": Num(0.0, 1.0, lo_open=True, unit="s"),
+        "tuning_reference_candidates": Bool(),
+        "kp_lo_v_m": Num(0.0, 1e6, lo_open=True, unit="V/m"),
+        "kp_hi_v_m": Num(0.0, 1e6, lo_open=True, unit="V/m"),
+    }, (less_than("ref_min_strain", "ref_max_strain"), less_than("kp_lo_v_m", "kp_hi_v_m"))),
+    "fixed-volume": Schema({
+        "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
+        "supply_psig": Num(1.0, 145.0, unit="psig"),
+        "tube_lengths_in": ListOf(Num(0.0, 500.0, unit="in")),
+        "loss_models": ListOf(Str(LOSS_MODELS)),
+        "signals": ListOf(Str(SHAPES)),
+        "freqs_hz": ListOf(Num(0.01, 200.0, unit="Hz")),
+        "flow_amplitudes_v": TableOf(Num(0.0, 4.8, lo_open=True, unit="V")),
+        "cycles": TableOf(Num(1, 1000, integer=True)),
+        "dt_s": Num(1e-7, 1e-3, unit="s"),
+        "record_hz": Num(1.0, 1e7, unit="Hz"),
+        "orifice_law": Str(ORIFICE_LAWS),
+    }, (_cycles_cover_freqs, _record_rate("record_hz", "dt_s"))),
+    "fmc-design": Schema({
+        "laminate": Str(),
+        "angle_max_deg": Num(1.0, 90.0, unit="deg"),
+        "n_angles": Num(2, 10001, integer=True),
+        "fmcs": ListOf(Str()),
+    }),
+    "honeycomb-design": Schema({
+        "cell": Str(),
+        "n_angles": Num(2, 10001, integer=True),
+        "global_strain_max": Num(0.01, 1.0),
+        "n_strains": Num(3, 10001, integer=True),
+    }),
+    "skin-in-plane": Schema({
+        "skins": ListOf(Str()),
+        "cell_skin": Str(),
+        "fmcs": ListOf(Str()),
+        "strip_width_mm": Num(1.0, 1000.0, unit="mm"),
+        "strain_max": Num(0.01, 2.0),
+        "n_strains": Num(2, 100001, integer=True),
+        "transverse": Str(TRANSVERSE),
+        "design_margin": Num(0.0, 1.0),
+        "simulated_samples": Num(2, 1001, integer=True),
+    }),
+    "skin-out-of-plane": Schema({
+        "skins": ListOf(Str()),
+        "strains": ListOf(Num(0.0, 1.5)),
+        "loads_kpa": ListOf(Num(0.0, 100.0, unit="kPa")),
+        "limit_mm": Num(0.0, 100.0, lo_open=True, unit="mm"),
+        "dynamic_skins": ListOf(Str(), min_len=0),
+        "dynamic_strain": Num(0.0, 1.5),
+        "dynamic_load_kpa": Num(0.0, 100.0, unit="kPa"),
+        "dynamic_chord_vertices": Num(3, 65, integer=True),
+        "dynamic_rows_between_ribs": Num(1, 17, integer=True),
+        "step_cost_meshes": ListOf(ListOf(Num(1, 65, integer=True), min_len=2, max_len=2), min_len=0),
+        "step_cost_steps": Num(1, 100000, integer=True),
+    }),
+    "spta-open-loop": Schema({
+        "signals": ListOf(Str(SHAPES)),
+        "freqs_hz": ListOf(Num(0.01, 100.0, unit="Hz")),
+        "supplies_psig": ListOf(spta_supply),
+        "flow_amplitudes_v": TableOf(Num(0.0, 4.8, lo_open=True, unit="V")),
+        "cycles": Num(1, 1000, integer=True),
+        "min_duration_s": Num(0.0, 60.0, unit="s"),
+        "physics_dt_s": Num(1e-6, 1e-3, unit="s"),
+        "record_hz": Num(10.0, 1e6, unit="Hz"),
+        "steady_hold_s": Num(0.01, 10.0, unit="s"),
+    }, (_record_rate("record_hz", "physics_dt_s"),)),
+    "spta-closed-loop": Schema({
+        "supply_psig": spta_supply,
+        "physics_dt_s": Num(1e-6, 1e-3, unit="s"),
+        "steady_hold_s": Num(0.01, 10.0, unit="s"),
+        "control_dt_s": Num(1e-6, 0.1, unit="s"),
+        "operating_fraction": Num(0.05, 0.95),
+        "peak_to_peak_in": Num(0.0, 0.3, lo_open=True, unit="in"),
+        "zn_step_in": Num(0.0, 0.2, lo_open=True, unit="in"),
+        "zn_duration_s": Num(0.0, 10.0, lo_open=True, unit="s"),
+        "zn_discard_s": Num(0.0, 10.0, unit="s"),
+        "zn_kp_lo": Num(0.0, 1e6, lo_open=True, unit="V/m"),
+        "zn_kp_hi": Num(0.0, 1e6, lo_open=True, unit="V/m"),
+        "zn_rtol": Num(0.0, 0.5, lo_open=True),
+        "integral_factor": Num(0.0, 10.0),
+        "filter_cutoff_hz": Num(0.0, 1e4, lo_open=True, unit="Hz"),
+        "filter_order": Num(1, 8, integer=True),
+        "derivative_tau_s": Num(0.0, 1.0, unit="s"),
+        "sweep_freqs_hz": ListOf(Num(0.01, 200.0, unit="Hz")),
+        "settle_s": Num(0.0, 10.0, unit="s"),
+        "fit_periods": Num(1, 100, integer=True),
+        "waveform_freqs_hz": ListOf(Num(0.01, 200.0, unit="Hz")),
+        "rotor_fundamental_hz": Num(0.01, 200.0, unit="Hz"),
+        "rotor_periods": Num(1, 1000, integer=True),
+        "butterworth_cutoffs_hz": ListOf(Num(0.0, 1e4, lo_open=True, unit="Hz")),
+        "butterworth_freq_hz": Num(0.01, 200.0, unit="Hz"),
+        "scene_freq_hz": Num(0.01, 200.0, unit="Hz"),
+        "scene_frame_hz": Num(1.0, 1e5, unit="Hz"),
+        "record_hz": Num(10.0, 1e6, unit="Hz"),
+    }, (less_than("zn_kp_lo", "zn_kp_hi"), less_than("zn_discard_s", "zn_duration_s"),
+        _record_rate("record_hz", "physics_dt_s"))),
+    "valve-char": Schema({
+        "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
+        "supply_psig": Num(1.0, 145.0, unit="psig"),
+        "fill_voltages_port2_v": ListOf(Num(0.0, 10.0, unit="V")),
+        "exhaust_voltages_port2_v": ListOf(Num(0.0, 10.0, unit="V")),
+        "duration_s": Num(0.0, 60.0, lo_open=True, unit="s"),
+        "dt_s": Num(1e-7, 1e-3, unit="s"),
+        "noise_pa": Num(0.0, 1e4, unit="Pa"),
+        "seed": Num(0, 2**32 - 1, integer=True),
+    }),
+    "xframe": Schema({
+        "kinematics_points": Num(2, 1001, integer=True),
+        "kinematics_pull_n": Num(0.0, 1e4, lo_open=True, unit="N"),
+        "settle_s": Num(0.0, 10.0, lo_open=True, unit="s"),
+        "sweep_duration_s": Num(0.0, 600.0, lo_open=True, unit="s"),
+        "sweep_sample_hz": Num(1.0, 1e5, unit="Hz"),
+        "scene_frame_hz": Num(0.1, 1e4, unit="Hz"),
+        "pressure_psig": Num(0.0, top_x, lo_open=True, unit="psig (top of the x-frame PAM table, xframe.toml)"),
+        "force_curve_points": Num(2, 1001, integer=True),
+        "mts_cycles": Num(1, 100, integer=True),
+        "skin_force_full_n": Num(0.0, 1e5, lo_open=True, unit="N"),
+        "ramp_s": Num(0.0, 600.0, lo_open=True, unit="s"),
+        "hold_s": Num(0.0, 600.0, unit="s"),
+    }),
+    }
+
+
+def schema(experiment_id: str) -> Schema:
+    """The schema of one experiment (an empty one, type checks only, for an unknown id)."""
+    return schemas().get(experiment_id, Schema())
