@@ -33,6 +33,22 @@ class SpanTrackingEnv(dm_env.Environment):
     def __init__(self, episode_steps: int = 200, control_dt_s: float = 0.005, supply_kpa: float = 650.0,
                  target_min_strain: float = 0.2, target_max_strain: float = 0.9, seed: int = 0,
                  params: cell.CellParams | None = None):
+        from pammorph_mj.experiments.schemas import pam_table_max_psig
+        from pammorph_mj.inputs import Num, check_value, less_than
+        top_kpa = round(float(units.pa_to_kpa_gauge(units.psig_to_pa(pam_table_max_psig("xframe")))), 1)
+        where = "SpanTrackingEnv"
+        episode_steps = check_value("episode_steps", episode_steps, Num(1, 10**9, integer=True), where)
+        control_dt_s = check_value("control_dt_s", control_dt_s, Num(0.0, 1.0, lo_open=True, unit="s"), where)
+        supply_kpa = check_value("supply_kpa", supply_kpa,
+                                 Num(0.0, top_kpa, lo_open=True, unit="kPa gauge (top of the PAM table)"), where)
+        target_min_strain = check_value("target_min_strain", target_min_strain, Num(0.0, 1.5), where)
+        target_max_strain = check_value("target_max_strain", target_max_strain, Num(0.0, 1.5), where)
+        try:
+            less_than("target_min_strain", "target_max_strain")(
+                {"target_min_strain": target_min_strain, "target_max_strain": target_max_strain})
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: {exc}") from None
+        seed = check_value("seed", seed, Num(0, 2**63 - 1, integer=True), where)
         self._sim = cell.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa))
         self._sub = control_substeps(self._sim.dt, control_dt_s)
         self._control_dt = control_dt_s
@@ -64,7 +80,15 @@ class SpanTrackingEnv(dm_env.Environment):
     def step(self, action) -> dm_env.TimeStep:
         if self._reset_next:
             return self.reset()
-        v = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        if isinstance(action, (bool, np.bool_)):
+            raise ParameterError(f"action={action!r} is not a voltage (action_spec: shape (1,), float64)")
+        try:
+            arr = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"action={action!r} is not a number (action_spec: shape (1,), float64)") from None
+        if arr.shape not in ((1,), ()):
+            raise ParameterError(f"action has shape {arr.shape}; action_spec wants (1,) (one valve voltage)")
+        v = float(arr.reshape(-1)[0])
         if not V_MIN <= v <= V_MAX:   # also rejects NaN
             raise ParameterError(f"action={v!r} outside [{V_MIN:g}, {V_MAX:g}] V (action_spec bounds)")
         self._sim.run(self._sub * self._sim.dt, lambda t: v, control_dt_s=self._sub * self._sim.dt,

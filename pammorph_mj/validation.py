@@ -27,7 +27,13 @@ def check_range(name: str, value, lo=-math.inf, hi=math.inf, *, lo_open=False, h
     Returns:
       ``value`` unchanged, so the call can be used inline.
     """
-    arr = np.asarray(value, dtype=float)
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):   # ragged lists
+        raise ParameterError(f"{name}={value!r} is not a number or an array of numbers") from None
+    if raw.dtype.kind not in "iuf":   # a bool, a string or anything else is not a number
+        raise ParameterError(f"{name}={value!r} is not a number")
+    arr = raw.astype(float)
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     bad_lo = np.any(arr <= lo) if lo_open else np.any(arr < lo)
@@ -59,10 +65,38 @@ def build(cls, mapping: Mapping[str, Any], context: str = ""):
     unknown = sorted(set(mapping) - fields)
     if unknown:
         raise ParameterError(f"unknown key {unknown[0]!r}{where}; allowed keys: {sorted(fields)}")
+    if not isinstance(mapping, Mapping):
+        raise ParameterError(f"{cls.__name__}{where}: expected a table of keys, got {mapping!r}")
+    mapping = _typed(cls, mapping, context)
     try:
         return cls(**mapping)
-    except TypeError as exc:  # a required field is missing
+    except ParameterError as exc:  # a range check: name the file and table too
+        msg = str(exc)
+        if context and context not in msg:
+            raise ParameterError(f"{context}: {msg}") from None
+        raise
+    except (TypeError, ValueError) as exc:  # a required field is missing, or a value of the wrong kind
         raise ParameterError(f"{cls.__name__}{where}: {exc}") from None
+
+
+_SCALAR_SPECS = {"float": "real", "int": "integer", "bool": "bool", "str": "str"}
+
+
+def _typed(cls, mapping: Mapping[str, Any], context: str) -> dict:
+    """Checks the values of fields annotated ``float``, ``int``, ``bool`` or ``str`` by type
+    (a bool is not a number, an int field refuses 7.9, a float must be finite); an int given
+    for a float field becomes a float."""
+    from pammorph_mj.inputs import Bool, Num, Str
+    specs = {"real": Num(), "integer": Num(integer=True), "bool": Bool(), "str": Str()}
+    out = dict(mapping)
+    for f in dataclasses.fields(cls):
+        if f.name not in out:
+            continue
+        ann = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+        kind = _SCALAR_SPECS.get(ann.strip())
+        if kind is not None:
+            out[f.name] = specs[kind].check(out[f.name], f.name, context)
+    return out
 
 
 def load_toml(path: Path | str) -> dict:

@@ -60,10 +60,17 @@ def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
     return {**cols, "wall_s": wall, "sim_s": float(sim.data.time), "warnings": sim.warnings(), "scene": scene}
 
 
-def strain_at(cols: dict, p_kpa: float) -> float:
-    """Strain of the rising branch at ``p_kpa`` (interpolated between held points)."""
+PRESSURE_TOLERANCE_KPA = 0.5   # a held PAM pressure sits within [numerics] equilibrium_pressure_pa of its supply
+
+
+def strain_at(cols: dict, p_kpa: float) -> float | None:
+    """Strain of the rising branch at ``p_kpa`` (interpolated between held points); None when
+    ``p_kpa`` lies outside the simulated pressures (never an extrapolated or clamped value)."""
     up = cols["up"] == 1
-    return float(np.interp(p_kpa, cols["p_gauge_kpa"][up], cols["strain"][up]))
+    p = cols["p_gauge_kpa"][up]
+    if not p.min() - PRESSURE_TOLERANCE_KPA <= p_kpa <= p.max() + PRESSURE_TOLERANCE_KPA:
+        return None
+    return float(np.interp(p_kpa, p, cols["strain"][up]))
 
 
 def run(params: dict, quick: bool) -> ExperimentResult:
@@ -115,10 +122,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     lossless_620 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_HI_KPA), 1.0)
     lossless_585 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_LO_KPA), 1.0)
     down = ~up
+    at_lo, at_hi = strain_at(s, P_LO_KPA), strain_at(s, P_HI_KPA)
     summary = {
         "curve": curve,
-        "strain_at_585kpa": strain_at(s, P_LO_KPA),
-        "strain_at_620kpa": strain_at(s, P_HI_KPA),
+        "strain_at_585kpa": at_lo,
+        "strain_at_620kpa": at_hi,
         "lossless_strain_at_620kpa": lossless_620,
         "lossless_strain_at_585kpa": lossless_585,
         "thesis_strain_at_585kpa": E_LO,
@@ -137,7 +145,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "skin_preload_n": law.preload_n,
         "strain_definition": f"cap displacement from the home pose / {1e2 * law.active_length_m:.1f} cm skin rest active length",
         "rest_strain_at_atmosphere": -law.preload_n / law.stiffness_n_m / law.active_length_m,
-        "loss_below_lossless_strain_at_620kpa": 1.0 - strain_at(s, P_HI_KPA) / lossless_620,
+        "loss_below_lossless_strain_at_620kpa": None if at_hi is None else 1.0 - at_hi / lossless_620,
         "thesis_loss_below_lossless": THESIS_LOSS_BELOW_LOSSLESS,
         "real_time_factor": s["sim_s"] / s["wall_s"],
         "mujoco_warnings": s["warnings"],
@@ -150,10 +158,16 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "retraces the up branch.",
         "pam_force_n is the PAM's own pull F(p, eps) (the load cell in line with one PAM), before the loss.",
     ]
-    notes.append(
-        f"The thesis's cell sits ~{100 * THESIS_LOSS_BELOW_LOSSLESS:.0f} % below its lossless prediction; ours sits "
-        f"{100 * (1 - strain_at(s, P_HI_KPA) / lossless_620):.1f} % below in strain at {P_HI_KPA:g} kPa "
-        f"({strain_at(s, P_HI_KPA):.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
-        f"({100 * (1 - prm.mechanism.efficiency):.1f} % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
-        "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
+    p_lo_sim, p_hi_sim = float(s["p_gauge_kpa"][up].min()), float(s["p_gauge_kpa"][up].max())
+    for key, p_kpa, value in (("strain_at_585kpa", P_LO_KPA, at_lo), ("strain_at_620kpa", P_HI_KPA, at_hi)):
+        if value is None:
+            notes.append(f"{key} is null: {p_kpa:g} kPa lies outside the simulated pressures "
+                         f"{p_lo_sim:.1f}-{p_hi_sim:.1f} kPa (p_min_kpa, p_max_kpa); it is not extrapolated.")
+    if at_hi is not None:
+        notes.append(
+            f"The thesis's cell sits ~{100 * THESIS_LOSS_BELOW_LOSSLESS:.0f} % below its lossless prediction; ours sits "
+            f"{100 * (1 - at_hi / lossless_620):.1f} % below in strain at {P_HI_KPA:g} kPa "
+            f"({at_hi:.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
+            f"({100 * (1 - prm.mechanism.efficiency):.1f} % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
+            "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
     return ExperimentResult("cell-static", tables, figures, summary, scene=s["scene"], notes=notes)
