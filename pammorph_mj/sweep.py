@@ -18,11 +18,24 @@ Outputs in ``--out`` (default ``runs/sweep-<ID>/``): ``sweep.csv`` and ``sweep.p
 the grid columns first, then the metric columns, then ``point_id``; ``sweep.json`` with the
 sweep's definition; and ``points/<point_id>.json``, one file per finished point, holding its
 overrides and its whole summary. The point id is a hash of the experiment id, the quick flag and
-the complete parameter set of the point, so re-running an interrupted sweep with the same
-arguments computes only the missing points (changing an experiment's code does not change the
-hash: delete ``points/`` then). Rows follow the grid, never the order in which points finished,
-and the wall time of a point is kept in its point file, not in the table, so the table is the
-same whichever executor ran it.
+the complete (checked) parameter set of the point, so re-running an interrupted sweep with the
+same arguments computes only the missing points. A point file also carries the code version (a
+hash of the package's sources and data, :func:`code_version`) and a digest of its own contents:
+a file written by other code, or edited by hand, is recomputed. Rows follow the grid, never the
+order in which points finished, and the wall time of a point is kept in its point file, not in
+the table, so the table is the same (byte for byte) whichever executor ran it and however often
+it was resumed.
+
+Failures: every grid value is checked against the experiment's schema before any point runs. A
+point that raises (a diverging simulation, a bug) is recorded as failed inside its worker and
+sent back as data, so it never breaks the pool; a point whose worker process dies is retried
+once alone in a fresh process. The others finish and are kept; the sweep then ends with
+:class:`SweepIncomplete` (exit 3) naming the first failure, and a re-run retries only the failed
+points. SIGINT/SIGTERM stop the pool and its workers (each worker also exits by itself within
+about a second when the main process is gone). A Dask scheduler that cannot be reached within
+``connect_timeout_s`` (default 10 s), or that has no worker for ``worker_timeout_s`` (default
+60 s), ends the sweep with one line. A grid of more than :data:`CONFIRM_POINTS` points to run
+prints its size and an estimated time and runs only with ``--yes``.
 
 A sweep file is TOML::
 
@@ -55,6 +68,15 @@ EXECUTORS = ("serial", "process", "dask")
 POINTS = "points"
 POINT_ID = "point_id"
 _FILE_KEYS = {"experiment", "quick", "metrics", "grid"}
+CONFIRM_POINTS = 64            # a grid with more points to run needs --yes
+CONNECT_TIMEOUT_S = 10.0       # a Dask scheduler must answer within this
+WORKER_TIMEOUT_S = 60.0        # a Dask scheduler without any worker for this long ends the sweep
+# Rough wall time of one point (s) on one core of the 2-core development machine, for the
+# --yes estimate only: (quick, full).
+TYPICAL_POINT_S = {"cell-dynamic": (20.0, 120.0), "cell-static": (3.0, 15.0), "fixed-volume": (6.0, 60.0),
+                   "fmc-design": (0.2, 0.5), "honeycomb-design": (0.2, 0.5), "skin-in-plane": (2.0, 10.0),
+                   "skin-out-of-plane": (5.0, 60.0), "spta-closed-loop": (30.0, 300.0),
+                   "spta-open-loop": (3.0, 30.0), "valve-char": (2.0, 10.0), "xframe": (5.0, 30.0)}
 
 
 class SweepIncomplete(PammorphError):
@@ -64,9 +86,20 @@ class SweepIncomplete(PammorphError):
       failures: point id -> error message, in grid order.
     """
 
+    exit_status = 3
+
     def __init__(self, message: str, failures: dict[str, str]):
         super().__init__(message)
         self.failures = failures
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.failures))
+
+
+class SweepAborted(PammorphError):
+    """The executor itself failed (scheduler unreachable, no workers); finished points are kept."""
+
+    exit_status = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,35 +209,103 @@ def point_id(experiment_id: str, quick: bool, params: Mapping[str, Any]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _run_point(experiment_id: str, quick: bool, overrides: dict[str, Any]) -> dict[str, Any]:
-    """Runs one point (in whichever process or worker the executor chose); returns JSON data."""
-    os.environ.setdefault("MUJOCO_GL", "disable")
-    from pammorph_mj import experiments
-    from pammorph_mj.recording import to_jsonable
+_CODE_VERSION = None
 
+
+def code_version() -> str:
+    """A 16-hex-digit hash of the package's Python sources and data files (and the definitions).
+
+    A point computed by other code carries another version and is recomputed."""
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        from pammorph_mj import resources
+        pkg = Path(__file__).resolve().parent
+        files = [f for f in pkg.rglob("*") if f.is_file() and f.suffix in (".py", ".toml", ".csv", ".xml", ".json")
+                 and "__pycache__" not in f.parts and "_data" not in f.relative_to(pkg).parts]
+        roots = [(pkg, files)]
+        for folder in resources.FOLDERS:
+            try:
+                root = resources.data_root(folder)
+            except ParameterError:
+                continue
+            roots.append((root, [f for f in root.rglob("*") if f.is_file()]))
+        h = hashlib.sha256()
+        for root, fs in roots:
+            for f in sorted(fs):
+                h.update(f"{root.name}/{f.relative_to(root).as_posix()}\0".encode())
+                h.update(f.read_bytes())
+                h.update(b"\0")
+        _CODE_VERSION = h.hexdigest()[:16]
+    return _CODE_VERSION
+
+
+def _record_digest(record: Mapping[str, Any]) -> str:
+    return hashlib.sha256(_canonical({k: v for k, v in record.items() if k != "digest"}).encode()).hexdigest()
+
+
+def _init_worker(main_pid: int):
+    """Pool/Dask worker start: leave SIGINT to the main process; exit when it is gone."""
+    import signal
+    import threading
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:   # not the main thread (a threaded Dask worker): nothing to do
+        pass
+    if main_pid:
+        def watch():
+            while True:
+                time.sleep(0.5)
+                try:
+                    os.kill(main_pid, 0)
+                except ProcessLookupError:
+                    os._exit(1)
+                except PermissionError:
+                    pass
+        threading.Thread(target=watch, name="pammorph-orphan-watch", daemon=True).start()
+
+
+def _run_point(experiment_id: str, quick: bool, overrides: dict[str, Any]) -> dict[str, Any]:
+    """Runs one point (in whichever process or worker the executor chose); returns JSON data.
+
+    Never raises for a failing point: the failure comes back as ``{"failure": {...}}``, plain
+    data that crosses any process boundary."""
+    os.environ.setdefault("MUJOCO_GL", "disable")
     t0 = time.perf_counter()
-    result = experiments.get(experiment_id).run(quick=quick, overrides=overrides)
-    wall = time.perf_counter() - t0
-    return {"summary": to_jsonable(result.summary), "wall_time_s": wall}
+    try:
+        from pammorph_mj import experiments
+        from pammorph_mj.recording import to_jsonable
+        result = experiments.get(experiment_id).run(quick=quick, overrides=overrides, option="--grid")
+        return {"summary": to_jsonable(result.summary), "wall_time_s": time.perf_counter() - t0}
+    except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
+        failure = {"error": type(exc).__name__, "message": " ".join(str(exc).split())}
+        if getattr(exc, "time_s", None) is not None:
+            failure["time_s"] = float(exc.time_s)
+        return {"failure": failure, "wall_time_s": time.perf_counter() - t0}
 
 
 def _write_point(path: Path, record: dict[str, Any]) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(record, fh, indent=1, sort_keys=True)
-        fh.write("\n")
-    os.replace(tmp, path)  # a point file is either complete or absent
+    from pammorph_mj.rundir import write_atomic
+    record = {**record, "digest": _record_digest(record)}
+    write_atomic(path, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
 
 
-def _read_point(path: Path, overrides: dict[str, Any]) -> dict[str, Any] | None:
+def _read_point(path: Path, overrides: dict[str, Any], params: Mapping[str, Any] | None = None) -> dict[str, Any] | None:
+    """A finished point's record, or None if absent, unreadable, tampered with, computed by other
+    code or for other inputs."""
     try:
         with open(path) as fh:
             record = json.load(fh)
-    except (FileNotFoundError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
-    if not isinstance(record, dict) or "summary" not in record:
+    if not isinstance(record, dict) or not isinstance(record.get("summary"), dict):
+        return None
+    if record.get("digest") != _record_digest(record):
+        return None
+    if record.get("code_version") != code_version():
         return None
     if _canonical(record.get("overrides")) != _canonical(overrides):
+        return None
+    if params is not None and _canonical(record.get("params")) != _canonical(dict(params)):
         return None
     return record
 
@@ -279,65 +380,157 @@ def _progress(total: int, initial: int, desc: str, enabled: bool):
                 file=sys.stderr, dynamic_ncols=True)
 
 
+def _failure(exc: BaseException, message: str | None = None) -> dict[str, Any]:
+    return {"failure": {"error": type(exc).__name__, "message": message or " ".join(str(exc).split()) or repr(exc)}}
+
+
+def _new_pool(workers):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    # forkserver, not fork: the parent may hold threads (a dask client, BLAS, MuJoCo pools)
+    # that a forked child would inherit in an unknown state.
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(os.getpid(),))
+
+
+def _stop_pool(pool) -> None:
+    """Cancels what has not started and ends every worker now (no waiting for running points)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(2.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+
+
+def _execute_process(todo, experiment_id, quick, workers, on_result):
+    from concurrent.futures import as_completed
+    from concurrent.futures.process import BrokenProcessPool
+    broken = []
+    pool = _new_pool(workers)
+    try:
+        futures = {pool.submit(_run_point, experiment_id, quick, ov): (pid, ov) for pid, ov in todo}
+        for fut in as_completed(futures):
+            pid, ov = futures[fut]
+            exc = fut.exception()
+            if exc is None:
+                on_result(pid, fut.result())
+            elif isinstance(exc, BrokenProcessPool):
+                broken.append((pid, ov))
+            else:
+                on_result(pid, _failure(exc))
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    _stop_pool(pool) if broken else pool.shutdown(wait=True)
+    # A worker died (killed, out of memory, a crash in native code) and took the pool with it:
+    # the points it had not finished run again one at a time, so only the culprit fails.
+    pool = None
+    try:
+        for pid, ov in broken:
+            if pool is None:
+                pool = _new_pool(1)
+            try:
+                data = pool.submit(_run_point, experiment_id, quick, ov).result()
+            except BrokenProcessPool as exc:
+                data = _failure(exc, "the worker process running this point died")
+                _stop_pool(pool)
+                pool = None
+            on_result(pid, data)
+    except BaseException:
+        if pool is not None:
+            _stop_pool(pool)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)
+
+
+def _execute_dask(todo, experiment_id, quick, scheduler, on_result, connect_timeout_s, worker_timeout_s):
+    import logging
+
+    import distributed
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)   # its reconnect chatter is not our one line
+    own_client = not isinstance(scheduler, distributed.Client)
+    addr = scheduler.scheduler_address if hasattr(scheduler, "scheduler_address") else scheduler
+    try:
+        if own_client:
+            try:
+                client = distributed.Client(addr, timeout=connect_timeout_s)
+            except (OSError, TimeoutError) as exc:
+                raise ParameterError(f"--scheduler {addr}: no Dask scheduler answered within "
+                                     f"{connect_timeout_s:g} s ({type(exc).__name__}); no point was run") from None
+        else:
+            client = scheduler
+            addr = getattr(client, "scheduler", None) and client.scheduler.address
+        try:
+            futures = {}
+            for pid, ov in todo:
+                fut = client.submit(_run_point, experiment_id, quick, ov, key=f"pammorph-{experiment_id}-{pid}",
+                                    pure=False)
+                futures[fut] = pid
+            pending = set(futures)
+            idle_since = None
+            while pending:
+                try:
+                    done, pending = distributed.wait(pending, timeout=0.5, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                for fut in done:
+                    if fut.status == "finished":
+                        on_result(futures[fut], fut.result())
+                    else:
+                        try:
+                            exc = fut.exception()
+                        except BaseException as err:  # noqa: BLE001 - cancelled, lost
+                            exc = err
+                        on_result(futures[fut], _failure(exc))
+                if done or not pending:
+                    continue
+                try:
+                    n_workers = len(client.scheduler_info().get("workers", {}))
+                except (OSError, TimeoutError) as exc:
+                    raise SweepAborted(f"lost the Dask scheduler {addr} ({type(exc).__name__}); "
+                                       f"{len(pending)} points not run, the finished ones are kept") from None
+                if n_workers:
+                    idle_since = None
+                elif idle_since is None:
+                    idle_since = time.monotonic()
+                elif time.monotonic() - idle_since > worker_timeout_s:
+                    raise SweepAborted(f"the Dask scheduler {addr} has had no worker for {worker_timeout_s:g} s; "
+                                       f"{len(pending)} points not run, the finished ones are kept; re-run to resume")
+        except BaseException:
+            try:
+                client.cancel(list(futures))
+            except Exception:  # noqa: BLE001 - the scheduler may be gone
+                pass
+            raise
+        finally:
+            if own_client:
+                client.close(timeout=connect_timeout_s)
+    finally:
+        quiet.setLevel(level)
+
+
 def _execute(todo: list[tuple[str, dict]], experiment_id: str, quick: bool, executor: str,
-             workers: int | None, scheduler, on_done, on_fail):
-    """Runs ``todo`` [(point id, overrides)], calling on_done(pid, data) / on_fail(pid, exc)."""
+             workers: int | None, scheduler, on_result, connect_timeout_s: float = CONNECT_TIMEOUT_S,
+             worker_timeout_s: float = WORKER_TIMEOUT_S):
+    """Runs ``todo`` [(point id, overrides)], calling on_result(pid, data) for each; ``data``
+    is a point's summary record or ``{"failure": ...}``."""
     if executor == "serial":
         for pid, ov in todo:
-            try:
-                data = _run_point(experiment_id, quick, ov)
-            except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
-                on_fail(pid, exc)
-            else:
-                on_done(pid, data)
-        return
-    if executor == "process":
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-        # forkserver, not fork: the parent may hold threads (a dask client, BLAS, MuJoCo pools)
-        # that a forked child would inherit in an unknown state.
-        methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_run_point, experiment_id, quick, ov): pid for pid, ov in todo}
-            try:
-                for fut in as_completed(futures):
-                    exc = fut.exception()
-                    if exc is not None:
-                        on_fail(futures[fut], exc)
-                    else:
-                        on_done(futures[fut], fut.result())
-            except BaseException:
-                for fut in futures:
-                    fut.cancel()
-                raise
-        return
-    # dask
-    import distributed
-    own_client = not isinstance(scheduler, distributed.Client)
-    if own_client:
-        addr = scheduler.scheduler_address if hasattr(scheduler, "scheduler_address") else scheduler
-        client = distributed.Client(addr)
+            on_result(pid, _run_point(experiment_id, quick, ov))
+    elif executor == "process":
+        _execute_process(todo, experiment_id, quick, workers, on_result)
     else:
-        client = scheduler
-    try:
-        futures = {}
-        for pid, ov in todo:
-            fut = client.submit(_run_point, experiment_id, quick, ov, key=f"pammorph-{experiment_id}-{pid}",
-                                pure=False)
-            futures[fut] = pid
-        try:
-            for fut in distributed.as_completed(list(futures)):
-                if fut.status == "error":
-                    on_fail(futures[fut], fut.exception())
-                else:
-                    on_done(futures[fut], fut.result())
-        except BaseException:
-            client.cancel(list(futures))
-            raise
-    finally:
-        if own_client:
-            client.close()
+        _execute_dask(todo, experiment_id, quick, scheduler, on_result, connect_timeout_s, worker_timeout_s)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -381,23 +574,42 @@ def _csv_cell(value) -> str:
 
 def _write_csv(columns: dict[str, list], path: Path) -> Path:
     import csv
+    import io
+    from pammorph_mj.rundir import write_atomic
     names = list(columns)
     n = len(columns[names[0]]) if names else 0
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(names)
-        for i in range(n):
-            writer.writerow([_csv_cell(columns[c][i]) for c in names])
-    return path
+    fh = io.StringIO(newline="")
+    writer = csv.writer(fh, lineterminator="\n")
+    writer.writerow(names)
+    for i in range(n):
+        writer.writerow([_csv_cell(columns[c][i]) for c in names])
+    return write_atomic(path, fh.getvalue().encode())
 
 
 # ---------------------------------------------------------------------------------------------
 # Public entry point
 
 
+def estimate_s(experiment_id: str, quick: bool, n_points: int, executor: str, workers: int | None) -> float:
+    """A rough wall time (s) of ``n_points`` points (:data:`TYPICAL_POINT_S`), for the --yes prompt."""
+    per = TYPICAL_POINT_S.get(experiment_id, (10.0, 60.0))[0 if quick else 1]
+    lanes = 1 if executor == "serial" else max(1, workers or os.cpu_count() or 1)
+    return per * math.ceil(n_points / lanes)
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = False,
               out_dir: Path | str | None = None, executor: str = "process", workers: int | None = None,
-              scheduler=None, metrics: Sequence[str] | None = None, progress: bool = False) -> SweepResult:
+              scheduler=None, metrics: Sequence[str] | None = None, progress: bool = False,
+              confirm_above: int | None = None, connect_timeout_s: float = CONNECT_TIMEOUT_S,
+              worker_timeout_s: float = WORKER_TIMEOUT_S) -> SweepResult:
     """Runs ``experiment_id`` at every point of ``grid`` and writes the table.
 
     Args:
@@ -414,15 +626,21 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
         They are applied to the stored summaries after the points ran, so a misspelt metric
         costs no recomputation: fix it and re-run.
       progress: show a tqdm bar on stderr.
+      confirm_above: refuse (ParameterError with the size and an estimate) when more points
+        than this are to run; None: no limit (the CLI passes :data:`CONFIRM_POINTS` unless --yes).
+      connect_timeout_s, worker_timeout_s: for "dask", see the module docstring.
 
     Returns:
       A :class:`SweepResult`; the table has one row per grid point in grid order.
 
     Raises:
-      ParameterError: unknown experiment, grid key, executor, worker count or metric.
-      SweepIncomplete: some points raised; the others are kept in ``points/``.
+      ParameterError: unknown experiment, grid key or value, executor, worker count, metric, an
+        unreachable scheduler, a locked sweep folder; raised before any point runs.
+      SweepIncomplete: some points failed; the others are kept in ``points/``.
+      SweepAborted: the executor failed part-way (no Dask worker left, scheduler lost).
     """
     from pammorph_mj import experiments
+    from pammorph_mj.rundir import FolderLock, write_atomic
 
     if executor not in EXECUTORS:
         raise ParameterError(f"executor {executor!r} is not one of {list(EXECUTORS)}")
@@ -434,68 +652,88 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
     grid = _check_grid(exp, grid, quick)
     metrics = list(metrics) if metrics else None
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"sweep-{experiment_id}"
-    points_dir = out_dir / POINTS
-    points_dir.mkdir(parents=True, exist_ok=True)
 
-    base = exp.parameters(quick)
     overrides = grid_points(grid)
-    pids = [point_id(experiment_id, quick, {**base, **ov}) for ov in overrides]
-    records: dict[str, dict] = {}
-    todo: dict[str, dict] = {}
-    for pid, ov in zip(pids, overrides):
-        if pid in records or pid in todo:
-            continue
-        rec = _read_point(points_dir / f"{pid}.json", ov)
-        if rec is not None:
-            records[pid] = rec
-        else:
-            todo[pid] = ov
-    n_reused = len(records)
+    # every point's parameters checked before anything runs; the id hashes the checked values
+    resolved = [exp.resolve(quick, ov, option="--grid") for ov in overrides]
+    pids = [point_id(experiment_id, quick, prm) for prm in resolved]
     by_pid = dict(zip(pids, overrides))
-    failures: dict[str, str] = {}
+    params_of = dict(zip(pids, resolved))
 
-    with open(out_dir / "sweep.json", "w") as fh:
-        json.dump({"experiment": experiment_id, "quick": bool(quick), "grid": grid, "metrics": metrics,
-                   "n_points": len(overrides)}, fh, indent=2)
-        fh.write("\n")
-
-    bar = _progress(len(set(pids)), n_reused, f"sweep {experiment_id}", progress)
-
-    def on_done(pid, data):
-        rec = {"experiment": experiment_id, "quick": bool(quick), "overrides": by_pid[pid], **data}
-        _write_point(points_dir / f"{pid}.json", rec)
-        records[pid] = rec
-        bar.update(1)
-
-    def on_fail(pid, exc):
-        failures[pid] = f"{type(exc).__name__}: {exc}"
-        bar.update(1)
-
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ParameterError(f"--out {out_dir}: exists and is not a folder")
     try:
-        if todo:
-            _execute(list(todo.items()), experiment_id, quick, executor, workers, scheduler, on_done, on_fail)
-    finally:
-        bar.close()
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"--out {out_dir}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise ParameterError(f"--out {out_dir}: not writable")
+    with FolderLock(out_dir):
+        points_dir = out_dir / POINTS
+        points_dir.mkdir(exist_ok=True)
+        records: dict[str, dict] = {}
+        todo: dict[str, dict] = {}
+        for pid, ov in zip(pids, overrides):
+            if pid in records or pid in todo:
+                continue
+            rec = _read_point(points_dir / f"{pid}.json", ov, params_of[pid])
+            if rec is not None:
+                records[pid] = rec
+            else:
+                todo[pid] = ov
+        if confirm_above is not None and len(todo) > confirm_above:
+            est = estimate_s(experiment_id, quick, len(todo), executor, workers)
+            raise ParameterError(f"sweep {experiment_id}: {len(todo)} points to run ({len(overrides)} in the grid), "
+                                 f"roughly {_duration(est)}; more than {confirm_above}: add --yes to run it")
+        n_reused = len(records)
+        failures: dict[str, str] = {}
+        version = code_version()
 
-    if failures:
-        ordered = {pid: failures[pid] for pid in dict.fromkeys(pids) if pid in failures}
-        first = next(iter(ordered))
-        raise SweepIncomplete(
-            f"sweep {experiment_id}: {len(ordered)} of {len(set(pids))} points failed; first "
-            f"{_canonical(by_pid[first])}: {ordered[first]}; the {len(records)} finished points are "
-            f"kept in {points_dir}, re-run to retry the rest", ordered)
+        write_atomic(out_dir / "sweep.json", (json.dumps(
+            {"experiment": experiment_id, "quick": bool(quick), "grid": grid, "metrics": metrics,
+             "n_points": len(overrides)}, indent=2) + "\n").encode())
 
-    rows = [select_metrics(records[pid]["summary"], metrics) for pid in pids]
-    metric_names = list(dict.fromkeys(k for row in rows for k in row if k not in grid and k != POINT_ID))
-    columns: dict[str, list] = {k: _grid_column([ov[k] for ov in overrides]) for k in grid}
-    for name in metric_names:
-        columns[name] = _column_values([row.get(name) for row in rows])
-    columns[POINT_ID] = list(pids)
+        bar = _progress(len(set(pids)), n_reused, f"sweep {experiment_id}", progress)
 
-    import pyarrow.parquet as pq
-    csv_path = _write_csv(columns, out_dir / "sweep.csv")
-    parquet_path = out_dir / "sweep.parquet"
-    pq.write_table(_arrow_table(columns), parquet_path)
+        def on_result(pid, data):
+            bar.update(1)
+            if "failure" in data:
+                f = data["failure"]
+                failures[pid] = f"{f.get('error', 'Error')}: {f.get('message', '')}"
+                return
+            rec = {"experiment": experiment_id, "quick": bool(quick), "overrides": by_pid[pid],
+                   "params": params_of[pid], "code_version": version, **data}
+            _write_point(points_dir / f"{pid}.json", rec)
+            records[pid] = rec
+
+        try:
+            if todo:
+                _execute(list(todo.items()), experiment_id, quick, executor, workers, scheduler, on_result,
+                         connect_timeout_s, worker_timeout_s)
+        finally:
+            bar.close()
+
+        if failures:
+            ordered = {pid: failures[pid] for pid in dict.fromkeys(pids) if pid in failures}
+            first = next(iter(ordered))
+            raise SweepIncomplete(
+                f"sweep {experiment_id}: {len(ordered)} of {len(set(pids))} points failed; first "
+                f"{_canonical(by_pid[first])}: {ordered[first]}; the {len(records)} finished points are "
+                f"kept in {points_dir}, re-run to retry the rest", ordered)
+
+        rows = [select_metrics(records[pid]["summary"], metrics) for pid in pids]
+        metric_names = list(dict.fromkeys(k for row in rows for k in row if k not in grid and k != POINT_ID))
+        columns: dict[str, list] = {k: _grid_column([ov[k] for ov in overrides]) for k in grid}
+        for name in metric_names:
+            columns[name] = _column_values([row.get(name) for row in rows])
+        columns[POINT_ID] = list(pids)
+
+        import pyarrow.parquet as pq
+        csv_path = _write_csv(columns, out_dir / "sweep.csv")
+        parquet_path = out_dir / "sweep.parquet"
+        tmp = out_dir / ".sweep.parquet.tmp"
+        pq.write_table(_arrow_table(columns), tmp)
+        os.replace(tmp, parquet_path)
     return SweepResult(columns, tuple(grid), csv_path, parquet_path, out_dir,
                        len(records) - n_reused, n_reused)
 
@@ -520,6 +758,12 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
                    help="run the points on this Dask distributed scheduler")
     p.add_argument("--serial", action="store_true", help="run the points one by one in this process")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a grid of more than {CONFIRM_POINTS} points (otherwise its size and an estimate are printed)")
+    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S",
+                   help=f"seconds to wait for the Dask scheduler (default {CONNECT_TIMEOUT_S:g})")
+    p.add_argument("--worker-timeout", type=float, default=WORKER_TIMEOUT_S, metavar="S",
+                   help=f"seconds the Dask scheduler may go without workers (default {WORKER_TIMEOUT_S:g})")
     return p
 
 
@@ -541,9 +785,16 @@ def main_sweep(args: argparse.Namespace) -> int:
     metrics = list(args.metric) or spec.get("metrics")
     quick = bool(args.quick or spec.get("quick"))
     t0 = time.perf_counter()
+    for name in ("connect_timeout", "worker_timeout"):
+        value = getattr(args, name, None)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"--{name.replace('_', '-')}={value!r} must be a positive number of seconds")
     res = run_sweep(experiment_id, grid, quick=quick, out_dir=args.out, executor=executor,
                     workers=args.workers, scheduler=args.scheduler, metrics=metrics,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress,
+                    confirm_above=None if getattr(args, "yes", False) else CONFIRM_POINTS,
+                    connect_timeout_s=getattr(args, "connect_timeout", CONNECT_TIMEOUT_S),
+                    worker_timeout_s=getattr(args, "worker_timeout", WORKER_TIMEOUT_S))
     print(f"sweep {experiment_id}: {res.n_points} points ({res.n_computed} run, {res.n_reused} reused), "
           f"{len(res.columns) - len(res.grid_keys) - 1} metrics -> {res.csv_path}, {res.parquet_path} "
           f"({time.perf_counter() - t0:.1f} s)")
