@@ -219,7 +219,7 @@ class Schema:
     rules: tuple[Rule, ...] = ()
 
     def validate(self, params: Mapping[str, Any], defaults: Mapping[str, Any],
-                 where: Callable[[str], str] | str = "") -> dict[str, Any]:
+                 where: Callable[[str], str] | str = "", overridden=()) -> dict[str, Any]:
         """Checks every field of ``params``, then every rule; returns the normalised dict.
 
         Args:
@@ -240,7 +240,8 @@ class Schema:
                 rule(out)
             except ParameterError as exc:
                 fields = getattr(rule, "fields", ())
-                prefix = origin(fields[0]) if fields else origin("")
+                named = [f for f in fields if f in overridden] or list(fields)
+                prefix = origin(named[0]) if named else origin("")
                 msg = str(exc)
                 raise ParameterError(f"{prefix}: {msg}" if prefix and not msg.startswith(prefix) else msg) from None
         return out

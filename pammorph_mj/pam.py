@@ -436,7 +436,10 @@ class PamTable:
         pv, ev, v = read_grid_csv(volume_csv)
         if not (np.array_equal(pf, pv) and np.array_equal(ef, ev)):
             raise ParameterError(f"{force_csv} and {volume_csv} must share one pressure x eps grid")
-        return cls(pf, ef, f, v, None, source=f"{force_csv}; {volume_csv}")
+        try:
+            return cls(pf, ef, f, v, None, source=f"{force_csv}; {volume_csv}")
+        except ParameterError as exc:   # name the files the bad values came from
+            raise ParameterError(f"{force_csv}, {volume_csv}: {exc}") from None
 
     def to_csv(self, force_csv: Path | str, volume_csv: Path | str) -> None:
         """Writes the force and volume tables (absolute pascals, N, m^3)."""
@@ -588,5 +591,8 @@ def load_pam(name: str = "pam_spta.toml", path: Path | str | None = None) -> Pam
             raise ParameterError(f"{path} [table] needs both force_csv and volume_csv")
         table = PamTable.from_csv(path.parent / tab["force_csv"], path.parent / tab["volume_csv"])
     else:
-        table = PamTable.from_model(geom, grid.p_pa(), grid.eps())
+        try:
+            table = PamTable.from_model(geom, grid.p_pa(), grid.eps())
+        except ParameterError as exc:
+            raise ParameterError(f"{path} [grid]: {exc}") from None
     return PamData(geom, grid, table)

@@ -252,15 +252,28 @@ def _init_worker(main_pid: int):
     except ValueError:   # not the main thread (a threaded Dask worker): nothing to do
         pass
     if main_pid:
+        parent = os.getppid()   # the main process, or the forkserver that exits with it
+
+        def main_gone() -> bool:
+            if os.getppid() != parent:
+                return True
+            try:
+                os.kill(main_pid, 0)
+            except ProcessLookupError:
+                return True
+            except PermissionError:
+                return False
+            try:   # killed but not yet reaped: a zombie still answers kill(pid, 0)
+                with open(f"/proc/{main_pid}/stat") as fh:
+                    return fh.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+            except (OSError, IndexError):
+                return False
+
         def watch():
             while True:
                 time.sleep(0.5)
-                try:
-                    os.kill(main_pid, 0)
-                except ProcessLookupError:
+                if main_gone():
                     os._exit(1)
-                except PermissionError:
-                    pass
         threading.Thread(target=watch, name="pammorph-orphan-watch", daemon=True).start()
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.util
 from pathlib import Path
 from typing import Any, Callable
 
@@ -90,7 +91,7 @@ class Experiment:
                 return f"{self.id} {option}"
             table = "[quick]" if quick and key in self.quick else "[params]"
             return f"{self.path.name} {table}"
-        return schemas.schema(self.id).validate(params, self.params, origin)
+        return schemas.schema(self.id).validate(params, self.params, origin, overridden=set(overrides))
 
     def run(self, quick: bool = False, overrides: dict[str, Any] | None = None, option: str = "--set"):
         params = self.resolve(quick, overrides, option)
@@ -131,6 +132,12 @@ def _read(path: Path) -> Experiment:
     module, sep, func = raw["runner"].partition(":")
     if not sep or not module or not func.isidentifier():
         raise ParameterError(f"{path.name}: runner={raw['runner']!r} must look like {_RUNNER_FORMAT!r}")
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise ParameterError(f"{path.name}: runner={raw['runner']!r}: no module {module!r}")
     for table in ("params", "quick"):
         if not isinstance(raw.get(table, {}), dict):
             raise ParameterError(f"{path.name}: {table} must be a table [{table}]")

@@ -53,6 +53,34 @@ def _record_rate(rate_key: str, dt_key: str):
     return check
 
 
+@functools.lru_cache(maxsize=None)
+def spta_control_dt_s() -> float:
+    """The SPTA's control period (``spta_pneumatics.toml``), which every open-loop run uses."""
+    path = resources.package_data("spta_pneumatics.toml")
+    doc = load_toml(path)
+    value = doc.get("control_dt_s", doc.get("timing", {}).get("control_dt_s"))
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{path}: control_dt_s={value!r} is not a number")
+    return float(value)
+
+
+def _whole_steps(dt_key: str, control_key: str | None):
+    """Rule: the control period is a whole number (>= 1) of physics steps."""
+    @rule(dt_key, *((control_key,) if control_key else ()))
+    def check(p):
+        if dt_key not in p:
+            return
+        control = p.get(control_key) if control_key else spta_control_dt_s()
+        if control is None:
+            return
+        ratio = control / p[dt_key]
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            where = control_key or "control_dt_s of spta_pneumatics.toml"
+            raise ParameterError(f"{dt_key}={p[dt_key]!r} must divide the control period {where} = {control:g} s "
+                                 f"a whole number of times (the ratio is {ratio:.6g})")
+    return check
+
+
 @rule("cycles", "freqs_hz")
 def _cycles_cover_freqs(p):
     if "cycles" in p and "freqs_hz" in p:
@@ -156,7 +184,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "physics_dt_s": Num(1e-6, 1e-3, unit="s"),
         "record_hz": Num(10.0, 1e6, unit="Hz"),
         "steady_hold_s": Num(0.01, 10.0, unit="s"),
-    }, (_record_rate("record_hz", "physics_dt_s"),)),
+    }, (_record_rate("record_hz", "physics_dt_s"), _whole_steps("physics_dt_s", None))),
     "spta-closed-loop": Schema({
         "supply_psig": spta_supply,
         "physics_dt_s": Num(1e-6, 1e-3, unit="s"),
@@ -186,7 +214,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "scene_frame_hz": Num(1.0, 1e5, unit="Hz"),
         "record_hz": Num(10.0, 1e6, unit="Hz"),
     }, (less_than("zn_kp_lo", "zn_kp_hi"), less_than("zn_discard_s", "zn_duration_s"),
-        _record_rate("record_hz", "physics_dt_s"))),
+        _record_rate("record_hz", "physics_dt_s"), _whole_steps("physics_dt_s", "control_dt_s"))),
     "valve-char": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
         "supply_psig": Num(1.0, 145.0, unit="psig"),
