@@ -15,7 +15,7 @@ from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import units
 from pammorph_mj.models import xframe
-from pammorph_mj.core.errors import ParameterError, SimulationDiverged
+from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged, interrupted
 from pammorph_mj.scene.meshes import box_mesh
 from pammorph_mj.scene.frames import SceneFrame
 from pammorph_mj.core.validation import check_range
@@ -276,6 +276,11 @@ class CellSimulation:
                     if (k + 1) % record_every == 0:
                         sample(i_rec)
                         i_rec += 1
+            except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: hand back what was recorded
+                if isinstance(exc, RunInterrupted):
+                    raise
+                raise interrupted(exc, d.time, {"extension_m": float(d.qpos[self.cap_qpos]),
+                                                "p_pa": float(self.line.p[0])}, history(i_rec)) from None
             finally:
                 self._armed = False
         return history(i_rec)
