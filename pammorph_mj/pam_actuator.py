@@ -1,0 +1,450 @@
+"""The native PAM actuator (``pammorph.pam``) and spring (``pammorph.spring``) in an ``MjSpec``.
+
+:func:`add_pam_line` adds one plugin instance (one pneumatic line: supply -> valve port ->
+tube -> chamber) and one plugin actuator per PAM tendon fed by it, from the project's
+parameter objects (:class:`~pammorph_mj.pneumatics.PneumaticParams`,
+:class:`~pammorph_mj.pneumatics.Tube`, :class:`~pammorph_mj.pneumatics.Supply`,
+:class:`~pammorph_mj.pam.PamTable` and the actuator geometry). :func:`add_spring` adds the
+SPTA's nonlinear spring. :func:`spta_spec` and :func:`cell_spec` are the SPTA and the cell with
+the plugins in place of their Python-driven motors: no Python runs per physics step.
+
+The plugin's parameters are MJCF ``<config>`` attributes (``native/README.md`` lists them); its
+tables are CSV files written here by :func:`write_pam_table` and :func:`write_valve_areas`,
+named by a hash of their content in :func:`table_dir`, so a model file (with those files)
+describes the actuator completely and a rebuild reuses them.
+
+Conventions of the plugin actuators:
+
+* ``ctrl`` of the line's first actuator is the valve signal (V, 0-10, neutral 4.8); the
+  others' ``ctrl`` is unused.
+* ``dynprm[0]`` of the first actuator is the supply pressure (Pa, absolute):
+  ``mujoco.batch.Batch.expand('actuator_dynprm')`` gives each simulation its own.
+* ``actuator_force`` of each PAM actuator is its pull ``force_scale F(P, eps)`` (N, >= 0);
+  gear -1 makes it the tendon tension.
+* The line's state is MuJoCo state: ``act`` of the first actuator and the instance's
+  ``plugin_state``; :class:`PamLine` reads and sets it by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import io
+import math
+import os
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from pammorph_mj import pam as pam_mod
+from pammorph_mj import plugins
+from pammorph_mj import pneumatics as pn
+from pammorph_mj.errors import ParameterError
+from pammorph_mj.validation import check_range
+
+# the plugin's attributes in the order of native/src/pam.c (model.plugin_attr holds the values
+# of an instance in this order)
+PAM_ATTRIBUTES = (
+    "gas_constant", "temperature", "gamma", "p_atm", "viscosity",
+    "orifice_law", "p_cr", "p_cr_leak", "iso_b", "iso_m", "iso_rho0",
+    "chamber_model", "alpha_in", "alpha_out", "alpha_volume", "p0",
+    "valve_areas", "port", "deadband_low", "deadband_high", "neutral", "spool_tau",
+    "tube_length", "tube_bore", "tube_loss", "inflow_regime", "exhaust_regime",
+    "pam_force", "pam_volume", "pam_dvolume", "rest_length", "active_length", "force_scale",
+)
+SPRING_ATTRIBUTES = ("k_initial", "knee_start", "knee_end", "k_final", "slack_length")
+TABLE_DIR_ENV = "PAMMORPH_MJ_TABLE_DIR"
+
+
+# --------------------------------------------------------------------------------------------
+# Table files
+# --------------------------------------------------------------------------------------------
+
+def table_dir(directory: Path | str | None = None) -> Path:
+    """Where table CSVs are written: ``directory``, ``$PAMMORPH_MJ_TABLE_DIR`` or
+    ``~/.cache/pammorph_mj/tables`` (created if needed)."""
+    if directory is None:
+        directory = os.environ.get(TABLE_DIR_ENV) or Path.home() / ".cache" / "pammorph_mj" / "tables"
+    path = Path(directory).expanduser().resolve()
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _write_content(directory: Path, stem: str, text: str) -> Path:
+    """Writes ``text`` to ``<stem>-<sha256[:16]>.csv`` unless that file exists (atomic rename)."""
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = directory / f"{stem}-{digest}.csv"
+    if not path.exists():
+        tmp = directory / f".{path.name}.{os.getpid()}.{id(text)}.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    return path
+
+
+def _grid_text(p_pa, eps, values) -> str:
+    buf = io.StringIO()
+    buf.write(",".join(["p_abs_pa"] + [repr(float(x)) for x in eps]) + "\n")
+    for p, row in zip(p_pa, values):
+        buf.write(",".join([repr(float(p))] + [repr(float(x)) for x in row]) + "\n")
+    return buf.getvalue()
+
+
+def write_pam_table(table: pam_mod.PamTable, directory: Path | str | None = None) -> dict[str, Path]:
+    """Writes a PAM table as the plugin's three CSV files (force, volume, dV/deps).
+
+    The format is :func:`pammorph_mj.pam.write_grid_csv`'s (absolute pascals, ``repr``
+    precision, so every number reads back to the same double); the dV/deps file carries the
+    table's own derivative (analytic for a generated table), which the plugin would otherwise
+    take by the same finite differences as :class:`~pammorph_mj.pam.PamTable`.
+
+    Returns:
+      ``{"pam_force": path, "pam_volume": path, "pam_dvolume": path}``.
+    """
+    d = table_dir(directory)
+    return {key: _write_content(d, key, _grid_text(table.p_pa, table.eps, values))
+            for key, values in (("pam_force", table.force_n), ("pam_volume", table.volume_m3),
+                                ("pam_dvolume", table.dvolume_deps_m3))}
+
+
+def write_valve_areas(areas: pn.ValveAreas, directory: Path | str | None = None) -> Path:
+    """Writes valve area tables in :meth:`ValveAreas.from_csv`'s format, ``repr`` precision."""
+    from pammorph_mj.pneumatics.valve import PATHS
+    buf = io.StringIO()
+    buf.write("voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2\n")
+    cols = [areas.voltage_v] + [getattr(areas, p) for p in PATHS]
+    for row in zip(*cols):
+        buf.write(",".join(repr(float(x)) for x in row) + "\n")
+    return _write_content(table_dir(directory), "valve_areas", buf.getvalue())
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def pam_config(params: pn.PneumaticParams, tube: pn.Tube, table: pam_mod.PamTable, *,
+               rest_length_m: float, active_length_m: float, force_scale: float = 1.0,
+               p0_pa: float | None = None, port: int = 2,
+               directory: Path | str | None = None) -> dict[str, str]:
+    """The ``<config>`` attributes of one ``pammorph.pam`` instance.
+
+    Args:
+      params: air, orifice law, chamber law, valve spec and area tables.
+      tube: the valve-to-chamber tube (length, bore, loss model, fv13 regimes).
+      table: the PAM's force/volume table.
+      rest_length_m: the tendon length at which the PAM's contraction eps is zero.
+      active_length_m: the PAM's active length L0: eps = (rest_length - L_tendon) / L0.
+      force_scale: multiplies the pull (a mechanism efficiency, (0, 1]).
+      p0_pa: the pressure of a reset state (default atmospheric).
+      port: valve port, 2 or 4.
+      directory: where the CSVs go (:func:`table_dir`).
+    """
+    a, o, c, v = params.air, params.orifice, params.chamber, params.valve
+    check_range("rest_length_m", rest_length_m, 0.0, 10.0, lo_open=True)
+    check_range("active_length_m", active_length_m, 0.0, 2.0, lo_open=True)
+    check_range("force_scale", force_scale, 0.0, 1.0, lo_open=True)
+    if port not in (2, 4):
+        raise ParameterError(f"port={port!r} must be 2 or 4")
+    paths = write_pam_table(table, directory)
+    cfg = {
+        "gas_constant": _num(a.gas_constant_j_per_kg_k), "temperature": _num(a.temperature_k),
+        "gamma": _num(a.gamma), "p_atm": _num(a.p_atm_pa), "viscosity": _num(a.viscosity_pa_s),
+        "orifice_law": o.law, "p_cr": _num(o.p_cr), "p_cr_leak": _num(o.p_cr_leak), "iso_b": _num(o.iso_b),
+        "iso_m": _num(o.iso_m), "iso_rho0": _num(o.iso_rho0_kg_m3),
+        "chamber_model": c.model, "alpha_in": _num(c.alpha_in), "alpha_out": _num(c.alpha_out),
+        "alpha_volume": _num(c.alpha_volume), "p0": _num(a.p_atm_pa if p0_pa is None else p0_pa),
+        "valve_areas": str(write_valve_areas(params.areas, directory)), "port": str(port),
+        "deadband_low": _num(params.areas.deadband_v[0]), "deadband_high": _num(params.areas.deadband_v[1]),
+        "neutral": _num(v.neutral_v), "spool_tau": _num(v.spool_time_constant_s),
+        "tube_length": _num(tube.length_m), "tube_bore": _num(tube.bore_m), "tube_loss": tube.loss_model,
+        "inflow_regime": tube.inflow_regime, "exhaust_regime": tube.exhaust_regime,
+        **{k: str(p) for k, p in paths.items()},
+        "rest_length": _num(rest_length_m), "active_length": _num(active_length_m),
+        "force_scale": _num(force_scale),
+    }
+    assert set(cfg) == set(PAM_ATTRIBUTES)
+    return cfg
+
+
+@dataclasses.dataclass(frozen=True)
+class ActLayout:
+    """Where a line's state sits (native/src/pam.c): ``act`` offsets of the first actuator
+    (-1: absent) and the tube delay ``k`` in steps (plugin_state holds 1 + (1 + 2k if k else 0))."""
+
+    na: int
+    spool: int
+    pending: int
+    guess: int
+    delay_steps: int
+
+    @property
+    def nstate(self) -> int:
+        return 2 + 2 * self.delay_steps if self.delay_steps >= 1 else 1
+
+
+def act_layout(air: pn.Air, tube: pn.Tube, spool_tau_s: float, timestep_s: float) -> ActLayout:
+    """The state layout the plugin needs for this tube, spool and physics step."""
+    k = int(np.rint(tube.length_m / air.speed_of_sound_m_s / timestep_s))
+    n = 2
+    spool = pending = guess = -1
+    if spool_tau_s > 0:
+        spool, n = n, n + 1
+    if k >= 1:
+        pending, n = n, n + 2
+    if tube.loss_model == "fv13":
+        guess, n = n, n + 2
+    return ActLayout(n, spool, pending, guess, k)
+
+
+# --------------------------------------------------------------------------------------------
+# Adding to a spec
+# --------------------------------------------------------------------------------------------
+
+def _activate(spec: mujoco.MjSpec, plugin_name: str) -> None:
+    plugins.register()
+    spec.activate_plugin(plugin_name)
+
+
+def add_pam_line(spec: mujoco.MjSpec, tendons: Sequence[str], *, params: pn.PneumaticParams,
+                 tube: pn.Tube, supply: pn.Supply | float, table: pam_mod.PamTable,
+                 rest_length_m: float, active_length_m: float, force_scale: float = 1.0,
+                 name: str = "pam_line", actuator_names: Sequence[str] | None = None,
+                 p0_pa: float | None = None, port: int = 2,
+                 directory: Path | str | None = None) -> list:
+    """Adds one ``pammorph.pam`` instance and one plugin actuator per tendon in ``tendons``.
+
+    The PAMs on one line share its pressure; the chamber volume is the sum of theirs plus the
+    tube's (the cell's tee). The extension declaration is added too. The spec's timestep
+    fixes the tube delay in steps, hence the ``actdim`` of the first actuator: change
+    ``spec.option.timestep`` before calling this.
+
+    Args:
+      supply: an ideal :class:`~pammorph_mj.pneumatics.Supply` or its pressure (Pa, absolute);
+        it becomes ``dynprm[0]`` of the first actuator.
+      actuator_names: default ``<name>_<tendon>``.
+    Returns:
+      the new actuator specs, in tendon order (the first carries the line's ``act``).
+    Raises:
+      ParameterError: a plenum supply (not modelled by the plugin), or bad arguments.
+    """
+    if isinstance(supply, pn.Supply):
+        if supply.kind != "ideal":
+            raise ParameterError(f"supply.kind={supply.kind!r}: the native line models an ideal supply only")
+        supply_pa = supply.pressure_pa
+    else:
+        supply_pa = float(supply)
+    check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
+    if not tendons:
+        raise ParameterError("tendons: at least one PAM tendon is needed")
+    names = list(actuator_names) if actuator_names is not None else [f"{name}_{t}" for t in tendons]
+    if len(names) != len(tendons):
+        raise ParameterError(f"actuator_names: {len(names)} names for {len(tendons)} tendons")
+    _activate(spec, plugins.PAM_PLUGIN)
+    cfg = pam_config(params, tube, table, rest_length_m=rest_length_m, active_length_m=active_length_m,
+                     force_scale=force_scale, p0_pa=p0_pa, port=port, directory=directory)
+    instance = spec.add_plugin(name=name, plugin_name=plugins.PAM_PLUGIN, active=True)
+    instance.config = cfg
+    layout = act_layout(params.air, tube, params.valve.spool_time_constant_s, spec.option.timestep)
+    out = []
+    for i, (tendon, act_name) in enumerate(zip(tendons, names)):
+        dynprm = np.zeros(mujoco.mjNDYN)
+        dynprm[0] = supply_pa if i == 0 else 0.0
+        act = spec.add_actuator(name=act_name, target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                                gear=[-1.0, 0, 0, 0, 0, 0], actdim=layout.na if i == 0 else 0,
+                                dynprm=dynprm)
+        if i == 0:
+            act.ctrlrange = [0.0, 10.0]
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.plugin = instance
+        act.plugin.active = True
+        out.append(act)
+    return out
+
+
+def add_spring(spec: mujoco.MjSpec, curve, slack_length_m: float, *, joint: str | None = None,
+               tendon: str | None = None, name: str = "spring") -> object:
+    """Adds a ``pammorph.spring`` actuator (its own instance) on a joint or a tendon.
+
+    The spring extension is ``s = L - slack_length_m`` with ``L`` the joint position or the
+    tendon length; the actuator pulls (gear -1) with :func:`pammorph_mj.spta.spring_force`.
+
+    Args:
+      curve: a :class:`pammorph_mj.spta.SpringCurve`.
+    """
+    if (joint is None) == (tendon is None):
+        raise ParameterError("give exactly one of joint= or tendon=")
+    _activate(spec, plugins.SPRING_PLUGIN)
+    instance = spec.add_plugin(name=f"{name}_instance", plugin_name=plugins.SPRING_PLUGIN, active=True)
+    instance.config = {"k_initial": _num(curve.k_initial_n_per_m), "knee_start": _num(curve.knee_start_m),
+                       "knee_end": _num(curve.knee_end_m), "k_final": _num(curve.k_final_n_per_m),
+                       "slack_length": _num(slack_length_m)}
+    trn = mujoco.mjtTrn.mjTRN_JOINT if joint is not None else mujoco.mjtTrn.mjTRN_TENDON
+    act = spec.add_actuator(name=name, target=joint if joint is not None else tendon, trntype=trn,
+                            gear=[-1.0, 0, 0, 0, 0, 0])
+    act.plugin = instance
+    act.plugin.active = True
+    return act
+
+
+# --------------------------------------------------------------------------------------------
+# Runtime access by name
+# --------------------------------------------------------------------------------------------
+
+def plugin_config(model: mujoco.MjModel, instance: int, attributes: Sequence[str] = PAM_ATTRIBUTES) -> dict:
+    """The ``<config>`` values of a plugin instance (strings; '' where not given)."""
+    start = int(model.plugin_attradr[instance])
+    end = int(model.plugin_attradr[instance + 1]) if instance + 1 < model.nplugin else model.npluginattr
+    raw = bytes(model.plugin_attr[start:end]).decode()
+    values = raw.split("\0")
+    return dict(zip(attributes, values))
+
+
+class PamLine:
+    """One ``pammorph.pam`` instance of a compiled model, found by its name.
+
+    Reads the line's pressure, gas mass and spool from ``MjData`` and sets a consistent state
+    (:meth:`set_state`, the counterpart of :meth:`PneumaticLine.reset`).
+    """
+
+    def __init__(self, model: mujoco.MjModel, name: str = "pam_line"):
+        self.model = model
+        self.instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, name)
+        if self.instance < 0:
+            raise ParameterError(f"no plugin instance named {name!r} in the model")
+        self.name = name
+        self.actuators = [a for a in range(model.nu) if model.actuator_plugin[a] == self.instance]
+        cfg = plugin_config(model, self.instance)
+        num = lambda k, d: float(cfg[k]) if cfg.get(k) else d
+        self.air = pn.Air(num("gas_constant", 287.05), num("temperature", 293.15), num("gamma", 1.4),
+                          num("p_atm", 101325.0), num("viscosity", 1.81e-5))
+        self.tube = pn.Tube(float(cfg["tube_length"]), num("tube_bore", 0.00635), cfg.get("tube_loss") or "fv13",
+                            cfg.get("inflow_regime") or "turbulent", cfg.get("exhaust_regime") or "laminar")
+        self.p0_pa = num("p0", self.air.p_atm_pa)
+        self.neutral_v = num("neutral", 4.8)
+        self.rest_length_m = float(cfg["rest_length"])
+        self.active_length_m = float(cfg["active_length"])
+        self.force_scale = num("force_scale", 1.0)
+        dvol = cfg.get("pam_dvolume") or None
+        f_p, f_e, f = pam_mod.read_grid_csv(cfg["pam_force"])
+        _, _, v = pam_mod.read_grid_csv(cfg["pam_volume"])
+        dv = pam_mod.read_grid_csv(dvol)[2] if dvol else None
+        self.table = pam_mod.PamTable(f_p, f_e, f, v, dv)
+        self.layout = act_layout(self.air, self.tube, num("spool_tau", 0.0), float(model.opt.timestep))
+        self.act_adr = int(model.actuator_actadr[self.actuators[0]])
+        self.state_adr = int(model.plugin_stateadr[self.instance])
+        self.tendons = [int(model.actuator_trnid[a, 0]) for a in self.actuators]
+        # m0 exactly as pam.c computes it: gas at p0 filling the PAMs at qpos0 and the tube
+        vsum = 0.0
+        for t in self.tendons:
+            vsum += self.table.lookup(self.p0_pa, (self.rest_length_m - float(model.tendon_length0[t]))
+                                      / self.active_length_m)[1]
+        self.m0_kg = self.p0_pa * (vsum + self.tube.volume_m3) / self.air.rt
+
+    @property
+    def supply_actuator(self) -> int:
+        """The actuator whose ``ctrl`` is the valve signal and ``dynprm[0]`` the supply."""
+        return self.actuators[0]
+
+    def pressure_pa(self, data) -> float:
+        return self.p0_pa + float(data.act[self.act_adr])
+
+    def mass_kg(self, data) -> float:
+        return self.m0_kg + float(data.act[self.act_adr + 1])
+
+    def spool_v(self, data, ctrl_v: float | None = None) -> float:
+        """Effective spool signal (V): the spool state, or the command without a lag."""
+        if self.layout.spool >= 0:
+            return self.neutral_v + float(data.act[self.act_adr + self.layout.spool])
+        return float(data.ctrl[self.supply_actuator]) if ctrl_v is None else ctrl_v
+
+    def contractions(self, data) -> np.ndarray:
+        """eps of each PAM (as the plugin computes it) for the positions in ``data``."""
+        return np.array([(self.rest_length_m - float(data.ten_length[t])) / self.active_length_m
+                         for t in self.tendons])
+
+    def volume_m3(self, data) -> float:
+        """Gas volume of the PAMs (without the tube) at the current pressure and positions."""
+        p = self.pressure_pa(data)
+        return sum(self.table.lookup(p, float(e))[1] for e in self.contractions(data))
+
+    def out_of_table_steps(self, data) -> int:
+        """Steps that ended with the pressure or a contraction outside the PAM table."""
+        return int(data.plugin_state[self.state_adr])
+
+    def set_supply(self, model: mujoco.MjModel, supply_pa: float) -> None:
+        check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
+        model.actuator_dynprm[self.supply_actuator, 0] = supply_pa
+
+    def state_act(self, p_pa: float, volume_m3: float, voltage_v: float | None = None) -> np.ndarray:
+        """The ``act`` block of a line at rest at ``p_pa`` with PAM volume ``volume_m3``:
+        gas at the supply temperature filling PAMs and tube, empty delay line, spool at
+        ``voltage_v`` (default neutral), fv13 warm starts reset."""
+        out = np.zeros(self.layout.na)
+        out[0] = p_pa - self.p0_pa
+        out[1] = p_pa * (volume_m3 + self.tube.volume_m3) / self.air.rt - self.m0_kg
+        if self.layout.spool >= 0:
+            out[self.layout.spool] = (self.neutral_v if voltage_v is None else voltage_v) - self.neutral_v
+        return out
+
+    def set_state(self, data, p_pa: float, voltage_v: float | None = None) -> None:
+        """Puts the line at rest at ``p_pa`` for the positions in ``data`` (after mj_forward):
+        the plugin's counterpart of ``PneumaticLine.reset(p_pa, volume)``."""
+        vol = sum(self.table.lookup(p_pa, float(e))[1] for e in self.contractions(data))
+        data.act[self.act_adr:self.act_adr + self.layout.na] = self.state_act(p_pa, vol, voltage_v)
+        data.plugin_state[self.state_adr:self.state_adr + self.layout.nstate] = 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# The SPTA and the cell with the plugins
+# --------------------------------------------------------------------------------------------
+
+def spta_spec(spta_params=None, *, pneumatic_params: pn.PneumaticParams | None = None,
+              tube: pn.Tube | None = None, supply: pn.Supply | float | None = None,
+              timestep_s: float | None = None, directory: Path | str | None = None) -> mujoco.MjSpec:
+    """:func:`pammorph_mj.spta.build_spec` with ``pam_pull`` a ``pammorph.pam`` line (instance
+    ``pam_line``) on tendon ``pam`` and ``spring_pull`` a ``pammorph.spring`` on ``plate_slide``.
+
+    Defaults are those of :class:`pammorph_mj.coupling.SptaSimulation` (90 psig, the tube of
+    ``spta_pneumatics.toml``). The ``home`` keyframe holds the static equilibrium at
+    atmospheric pressure with the line at rest there and the valve at neutral.
+    """
+    from pammorph_mj import coupling, spta, units
+    params = spta_params if spta_params is not None else spta.load_params()
+    pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
+    tube = tube if tube is not None else coupling.load_spta_pneumatics().tube()
+    supply = supply if supply is not None else units.psig_to_pa(90.0)
+    spec = spta.build_spec(params)
+    if timestep_s is not None:
+        spec.option.timestep = float(timestep_s)
+    key = spec.key("home")
+    x_home = float(key.qpos[0])
+    for name in (spta.PAM_ACTUATOR, spta.SPRING_ACTUATOR):
+        spec.delete(spec.actuator(name))
+    l0 = params.rest_length_m
+    add_pam_line(spec, [spta.PAM_TENDON], params=pneumatic_params, tube=tube, supply=supply,
+                 table=params.pam.table, rest_length_m=l0, active_length_m=l0,
+                 actuator_names=[spta.PAM_ACTUATOR], directory=directory)
+    # s = x + extension_at_zero: slack at x = -extension_at_zero
+    add_spring(spec, params.spring, -params.extension_at_zero_m, joint=spta.JOINT, name=spta.SPRING_ACTUATOR)
+    key.ctrl = [pneumatic_params.valve.neutral_v, 0.0]
+    _home_act(spec, key, [x_home], pneumatic_params.air.p_atm_pa, ["pam_line"])
+    return spec
+
+
+def _home_act(spec: mujoco.MjSpec, key, qpos_home, p_pa: float, lines: Sequence[str]) -> None:
+    """Fills ``key.act`` with each named line at rest at ``p_pa`` in the keyframe's positions."""
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos_home
+    mujoco.mj_forward(model, data)
+    act = np.zeros(model.na)
+    for name in lines:
+        line = PamLine(model, name)
+        vol = sum(line.table.lookup(p_pa, float(e))[1] for e in line.contractions(data))
+        act[line.act_adr:line.act_adr + line.layout.na] = line.state_act(p_pa, vol)
+    key.act = act
