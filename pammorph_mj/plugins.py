@@ -74,10 +74,32 @@ def register() -> Path:
         if _loaded is not None:
             return _loaded
         path = library_path()
+        _check_version(path)
         mujoco.mj_loadPluginLibrary(str(path))
         _check_registered(path)
         _loaded = path
         return path
+
+
+def _check_version(path: Path) -> None:
+    """Refuses a library compiled against another MuJoCo than the one running."""
+    import ctypes
+    try:
+        built = int(ctypes.CDLL(str(path)).pammorph_mj_mujoco_version())
+    except (OSError, AttributeError) as exc:
+        raise PluginUnavailable(f"{path} cannot be loaded ({exc})") from None
+    running = int(mujoco.mj_version())
+    if built != running:
+        raise PluginUnavailable(f"{path} was compiled against MuJoCo {built} but MuJoCo {running} is running:"
+                                " reinstall pammorph_mj (pip install -e . or make) to rebuild it")
+
+
+def register_quietly() -> None:
+    """:func:`register`, keeping a failure for the next explicit call (the package import)."""
+    try:
+        register()
+    except PluginUnavailable:
+        pass
 
 
 def registered() -> bool:

@@ -7,3 +7,9 @@ mjPLUGIN_LIB_INIT(pammorph_mj_plugins) {
   pm_register_pam();
   pm_register_spring();
 }
+
+// the MuJoCo version whose headers the library was compiled against (mjVERSION_HEADER);
+// pammorph_mj.plugins refuses to load the library into another MuJoCo (the structs differ)
+__attribute__((visibility("default"))) int pammorph_mj_mujoco_version(void) {
+  return mjVERSION_HEADER;
+}
