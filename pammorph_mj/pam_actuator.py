@@ -431,6 +431,7 @@ def spta_spec(spta_params=None, *, pneumatic_params: pn.PneumaticParams | None =
                  actuator_names=[spta.PAM_ACTUATOR], directory=directory)
     # s = x + extension_at_zero: slack at x = -extension_at_zero
     add_spring(spec, params.spring, -params.extension_at_zero_m, joint=spta.JOINT, name=spta.SPRING_ACTUATOR)
+    key.qpos = [x_home]
     key.ctrl = [pneumatic_params.valve.neutral_v, 0.0]
     _home_act(spec, key, [x_home], pneumatic_params.air.p_atm_pa, ["pam_line"])
     return spec
@@ -448,3 +449,39 @@ def _home_act(spec: mujoco.MjSpec, key, qpos_home, p_pa: float, lines: Sequence[
         vol = sum(line.table.lookup(p_pa, float(e))[1] for e in line.contractions(data))
         act[line.act_adr:line.act_adr + line.layout.na] = line.state_act(p_pa, vol)
     key.act = act
+
+
+def cell_spec(cell_params=None, *, supply_pa: float | None = None,
+              pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None,
+              loaded: bool = False, timestep_s: float | None = None,
+              directory: Path | str | None = None) -> mujoco.MjSpec:
+    """:func:`pammorph_mj.cell.build_spec` with the two PAM motors replaced by one
+    ``pammorph.pam`` line (instance ``pam_line``, the tee: shared pressure, summed volume),
+    each PAM's pull scaled by the mechanism efficiency.
+
+    The actuators keep the motors' names (``xf_pam_inboard_motor`` carries the valve signal and
+    the line's state); the cell skin stays the linear MuJoCo tendon spring it is. The ``home``
+    keyframe has the valve at neutral and the line at rest at atmospheric pressure.
+    """
+    from pammorph_mj import cell, units, xframe
+    params = cell_params if cell_params is not None else cell.load_params()
+    if timestep_s is not None:
+        params = params.replace(numerics={"timestep_s": float(timestep_s)})
+    pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
+    table = table if table is not None else cell.pam_table()
+    supply_pa = supply_pa if supply_pa is not None else units.kpa_gauge_to_pa(620.0)
+    spec = cell.build_spec(params, loaded=loaded)
+    key = spec.key("home")
+    qpos_home = list(key.qpos)    # read before the actuators change (deleting one clears the key)
+    names = [cell.PREFIX + a for a in xframe.PAM_MOTORS]
+    for name in names:
+        spec.delete(spec.actuator(name))
+    xp = params.xframe
+    add_pam_line(spec, [cell.PREFIX + t for t in xframe.PAM_TENDONS], params=pneumatic_params,
+                 tube=params.pneumatics.tube(), supply=supply_pa, table=table,
+                 rest_length_m=xp.geometry.actuator_length_start_m, active_length_m=xp.pam.active_length_m,
+                 force_scale=params.mechanism.efficiency, actuator_names=names, directory=directory)
+    key.qpos = qpos_home
+    key.ctrl = [pneumatic_params.valve.neutral_v, 0.0]
+    _home_act(spec, key, qpos_home, pneumatic_params.air.p_atm_pa, ["pam_line"])
+    return spec
