@@ -528,9 +528,8 @@ def test_model_file_alone_describes_the_actuator(tables, tmp_path):
     for m in (m1, m2):
         d = mujoco.MjData(m)
         mujoco.mj_resetDataKeyframe(m, d, 0)
-        for k in range(300):
-            d.ctrl[0] = sine(15.0)(d.time)
-            mujoco.mj_step(m, d)
+        d.ctrl[0] = 1.0
+        mujoco.mj_step(m, d, 300)
         out.append(pa.PamLine(m).pressure_pa(d))
     assert np.array_equal(m1.plugin_attr, m2.plugin_attr)
     # to_xml writes 6 significant digits: the supply in dynprm[0] is rounded (the config strings are not)
