@@ -5,11 +5,12 @@
 cmake_minimum_required(VERSION 3.15)
 project(pammorph_mj_plugins LANGUAGES NONE)
 
-# One clear line when there is no C compiler (instead of CMake's generic failure).
+# One clear line when there is no C compiler (instead of CMake's generic failure); kept
+# short so that CMake does not wrap it.
 include(CheckLanguage)
 check_language(C)
 if(NOT CMAKE_C_COMPILER)
-  message(FATAL_ERROR "pammorph_mj: no C compiler found: install one (Debian/Ubuntu: apt-get install gcc; or set CC) and retry")
+  message(FATAL_ERROR "pammorph_mj needs a C compiler: apt-get install gcc (or set CC)")
 endif()
 enable_language(C)
 
@@ -21,7 +22,7 @@ if(NOT MUJOCO_ROOT)
       "import importlib.metadata as m; print(m.distribution('mujoco-core').locate_file('mujoco'))"
     OUTPUT_VARIABLE MUJOCO_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _mj_rc ERROR_QUIET)
   if(NOT _mj_rc EQUAL 0 OR NOT EXISTS "${MUJOCO_ROOT}/include/mujoco/mujoco.h")
-    message(FATAL_ERROR "pammorph_mj: the mujoco-core wheel (headers and libmujoco) was not found; pass -DMUJOCO_ROOT=<dir of the mujoco package>")
+    message(FATAL_ERROR "pammorph_mj: mujoco-core not found: set -DMUJOCO_ROOT=<mujoco dir>")
   endif()
 endif()
 file(GLOB MUJOCO_LIBRARY "${MUJOCO_ROOT}/libmujoco.so.*" "${MUJOCO_ROOT}/libmujoco.*.dylib" "${MUJOCO_ROOT}/mujoco.lib")
