@@ -291,7 +291,7 @@ def test_get_set_state_bit_identical(spta24):
         assert np.array_equal(get_state(m, d), traj[k]), f"step {k} differs after mj_setState"
 
 
-def test_batch_equals_serial_with_per_sim_supply(spta24):
+def test_batch_equals_serial_with_per_sim_supply(spta24, tables):
     m = spta24
     line = pa.PamLine(m)
     supplies = np.array([units.psig_to_pa(p) for p in (30.0, 60.0, 90.0, 45.0, 75.0)])
@@ -309,7 +309,7 @@ def test_batch_equals_serial_with_per_sim_supply(spta24):
     batch_act = np.array(act)
     serial = []
     for i, ps in enumerate(supplies):
-        mi = pa.spta_spec(tube=tube(24.0), supply=float(ps)).compile()
+        mi = pa.spta_spec(tube=tube(24.0), supply=float(ps), directory=tables).compile()
         di = mujoco.MjData(mi)
         mujoco.mj_resetDataKeyframe(mi, di, 0)
         for k in range(nstep):
@@ -321,12 +321,12 @@ def test_batch_equals_serial_with_per_sim_supply(spta24):
     assert len(set(np.round(batch_act[:, 0], 3))) == n
 
 
-def test_rollout_equals_serial_with_per_sim_supply(spta24):
+def test_rollout_equals_serial_with_per_sim_supply(spta24, tables):
     m = spta24
     line = pa.PamLine(m)
     models = []
     for p in (40.0, 90.0):
-        mi = pa.spta_spec(tube=tube(24.0), supply=units.psig_to_pa(p)).compile()
+        mi = pa.spta_spec(tube=tube(24.0), supply=units.psig_to_pa(p), directory=tables).compile()
         models.append(mi)
     d0 = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d0, 0)
