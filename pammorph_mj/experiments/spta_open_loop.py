@@ -127,7 +127,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     tables.append(Table("cases", case_cols))
 
     steady = steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
-    tube = coupling.load_spta_pneumatics().tube()   # the plumbing every case (single or batched) uses
+    tube = spta_mod.load_spta_pneumatics().tube()   # the plumbing every case (single or batched) uses
     summary = {
         "cases": cases,
         "steady_strain_90psig": steady["simulated"],

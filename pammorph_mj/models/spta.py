@@ -26,6 +26,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from pammorph_mj.physics import pam as pam_mod
+from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.core.units import in_to_m
 from pammorph_mj.core import resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.scene.meshes import box_mesh, cylinder_mesh
@@ -428,3 +430,45 @@ def scene_frame(spta: Spta, data, time_s: float | None = None) -> SceneFrame:
 def scene(spta: Spta, frames: list[SceneFrame] | None = None) -> Scene:
     """A :class:`Scene` with the static meshes and the given frames."""
     return Scene(static_meshes=scene_static(spta), frames=list(frames or []))
+
+
+# --------------------------------------------------------------------------------------------
+# SPTA-specific pneumatic choices (pammorph_mj/data/spta_pneumatics.toml)
+# --------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class SptaPneumatics:
+    """Choices for the SPTA's plumbing and loop timing (values and reasons in the data file).
+
+    Attributes:
+      tube_length_in: valve port 2 to PAM, in.
+      loss_model: tube loss model ("none", "fv7", "fv13").
+      inflow_regime, exhaust_regime: fv13 friction law per direction.
+      control_dt_s: controller sample period, s.
+      physics_dt_s: MuJoCo and pneumatics step, s (None: the SPTA model's timestep).
+    """
+
+    tube_length_in: float = 3.0
+    loss_model: str = "fv13"
+    inflow_regime: str = "turbulent"
+    exhaust_regime: str = "turbulent"
+    control_dt_s: float = 1.0e-3
+    physics_dt_s: float | None = None
+
+    def tube(self, path: Path | str | None = None) -> pn.Tube:
+        return pn.default_tube(in_to_m(self.tube_length_in), self.loss_model, path=path,
+                               inflow_regime=self.inflow_regime, exhaust_regime=self.exhaust_regime)
+
+
+def load_spta_pneumatics(path: Path | str | None = None) -> SptaPneumatics:
+    """Reads ``spta_pneumatics.toml`` (default: the package's)."""
+    path = Path(path) if path is not None else resources.package_data("spta_pneumatics.toml")
+    doc = load_toml(path)
+    fields = {f.name for f in dataclasses.fields(SptaPneumatics)}
+    unknown = sorted(set(doc) - fields)
+    if unknown:
+        raise ParameterError(f"unknown key {unknown[0]!r} in {path}; allowed keys: {sorted(fields)}")
+    out = SptaPneumatics(**doc)
+    check_range("tube_length_in", out.tube_length_in, 0.0, 500.0)
+    check_range("control_dt_s", out.control_dt_s, 1e-6, 0.1)
+    return out

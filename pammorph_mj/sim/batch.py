@@ -38,7 +38,8 @@ from pammorph_mj import control as ctl
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.models import spta as spta_mod
 from pammorph_mj.physics import spring
-from pammorph_mj.sim.coupling import SptaHistory, SptaPneumatics, load_spta_pneumatics
+from pammorph_mj.models.spta import SptaPneumatics, load_spta_pneumatics
+from pammorph_mj.sim.coupling import SptaHistory
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.units import psig_to_pa
 from pammorph_mj.core.validation import check_range

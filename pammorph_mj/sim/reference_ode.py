@@ -32,6 +32,7 @@ from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.pneumatics.chamber import pressure_rate
 from pammorph_mj.physics.pneumatics.valve import check_voltage
+from pammorph_mj.models import spta as spta_mod
 
 
 @dataclasses.dataclass
@@ -147,7 +148,7 @@ def zero_length_tube_simulation(**kwargs):
     """An :class:`SptaSimulation` like the default but with a zero-length tube: no transport
     delay (and no tube loss or volume), so the callback path and the ODE have the same model."""
     from pammorph_mj.sim import coupling
-    plumbing = coupling.load_spta_pneumatics()
+    plumbing = spta_mod.load_spta_pneumatics()
     plumbing = dataclasses.replace(plumbing, tube_length_in=0.0)
     return coupling.SptaSimulation(plumbing=plumbing, **kwargs)
 
