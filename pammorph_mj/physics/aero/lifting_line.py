@@ -135,8 +135,17 @@ class LiftingLineSolution:
 
     @property
     def span_weights_m(self):
-        """Quadrature weights w_j with int f dy ~ sum w_j f(y_j) over the span (Fejer's second rule)."""
+        """Weights w_j with int f dy ~ sum w_j f(y_j) for a smooth section quantity f(y) (chord,
+        profile drag): Fejer's second rule on the stations."""
         return 0.5 * self.span_m * fejer_weights(self.n_modes)
+
+    @property
+    def circulation_weights_m(self):
+        """Weights for integrands built from the circulation (lift, roll, induced drag): the
+        trapezoidal rule in theta, (b/2) sin(theta_j) pi / (N + 1), exact for them because
+        sin(n theta) sin(theta) (times cos(theta), or a second Fourier sum) is a trigonometric
+        polynomial of degree < 2 (N + 1)."""
+        return 0.5 * self.span_m * np.sin(self.theta) * math.pi / (self.n_modes + 1)
 
 
 def fejer_weights(n_nodes: int) -> np.ndarray:

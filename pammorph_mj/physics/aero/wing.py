@@ -328,11 +328,11 @@ class UavWing:
             flap = deflection(sol.y_m)
             coef = self.params.section.model.coefficients(eff_deg, sec.re, flap_deg=flap,
                                                           hinge_x_over_c=1.0 - self.params.aileron.chord_fraction)
-            w = sol.span_weights_m
+            w, wg = sol.span_weights_m, sol.circulation_weights_m
             d_profile = c * coef.cd  # per span / q [m]
             d_induced = sol.lift_per_span_over_q_m() * sol.induced_angle_rad()
             profile = q * float(np.sum(w * d_profile))
-            yaw = q * float(np.sum(w * sol.y_m * (d_profile + d_induced)))
+            yaw = q * float(np.sum(w * sol.y_m * d_profile) + np.sum(wg * sol.y_m * d_induced))
         return WingState(float(alpha_deg), float(strain_left), float(strain_right), float(aileron_deg), q,
                          self.reference_area_m2, self.reference_span_m, sol, profile, yaw)
 
