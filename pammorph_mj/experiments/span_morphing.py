@@ -197,7 +197,7 @@ def _cell_field(base, p: Params):
             "cell_lift_lifting_line_n": lift,
             "cell_lift_skin_mesh_n": float(force[2]),
             "relative_error": float(force[2] / lift - 1.0),
-            "peak_suction_net_pa": float(-pr.min()),
+            "peak_pressure_difference_pa": float(-pr.min()),  # max of p_lower - p_upper
             "mean_pressure_difference_pa": float(force[2] / (c * length)),
             "section_cl_mid_cell": cl_mid,
         }
