@@ -660,7 +660,7 @@ def test_a_broken_definition_is_listed_and_the_others_run(kind, text, fragment, 
     code, out, err = _cli(["list"], capsys)
     assert code == 0 and not err
     lines = {ln.split()[0]: ln for ln in out.splitlines()}
-    assert "BROKEN" in lines["fmc-design"] and len(lines) == 11
+    assert "BROKEN" in lines["fmc-design"] and len(lines) == len(list(defs.glob("*.toml")))
     if fragment:
         assert fragment in lines["fmc-design"]
     assert "BROKEN" not in lines["honeycomb-design"]

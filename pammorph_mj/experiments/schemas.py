@@ -212,6 +212,14 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "noise_pa": Num(0.0, 1e4, unit="Pa"),
         "seed": Num(0, 2**32 - 1, integer=True),
     }),
+    "span-morphing": Schema({
+        "n_strains": Num(2, 1001, integer=True),
+        "cells_per_tip": ListOf(Num(1, 5, integer=True)),
+        "n_differential": Num(3, 1001, integer=True),
+        "n_aileron": Num(3, 1001, integer=True),
+        "mesh_chord_vertices": Num(3, 401, integer=True),
+        "mesh_span_vertices": Num(2, 401, integer=True),
+    }),
     "xframe": Schema({
         "kinematics_points": Num(2, 1001, integer=True),
         "kinematics_pull_n": Num(0.0, 1e4, lo_open=True, unit="N"),

@@ -488,6 +488,9 @@ def read_grid_csv(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 # Data files
 # --------------------------------------------------------------------------------------------
 
+MAX_GRID_STEPS = 10_000
+
+
 @dataclasses.dataclass(frozen=True)
 class TableGrid:
     """Grid on which the physical model is sampled (gauge psi at this edge, converted on use)."""
@@ -502,11 +505,13 @@ class TableGrid:
     def __post_init__(self):
         check_range("p_gauge_psi_min", self.p_gauge_psi_min, -14.0, 200.0)
         check_range("p_gauge_psi_max", self.p_gauge_psi_max, self.p_gauge_psi_min, 200.0, lo_open=True)
-        check_range("p_gauge_psi_step", self.p_gauge_psi_step, 0.0, self.p_gauge_psi_max - self.p_gauge_psi_min,
-                    lo_open=True)
+        span_p = self.p_gauge_psi_max - self.p_gauge_psi_min
+        # at most MAX_GRID_STEPS intervals per axis: a finer grid is a typo, not a table
+        check_range("p_gauge_psi_step", self.p_gauge_psi_step, span_p / MAX_GRID_STEPS, span_p)
         check_range("eps_min", self.eps_min, -0.5, 0.0)
         check_range("eps_max", self.eps_max, self.eps_min, 0.6, lo_open=True)
-        check_range("eps_step", self.eps_step, 0.0, self.eps_max - self.eps_min, lo_open=True)
+        span_e = self.eps_max - self.eps_min
+        check_range("eps_step", self.eps_step, span_e / MAX_GRID_STEPS, span_e)
 
     @staticmethod
     def _axis(lo, hi, step, name):
