@@ -1,74 +1,57 @@
-"""The morphing cell's coupled simulation: MuJoCo mechanics + one valve/tee/two-PAM line (thesis §3.4.3).
+"""The morphing cell's simulation: MuJoCo mechanics with the native valve/tee/two-PAM line (thesis §3.4.3).
 
-The model it runs is built by :mod:`pammorph_mj.models.cell`; this module owns the state, the
-coupling and the run loop, and the scene frames drawn from a running simulation.
+The model (:func:`pammorph_mj.models.pam_actuator.cell_spec`) carries the pneumatics as one
+``pammorph.pam`` plugin instance: one valve port feeds both PAMs through the tee (shared
+pressure, summed volume), each PAM pulls with the mechanism efficiency times its table force.
+Every per-step law runs inside MuJoCo; :class:`CellSimulation` is the cell's adapter to the one
+loop (:mod:`pammorph_mj.sim.loop`): its channels, its measurement (cap extension, m) and its
+checks (a PAM state outside its table ends the run, as the Python reference raised there).
+It also holds the quasi-static procedures (hold a supply to equilibrium, sweep) and the scene
+frames drawn from a running simulation.
 """
 
 from __future__ import annotations
-import dataclasses
+
 import math
 from typing import Callable
+
 import mujoco
 import numpy as np
+
 from pammorph_mj import control as ctl
+from pammorph_mj.core import units
+from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
+from pammorph_mj.core.validation import check_range
+from pammorph_mj.models import pam_actuator, xframe
+from pammorph_mj.models.cell import SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
-from pammorph_mj.core import units
-from pammorph_mj.models import xframe
-from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged, interrupted
-from pammorph_mj.scene.meshes import box_mesh
 from pammorph_mj.scene.frames import SceneFrame
-from pammorph_mj.core.validation import check_range
-from pammorph_mj.models.cell import SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, build_model, load_params, pam_table, skin_law
+from pammorph_mj.scene.meshes import box_mesh
+from pammorph_mj.sim import loop
 
-
-# --------------------------------------------------------------------------------------------
-# The coupled simulation
-# --------------------------------------------------------------------------------------------
-
-@dataclasses.dataclass
-class CellHistory:
-    """Time series of one run, every ``record_every`` physics steps (t = 0 included).
-
-    Attributes (1-D arrays of one length): time_s, voltage_v (commanded), p_pa (PAM absolute
-    pressure), supply_pa, extension_m (cap displacement), strain (extension / active length),
-    velocity_m_s (cap), eps (mean PAM contraction), pam_force_n (the PAM's own pull F, one PAM),
-    skin_force_n (skin tendon tension, + pulling the cap inboard), volume_m3 (both PAMs, no tube),
-    mdot_valve_kg_s (net at the valve, + into the PAMs), reference_strain (nan in open loop).
-    """
-
-    time_s: np.ndarray
-    voltage_v: np.ndarray
-    p_pa: np.ndarray
-    supply_pa: np.ndarray
-    extension_m: np.ndarray
-    strain: np.ndarray
-    velocity_m_s: np.ndarray
-    eps: np.ndarray
-    pam_force_n: np.ndarray
-    skin_force_n: np.ndarray
-    volume_m3: np.ndarray
-    mdot_valve_kg_s: np.ndarray
-    reference_strain: np.ndarray
-
-    def tail(self, start_s: float) -> "CellHistory":
-        sel = self.time_s >= start_s - 1e-12
-        return CellHistory(**{f.name: getattr(self, f.name)[sel] for f in dataclasses.fields(self)})
-
-
-_FIELDS = [f.name for f in dataclasses.fields(CellHistory)]
+#: the channels of a cell run (besides time_s, voltage_v and reference_strain), 1-D each:
+#: p_pa (PAM absolute pressure), supply_pa, extension_m (cap displacement), strain (extension /
+#: active length), velocity_m_s (cap), eps (mean PAM contraction), pam_force_n (the PAM's own
+#: pull F, one PAM), skin_force_n (skin tendon tension, + pulling the cap inboard), volume_m3
+#: (both PAMs, no tube), mdot_valve_kg_s (net at the valve, + into the PAMs). As MuJoCo's
+#: derived fields after a step, eps, forces and volume are those the last step was computed from.
+CellHistory = loop.History
 
 
 class CellSimulation:
-    """The morphing cell: MuJoCo mechanics + one valve/tee/two-PAM line + optional controller.
+    """The morphing cell: MuJoCo mechanics + the native valve/tee/two-PAM line, run by the one loop.
 
     Args:
       params: cell parameters (default ``cell.toml``).
       supply_pa: regulator pressure, absolute.
-      loaded: the skin under the out-of-plane load (:func:`build_spec`).
+      loaded: the skin under the out-of-plane load (:func:`pammorph_mj.models.cell.build_spec`).
       physics_dt_s: overrides ``[numerics] timestep_s``.
       pneumatic_params: shared valve/orifice/chamber parameters (default ``pn.load_params()``).
+      table: the PAM table (default the x-frame PAM's, :func:`pammorph_mj.models.cell.pam_table`).
     """
+
+    reference_name = "reference_strain"
 
     def __init__(self, params: CellParams | None = None, supply_pa: float = units.kpa_gauge_to_pa(620.0), *,
                  loaded: bool = False, physics_dt_s: float | None = None,
@@ -78,15 +61,19 @@ class CellSimulation:
             params = params.replace(numerics={"timestep_s": float(physics_dt_s)})
         self.params = params
         self.loaded = loaded
-        self.model = build_model(params, loaded=loaded)
+        self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
+        self.table = table if table is not None else pam_table()
+        check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
+        self.model = pam_actuator.cell_spec(params, supply_pa=float(supply_pa), pneumatic_params=self.pneumatic_params,
+                                            table=self.table, loaded=loaded).compile()
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
-        self.table = table if table is not None else pam_table()
         self.law = skin_law(params)
+        self.line = pam_actuator.PamLine(self.model, "pam_line")
         m = self.model
         oid = lambda kind, name: mujoco.mj_name2id(m, kind, name)
         self._tendons = [oid(mujoco.mjtObj.mjOBJ_TENDON, PREFIX + t) for t in xframe.PAM_TENDONS]
-        self._motors = [oid(mujoco.mjtObj.mjOBJ_ACTUATOR, PREFIX + a) for a in xframe.PAM_MOTORS]
+        self._pams = list(self.line.actuators)
         self._skin = oid(mujoco.mjtObj.mjOBJ_TENDON, SKIN_TENDON)
         cap = oid(mujoco.mjtObj.mjOBJ_JOINT, PREFIX + "cap_slide")
         self.cap_qpos, self.cap_dof = int(m.jnt_qposadr[cap]), int(m.jnt_dofadr[cap])
@@ -95,42 +82,89 @@ class CellSimulation:
         self._la0 = xp.geometry.actuator_length_start_m
         self._l0 = xp.pam.active_length_m
         self._eta = params.mechanism.efficiency
-        self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
         self.tube = params.pneumatics.tube()
-        self.line = pn.PneumaticLine(self.pneumatic_params, self.tube, pn.Supply(float(supply_pa)), self.dt,
-                                     n=1, port=2)
         self.p_atm_pa = self.pneumatic_params.air.p_atm_pa
-        self.voltage_v = self.pneumatic_params.valve.neutral_v
-        self._armed = False
-        self._pending_error = None
-        self.last = {}
+        self.valve_actuators = (self.line.supply_actuator,)
+        self.default_control_dt_s = params.pneumatics.control_dt_s
+        self.channels = self._channels()
         self.reset()
+
+    # the loop's view of the cell -------------------------------------------------------------
+    def _channels(self) -> dict[str, Callable]:
+        line, adr, lay = self.line, self.line.act_adr, self.line.layout
+        supply_act, skin, a_len = self.line.supply_actuator, self._skin, self.law.active_length_m
+        k_skin = float(self.model.tendon_stiffness[skin])
+        l_skin = float(self.model.tendon_lengthspring[skin, 0])
+        c_skin = float(self.model.tendon_damping[skin])
+        tendons, pams, table = self._tendons, self._pams, self.table
+
+        def pressure(v):
+            return line.p0_pa + v.act[..., adr]
+
+        def eps_each(v):
+            return (self._la0 - v.ten_length[..., tendons]) / self._l0
+
+        def valve_flow(v):
+            if lay.pending >= 0:
+                return v.act[..., adr + lay.pending] - v.act[..., adr + lay.pending + 1]
+            return v.act_dot[..., adr + 1]     # no delay line: the valve flow reaches the PAMs
+
+        return {
+            "p_pa": pressure,
+            "supply_pa": lambda v: np.broadcast_to(self.model.actuator_dynprm[supply_act, 0],
+                                                   np.shape(v.qpos[..., 0])).copy(),
+            "extension_m": lambda v: v.qpos[..., self.cap_qpos],
+            "strain": lambda v: v.qpos[..., self.cap_qpos] / a_len,
+            "velocity_m_s": lambda v: v.qvel[..., self.cap_dof],
+            "eps": lambda v: eps_each(v).mean(axis=-1),
+            "pam_force_n": lambda v: v.actuator_force[..., pams].mean(axis=-1) / self._eta,
+            "skin_force_n": lambda v: (k_skin * (v.ten_length[..., skin] - l_skin) + c_skin * v.ten_velocity[..., skin]),
+            "volume_m3": lambda v: table.volume(pressure(v)[..., None], eps_each(v)).sum(axis=-1),
+            "mdot_valve_kg_s": valve_flow,
+        }
+
+    view_fields = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "ten_length", "ten_velocity",
+                   "plugin_state")
+
+    def measurement(self, view):
+        return view.qpos[..., self.cap_qpos]
+
+    def check(self, view) -> str | None:
+        if np.any(np.asarray(view.plugin_state[..., self.line.state_adr]) > 0):
+            return "PAM state outside its table (pressure or contraction beyond the PAM table)"
+        return None
+
+    def failure_state(self, view) -> dict:
+        return {"extension_m": float(view.qpos[self.cap_qpos]),
+                "p_pa": float(self.line.p0_pa + view.act[self.line.act_adr]),
+                "voltage_v": float(view.ctrl[self.line.supply_actuator])}
 
     # state ---------------------------------------------------------------------------------
     def reset(self, p0_pa: float | None = None) -> None:
         """Back to t = 0: the home keyframe (18 deg start, skin at rest length), PAMs at ``p0_pa``
         (default atmospheric), empty tube, valve at neutral. Positions are not pre-settled."""
-        p0 = self.p_atm_pa if p0_pa is None else float(p0_pa)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.home_key)
         mujoco.mj_forward(self.model, self.data)
-        eps = self.pam_contractions()
-        vol0 = sum(self.table.lookup(p0, float(e))[1] for e in eps)
-        self.line.reset(p0, vol0)
-        self.voltage_v = self.pneumatic_params.valve.neutral_v
-        self.last = {"force_n": 0.0, "volume_m3": vol0, "mdot_valve": 0.0}
+        if p0_pa is not None:
+            self.line.set_state(self.data, float(p0_pa))
+        self.data.ctrl[self.line.supply_actuator] = self.pneumatic_params.valve.neutral_v
+        mujoco.mj_forward(self.model, self.data)
 
     def set_supply_pressure(self, supply_pa: float) -> None:
         """Steps the (ideal) regulator to ``supply_pa`` (absolute)."""
-        check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
-        self.line.set_supply_pressure(supply_pa)
+        self.line.set_supply(self.model, supply_pa)
 
     @property
     def pressure_pa(self) -> float:
-        return float(self.line.p[0])
+        return self.line.pressure_pa(self.data)
 
     @property
     def supply_pa(self) -> float:
-        return float(self.line.p_supply[0])
+        return float(self.model.actuator_dynprm[self.line.supply_actuator, 0])
+
+    @property
+    def voltage_v(self) -> float:
+        return float(self.data.ctrl[self.line.supply_actuator])
 
     def extension_m(self) -> float:
         """Cap displacement from rest = stretch of the skin's active region."""
@@ -151,40 +185,10 @@ class CellSimulation:
 
     def skin_force_n(self) -> float:
         """Skin tension on the cap (N, + inboard), the tendon's spring + damper force."""
-        m, d, i = self.model, self.data, self._skin
-        return float(m.tendon_stiffness[i] * (d.ten_length[i] - m.tendon_lengthspring[i, 0])
-                     + m.tendon_damping[i] * d.ten_velocity[i])
+        return float(self.channels["skin_force_n"](self.data))
 
     def warnings(self) -> dict[str, int]:
         return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(self.data.warning) if w.number}
-
-    # the callback --------------------------------------------------------------------------
-    def _callback(self, model, data):
-        p = float(self.line.p[0])
-        vol = dvdt = 0.0
-        f_mean = 0.0
-        try:
-            for t, a in zip(self._tendons, self._motors):
-                eps = (self._la0 - data.ten_length[t]) / self._l0
-                f, v, dv = self.table.lookup(p, float(eps))
-                data.ctrl[a] = self._eta * f
-                vol += v
-                dvdt += dv * (-data.ten_velocity[t] / self._l0)
-                f_mean += 0.5 * f
-        except ParameterError as exc:
-            self._pending_error = exc
-            data.ctrl[:] = 0.0
-            return
-        self.last["force_n"], self.last["volume_m3"] = f_mean, vol
-        if not self._armed:
-            return
-        flows = self.line.step(self.voltage_v, vol, dvdt)
-        self.last["mdot_valve"] = float(flows.valve_net[0])
-
-    def installed(self):
-        """Installs the coupling as ``mjcb_control`` for the block; restores the previous one."""
-        from pammorph_mj.sim.coupling import control_callback
-        return control_callback(self._callback, self)
 
     # running -------------------------------------------------------------------------------
     def run(self, duration_s: float, valve: Callable[[float], float] | None = None, *,
@@ -193,11 +197,12 @@ class CellSimulation:
             control_dt_s: float | None = None, record_every: int = 1,
             stop_when: Callable[["CellSimulation"], bool] | None = None,
             on_control: Callable[["CellSimulation"], None] | None = None) -> CellHistory:
-        """Advances by ``duration_s`` from the current state.
+        """Advances by ``duration_s`` from the current state (:func:`pammorph_mj.sim.loop.run`).
 
         Exactly one of ``valve`` (open loop: t -> V) or ``controller`` + ``reference`` (closed
-        loop: t -> reference strain; the controller sees extension in m) is given. The signal is
-        updated every ``control_dt_s`` (a whole number of physics steps).
+        loop: t -> reference strain; the controller sees extension in m) is given; t is the time
+        since the start of this run. The signal is updated every ``control_dt_s`` (a whole
+        number of physics steps).
 
         Args:
           stop_when: checked every control period; True ends the run early.
@@ -206,84 +211,24 @@ class CellSimulation:
           SimulationDiverged: non-finite state, a PAM state outside its table, or a MuJoCo
             warning; ``partial`` holds the history so far.
         """
-        if (valve is None) == (controller is None):
-            raise ParameterError("give exactly one of valve= (open loop) or controller= (closed loop)")
         if controller is not None and reference is None:
             raise ParameterError("a controller needs a reference (t -> strain)")
-        check_range("duration_s", duration_s, 0.0, 1e4)
-        control_dt_s, sub = ctl.loop_timing(self.dt, control_dt_s, self.params.pneumatics.control_dt_s,
-                                            controller, record_every)
-        n_steps = int(round(duration_s / self.dt))
-        rec = {k: np.empty(n_steps // record_every + 1) for k in _FIELDS}
-        m, d = self.model, self.data
         a_len = self.law.active_length_m
-        ref_now = math.nan
-        self._pending_error = None
-
-        def sample(i):
-            x = float(d.qpos[self.cap_qpos])
-            rec["time_s"][i] = d.time
-            rec["voltage_v"][i] = self.voltage_v
-            rec["p_pa"][i] = self.line.p[0]
-            rec["supply_pa"][i] = self.line.p_supply[0]
-            rec["extension_m"][i] = x
-            rec["strain"][i] = x / a_len
-            rec["velocity_m_s"][i] = d.qvel[self.cap_dof]
-            rec["eps"][i] = float(np.mean(self.pam_contractions()))
-            rec["pam_force_n"][i] = self.last["force_n"]
-            rec["skin_force_n"][i] = self.skin_force_n()
-            rec["volume_m3"][i] = self.last["volume_m3"]
-            rec["mdot_valve_kg_s"][i] = self.last["mdot_valve"]
-            rec["reference_strain"][i] = ref_now
-
-        def history(upto):
-            return CellHistory(**{k: v[:upto].copy() for k, v in rec.items()})
-
-        def fail(message, i_rec):
-            state = {"extension_m": float(d.qpos[self.cap_qpos]), "p_pa": float(self.line.p[0]),
-                     "voltage_v": float(self.voltage_v)}
-            raise SimulationDiverged(message, float(d.time), state, partial=history(i_rec))
-
-        bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS)
-        with self.installed():
-            mujoco.mj_forward(m, d)
-            if self._pending_error is not None:
-                fail(f"PAM state outside its table ({self._pending_error})", 0)
-            sample(0)
-            i_rec = 1
-            self._armed = True
-            try:
-                for k in range(n_steps):
-                    if k % sub == 0:
-                        t = float(d.time)
-                        if controller is not None:
-                            ref_now = float(reference(t))
-                            self.voltage_v = float(controller.step(ref_now * a_len, self.extension_m())[0])
-                        else:
-                            self.voltage_v = float(valve(t))
-                        if on_control is not None:
-                            on_control(self)
-                        if stop_when is not None and k > 0 and stop_when(self):
-                            break
-                    try:
-                        mujoco.mj_step(m, d)
-                    except SimulationDiverged as exc:
-                        fail(str(exc), i_rec)
-                    if self._pending_error is not None:
-                        fail(f"PAM state outside its table ({self._pending_error})", i_rec)
-                    if any(d.warning[w].number for w in bad) or not math.isfinite(d.qpos[self.cap_qpos]):
-                        fail("MuJoCo reported a bad state", i_rec)
-                    if (k + 1) % record_every == 0:
-                        sample(i_rec)
-                        i_rec += 1
-            except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: hand back what was recorded
-                if isinstance(exc, RunInterrupted):
-                    raise
-                raise interrupted(exc, d.time, {"extension_m": float(d.qpos[self.cap_qpos]),
-                                                "p_pa": float(self.line.p[0])}, history(i_rec)) from None
-            finally:
-                self._armed = False
-        return history(i_rec)
+        ref_m = None if reference is None else (lambda t: reference(t) * a_len)
+        try:
+            h = loop.run(self, self.data, duration_s, valve, controller=controller, reference=ref_m,
+                         control_dt_s=control_dt_s, record_every=record_every,
+                         on_control=None if on_control is None else (lambda d: on_control(self)),
+                         stop_when=None if stop_when is None else (lambda d: stop_when(self)))
+        except SimulationDiverged as exc:
+            if exc.partial is not None:
+                exc.partial = _with_reference_strain(exc.partial, a_len)
+            raise
+        except RunInterrupted as exc:
+            if exc.partial is not None:
+                exc.partial = _with_reference_strain(exc.partial, a_len)
+            raise
+        return _with_reference_strain(h, a_len)
 
     # quasi-static ----------------------------------------------------------------------------
     def settled(self) -> bool:
@@ -314,9 +259,16 @@ class CellSimulation:
         mujoco.mj_forward(self.model, self.data)
         eps = self.pam_contractions()
         return {"p_gauge_kpa": units.pa_to_kpa_gauge(self.pressure_pa), "strain": self.strain(),
-                "pam_force_n": float(np.mean([self.table.lookup(self.pressure_pa, float(e))[0] for e in eps])),
+                "pam_force_n": float(np.mean(self.table.force(self.pressure_pa, eps))),
                 "skin_force_n": self.skin_force_n(), "eps": float(np.mean(eps)),
                 "max_speed": float(np.max(np.abs(self.data.qvel))), "settle_s": float(self.data.time) - t0}
+
+
+def _with_reference_strain(h: loop.History, active_length_m: float) -> loop.History:
+    """The loop records the controller's reference (m of extension); the cell reports strain."""
+    cols = dict(h.columns)
+    cols["reference_strain"] = cols.pop("reference") / active_length_m
+    return loop.History(cols, h.complete)
 
 
 def static_sweep(sim: CellSimulation, p_gauge_kpa,

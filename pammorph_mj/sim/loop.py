@@ -41,14 +41,14 @@ import mujoco.batch
 import numpy as np
 
 from pammorph_mj.control import loop_timing
-from pammorph_mj.core.errors import ParameterError, SimulationDiverged
+from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged, interrupted
 from pammorph_mj.core.validation import check_range
 
 BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQPOS)
 
 #: MjData fields a plant's channels may read (bound in a batch).
-VIEW_FIELDS = ("time", "qpos", "qvel", "act", "ctrl", "actuator_force", "actuator_length",
+VIEW_FIELDS = ("time", "qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length",
                "actuator_velocity", "ten_length", "ten_velocity", "sensordata", "plugin_state")
 
 
@@ -228,23 +228,29 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
     rec.sample(data, voltage[0], ref[0])
     valves = list(plant.valve_actuators)
     k = 0
-    while k < tm.n_steps:
-        if k % tm.sub == 0:
-            if k > 0:
-                voltage, ref = law(k * tm.dt_s, plant.measurement(data))
-                data.ctrl[valves] = voltage[0]
-            if on_control is not None:
-                on_control(data)
-            if stop_when is not None and k > 0 and stop_when(data):
-                break
-        n = min(tm.chunk, tm.n_steps - k)
-        mujoco.mj_step(m, data, nstep=n)
-        k += n
-        message = _bad(m, data, plant, [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number])
-        if message:
-            fail(message)
-        if k % tm.record_every == 0:
-            rec.sample(data, voltage[0], ref[0])
+    try:
+        while k < tm.n_steps:
+            if k % tm.sub == 0:
+                if k > 0:
+                    voltage, ref = law(k * tm.dt_s, plant.measurement(data))
+                    data.ctrl[valves] = voltage[0]
+                if on_control is not None:
+                    on_control(data)
+                if stop_when is not None and k > 0 and stop_when(data):
+                    break
+            n = min(tm.chunk, tm.n_steps - k)
+            mujoco.mj_step(m, data, nstep=n)
+            k += n
+            message = _bad(m, data, plant, [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number])
+            if message:
+                fail(message)
+            if k % tm.record_every == 0:
+                rec.sample(data, voltage[0], ref[0])
+    except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
+        if isinstance(exc, RunInterrupted):
+            raise
+        raise interrupted(exc, data.time, plant.failure_state(data),
+                          rec.histories(complete=False)[0]) from None
     return rec.histories(complete=True)[0]
 
 
@@ -298,31 +304,37 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     rec.sample(view, voltage, ref)
     record = [mujoco.mjtState.mjSTATE_TIME, *[f for f in _BATCH_RECORD if f in _needed(plant)]]
     k = 0
-    while k < tm.n_steps:
-        if k % tm.sub == 0 and k > 0:
-            voltage, ref = law(k * tm.dt_s, plant.measurement(view))
-            ctrl[:, act_idx] = voltage[:, None]
-        nstep = min(tm.sub - k % tm.sub, tm.n_steps - k)
-        t_before = view.time.copy()
-        try:
-            out = batch.rollout(nstep, record=record)
-        except mujoco.batch.SimulationError as exc:
-            fail(f"MuJoCo raised: {exc}", exc.ids)
-        for j_step in range(nstep):
-            if (k + j_step + 1) % tm.record_every == 0:
-                rec.sample(_StepView(out, j_step), voltage, ref)
-        k += nstep
-        # a simulation whose warning counters rise stops stepping: its clock lags
-        stalled = np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s)
-        if stalled.size:
-            fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
-        message = _bad(plant.model, view, plant, [])
-        if message:
-            fail(message, [0])
+    try:
+        while k < tm.n_steps:
+            if k % tm.sub == 0 and k > 0:
+                voltage, ref = law(k * tm.dt_s, plant.measurement(view))
+                ctrl[:, act_idx] = voltage[:, None]
+            nstep = min(tm.sub - k % tm.sub, tm.n_steps - k)
+            t_before = view.time.copy()
+            try:
+                out = batch.rollout(nstep, record=record)
+            except mujoco.batch.SimulationError as exc:
+                fail(f"MuJoCo raised: {exc}", exc.ids)
+            for j_step in range(nstep):
+                if (k + j_step + 1) % tm.record_every == 0:
+                    rec.sample(_StepView(out, j_step), voltage, ref)
+            k += nstep
+            # a simulation whose warning counters rise stops stepping: its clock lags
+            stalled = np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s)
+            if stalled.size:
+                fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
+            message = _bad(plant.model, view, plant, [])
+            if message:
+                fail(message, [0])
+    except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
+        if isinstance(exc, RunInterrupted):
+            raise
+        raise interrupted(exc, float(view.time[0]), plant.failure_state(_Row(view, 0)),
+                          rec.histories(complete=False)) from None
     return rec.histories(complete=True)
 
 
-_BATCH_RECORD = ("qpos", "qvel", "act", "ctrl", "actuator_force", "actuator_length", "actuator_velocity",
+_BATCH_RECORD = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length", "actuator_velocity",
                  "ten_length", "ten_velocity", "sensordata", "plugin_state")
 
 
