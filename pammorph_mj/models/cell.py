@@ -13,16 +13,15 @@ Mechanism losses: a transmission efficiency ``eta`` (``cell.toml [mechanism]``):
 carries ``eta F(p, eps)``. ``pam_force_n`` everywhere is the PAM's own pull F (the load cell in
 line with one PAM of §3.4.3), before the loss.
 
-Pneumatics: one valve port through a tee to both PAMs (one :class:`~pammorph_mj.physics.pneumatics.PneumaticLine`,
-volume V_inboard + V_outboard + tube, dV/dt = sum dV/deps deps/dt).
+Pneumatics: one valve port through a tee to both PAMs, the native ``pammorph.pam`` plugin
+(:func:`pammorph_mj.models.pam_actuator.cell_spec`: one instance, shared pressure, volume
+V_inboard + V_outboard + tube, dV/dt = sum dV/deps deps/dt); :func:`build_spec` here is the
+mechanical cell with the x-frame's two motors, which ``cell_spec`` replaces by the plugin.
 
 :func:`quasi_static_strain` is the closed-form equilibrium (Eq. 1 x PAM table = skin budget),
-the "lossless prediction" at ``efficiency = 1``. :class:`CellSimulation` is the coupled
-simulation, designed as :class:`pammorph_mj.sim.coupling.SptaSimulation`: it owns model, data, line
-and controller; an ``mjcb_control`` callback applies the PAM pulls and advances the line.
-
-:func:`scene_static`, :func:`scene_frame` and :class:`SceneRecorder` (an ``on_control`` hook)
-build the rerun 3-D scene: x-frame bodies, PAM lines, the stretching 34.3 x 14 cm skin mesh.
+the "lossless prediction" at ``efficiency = 1``. :class:`pammorph_mj.sim.cell.CellSimulation`
+runs the cell through the one loop; :mod:`pammorph_mj.sim.cell` also draws its 3-D scene
+(x-frame bodies, PAM lines, the stretching 34.3 x 14 cm skin mesh).
 """
 
 from __future__ import annotations
