@@ -51,8 +51,6 @@ class CellSimulation:
       table: the PAM table (default the x-frame PAM's, :func:`pammorph_mj.models.cell.pam_table`).
     """
 
-    reference_name = "reference_strain"
-
     def __init__(self, params: CellParams | None = None, supply_pa: float = units.kpa_gauge_to_pa(620.0), *,
                  loaded: bool = False, physics_dt_s: float | None = None,
                  pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None):
@@ -130,7 +128,7 @@ class CellSimulation:
         return view.qpos[..., self.cap_qpos]
 
     def check(self, view) -> str | None:
-        if np.any(np.asarray(view.plugin_state[..., self.line.state_adr]) > 0):
+        if (view.plugin_state[..., self.line.state_adr] > 0).any():
             return "PAM state outside its table (pressure or contraction beyond the PAM table)"
         return None
 

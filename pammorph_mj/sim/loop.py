@@ -4,30 +4,36 @@ MuJoCo owns the per-physics-step work (mechanics, and through the ``pammorph.pam
 plugin the valve, tube and chamber). Python runs only at control instants, a whole number
 ``sub`` of physics steps apart (:func:`pammorph_mj.control.loop_timing`)::
 
-    t_0 = data.time at the start of the run; k = 0, 1, ...  (t = k sub dt since the start)
-    at each control instant:  hooks (controller or open-loop signal -> ctrl; on_control)
-                              stop_when -> end the run early
-    then advance sub physics steps, in chunks of gcd(sub, record_every) (mj_step nstep=chunk),
-    recording every record_every physics steps; after each chunk the divergence policy.
+    k = 0, 1, ... physics steps since the start of the run; t = k dt
+    at each control instant (k % sub == 0): the law (open-loop signal or controller) -> ctrl,
+        on_control, then stop_when (from the second instant on) may end the run
+    advance gcd(sub, record_every) steps in one mj_step(nstep=...) call; a row is recorded
+    every record_every steps
 
 **One time base.** The open-loop signal and the reference are functions of the time since the
-start of the run, ``t = data.time - t_0``; the recorded ``time_s`` is MuJoCo's ``data.time``.
-The first sample is the state at the start (after ``mj_forward``), so a history of a run of
-``n`` recording intervals has ``n + 1`` rows.
+start of the run, ``t = k dt``; the recorded ``time_s`` is MuJoCo's ``data.time``. The first
+row is the state at the start (after ``mj_forward``): a run of ``n`` recording intervals has
+``n + 1`` rows.
 
-**One divergence policy.** After each chunk: MuJoCo's bad-state warnings (BADQACC, BADQVEL,
-BADQPOS), non-finite ``qpos``/``qvel``/``act``, and the plant's own check (e.g. a PAM state
-outside its table). The run stops with :class:`SimulationDiverged` giving the time, the plant's
-state and the history recorded so far (``partial``).
+**Recording.** A row stores the raw MuJoCo fields the plant's channels read (``view_fields``);
+the channels are evaluated once, vectorised over all rows, when the run ends (or fails). A
+channel is a function of a state view whose arrays have the field's shape with leading axes
+(one simulation: ``data.qpos``; rows x simulations when evaluated), indexed ``[..., i]``, so the
+same function serves MjData, a batch and the recorded history. Channels must depend on the
+state only (and on model fields that do not change during the run).
 
-A :class:`Plant` describes an apparatus to the loop without owning a loop: its channels (named
-quantities read from a state view), its controller measurement and its checks. A state view is
-an ``MjData`` for one simulation or the live ``(nsim, ...)`` arrays of a ``mujoco.batch.Batch``
-for N: channel functions index with ``[..., i]`` so the same function serves both.
+**One divergence policy.** After every ``mj_step`` call: a MuJoCo reset (MuJoCo resets the data
+when it finds a non-finite or huge position, velocity or acceleration, and the clock goes back)
+and the plant's own check (e.g. a PAM state outside its table); at every recorded row also
+MuJoCo's warning counters and the finiteness of ``act``. The run then stops with
+:class:`SimulationDiverged` giving the time, the plant's state and the history recorded so far
+(``partial``); SIGINT/SIGTERM likewise give :class:`RunInterrupted` with the partial history.
 
-:func:`run` drives one ``MjData``; :func:`run_batch` drives a ``mujoco.batch.Batch`` of N
-simulations of one model behind the same arguments (per-simulation signals or a vectorised
-controller), recording with ``Batch.rollout`` so no Python runs per physics step there either.
+A :class:`Plant` describes an apparatus to the loop without owning a loop. :func:`run` drives
+one ``MjData``; :func:`run_batch` drives a ``mujoco.batch.Batch`` of N simulations of one model
+behind the same arguments (per-simulation signals or a vectorised controller), one
+``Batch.rollout`` per control period, so no Python runs per physics step there either and a
+batch run equals N single runs bit for bit.
 """
 
 from __future__ import annotations
@@ -47,8 +53,8 @@ from pammorph_mj.core.validation import check_range
 BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQPOS)
 
-#: MjData fields a plant's channels may read (bound in a batch).
-VIEW_FIELDS = ("time", "qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length",
+#: MjData fields a plant's channels may read (the default ``view_fields``).
+VIEW_FIELDS = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length",
                "actuator_velocity", "ten_length", "ten_velocity", "sensordata", "plugin_state")
 
 
@@ -57,9 +63,11 @@ class Plant(Protocol):
 
     Attributes:
       model: the compiled model.
-      channels: recorded name -> function(view) -> value (scalar per simulation).
+      channels: recorded name -> function(view) -> value per simulation (see the module doc).
       valve_actuators: indices of the actuators whose ``ctrl`` is the valve signal (V).
       default_control_dt_s: the apparatus's control period when the caller gives none.
+      view_fields (optional): the MjData fields the channels read (default :data:`VIEW_FIELDS`).
+      reference_name (optional): the name of the reference column (default ``reference``).
     """
 
     model: mujoco.MjModel
@@ -68,13 +76,13 @@ class Plant(Protocol):
     default_control_dt_s: float
 
     def measurement(self, view):
-        """What a controller sees (m), per simulation."""
+        """What a controller sees, per simulation (m)."""
 
     def check(self, view) -> str | None:
         """A failure message if the state left the model's valid range, else None."""
 
     def failure_state(self, view) -> dict:
-        """Named state values to report with a failure."""
+        """Named state values (floats) to report with a failure, for one simulation."""
 
 
 class History:
@@ -112,6 +120,10 @@ class History:
         sel = self.time_s >= start_s - 1e-12
         return History({k: v[sel] for k, v in self.columns.items()}, self.complete)
 
+    def head(self, n_rows: int) -> "History":
+        """The first ``n_rows`` rows."""
+        return History({k: v[:n_rows] for k, v in self.columns.items()}, self.complete)
+
     def as_dict(self) -> dict[str, np.ndarray]:
         return dict(self.columns)
 
@@ -137,53 +149,92 @@ def timing(plant: Plant, duration_s: float, control_dt_s, controller, record_eve
     return Timing(dt, sub, record_every, math.gcd(sub, record_every), int(round(duration_s / dt)))
 
 
-def _signal_hook(valve, controller, reference, n: int):
-    """The control-instant law: returns (t, view) -> (valve volts (n,), reference (n,))."""
+def _law(valve, controller, reference, n: int):
+    """The control-instant law: (t, measurement) -> (valve volts (n,), reference (n,))."""
     if (valve is None) == (controller is None):
         raise ParameterError("give exactly one of valve= (open loop) or controller= (closed loop)")
     if controller is not None and reference is None:
         raise ParameterError("a controller needs a reference (t -> measurement units)")
     nan = np.full(n, math.nan)
 
-    def law(t, measurement):
-        if controller is None:
-            v = np.broadcast_to(np.asarray(valve(t), dtype=float), (n,)) if not isinstance(valve, list) \
-                else np.array([float(f(t)) for f in valve])
-            return v, nan
-        r = np.broadcast_to(np.asarray(reference(t), dtype=float), (n,)) if not isinstance(reference, list) \
-            else np.array([float(f(t)) for f in reference])
+    def per_sim(fn, t):
+        if isinstance(fn, (list, tuple)):
+            if len(fn) != n:
+                raise ParameterError(f"{len(fn)} signal functions for {n} simulations")
+            return np.array([float(f(t)) for f in fn])
+        return np.broadcast_to(np.asarray(fn(t), dtype=float), (n,))
+
+    if controller is None:
+        return lambda t, measurement: (per_sim(valve, t), nan)
+
+    def closed(t, measurement):
+        r = per_sim(reference, t)
         return np.asarray(controller.step(r, measurement), dtype=float).reshape(n), r
-    return law
+    return closed
+
+
+class _Stacked:
+    """Recorded raw fields (rows x simulations x dim) read like a state view."""
+
+    def __init__(self, arrays: Mapping[str, np.ndarray]):
+        self._arrays = arrays
+
+    def __getattr__(self, name):
+        arrays = self.__dict__["_arrays"]
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(f"{name} is not recorded: add it to the plant's view_fields")
 
 
 class _Recorder:
-    def __init__(self, plant: Plant, n_rows: int, n: int):
+    """Rows of raw fields; :meth:`histories` evaluates the channels once, vectorised."""
+
+    def __init__(self, plant: Plant, n_rows: int, n: int, sizes: Mapping[str, int]):
         self.plant, self.n = plant, n
-        names = ["time_s", "voltage_v", "reference", *plant.channels]
-        self.rec = {k: np.full((n_rows, n), math.nan) for k in names}
+        self.fields = tuple(getattr(plant, "view_fields", VIEW_FIELDS))
+        self.raw = {f: np.empty((n_rows, n, sizes[f])) for f in self.fields}
+        self.time = np.empty((n_rows, n))
+        self.voltage = np.empty((n_rows, n))
+        self.reference = np.empty((n_rows, n))
         self.i = 0
 
     def sample(self, view, voltage, reference):
-        i, rec = self.i, self.rec
-        rec["time_s"][i] = view.time
-        rec["voltage_v"][i] = voltage
-        rec["reference"][i] = reference
-        for name, fn in self.plant.channels.items():
-            rec[name][i] = fn(view)
+        """One row from a state view of one simulation (MjData) or of all (batch arrays)."""
+        i = self.i
+        for f in self.fields:
+            self.raw[f][i] = getattr(view, f)
+        self.time[i] = view.time
+        self.voltage[i] = voltage
+        self.reference[i] = reference
         self.i += 1
 
+    def block(self, arrays: Mapping[str, np.ndarray], time, voltage, reference):
+        """Several rows at once: arrays (rows, n, dim) per field, time (rows, n)."""
+        i, j = self.i, self.i + len(time)
+        for f in self.fields:
+            self.raw[f][i:j] = arrays[f]
+        self.time[i:j] = time
+        self.voltage[i:j] = voltage
+        self.reference[i:j] = reference
+        self.i = j
+
     def histories(self, complete: bool) -> list[History]:
-        return [History({k: v[:self.i, j].copy() for k, v in self.rec.items()}, complete) for j in range(self.n)]
+        k = self.i
+        view = _Stacked({f: a[:k] for f, a in self.raw.items()})
+        ref_name = getattr(self.plant, "reference_name", "reference")
+        cols = {"time_s": self.time[:k], "voltage_v": self.voltage[:k], ref_name: self.reference[:k]}
+        for name, fn in self.plant.channels.items():
+            cols[name] = np.broadcast_to(np.asarray(fn(view), dtype=float), (k, self.n))
+        return [History({name: np.array(v[:, j]) for name, v in cols.items()}, complete) for j in range(self.n)]
 
 
-def _bad(model, view, plant, data_warnings) -> str | None:
-    if data_warnings:
-        return "MuJoCo reported a bad state (" + ", ".join(data_warnings) + ")"
-    for field in ("qpos", "qvel", "act"):
-        arr = getattr(view, field)
-        if arr.size and not np.all(np.isfinite(arr)):
-            return f"non-finite {field}"
-    return plant.check(view)
+def _sizes(model: mujoco.MjModel, data, fields) -> dict[str, int]:
+    return {f: int(np.size(getattr(data, f)) // (1 if isinstance(data, mujoco.MjData) else data.qpos.shape[0]))
+            for f in fields}
+
+
+def _warnings(data: mujoco.MjData) -> list[str]:
+    return [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number]
 
 
 def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[float], float] | None = None, *,
@@ -203,16 +254,20 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
       on_control: called with ``data`` at every control instant (scene frames, logging).
       stop_when: checked at every control instant after the first; True ends the run.
     Returns:
-      History: ``time_s``, ``voltage_v``, ``reference`` (nan in open loop) and the plant's channels.
+      History: ``time_s``, ``voltage_v``, the reference (nan in open loop) and the plant's channels.
     Raises:
       SimulationDiverged: see the module docstring; ``partial`` holds the history so far.
+      RunInterrupted: SIGINT/SIGTERM during the run, with the partial history.
     """
     tm = timing(plant, duration_s, control_dt_s, controller, record_every)
-    law = _signal_hook(valve, controller, reference, 1)
+    law = _law(valve, controller, reference, 1)
     m = plant.model
-    rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, 1)
+    fields = tuple(getattr(plant, "view_fields", VIEW_FIELDS))
+    rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, 1, _sizes(m, data, fields))
     for w in BAD_WARNINGS:
         data.warning[w].number = 0
+    valves = list(plant.valve_actuators)
+    dt = tm.dt_s
 
     def fail(message):
         raise SimulationDiverged(message, float(data.time), plant.failure_state(data),
@@ -220,31 +275,38 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
 
     mujoco.mj_forward(m, data)
     voltage, ref = law(0.0, plant.measurement(data))
-    data.ctrl[list(plant.valve_actuators)] = voltage[0]
+    data.ctrl[valves] = voltage[0]
     mujoco.mj_forward(m, data)
     message = plant.check(data)
     if message:
         fail(message)
     rec.sample(data, voltage[0], ref[0])
-    valves = list(plant.valve_actuators)
     k = 0
     try:
         while k < tm.n_steps:
             if k % tm.sub == 0:
                 if k > 0:
-                    voltage, ref = law(k * tm.dt_s, plant.measurement(data))
+                    voltage, ref = law(k * dt, plant.measurement(data))
                     data.ctrl[valves] = voltage[0]
                 if on_control is not None:
                     on_control(data)
                 if stop_when is not None and k > 0 and stop_when(data):
                     break
             n = min(tm.chunk, tm.n_steps - k)
+            t_before = data.time
             mujoco.mj_step(m, data, nstep=n)
             k += n
-            message = _bad(m, data, plant, [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number])
+            if data.time < t_before + (n - 0.5) * dt:     # MuJoCo reset the data: a bad state
+                fail("MuJoCo reported a bad state (" + (", ".join(_warnings(data)) or "reset") + ")")
+            message = plant.check(data)
             if message:
                 fail(message)
             if k % tm.record_every == 0:
+                bad = _warnings(data)
+                if bad:
+                    fail("MuJoCo reported a bad state (" + ", ".join(bad) + ")")
+                if data.act.size and not np.isfinite(data.act).all():
+                    fail("non-finite act")
                 rec.sample(data, voltage[0], ref[0])
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
         if isinstance(exc, RunInterrupted):
@@ -257,17 +319,24 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
 class BatchView:
     """The live (nsim, ...) arrays of a ``mujoco.batch.Batch``, read by field name."""
 
-    def __init__(self, batch, fields=VIEW_FIELDS):
-        self._batch = batch
-        self._arrays = {}
-        for f in fields:
-            self._arrays[f] = batch.bind(f)
+    def __init__(self, batch, fields=("time", *VIEW_FIELDS)):
+        self._arrays = {f: batch.bind(f) for f in fields}
 
     def __getattr__(self, name):
         arrays = self.__dict__.get("_arrays", {})
         if name in arrays:
             return arrays[name]
         raise AttributeError(name)
+
+
+class _Row:
+    """Simulation ``j`` of a batch view, read like one MjData."""
+
+    def __init__(self, view, j):
+        self._view, self._j = view, j
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["_view"], name)[self.__dict__["_j"]]
 
 
 def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=None, reference=None,
@@ -278,15 +347,17 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     (returning a scalar or (N,)) or a list of N functions; ``controller`` steps N loops
     (``step(reference (N,), measurement (N,)) -> (N,)``); ``reference`` likewise. Between
     control instants one ``Batch.rollout`` call advances every simulation ``sub`` steps and
-    records the channel inputs after each, so a batch run equals N :func:`run` calls bit for
-    bit. A simulation that diverges fails the whole call (``partial``: every history so far).
+    records the fields after each, so a batch run equals N :func:`run` calls bit for bit. A
+    simulation that diverges fails the whole call (``partial``: every history so far).
     """
     tm = timing(plant, duration_s, control_dt_s, controller, record_every)
-    view = BatchView(batch)
+    fields = tuple(getattr(plant, "view_fields", VIEW_FIELDS))
+    view = BatchView(batch, ("time", *fields, *(("ctrl",) if "ctrl" not in fields else ())))
     n = view.qpos.shape[0]
-    law = _signal_hook(valve, controller, reference, n)
-    rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, n)
+    law = _law(valve, controller, reference, n)
+    rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, n, _sizes(plant.model, view, fields))
     act_idx = list(plant.valve_actuators)
+    record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
     def fail(message, sims):
         j = int(np.asarray(sims)[0])
@@ -302,7 +373,6 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     if message:
         fail(message, [0])
     rec.sample(view, voltage, ref)
-    record = [mujoco.mjtState.mjSTATE_TIME, *[f for f in _BATCH_RECORD if f in _needed(plant)]]
     k = 0
     try:
         while k < tm.n_steps:
@@ -315,54 +385,23 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
                 out = batch.rollout(nstep, record=record)
             except mujoco.batch.SimulationError as exc:
                 fail(f"MuJoCo raised: {exc}", exc.ids)
-            for j_step in range(nstep):
-                if (k + j_step + 1) % tm.record_every == 0:
-                    rec.sample(_StepView(out, j_step), voltage, ref)
+            rows = [j for j in range(nstep) if (k + j + 1) % tm.record_every == 0]
+            if rows:
+                rec.block({f: out[f][:, rows].swapaxes(0, 1) for f in fields},
+                          out[mujoco.mjtState.mjSTATE_TIME][:, rows, 0].T, voltage, ref)
             k += nstep
             # a simulation whose warning counters rise stops stepping: its clock lags
             stalled = np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s)
             if stalled.size:
                 fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
-            message = _bad(plant.model, view, plant, [])
+            message = plant.check(view)
             if message:
                 fail(message, [0])
+            if view.act.size and not np.isfinite(view.act).all():
+                fail("non-finite act", np.flatnonzero(~np.isfinite(view.act).all(axis=-1)))
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
         if isinstance(exc, RunInterrupted):
             raise
         raise interrupted(exc, float(view.time[0]), plant.failure_state(_Row(view, 0)),
                           rec.histories(complete=False)) from None
     return rec.histories(complete=True)
-
-
-_BATCH_RECORD = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length", "actuator_velocity",
-                 "ten_length", "ten_velocity", "sensordata", "plugin_state")
-
-
-def _needed(plant) -> tuple[str, ...]:
-    """The MjData fields the plant's channels read (``plant.view_fields``, default all)."""
-    return tuple(getattr(plant, "view_fields", _BATCH_RECORD))
-
-
-class _StepView:
-    """One substep of a ``Batch.rollout`` record, read like a state view (arrays (nsim, ...))."""
-
-    def __init__(self, out, j):
-        self._out, self._j = out, j
-
-    def __getattr__(self, name):
-        out, j = self.__dict__["_out"], self.__dict__["_j"]
-        if name == "time":
-            return out[mujoco.mjtState.mjSTATE_TIME][:, j, 0]
-        if name in out:
-            return out[name][:, j]
-        raise AttributeError(name)
-
-
-class _Row:
-    """Simulation ``j`` of a batch view, read like one MjData."""
-
-    def __init__(self, view, j):
-        self._view, self._j = view, j
-
-    def __getattr__(self, name):
-        return getattr(self.__dict__["_view"], name)[self.__dict__["_j"]]
