@@ -90,12 +90,14 @@ def main(argv=None) -> int:
             from pammorph_mj import sweep
             return sweep.main_sweep(args)
         if args.id == "all":
-            from pammorph_mj import report
+            from pammorph_mj import blueprints, report
             base = args.out or Path("runs")
             t0 = time.perf_counter()
+            browse = blueprints.ReportRecording(base / blueprints.REPORT_RRD)  # every experiment, one tab each
             for exp in experiments.catalogue().values():
-                _run_one(exp, args, base / exp.id)
-            print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(base)}")
+                browse.add(_run_one(exp, args, base / exp.id))
+            browse.close()
+            print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(base)}, {browse.path}")
             return 0
         exp = experiments.get(args.id)
         _run_one(exp, args, args.out or Path("runs") / exp.id)

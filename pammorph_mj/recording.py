@@ -2,9 +2,10 @@
 
 Outputs, in the experiment's folder:
   * ``recording.rrd``: a rerun recording. Time-series tables go onto the ``sim_time`` timeline
-    as ``/<table>/<column>`` scalars, curves as 2-D line strips, the optional 3-D scene under
-    ``/scene``; a blueprint lays out one view per figure panel. This is the only module that
-    imports rerun.
+    as ``/<table>/<column>`` scalars, curves (y against x) as plots with axes, ticks and a legend
+    under ``/plots``, the optional 3-D scene under ``/scene``; a blueprint lays out one view per
+    figure panel and frames the scene (:mod:`pammorph_mj.blueprints`, the other module that
+    imports rerun).
   * ``<table>.csv`` for every table, with a header row of unit-carrying column names.
   * ``<figure>.png`` for every figure (matplotlib, Agg backend).
   * ``summary.json``: the named figures, plus ``notes``.
@@ -20,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pammorph_mj.results import TIME, ExperimentResult, Figure, Table
+from pammorph_mj.results import ExperimentResult, Figure, Table
 
-APP_ID = "pammorph_mj"
-TIMELINE = "sim_time"
+from pammorph_mj.blueprints import APP_ID, TIMELINE  # noqa: F401  (re-exported)
 
 
 def to_jsonable(value):
@@ -93,101 +93,18 @@ def write_png(result: ExperimentResult, fig: Figure, path: Path) -> Path:
     return path
 
 
-def _entity(table: str, column: str) -> str:
-    return f"/{table}/{column}"
-
-
-def _blueprint(result: ExperimentResult):
-    import rerun.blueprint as rrb
-
-    views = []
-    for fig in result.figures:
-        for panel in fig.panels:
-            tables = {ln.table: result.table(ln.table) for ln in panel.lines}
-            if all(t.is_time_series for t in tables.values()):
-                contents = [_entity(ln.table, ln.y) for ln in panel.lines]
-                views.append(rrb.TimeSeriesView(name=f"{fig.name}: {panel.title}", origin="/",
-                                                contents=contents))
-            else:
-                contents = [f"/curves/{fig.name}/{_slug(panel.title)}/**"]
-                views.append(rrb.Spatial2DView(name=f"{fig.name}: {panel.title}", origin="/",
-                                               contents=contents))
-    if result.scene is not None:
-        views.insert(0, rrb.Spatial3DView(name="scene", origin="/scene"))
-    return rrb.Blueprint(rrb.Grid(*views), collapse_panels=False)
-
-
-_PALETTE = [(0x4c, 0x72, 0xb0), (0x55, 0xa8, 0x68), (0x81, 0x72, 0xb2), (0x93, 0x78, 0x60),
-            (0x8c, 0x8c, 0x8c), (0x64, 0xb5, 0xcd), (0xcc, 0xb9, 0x74)]
-_KEYWORDS = [("skin", (0xf2, 0xa0, 0x5a)), ("fmc", (0xf2, 0xa0, 0x5a)), ("pam", (0xc4, 0x4e, 0x52)),
-             ("spring", (0x55, 0xa8, 0x68)), ("pressure", (0xd6, 0x27, 0x28)), ("stringer", (0x33, 0x33, 0x33)),
-             ("rib", (0x4c, 0x72, 0xb0)), ("frame", (0x9a, 0x9a, 0xa0))]
-
-
-def _colour(entity: str):
-    """A fixed colour per entity: by physical part where the name says it, else by a stable hash."""
-    low = entity.lower()
-    for key, rgb in _KEYWORDS:
-        if key in low:
-            return rgb
-    import zlib
-    return _PALETTE[zlib.crc32(entity.encode()) % len(_PALETTE)]
-
-
-def _slug(text: str) -> str:
-    return "".join(c if c.isalnum() else "_" for c in text).strip("_") or "panel"
-
-
 def write_rrd(result: ExperimentResult, path: Path, spawn: bool = False) -> Path:
+    """The rerun recording: what is logged and how it is laid out is :mod:`pammorph_mj.blueprints`."""
     import rerun as rr
 
-    rec = rr.RecordingStream(APP_ID, recording_id=result.experiment_id)
-    blueprint = _blueprint(result)
+    from pammorph_mj import blueprints
+
+    rec = rr.RecordingStream(blueprints.app_id(result.experiment_id), recording_id=result.experiment_id)
+    blueprint = blueprints.blueprint(result)
     if spawn:
         rec.spawn(default_blueprint=blueprint)
     rec.save(path, default_blueprint=blueprint)
-
-    for table in result.tables:
-        if not table.is_time_series or len(table) == 0:
-            continue
-        times = np.asarray(table.columns[TIME], dtype=float)
-        for col, values in table.columns.items():
-            if col == TIME:
-                continue
-            rec.send_columns(_entity(table.name, col),
-                             indexes=[rr.TimeColumn(TIMELINE, duration=times)],
-                             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
-
-    # Curves (y against x) as 2-D line strips, one entity per line of a panel. Screen y points
-    # down in a 2-D view, so y is negated; the PNG is the quantitative view.
-    for fig in result.figures:
-        for panel in fig.panels:
-            if all(result.table(ln.table).is_time_series for ln in panel.lines):
-                continue
-            for i, ln in enumerate(panel.lines):
-                t = result.table(ln.table)
-                pts = np.column_stack([t.columns[ln.x], -np.asarray(t.columns[ln.y], dtype=float)])
-                pts = pts[np.all(np.isfinite(pts), axis=1)]
-                ent = f"/curves/{fig.name}/{_slug(panel.title)}/{i}_{_slug(ln.label or ln.y)}"
-                if ln.style.strip("-") and "-" not in ln.style:
-                    rec.log(ent, rr.Points2D(pts, radii=0.5), static=True)
-                else:
-                    rec.log(ent, rr.LineStrips2D([pts]), static=True)
-
-    scene = result.scene
-    if scene is not None:
-        for ent, (verts, tris) in scene.static_meshes.items():
-            rec.log(f"/scene/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
-                                               albedo_factor=_colour(ent)), static=True)
-        for frame in scene.frames:
-            rec.set_time(TIMELINE, duration=frame.time_s)
-            for ent, (trans, quat) in frame.transforms.items():
-                rec.log(f"/scene/{ent}", rr.Transform3D(translation=trans, quaternion=rr.Quaternion(xyzw=quat)))
-            for ent, (verts, tris) in frame.meshes.items():
-                rec.log(f"/scene/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
-                                                   albedo_factor=_colour(ent)))
-            for ent, strips in frame.lines.items():
-                rec.log(f"/scene/{ent}", rr.LineStrips3D(strips, radii=frame.radii.get(ent), colors=_colour(ent)))
+    blueprints.log_result(rec, result)
     rec.flush()
     rec.disconnect()
     return path

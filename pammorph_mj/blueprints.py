@@ -1,0 +1,307 @@
+"""What a recording shows when it is opened: the logged entities and the blueprint that lays them out.
+
+:func:`log_result` logs an :class:`~pammorph_mj.results.ExperimentResult` under an entity
+``root``; :func:`view_specs` lists the views of its blueprint (one per figure panel, one per 3-D
+scene) and :func:`blueprint` builds them. Both take the same ``root``, so one experiment's
+recording (root ``/``) and the report recording of every experiment (:class:`ReportRecording`,
+root ``/<id>``) share one code path.
+
+* Time series: ``<root>/<table>/<column>`` scalars on the ``sim_time`` timeline, shown in
+  rerun's time-series view (it plots against a timeline; it is the native view for these).
+* Curves (a panel whose x is not time): a plot laid out by :mod:`pammorph_mj.plotframe`
+  under ``<root>/plots/<figure>/<panel>/``: axes scaled to the plot box, ticks with values,
+  axis labels and a legend, in a 2-D view whose visual bounds frame exactly that plot. This is
+  interactive (zoom, hover shows the data values of a curve) and, unlike a custom timeline, takes
+  any x: the cell's pressure goes up and back down, a timeline would have to be monotone.
+* Scenes: ``<root>/scene/...`` in a 3-D view with z up, parts coloured by role, the skin
+  coloured by deflection with a colour bar, and an orbital camera set in the blueprint from the
+  scene's bounding box (:mod:`pammorph_mj.scene_view`).
+
+Every view is drawn on :data:`~pammorph_mj.plotframe.VIEW_BACKGROUND`. Besides
+:mod:`pammorph_mj.recording`, this is the one module that imports rerun.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+
+from pammorph_mj import plotframe, scene_view
+from pammorph_mj.results import TIME, ExperimentResult
+
+APP_ID = "pammorph_mj"
+TIMELINE = "sim_time"
+MAX_GRID_VIEWS = 6        # more views than this: one tab per figure
+#: width / height of the 3-D view: half of a 16:10 window beside the plots, less the viewer's bars
+SCENE_ASPECT = 0.8
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"_+", "_", "".join(c if c.isalnum() else "_" for c in text)).strip("_") or "panel"
+
+
+def _join(root: str, *parts: str) -> str:
+    return "/" + "/".join(p.strip("/") for p in (root, *parts) if p.strip("/"))
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewSpec:
+    """One view of a blueprint.
+
+    Attributes:
+      kind: ``"timeseries"``, ``"plot"`` (2-D plot frame) or ``"scene"`` (3-D).
+      name: the view's title.
+      figure: the figure it belongs to ("" for a scene).
+      origin: entity the view is rooted at.
+      contents: entity paths (with ``/**``) it shows.
+      bounds: (x0, x1, y0, y1) visual bounds of a plot.
+      camera: eye of a scene.
+    """
+
+    kind: str
+    name: str
+    figure: str
+    origin: str
+    contents: tuple[str, ...]
+    bounds: tuple[float, float, float, float] | None = None
+    camera: scene_view.Camera | None = None
+
+
+def plot_entity(root: str, fig_name: str, panel_title: str) -> str:
+    return _join(root, "plots", fig_name, _slug(panel_title))
+
+
+def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
+    """The views of ``result``'s blueprint, in order: the scene first, then every panel."""
+    specs = []
+    if result.scene is not None:
+        lo, hi = scene_view.bounding_box(result.scene)
+        if scene_view.deforming_meshes(result.scene):  # the colour bar stands beside the parts
+            v, _, _, labels = scene_view.colour_bar(lo, hi, 1.0)
+            pts = np.vstack([v, [p for p, _ in labels]])
+            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
+        specs.append(ViewSpec("scene", "3-D scene", "", _join(root, "scene"), (_join(root, "scene") + "/**",),
+                              camera=scene_view.camera(lo, hi, aspect=SCENE_ASPECT)))
+    for fig in result.figures:
+        for panel in fig.panels:
+            name = f"{fig.name}: {panel.title}"
+            if plotframe.is_curve_panel(result, panel):
+                ent = plot_entity(root, fig.name, panel.title)
+                lay = plotframe.layout(result, panel)
+                specs.append(ViewSpec("plot", name, fig.name, ent, (ent + "/**",), bounds=lay.bounds))
+            else:
+                contents = tuple(_join(root, ln.table, ln.y) for ln in panel.lines)
+                specs.append(ViewSpec("timeseries", name, fig.name, root, contents))
+    return specs
+
+
+def _view(spec: ViewSpec):
+    import rerun.blueprint as rrb
+
+    bg = list(plotframe.VIEW_BACKGROUND)
+    if spec.kind == "scene":
+        c = spec.camera
+        return rrb.Spatial3DView(name=spec.name, origin=spec.origin, contents=list(spec.contents), background=bg,
+                                 line_grid=rrb.LineGrid3D(visible=False),
+                                 eye_controls=rrb.EyeControls3D(kind="Orbital", position=c.position,
+                                                                look_target=c.look_target, eye_up=c.eye_up))
+    if spec.kind == "plot":
+        x0, x1, y0, y1 = spec.bounds
+        return rrb.Spatial2DView(name=spec.name, origin=spec.origin, contents=list(spec.contents), background=bg,
+                                 visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]))
+    return rrb.TimeSeriesView(name=spec.name, origin=spec.origin, contents=list(spec.contents),
+                              background=rrb.archetypes.PlotBackground(color=bg, show_grid=True))
+
+
+def layout(specs: list[ViewSpec], titles: dict[str, str] | None = None, name: str | None = None):
+    """A container of the views: the scene beside the plots; the plots in one grid, or one tab
+    per figure when there are more than :data:`MAX_GRID_VIEWS` of them."""
+    import rerun.blueprint as rrb
+
+    titles = titles or {}
+    scene = [_view(s) for s in specs if s.kind == "scene"]
+    panels = [s for s in specs if s.kind != "scene"]
+    figures = list(dict.fromkeys(s.figure for s in panels))
+
+    def grid(views, gname=None):
+        if scene:  # the plots share the screen with the scene: wide views, stacked
+            cols = 1 if len(views) <= 3 else 2
+        else:
+            cols = 1 if len(views) == 1 else (2 if len(views) <= 4 else 3)
+        return rrb.Grid(*views, grid_columns=cols, name=gname)
+
+    if len(panels) <= MAX_GRID_VIEWS:
+        plots = grid([_view(s) for s in panels], name if not scene else None) if panels else None
+    else:
+        plots = rrb.Tabs(*[grid([_view(s) for s in panels if s.figure == f], titles.get(f, f)) for f in figures],
+                         name=name if not scene else None)
+    if scene and plots is not None:
+        return rrb.Horizontal(*scene, plots, column_shares=[1, 1], name=name)
+    if scene:
+        return rrb.Horizontal(*scene, name=name)
+    return plots
+
+
+def blueprint(result: ExperimentResult, root: str = "/"):
+    """The blueprint of ``result``'s recording (panels of the viewer collapsed: the views get the room)."""
+    import rerun.blueprint as rrb
+
+    specs = view_specs(result, root)
+    return _wrap(layout(specs, {f.name: f.title for f in result.figures}, name=result.experiment_id))
+
+
+def _wrap(container):
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(container, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="Following"))
+
+
+# --------------------------------------------------------------------------------------------
+# logging
+# --------------------------------------------------------------------------------------------
+
+def log_plot(rec, entity: str, lay: plotframe.PlotLayout) -> None:
+    """Logs one plot layout under ``entity`` (all static). Line and marker sizes are in screen
+    points (negative radii), so they look the same at any zoom, like the PNG's."""
+    import rerun as rr
+
+    ink = list(plotframe.INK)
+    rec.log(f"{entity}/axes/grid", rr.LineStrips2D(list(lay.grid), colors=[list(plotframe.GRID)], radii=-0.6),
+            static=True)
+    rec.log(f"{entity}/axes/frame", rr.LineStrips2D([lay.frame] + list(lay.tick_marks), colors=[ink], radii=-0.9),
+            static=True)
+    rec.log(f"{entity}/axes/text", rr.Points2D([t[:2] for t in lay.text], labels=[t[2] for t in lay.text],
+                                               colors=[ink], radii=0.01, show_labels=True), static=True)
+    for i, c in enumerate(lay.curves):
+        ent = f"{entity}/{i}_{_slug(c.label)}"
+        if c.strips:
+            rec.log(f"{ent}/line", rr.LineStrips2D(list(c.strips), colors=[list(c.colour)], radii=-1.4,
+                                                   show_labels=False), static=True)
+        if len(c.markers):
+            rec.log(f"{ent}/markers", rr.Points2D(c.markers, colors=[list(c.colour)], radii=-3.0, show_labels=False),
+                    static=True)
+        # the data values beside the drawing: the selection and hover panels show them
+        rec.log(ent, rr.AnyValues(x=c.x, y=c.y), static=True)
+        lx, ly, text, colour = lay.legend[i]
+        rec.log(f"{ent}/legend", rr.Points2D([[lx, ly]], labels=[text], colors=[list(colour)], radii=0.01,
+                                            show_labels=True), static=True)
+
+
+def _log_tables(rec, result: ExperimentResult, root: str) -> None:
+    import rerun as rr
+
+    for table in result.tables:
+        if not table.is_time_series or len(table) == 0:
+            continue
+        times = np.asarray(table.columns[TIME], dtype=float)
+        for col, values in table.columns.items():
+            if col == TIME:
+                continue
+            rec.send_columns(_join(root, table.name, col), indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+                             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+
+def _log_scene(rec, scene, root: str, t_start: float | None = None) -> None:
+    import rerun as rr
+
+    base = _join(root, "scene")
+    rec.log(base, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for ent, (verts, tris) in scene.static_meshes.items():
+        rec.log(f"{base}/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
+                                           albedo_factor=scene_view.role_colour(ent)), static=True)
+    deforming = scene_view.deforming_meshes(scene)
+    z0 = {ent: np.asarray(scene.frames[0].meshes[ent][0])[:, 2] for ent in deforming}
+    if deforming:
+        lo, hi = scene_view.bounding_box(scene)
+        dmax = max(deforming.values())
+        v, t, col, labels = scene_view.colour_bar(lo, hi, dmax)
+        rec.log(f"{base}/deflection_scale/bar", rr.Mesh3D(vertex_positions=v, triangle_indices=t, vertex_colors=col),
+                static=True)
+        rec.log(f"{base}/deflection_scale/labels", rr.Points3D([p for p, _ in labels], labels=[s for _, s in labels],
+                                                               colors=[list(plotframe.INK)], radii=1e-5,
+                                                               show_labels=True), static=True)
+    for k, frame in enumerate(scene.frames):
+        # the first frame also stands at the start of the timeline (a time series may begin
+        # before the scene's first frame), so the parts are drawn at every time
+        times = [frame.time_s] if k or t_start is None or t_start >= frame.time_s else [t_start, frame.time_s]
+        for t in times:
+            rec.set_time(TIMELINE, duration=t)
+            _log_frame(rec, base, frame, deforming, z0)
+
+
+def _log_frame(rec, base: str, frame, deforming: dict, z0: dict) -> None:
+    import rerun as rr
+
+    for ent, (trans, quat) in frame.transforms.items():
+        rec.log(f"{base}/{ent}", rr.Transform3D(translation=trans, quaternion=rr.Quaternion(xyzw=quat)))
+    for ent, (verts, tris) in frame.meshes.items():
+        if ent in deforming:
+            colours = scene_view.deflection_colours(verts, z0[ent], max(deforming.values()))
+            rec.log(f"{base}/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, vertex_colors=colours))
+        else:
+            rec.log(f"{base}/{ent}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
+                                               albedo_factor=scene_view.role_colour(ent)))
+    for ent, strips in frame.lines.items():
+        radius = frame.radii.get(ent, scene_view.LINE_RADII_M.get(scene_view.role(ent)))
+        rec.log(f"{base}/{ent}", rr.LineStrips3D(strips, radii=radius, colors=scene_view.role_colour(ent)))
+
+
+def log_result(rec, result: ExperimentResult, root: str = "/") -> None:
+    """Logs every table, plot and the scene of ``result`` under ``root`` into ``rec``."""
+    _log_tables(rec, result, root)
+    for fig in result.figures:
+        for panel in fig.panels:
+            if plotframe.is_curve_panel(result, panel):
+                log_plot(rec, plot_entity(root, fig.name, panel.title), plotframe.layout(result, panel))
+    if result.scene is not None:
+        starts = [float(np.min(t.columns[TIME])) for t in result.tables if t.is_time_series and len(t)]
+        _log_scene(rec, result.scene, root, min(starts) if starts else None)
+
+
+def app_id(experiment_id: str) -> str:
+    """One application id per experiment: the viewer keeps one blueprint per application, so
+    recordings opened together each keep their own layout."""
+    return f"{APP_ID}-{experiment_id}"
+
+
+# --------------------------------------------------------------------------------------------
+# one recording over every experiment
+# --------------------------------------------------------------------------------------------
+
+REPORT_RRD = "report.rrd"
+
+
+class ReportRecording:
+    """``runs/report.rrd``: every experiment of a ``run all`` under ``/<id>``, one tab each.
+
+    Experiments are logged as they finish (:meth:`add`), so results need not stay in memory;
+    :meth:`close` sends the blueprint that lays out all of them.
+    """
+
+    def __init__(self, path: Path | str):
+        import rerun as rr
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._rec = rr.RecordingStream(app_id("report"), recording_id="report")
+        self._rec.save(self.path)
+        self._tabs = []
+
+    def add(self, result: ExperimentResult) -> None:
+        root = "/" + result.experiment_id
+        log_result(self._rec, result, root)
+        self._tabs.append(layout(view_specs(result, root), {f.name: f.title for f in result.figures},
+                                 name=result.experiment_id))
+
+    def close(self) -> Path:
+        import rerun.blueprint as rrb
+
+        self._rec.send_blueprint(_wrap(rrb.Tabs(*self._tabs, name="experiments")), make_active=True,
+                                 make_default=True)
+        self._rec.flush()
+        self._rec.disconnect()
+        return self.path
