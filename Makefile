@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench golden clean
+.PHONY: demo test test-browser look chromium bench golden clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,7 +16,22 @@ demo: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/pammorph run cell-static
 
 test: $(STAMP)
-	MUJOCO_GL=disable $(BIN)/python -m pytest -q
+	MUJOCO_GL=disable $(BIN)/python -m pytest -q -m "not browser"
+
+# the recordings in rerun's web viewer, headless (skipped with its reason when no chromium)
+test-browser: $(STAMP)
+	MUJOCO_GL=disable $(BIN)/python -m pytest -q -rs -s -m browser
+
+# Chromium from the system's package manager when none is on PATH (the viewer check needs it)
+chromium:
+	@command -v chromium >/dev/null || command -v chromium-browser >/dev/null || \
+	  { echo "installing chromium (apt-get)"; (apt-get install -y chromium || \
+	    (apt-get update && apt-get install -y chromium)) >/dev/null; }
+
+# every quick recording opened in rerun's web viewer in headless Chromium: runs/look/<id>.png
+look: $(STAMP) chromium
+	MUJOCO_GL=disable $(BIN)/pammorph run all --quick
+	$(BIN)/python -m pammorph_mj.look runs --out runs/look
 
 bench: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/python -m bench.run

@@ -98,6 +98,16 @@ def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
     return specs
 
 
+def visible_views(specs: list[ViewSpec]) -> list[ViewSpec]:
+    """The views on screen when the blueprint of ``specs`` opens (the first tab of tabbed
+    figures), in reading order: the scene (left), then the panels row by row."""
+    scene = [s for s in specs if s.kind == "scene"]
+    panels = [s for s in specs if s.kind != "scene"]
+    if len(panels) > MAX_GRID_VIEWS:
+        panels = [s for s in panels if s.figure == panels[0].figure]
+    return scene + panels
+
+
 def _view(spec: ViewSpec):
     import rerun.blueprint as rrb
 
@@ -305,3 +315,67 @@ class ReportRecording:
         self._rec.flush()
         self._rec.disconnect()
         return self.path
+
+
+# --------------------------------------------------------------------------------------------
+# reading a recording back (tests, and anyone checking what a file holds)
+# --------------------------------------------------------------------------------------------
+
+_VIEW_KINDS = {"3D": "scene", "2D": "plot", "TimeSeries": "timeseries"}
+
+
+def read_views(path: Path | str) -> list[dict]:
+    """The views of a recording's blueprint as stored in the file: dicts with ``kind`` (scene,
+    plot, timeseries), ``name``, ``origin``, and ``bounds`` (x0, x1, y0, y1) of a 2-D view or
+    ``eye`` (position, look_target, eye_up) of a 3-D view when the blueprint sets them."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    views: dict[str, dict] = {}
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            parts = chunk.entity_path.strip("/").split("/")
+            if parts[0] != "view" or len(parts) < 2:
+                continue
+            view = views.setdefault(parts[1], {"bounds": None, "eye": None})
+            rb = chunk.to_record_batch()
+            cols = {n: rb.column(n).to_pylist()[-1] for n in rb.schema.names if ":" in n}
+            if "ViewBlueprint:class_identifier" in cols:
+                view["kind"] = _VIEW_KINDS.get(cols["ViewBlueprint:class_identifier"][0], "other")
+                view["name"] = (cols.get("ViewBlueprint:display_name") or [""])[0]
+                view["origin"] = (cols.get("ViewBlueprint:space_origin") or ["/"])[0]
+            if "VisualBounds2D:range" in cols:
+                r = cols["VisualBounds2D:range"][0]
+                view["bounds"] = (*r["x_range"], *r["y_range"])
+            if "EyeControls3D:position" in cols:
+                view["eye"] = tuple(tuple(cols[f"EyeControls3D:{k}"][0]) if cols.get(f"EyeControls3D:{k}") else None
+                                    for k in ("position", "look_target", "eye_up"))
+    return [v for v in views.values() if "kind" in v]
+
+
+def read_entities(path: Path | str, prefix: str = "/") -> dict[str, dict[str, list]]:
+    """Every logged row under ``prefix``: entity -> component column name -> list of row values
+    (static and temporal rows together, in file order; a duration timeline such as ``sim_time``
+    in seconds)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    out: dict[str, dict[str, list]] = {}
+    pre = prefix.rstrip("/") + "/"
+    for chunk in RrdReader(path).stream():
+        ent = chunk.entity_path
+        if not (ent + "/").startswith(pre):
+            continue
+        rb = chunk.to_record_batch()
+        comps = out.setdefault(ent, {})
+        for name in rb.schema.names:
+            if name.startswith("rerun.controls") or name in ("log_time",):
+                continue
+            col = rb.column(name)
+            if pa.types.is_timestamp(col.type):
+                continue
+            if pa.types.is_duration(col.type):  # a duration timeline, as seconds
+                comps.setdefault(name, []).extend((np.asarray(col.cast(pa.int64()).to_pylist()) * 1e-9).tolist())
+                continue
+            comps.setdefault(name, []).extend(col.to_pylist())
+    return out

@@ -218,12 +218,15 @@ class ViewStats:
       drawn_share: share of the rectangle's pixels that differ from the background.
       ink_box: bounding box of those pixels as shares of the view: (width, height).
       colour_box: the same for saturated (coloured: curves, parts) pixels only; (0, 0) if none.
+      edges_touched: how many of the view's four borders (a 3 px band) have drawn pixels: a
+        3-D camera inside or too near its parts cuts them at two or more borders.
     """
 
     box: tuple[int, int, int, int]
     drawn_share: float
     ink_box: tuple[float, float]
     colour_box: tuple[float, float]
+    edges_touched: int
 
 
 def background_mask(img: np.ndarray, colour=VIEW_BACKGROUND, tol: int = BACKGROUND_TOL) -> np.ndarray:
@@ -248,6 +251,10 @@ def find_views(img: np.ndarray) -> list[tuple[int, int, int, int]]:
         y0, y1, x0, x1 = sl[0].start, sl[0].stop, sl[1].start, sl[1].stop
         if (x1 - x0) * (y1 - y0) >= MIN_VIEW_PX and np.count_nonzero(labels[sl] == k) >= 0.5 * MIN_VIEW_PX:
             boxes.append((x0, y0, x1, y1))
+    # background enclosed by what is drawn (inside a plot frame, between x-frame legs) is part
+    # of the view around it
+    inside = lambda a, b: a != b and b[0] <= a[0] and b[1] <= a[1] and a[2] <= b[2] and a[3] <= b[3]  # noqa: E731
+    boxes = [a for a in boxes if not any(inside(a, b) for b in boxes)]
     return sorted(boxes, key=lambda b: (b[1] // 20, b[0]))
 
 
@@ -266,8 +273,10 @@ def view_stats(img: np.ndarray, box) -> ViewStats:
     drawn = ~background_mask(sub)
     sat = sub.max(axis=2) - sub.min(axis=2)
     coloured = drawn & (sat >= 60)
+    band = 3
+    edges = sum(bool(e.any()) for e in (drawn[:band], drawn[-band:], drawn[:, :band], drawn[:, -band:]))
     return ViewStats(box=tuple(int(v) for v in box), drawn_share=float(drawn.mean()), ink_box=_span(drawn),
-                     colour_box=_span(coloured))
+                     colour_box=_span(coloured), edges_touched=int(edges))
 
 
 def _loaded(img: np.ndarray, n_views: int | None) -> bool:
@@ -344,12 +353,20 @@ def main(argv=None) -> int:
     p.add_argument("--timeout", type=float, default=240.0, help="seconds before a tab's last picture is kept")
     args = p.parse_args(argv)
     rrds = {d.name: d / "recording.rrd" for d in sorted(args.runs.iterdir()) if (d / "recording.rrd").is_file()}
+    if (args.runs / "report.rrd").is_file():
+        rrds["report"] = args.runs / "report.rrd"
     if not rrds:
         print(f"look: no */recording.rrd under {args.runs}", file=sys.stderr)
         return 2
     t0 = time.monotonic()
     shots = screenshot_recordings(rrds, args.out or args.runs / "look", jobs=args.jobs, timeout_s=args.timeout)
     print(f"look: {len(shots)} screenshots in {time.monotonic() - t0:.0f} s")
+    from PIL import Image
+
+    for name, path in shots.items():
+        img = np.asarray(Image.open(path).convert("RGB"))
+        stats = [view_stats(img, b) for b in find_views(img)]
+        print(f"  {path}: {len(stats)} views; drawn " + ", ".join(f"{s.drawn_share:.0%}" for s in stats))
     return 0
 
 

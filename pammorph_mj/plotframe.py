@@ -178,14 +178,18 @@ def _dashes(pts: np.ndarray, on: float, off: float) -> list[np.ndarray]:
     total = s[-1]
     if total <= on:
         return [pts]
+    def piece(a, b):
+        ts = np.concatenate([[a], s[(s > a) & (s < b)], [b]])
+        return np.column_stack([np.interp(ts, s, pts[:, 0]), np.interp(ts, s, pts[:, 1])])
+
     out = []
-    start = 0.0
+    start, end = 0.0, 0.0
     while start < total:
         end = min(start + on, total)
-        inner = s[(s > start) & (s < end)]
-        ts = np.concatenate([[start], inner, [end]])
-        out.append(np.column_stack([np.interp(ts, s, pts[:, 0]), np.interp(ts, s, pts[:, 1])]))
+        out.append(piece(start, end))
         start = end + off
+    if end < total:  # the line ends in a gap: a last short dash marks where the data ends
+        out.append(piece(max(end, total - 0.5 * on), total))
     return out
 
 

@@ -1,0 +1,18 @@
+"""Shared fixtures."""
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def quick_recordings(tmp_path_factory):
+    """Every experiment of the catalogue run with ``--quick`` and written out once per session:
+    id -> (ExperimentResult, its output folder with ``recording.rrd``)."""
+    from pammorph_mj import experiments, recording
+
+    root = tmp_path_factory.mktemp("quick_runs")
+    out = {}
+    for exp in experiments.catalogue().values():
+        result = exp.run(quick=True)
+        recording.write_all(result, root / exp.id)
+        out[exp.id] = (result, root / exp.id)
+    return out
