@@ -2,7 +2,7 @@
 
     pammorph list
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...]
-    pammorph run all [--quick]            (then writes runs/index.md)
+    pammorph run all [--quick]            (then writes runs/index.md and runs/report.rrd)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
 
 Every expected error (unknown id, bad option, parameter out of range) is one line on stderr

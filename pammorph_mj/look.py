@@ -164,13 +164,14 @@ class _Tab:
 
         with urlopen(endpoint + "/json/version") as r:
             browser_ws = json.load(r)["webSocketDebuggerUrl"]
-        self._browser = connect(browser_ws, max_size=None, open_timeout=30)
+        self._stack = contextlib.ExitStack()
+        self._browser = self._stack.enter_context(connect(browser_ws, max_size=None, open_timeout=30))
         self._id = 0
         target = self._call(self._browser, "Target.createTarget", url="about:blank", newWindow=True)
         self.target_id = target["targetId"]
         port = endpoint.rsplit(":", 1)[1]
-        self._ws = connect(f"ws://127.0.0.1:{port}/devtools/page/{self.target_id}", max_size=None,
-                           open_timeout=30)
+        self._ws = self._stack.enter_context(connect(f"ws://127.0.0.1:{port}/devtools/page/{self.target_id}",
+                                                     max_size=None, open_timeout=30))
         self._call(self._ws, "Emulation.setDeviceMetricsOverride", width=WIDTH_PX, height=HEIGHT_PX,
                    deviceScaleFactor=1, mobile=False)
 
@@ -196,9 +197,8 @@ class _Tab:
     def close(self) -> None:
         with contextlib.suppress(Exception):
             self._call(self._browser, "Target.closeTarget", targetId=self.target_id)
-        for ws in (self._ws, self._browser):
-            with contextlib.suppress(Exception):
-                ws.close()
+        with contextlib.suppress(Exception):
+            self._stack.close()
 
 
 # --------------------------------------------------------------------------------------------
@@ -206,7 +206,9 @@ class _Tab:
 # --------------------------------------------------------------------------------------------
 
 BACKGROUND_TOL = 6        # |channel - background| at most this counts as background
-MIN_VIEW_PX = 80 * 60     # a smaller region of background colour is not a view
+MIN_VIEW_PX = 80 * 60     # a smaller region is not a view
+MIN_VIEW_SIDE_PX = 60     # nor a thinner one (the time bar)
+MIN_BACKGROUND_SHARE = 0.3  # a view is mostly its background
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,25 +236,36 @@ def background_mask(img: np.ndarray, colour=VIEW_BACKGROUND, tol: int = BACKGROU
     return np.all(np.abs(img.astype(int) - np.asarray(colour[:3], dtype=int)) <= tol, axis=2)
 
 
-def find_views(img: np.ndarray) -> list[tuple[int, int, int, int]]:
-    """Rectangles (x0, y0, x1, y1) of the connected regions of view background, reading order.
+def chrome_mask(img: np.ndarray) -> np.ndarray:
+    """The viewer's own chrome around the views: white bars (title, tab and time bars) and the
+    1 px neutral grey separators between views."""
+    im = img.astype(int)
+    lo, hi = im.min(axis=2), im.max(axis=2)
+    return (lo >= 250) | ((hi - lo <= 1) & (lo >= 205) & (hi <= 235))
 
-    A view's background stays connected around what is drawn on it (margins of the plot frame,
-    space around a 3-D part), so each view is one region; regions smaller than
-    :data:`MIN_VIEW_PX` (a swatch in a legend, a stray pixel) are not views.
+
+def find_views(img: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Rectangles (x0, y0, x1, y1) of the views in a screenshot, in reading order.
+
+    A view is a connected region without the viewer's chrome (:func:`chrome_mask`) at least
+    :data:`MIN_BACKGROUND_SHARE` of which is view background: what is drawn on a view (grid
+    lines, curves, labels, parts) stays inside its region, the chrome separates views. Regions
+    smaller than :data:`MIN_VIEW_PX`, thinner than :data:`MIN_VIEW_SIDE_PX` or inside another
+    region are not views.
     """
     from scipy import ndimage
 
-    labels, n = ndimage.label(background_mask(img))
+    bg = background_mask(img)
+    labels, n = ndimage.label(~chrome_mask(img))
     boxes = []
     for k, sl in enumerate(ndimage.find_objects(labels), start=1):
         if sl is None:
             continue
         y0, y1, x0, x1 = sl[0].start, sl[0].stop, sl[1].start, sl[1].stop
-        if (x1 - x0) * (y1 - y0) >= MIN_VIEW_PX and np.count_nonzero(labels[sl] == k) >= 0.5 * MIN_VIEW_PX:
+        if (x1 - x0) * (y1 - y0) < MIN_VIEW_PX or x1 - x0 < MIN_VIEW_SIDE_PX or y1 - y0 < MIN_VIEW_SIDE_PX:
+            continue
+        if np.count_nonzero(bg[sl] & (labels[sl] == k)) >= MIN_BACKGROUND_SHARE * (x1 - x0) * (y1 - y0):
             boxes.append((x0, y0, x1, y1))
-    # background enclosed by what is drawn (inside a plot frame, between x-frame legs) is part
-    # of the view around it
     inside = lambda a, b: a != b and b[0] <= a[0] and b[1] <= a[1] and a[2] <= b[2] and a[3] <= b[3]  # noqa: E731
     boxes = [a for a in boxes if not any(inside(a, b) for b in boxes)]
     return sorted(boxes, key=lambda b: (b[1] // 20, b[0]))

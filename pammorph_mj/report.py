@@ -5,7 +5,8 @@ figures it reproduces (the definition's ``thesis`` and ``title``), its PNG plots
 relative link, its key figures from ``summary.json``, its ``notes`` (where the experiments say how
 ours differs from the thesis), and links to its rerun recording and CSV tables. An experiment
 without ``runs/<id>/summary.json`` is listed as not run. Sweep folders ``runs/sweep-<id>/`` with a
-``sweep.csv`` are linked at the end.
+``sweep.csv`` are linked at the end. When ``runs/report.rrd`` (every experiment in one rerun
+recording, :class:`pammorph_mj.blueprints.ReportRecording`) is there, the page links it.
 
 Figures shown: numbers, booleans and short strings; dicts as nested lists when they hold at most
 :data:`MAX_DICT_LEAVES` values; lists of numbers of at most :data:`MAX_LIST` items inline; lists
@@ -202,6 +203,9 @@ def write_report(runs_dir: Path | str = "runs") -> Path:
     head.append("")
     if missing:
         head += ["Missing (not run): " + ", ".join(missing), ""]
+    if (runs_dir / "report.rrd").is_file():
+        head += ["Browse every experiment in one recording, one tab each: "
+                 f"[report.rrd](report.rrd) (open with `rerun {(runs_dir / 'report.rrd').as_posix()}`).", ""]
 
     tail: list[str] = []
     sweeps = sorted(p for p in runs_dir.glob("sweep-*/sweep.csv"))

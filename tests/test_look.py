@@ -26,9 +26,11 @@ MIN_PARTS_BOX = (0.25, 0.20)
 
 
 def _canvas(h=300, w=400):
-    img = np.full((h, w, 3), (30, 30, 34), np.uint8)       # the viewer's own panel colour
+    img = np.full((h, w, 3), 255, np.uint8)                 # the viewer's chrome: white bars
     img[20:140, 10:390] = VIEW_BACKGROUND                   # view 1
-    img[160:290, 10:390] = VIEW_BACKGROUND                  # view 2
+    img[160:290, 10:390] = VIEW_BACKGROUND                  # view 2 ...
+    img[160:290, 390] = 223                                 # ... a 1 px separator ...
+    img[160:290, 391:399] = VIEW_BACKGROUND                 # ... and a sliver of view: not a view
     return img
 
 
@@ -58,8 +60,9 @@ def test_views_are_found_and_a_flat_curve_is_caught():
     for x in range(40, 360):
         y = int(125 - (x - 40) * 90 / 320)
         img[y:y + 2, x] = (214, 39, 40)
-    # view 2: a flat blue line
+    # view 2: a flat blue line, and a light grid (cuts the background, not the view)
     img[225:227, 40:360] = (31, 119, 180)
+    img[160:290, 200] = img[200, 10:390] = (234, 233, 229)
     boxes = look.find_views(img)
     assert boxes == [(10, 20, 390, 140), (10, 160, 390, 290)]
     good, flat = (look.view_stats(img, b) for b in boxes)
