@@ -157,8 +157,6 @@ def layout(specs: list[ViewSpec], titles: dict[str, str] | None = None, name: st
 
 def blueprint(result: ExperimentResult, root: str = "/"):
     """The blueprint of ``result``'s recording (panels of the viewer collapsed: the views get the room)."""
-    import rerun.blueprint as rrb
-
     specs = view_specs(result, root)
     return _wrap(layout(specs, {f.name: f.title for f in result.figures}, name=result.experiment_id))
 
