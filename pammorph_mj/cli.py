@@ -2,7 +2,7 @@
 
     pammorph list
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...]
-    pammorph run all [--quick]            (then writes runs/index.md)
+    pammorph run all [--quick]            (then writes runs/index.md and runs/report.rrd)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
     pammorph view MODEL                   (MuJoCo's viewer on spta, xframe, cell or skin)
 
@@ -212,19 +212,24 @@ def _main(argv) -> int:
         from pammorph_mj import sweep
         return sweep.main_sweep(args)
     if args.id == "all":
-        from pammorph_mj.output import report
+        from pammorph_mj.output import blueprints, report
         base = args.out or Path("runs")
         t0 = time.perf_counter()
         failed = []
-        for exp in experiments.catalogue().values():
-            try:
-                _run_one(exp, args, base / exp.id)
-            except _RunEnded as exc:
-                if exc.code in (EXIT_SIGINT, EXIT_SIGTERM):
-                    raise
-                print(f"pammorph: {exc}", file=sys.stderr)
-                failed.append((exp.id, exc.code))
-        print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(experiments.catalogue(), base)}")
+        browse = blueprints.ReportRecording(base / blueprints.REPORT_RRD)  # every experiment, one tab each
+        try:
+            for exp in experiments.catalogue().values():
+                try:
+                    browse.add(_run_one(exp, args, base / exp.id))
+                except _RunEnded as exc:
+                    if exc.code in (EXIT_SIGINT, EXIT_SIGTERM):
+                        raise
+                    print(f"pammorph: {exc}", file=sys.stderr)
+                    failed.append((exp.id, exc.code))
+        finally:
+            browse.close()
+        print(f"all: {time.perf_counter() - t0:.1f} s; report: {report.write_report(experiments.catalogue(), base)}, "
+              f"{browse.path}")
         if failed:
             print(f"pammorph: {len(failed)} experiments did not finish: {', '.join(i for i, _ in failed)}",
                   file=sys.stderr)

@@ -153,7 +153,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "strains": ListOf(Num(0.0, 1.5)),
         "loads_kpa": ListOf(Num(0.0, 100.0, unit="kPa")),
         "limit_mm": Num(0.0, 100.0, lo_open=True, unit="mm"),
-        "dynamic_skins": ListOf(Str(), min_len=0),
+        "dynamic_skins": ListOf(Str()),
         "dynamic_strain": Num(0.0, 1.5),
         "dynamic_load_kpa": Num(0.0, 100.0, unit="kPa"),
         "dynamic_chord_vertices": Num(3, 65, integer=True),

@@ -2,7 +2,8 @@
 
 A run loop that diverges raises :class:`~pammorph_mj.core.errors.SimulationDiverged` and one that is
 interrupted raises :class:`~pammorph_mj.core.errors.RunInterrupted`; both carry ``partial``, the
-history recorded so far (a dataclass of equal-length arrays, or a list of them for a batch), and
+history recorded so far (a :class:`~pammorph_mj.sim.loop.History` or a dataclass of equal-length
+arrays, or a list of them for a batch), and
 the time and state of the failure. :func:`failure_result` turns that into a result the usual
 writers handle: one ``partial*.csv`` per history, a plot of it, and a summary with
 ``"complete": false`` and a ``failure`` record. It reports no figure it did not compute.
@@ -26,7 +27,9 @@ def _tables_of(partial) -> list[Table]:
     for i, item in enumerate(items):
         if item is None:
             continue
-        if dataclasses.is_dataclass(item):
+        if isinstance(getattr(item, "columns", None), Mapping):   # pammorph_mj.sim.loop.History
+            cols = dict(item.columns)
+        elif dataclasses.is_dataclass(item):
             cols = {f.name: getattr(item, f.name) for f in dataclasses.fields(item)}
         elif isinstance(item, Mapping):
             cols = dict(item)
