@@ -7,6 +7,7 @@ import numpy as np
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_range
 from pammorph_mj.models.xframe import XFrame, virtual_work_force_ratio
+from pammorph_mj.sim import loop
 
 
 # --------------------------------------------------------------------------------------------
@@ -40,24 +41,50 @@ class HoldPoint:
     residual_speed: float
 
 
+class _HoldPlant:
+    """The x-frame on its test machine as a plant of the one loop: the run's input signal is the
+    crosshead target (m), held; the PAM motors keep the tension set before the run."""
+
+    view_fields = ("qpos",)
+
+    def __init__(self, xf: XFrame):
+        self.xf = xf
+        self.model = xf.model
+        self.valve_actuators = (xf._head,)
+        self.default_control_dt_s = 10 * float(xf.model.opt.timestep)   # the speed check's period
+        cap = xf.cap_qpos
+        self.channels = {"displacement_m": lambda v: v.qpos[..., cap]}
+
+    def measurement(self, view):
+        return view.qpos[..., self.xf.cap_qpos]
+
+    def check(self, view):
+        return None   # the loop's own policy (MuJoCo's bad-state resets) covers the linkage
+
+    def failure_state(self, view) -> dict:
+        return {"cap_m": float(view.qpos[self.xf.cap_qpos])}
+
+
 def hold(xf: XFrame, displacement_m: float, pam_tension_n: float, *, settle_s: float = 0.05,
          passes: int = 3, speed_tol: float = 1e-7) -> HoldPoint:
     """Holds the cap near ``displacement_m`` with the crosshead servo under a constant PAM pull.
 
-    Each pass steps ``settle_s`` (or until every |qvel| < ``speed_tol``), then moves the servo
-    target by the remaining position error, so the cap ends at the asked displacement up to
-    the last pass's correction. The equilibrium does not depend on servo gain, damping or mass.
+    Each pass runs the one loop (:func:`pammorph_mj.sim.loop.run`) for ``settle_s`` or until
+    every |qvel| < ``speed_tol`` (checked every 10 steps), then moves the servo target by the
+    remaining position error, so the cap ends at the asked displacement up to the last pass's
+    correction. The equilibrium does not depend on servo gain, damping or mass.
     """
     check_range("pam_tension_n", pam_tension_n, 0.0, xf.params.pam.max_tension_n)
     xf.set_pam_tension(0.5 * pam_tension_n)  # F_x is the sum over the two PAMs
     target = displacement_m
-    steps = max(1, int(round(settle_s / xf.model.opt.timestep)))
+    plant = _HoldPlant(xf)
+    dt = float(xf.model.opt.timestep)
+    n_steps = (max(1, int(round(settle_s / dt))) // 10) * 10
     for _ in range(passes):
         xf.set_crosshead(target)
-        for _ in range(steps // 10):
-            xf.step(10)
-            if np.max(np.abs(xf.data.qvel)) < speed_tol:
-                break
+        if n_steps:
+            loop.run(plant, xf.data, n_steps * dt, lambda t, x=target: x, record_every=n_steps,
+                     stop_when=lambda d: float(np.max(np.abs(d.qvel))) < speed_tol)
         target += displacement_m - xf.displacement_m()
     mujoco.mj_forward(xf.model, xf.data)
     return HoldPoint(
