@@ -1,11 +1,9 @@
-"""The batch path (pammorph_mj.sim.batch) against N single runs on the callback path (coupling).
+"""The batch path (pammorph_mj.sim.batch: loop.run_batch over the plugin model) against N single runs.
 
-The reference is :class:`pammorph_mj.sim.coupling.SptaSimulation`: MuJoCo's ``mjcb_control`` with
-a plain-float pneumatic line. The batch computes the same equations in numpy between
-``mujoco.batch.Batch`` steps. The mechanics and the PAM / spring lookups are bit-identical;
-the pneumatic line's numpy path (N > 1) orders its floating-point operations differently from
-its plain-float path (N = 1), which leaves differences of a few 1e-16 relative per step. Over
-these runs they stay below 1e-12 of each signal's range (measured: about 2e-15 over 0.5 s).
+Both are the same plugin model stepped by MuJoCo (``mujoco.batch.Batch`` is bit-identical to a
+loop of ``mj_step``) with the same Python at control instants: every recorded channel must be
+equal bit for bit, with a per-simulation supply (``dynprm``), per-simulation durations and
+several controllers in one batch.
 """
 
 from __future__ import annotations
@@ -21,19 +19,15 @@ from pammorph_mj import control as ctl
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.units import psig_to_pa
 
-RTOL = 1e-12          # of each signal's largest magnitude in the run
 DURATION_S = 0.15
 COMPARED = ("p_pa", "displacement_m", "eps", "pam_force_n", "spring_force_n", "volume_m3",
             "mdot_valve_kg_s", "voltage_v")
 
 
-def _assert_histories_equal(hb, hs, rtol=RTOL):
-    for f in ("time_s",) + COMPARED:
-        a, b = getattr(hb, f), getattr(hs, f)
-        assert a.shape == b.shape, f
-        scale = max(float(np.max(np.abs(b))), 1e-300)
-        err = float(np.max(np.abs(a - b))) / scale
-        assert err <= rtol, f"{f}: relative difference {err:.3g} > {rtol:g}"
+def _assert_histories_equal(hb, hs):
+    assert hb.fields == hs.fields
+    for f in hs.fields:
+        np.testing.assert_array_equal(hb[f], hs[f], err_msg=f)
 
 
 SIGNALS = [
@@ -45,7 +39,7 @@ SIGNALS = [
 
 def test_open_loop_batch_equals_callback_runs_with_per_sim_supply():
     supplies = [psig_to_pa(90.0), psig_to_pa(60.0), psig_to_pa(90.0)]
-    b = batch.SptaBatch(len(SIGNALS), supplies)
+    b = batch.SptaBatch(len(SIGNALS), supplies, nthread=2)
     hb = b.run(DURATION_S, SIGNALS, record_every=2)
     for k, (sig, sup) in enumerate(zip(SIGNALS, supplies)):
         sim = coupling.SptaSimulation(sup)
@@ -111,10 +105,19 @@ def test_reset_then_rerun_is_bit_identical_and_durations_cut_histories():
     b.reset()
     h2 = b.run([0.05, 0.1, 0.08], SIGNALS, record_every=5)
     for a, c in zip(h1, h2):
-        for f in COMPARED + ("time_s", "x_m"):
-            np.testing.assert_array_equal(getattr(a, f), getattr(c, f))
+        _assert_histories_equal(a, c)
     assert [len(h.time_s) for h in h1] == [101, 201, 161]
     assert h1[1].time_s[-1] == pytest.approx(0.1, abs=1e-12)
+    # each cut history equals a single run of its own length
+    for sig, dur, h in zip(SIGNALS, (0.05, 0.1, 0.08), h1):
+        _assert_histories_equal(h, coupling.SptaSimulation().run(dur, sig, record_every=5))
+
+
+def test_plan_batches_groups_similar_durations():
+    """With the measured cost model a long run stays alone and equal short runs share a batch."""
+    groups = batch.plan_batches([10.0, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2])
+    assert groups[0] == [0]
+    assert sorted(i for g in groups[1:] for i in g) == [1, 2, 3, 4, 5, 6]
 
 
 def test_bad_arguments_are_refused():

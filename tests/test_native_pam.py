@@ -1,8 +1,9 @@
 """The native actuator plugins ``pammorph.pam`` and ``pammorph.spring`` (native/, issue 11).
 
 Every physics test compares the plugin with something independent of it: the numpy/Python
-reference (``SptaSimulation`` / ``CellSimulation``: ``PneumaticLine`` stepped from
-``mjcb_control``), a serial loop, a restored state, a finer time step, or ``spring.spring_force``.
+reference (tests/reference_coupling.py: ``PneumaticLine``, ``PamTable.lookup`` and
+``spring.spring_force`` between ``mj_step1`` and ``mj_step2``; ``CellSimulation`` for the tee),
+a serial loop, a restored state, a finer time step, or ``spring.spring_force``.
 """
 
 from __future__ import annotations
@@ -17,11 +18,11 @@ import mujoco.rollout
 import numpy as np
 import pytest
 
+from reference_coupling import ReferenceSpta
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.models import pam_actuator as pa, spta
 from pammorph_mj.physics import spring
 from pammorph_mj.sim import cell as cell_sim
-from pammorph_mj.sim import coupling
 from pammorph_mj.physics import pam as pam_mod, pneumatics as pn
 from pammorph_mj.core import plugins, units
 
@@ -75,13 +76,12 @@ def spta_case(tables, valve, duration_s, *, tube, params=None, p0=None, supply_p
     its attributes."""
     params = params if params is not None else pn.load_params()
     sp = spta_params if spta_params is not None else spta.load_params()
-    sim = coupling.SptaSimulation(supply_pa, spta=spta.Spta(sp), pneumatic_params=params, tube=tube,
-                                  physics_dt_s=timestep_s)
-    sim.reset(p0)
-    x0 = sim.data.qpos.copy()
-    hist = sim.run(duration_s, valve)
+    ref = ReferenceSpta(supply_pa, spta_params=sp, pneumatic_params=params, tube=tube, timestep_s=timestep_s)
+    ref.reset(p0)
+    x0 = ref.data.qpos.copy()
+    p_ref, x_ref = ref.run(duration_s, valve)
     spec = pa.spta_spec(sp, pneumatic_params=plugin_params or params, tube=tube, supply=supply_pa,
-                        timestep_s=sim.dt, directory=tables)
+                        timestep_s=ref.dt, directory=tables)
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     cfg = {**inst.config, **(config or {})}
     if drop_dvolume:   # the plugin takes dV/deps by finite differences of V, as PamTable does
@@ -93,21 +93,21 @@ def spta_case(tables, valve, duration_s, *, tube, params=None, p0=None, supply_p
     data.qpos[:] = x0
     mujoco.mj_forward(model, data)
     line = pa.PamLine(model)
-    line.set_state(data, sim.p_atm_pa if p0 is None else p0)
-    sub = int(round(sim.plumbing.control_dt_s / sim.dt))
-    n = len(hist.time_s) - 1
+    line.set_state(data, ref.p_atm_pa if p0 is None else p0)
+    sub = int(round(ref.control_dt_s / ref.dt))
+    n = len(p_ref) - 1
     xs = np.empty(n + 1)
     xs[0] = data.qpos[0]
     ps = np.empty(n + 1)
     ps[0] = line.pressure_pa(data)
     for k in range(n):
         if k % sub == 0:
-            data.ctrl[line.supply_actuator] = valve(k * sim.dt)
+            data.ctrl[line.supply_actuator] = valve(k * ref.dt)
         mujoco.mj_step(model, data)
         ps[k + 1] = line.pressure_pa(data)
         xs[k + 1] = data.qpos[0]
     assert line.out_of_table_steps(data) == 0
-    return hist.p_pa, ps, hist.x_m, xs
+    return p_ref, ps, x_ref, xs
 
 
 def rel_err(ref, got):

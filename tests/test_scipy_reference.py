@@ -1,9 +1,9 @@
-"""The solve_ivp reference (pammorph_mj.sim.reference_ode) against the MuJoCo callback path.
+"""The solve_ivp reference (pammorph_mj.sim.reference_ode) against the MuJoCo plugin simulation.
 
 Both paths integrate the same SPTA equations; the comparison uses a zero-length tube in both,
 because the tube's transport delay (2 physics steps = 0.2 ms for the default 3 in tube) has no
 place in an ODE, and at 10 Hz it alone moves the displacement by ~1.7 % of peak-to-peak.
-What is left is the callback path's first-order explicit step (dt = 1e-4 s): measured 0.27 %
+What is left is the MuJoCo path's first-order explicit step (dt = 1e-4 s): measured 0.27 %
 (sine) to 0.76 % (a step from mid-pressure) of peak-to-peak in displacement, halving with dt.
 Tolerance: 1 % of the callback run's peak-to-peak, displacement and pressure, at rtol 1e-3
 (the reference's own error is far below: rtol 1e-3 and 1e-7 agree to < 1e-4 of peak-to-peak).
@@ -18,12 +18,11 @@ import numpy as np
 import pytest
 
 from pammorph_mj import control as ctl
-from pammorph_mj.physics.pneumatics.tubing import DelayLine
 from pammorph_mj.sim.reference_ode import ScipyReference, compare, zero_length_tube_simulation
 
 P_MID_PA = 4.0e5
 DURATION_S = 0.15
-TOL = 0.01          # of the callback run's peak-to-peak
+TOL = 0.01          # of the MuJoCo run's peak-to-peak
 RTOL = 1e-3
 
 
@@ -39,43 +38,39 @@ def _pid(n=1):
 
 
 def test_zero_length_tube_has_no_delay(sim):
-    assert int(sim.line.delay_steps[0]) == 0
-    assert float(sim.line.tube_volume[0]) == 0.0
+    assert sim.line.layout.delay_steps == 0 and sim.line.layout.pending == -1
+    assert sim.line.tube.volume_m3 == 0.0
 
 
 @pytest.mark.parametrize("state", [(3.5, 4.0e5, 0.0), (6.0, 4.5e5, -0.05), (2.0, 2.0e5, 0.1), (8.0, 6.0e5, 0.0)])
-def test_rhs_equals_callback_step(state):
-    """At one state: plate acceleration, valve flows and dP/dt of the ODE equal the callback
-    path's (mj_forward + one PneumaticLine step), default 3 in tube with its delay lines emptied."""
-    from pammorph_mj.sim import coupling
+def test_rhs_equals_plugin_derivatives(sim, state):
+    """At one state (valve u, pressure p, plate velocity v): the ODE's plate acceleration and
+    dP/dt equal MuJoCo's qacc and the plugin's act_dot (zero-length tube: the chamber sees this
+    step's valve flows), computed by mj_forward."""
     u, p, v = state
-    s = coupling.SptaSimulation()
-    ref = ScipyReference(s)
-    s.reset(P_MID_PA)
-    s.line.p[:] = p
-    s.data.qvel[s.spta.dof_adr] = v
-    s.line.delay_in, s.line.delay_ex = DelayLine(0, 1), DelayLine(0, 1)
-    with s.installed():
-        mujoco.mj_forward(s.model, s.data)
-    f, vol, dv, de = s.spta.apply_pam(s.data, p)
-    fl = s.line.step(u, vol, dv * de)
-    dp_cb = (float(s.line.p[0]) - p) / s.dt
+    sim.reset(P_MID_PA)
+    d = sim.data
+    sim.line.set_state(d, p)
+    d.qvel[sim.spta.dof_adr] = v
+    d.ctrl[sim.line.supply_actuator] = u
+    mujoco.mj_forward(sim.model, d)
+    ref = ScipyReference(sim)
     y = ref.initial_state()
-    y[1], y[2] = v, p
+    assert y[1] == v and y[2] == pytest.approx(p, rel=1e-15)
     ref.u_cmd = u
     dy = ref.rhs(0.0, y)
-    q_in, q_ex = ref.flows(p, u)
-    assert q_in == pytest.approx(float(fl.valve_in[0]), rel=1e-9, abs=1e-15)  # fv13 iteration tol 1e-11, warm starts differ
-    assert q_ex == pytest.approx(float(fl.valve_ex[0]), rel=1e-9, abs=1e-15)  # fv13 iteration tol 1e-11, warm starts differ
-    assert dy[2] == pytest.approx(dp_cb, rel=1e-9)
-    assert dy[1] == pytest.approx(float(s.data.qacc[s.spta.dof_adr]), rel=1e-9, abs=1e-9)
+    a = sim.line.act_adr
+    # fv13 iterated to 1e-11 from different warm starts
+    assert dy[2] == pytest.approx(float(d.act_dot[a]), rel=1e-9)
+    assert dy[3] == pytest.approx(float(d.act_dot[a + 1]), rel=1e-9, abs=1e-15)
+    assert dy[1] == pytest.approx(float(d.qacc[sim.spta.dof_adr]), rel=1e-9, abs=1e-9)
 
 
 def test_reference_does_not_touch_the_simulation(sim):
     sim.reset(P_MID_PA)
-    before = (float(sim.line.p[0]), float(sim.line.m[0]), float(sim.data.qpos[0]))
+    before = (sim.pressure_pa, sim.line.mass_kg(sim.data), float(sim.data.qpos[0]))
     ScipyReference(sim).run(0.005, lambda t: 2.0, rtol=RTOL)
-    assert (float(sim.line.p[0]), float(sim.line.m[0]), float(sim.data.qpos[0])) == before
+    assert (sim.pressure_pa, sim.line.mass_kg(sim.data), float(sim.data.qpos[0])) == before
 
 
 @pytest.mark.parametrize("name,signal", [

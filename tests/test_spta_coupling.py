@@ -1,6 +1,8 @@
-"""The MuJoCo-pneumatics coupling of the SPTA (pammorph_mj.sim.coupling) against independent references."""
+"""The SPTA simulation (pammorph_mj.sim.coupling: native plugins + the one loop) against
+independent references, and its state, threading and integrator properties."""
 
 import math
+import threading
 
 import mujoco
 import numpy as np
@@ -31,14 +33,16 @@ def _square(t, period=0.04, fill_v=3.6, exhaust_v=6.2):
 
 
 def test_locked_plate_pressure_matches_solve_ivp(model):
-    """Plate locked at home: fixed PAM volume, lossless zero-length tube (no delay). Eq. 4 with
-    the valve flows of pn.mass_flow, integrated by RK45 at tight tolerance, piecewise over the
-    constant-voltage segments."""
+    """Plate locked at home (the locked model: dof armature 1e12 kg, velocity zeroed): fixed PAM
+    volume, lossless zero-length tube (no delay). Eq. 4 with the valve flows of pn.mass_flow,
+    integrated by RK45 at tight tolerance, piecewise over the constant-voltage segments."""
     prm = pn.load_params()
     tube = pn.default_tube(0.0, "none")
     sim = coupling.SptaSimulation(SUPPLY, spta=model, pneumatic_params=prm, tube=tube)
     hist = sim.run(0.08, _square, lock_plate=True, record_every=10)
-    assert np.ptp(hist.x_m) == 0.0
+    # residual motion: |net force| / armature ~ 1e2 N / 1e12 kg over 0.08 s: ~3e-13 m
+    assert np.ptp(hist.x_m) < 1e-12
+    assert np.ptp(hist.eps) < 1e-11
     eps = float(hist.eps[0])
     table = model.params.pam.table
     air, law = prm.air, prm.orifice
@@ -90,11 +94,12 @@ def test_reset_rerun_bit_identical(model):
     assert np.ptp(a.x_m) > 1e-4  # it moved
 
 
-def test_callback_uninstalled_after_run(model):
+def test_no_callback_is_installed(model):
     sim = coupling.SptaSimulation(SUPPLY, spta=model)
-    assert mujoco.get_mjcb_control() is None
-    sim.run(0.002, lambda t: 4.8)
-    assert mujoco.get_mjcb_control() is None
+    seen = []
+    sim.run(0.01, lambda t: 3.0, on_sample=lambda s: seen.append(mujoco.get_mjcb_control()), sample_every=20)
+    assert seen == [None] * 5 and mujoco.get_mjcb_control() is None
+    assert mujoco.get_mjcb_act_dyn() is None and mujoco.get_mjcb_act_gain() is None
 
 
 def test_control_period_must_be_whole_steps(model):
@@ -176,14 +181,98 @@ def test_noisy_valve_signal_no_warnings(model):
 
 
 def test_state_outside_pam_table_raises_diverged_with_partial(model):
-    """A pressure beyond the PAM table (here forced) stops the run with SimulationDiverged,
-    carrying the time, the state and the history recorded so far; the callback is removed."""
+    """A supply above the PAM table's pressure range: the fill crosses the table edge, the
+    plugin counts the step (plugin_state[0]) and the run stops with SimulationDiverged carrying
+    the time, the state and the history recorded so far (all inside the table)."""
     from pammorph_mj.core.errors import SimulationDiverged
-    sim = coupling.SptaSimulation(SUPPLY, spta=model)
-    sim.run(0.001, lambda t: 4.8)
-    sim.line.p[:] = 2.0e6
-    with pytest.raises(SimulationDiverged) as info:
-        sim.run(0.01, lambda t: 4.8)
-    assert info.value.state["p_pa"] == 2.0e6
-    assert info.value.partial is not None and len(info.value.partial.time_s) >= 1
+    p_hi = model.params.pam.table.p_range_pa[1]
+    sim = coupling.SptaSimulation(9.5e5, spta=model)
+    with pytest.raises(SimulationDiverged, match=r"PAM state outside its table: p_pa=") as info:
+        sim.run(0.2, lambda t: 0.0, record_every=1)
+    exc = info.value
+    assert exc.state["p_pa"] > p_hi and exc.state["out_of_table_steps"] >= 1
+    part = exc.partial
+    assert not part.complete and len(part) > 10 and np.all(part.p_pa <= p_hi)
+    assert exc.time_s == pytest.approx(part.time_s[-1] + sim.dt, abs=1e-12)
     assert mujoco.get_mjcb_control() is None
+
+
+def test_plenum_supply_is_refused(model):
+    with pytest.raises(ParameterError, match=r"supply.kind='plenum'.*ideal regulator only"):
+        coupling.SptaSimulation(spta=model, supply=pn.Supply(SUPPLY, kind="plenum"))
+
+
+FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def _state(sim):
+    s = np.empty(mujoco.mj_stateSize(sim.model, FULL))
+    mujoco.mj_getState(sim.model, sim.data, s, FULL)
+    return s
+
+
+def test_get_state_step_set_state_step_is_bit_identical(model):
+    """Mid-run (delay line full, fv13 warm starts set, controller running): the SPTA's whole
+    state is MuJoCo state; restoring it repeats the next steps bit for bit."""
+    sim = coupling.SptaSimulation(SUPPLY, spta=model)
+    sim.reset(4.0e5)
+    sig = lambda t: 4.8 - 3.0 * math.sin(2 * math.pi * 15 * t)
+    sim.run(0.03, sig)
+    saved = _state(sim)
+    a = sim.run(0.02, sig, record_every=1)
+    mujoco.mj_setState(sim.model, sim.data, saved, FULL)
+    b = sim.run(0.02, sig, record_every=1)
+    for name in a.fields:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert np.ptp(a.p_pa) > 1e3 and np.ptp(a.x_m) > 1e-5   # the restored run moves
+
+
+def test_two_simulations_in_two_threads_equal_sequential_runs(model):
+    def make():
+        return coupling.SptaSimulation(SUPPLY, spta=model)
+    sigs = [lambda t: 4.8 - 4.5 * math.sin(2 * math.pi * 10 * t), lambda t: 1.0 if (t * 14) % 1 < 0.5 else 9.0]
+    seq = [make().run(0.15, s, record_every=5) for s in sigs]
+    par = [None, None]
+    sims = [make(), make()]
+
+    def go(i):
+        par[i] = sims[i].run(0.15, sigs[i], record_every=5)
+    threads = [threading.Thread(target=go, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(seq, par):
+        for name in a.fields:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert not np.array_equal(seq[0].p_pa, seq[1].p_pa)
+
+
+def _plate_response(integrator, dt):
+    """Valve stepped fully open for 10 ms from rest at mid pressure: (p, x) at 10 ms, 3 in tube
+    of a length that is a whole number of steps at every dt (L/c = 0.4 ms)."""
+    tube = pn.default_tube(0.4e-3 * pn.Air().speed_of_sound_m_s, "fv13", inflow_regime="turbulent",
+                           exhaust_regime="turbulent")
+    sim = coupling.SptaSimulation(SUPPLY, tube=tube, physics_dt_s=dt)
+    sim.model.opt.integrator = integrator
+    sim.reset(3.0e5)
+    h = sim.run(0.01, lambda t: 0.0, control_dt_s=1e-3, record_every=int(round(1e-3 / dt)))
+    return h.p_pa[-1], h.displacement_m[-1]
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "implicitfast", "RK4"])
+def test_plate_and_pressure_converge_as_dt_halves(integrator):
+    """The full SPTA (mechanics + line) under each integrator: the errors against a Richardson
+    limit fall at first order as dt halves (the valve flows and the delay line are first order
+    for every integrator; tests/test_native_pam.py checks the pressure of a fill alone)."""
+    integ = getattr(mujoco.mjtIntegrator, {"Euler": "mjINT_EULER", "implicitfast": "mjINT_IMPLICITFAST",
+                                            "RK4": "mjINT_RK4"}[integrator])
+    dts = [1e-4, 5e-5, 2.5e-5, 1.25e-5]
+    r = np.array([_plate_response(integ, dt) for dt in dts])
+    lim = 2 * r[-1] - r[-2]
+    for col, name in ((0, "pressure"), (1, "displacement")):
+        err = np.abs(r[:, col] - lim[col])
+        orders = np.log2(err[:-1] / err[1:])
+        assert np.all(err[1:] < err[:-1]), f"{name}: error does not fall with dt: {err}"
+        assert 0.7 < orders[-1] < 1.4, f"{name}: orders {orders}"
+        assert err[-1] / abs(lim[col]) < 5e-3

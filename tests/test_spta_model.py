@@ -81,41 +81,40 @@ def test_tendon_length_is_the_pam_active_length():
 
 
 def test_sign_convention_positive_ctrl_pulls():
+    # x such that the spring is slack (s = extension_at_zero + x < 0): only the PAM motor acts
     data = SPTA.make_data(None)
+    data.qpos[SPTA.qpos_adr] = -PARAMS.extension_at_zero_m - 1e-4
     data.ctrl[:] = 0.0
-    SPTA.set_pam_force(data, 100.0)
+    data.ctrl[SPTA.pam_actuator_id] = 100.0
     mujoco.mj_forward(MODEL, data)
+    assert data.actuator_force[SPTA.spring_actuator_id] == 0.0
     # plate lifted by 100 N against gravity
     assert data.qfrc_actuator[SPTA.dof_adr] == pytest.approx(100.0)
     assert SPTA.pam_force(data) == pytest.approx(100.0)
     assert data.sensor("pam_force").data[0] == pytest.approx(100.0)  # actuator units: pull
+    # the spring plugin pulls the plate down with spring_force(s)
     data.ctrl[:] = 0.0
-    data.ctrl[SPTA.spring_actuator_id] = 50.0
+    data.qpos[SPTA.qpos_adr] = 1e-3
     mujoco.mj_forward(MODEL, data)
-    assert data.qfrc_actuator[SPTA.dof_adr] == pytest.approx(-50.0)
-    for bad in (-1.0, PARAMS.pam.table.max_force_n + 1.0):
-        with pytest.raises(ParameterError, match=r"pam force_n=.*outside the allowed range"):
-            SPTA.set_pam_force(data, bad)
+    f_s = float(spring.spring_force(PARAMS.extension_at_zero_m + 1e-3, PARAMS.spring))
+    assert f_s > 50.0
+    assert data.qfrc_actuator[SPTA.dof_adr] == pytest.approx(-f_s, rel=1e-12)
 
 
 def test_home_keyframe_is_a_static_equilibrium_with_pretension():
     data = SPTA.make_data("home")
-    SPTA.apply_spring(data)
-    mujoco.mj_forward(MODEL, data)
     # M x'' = F_p - F_s - W = 0; compare with the size of the forces involved
     weight = PARAMS.weight_n
     assert abs(data.qacc[SPTA.dof_adr]) * PARAMS.mechanics.moving_mass_kg < 1e-9 * weight
     x = SPTA.plate_position(data)
     f_pam = float(PARAMS.pam.table.force(units.P_ATM_PA, x / PARAMS.rest_length_m))
     assert data.ctrl[SPTA.pam_actuator_id] == pytest.approx(f_pam)
-    pretension = data.ctrl[SPTA.spring_actuator_id]
+    pretension = data.actuator_force[SPTA.spring_actuator_id]
     assert pretension > 0.0  # springs are pre-tensioned at home ...
     assert f_pam == pytest.approx(pretension + weight)  # ... and the passive PAM carries it
     assert x < 0.0  # which stretches the unpressurised PAM a little
-    # stays there when stepped with the springs applied each step
-    for _ in range(2000):
-        SPTA.apply_spring(data)
-        mujoco.mj_step(MODEL, data)
+    # stays there when stepped (the spring plugin applies the springs each step)
+    mujoco.mj_step(MODEL, data, 2000)
     assert SPTA.plate_position(data) == pytest.approx(x, abs=1e-9)
 
 
@@ -126,8 +125,7 @@ def test_steps_under_noisy_tendon_forces_without_warnings():
     f_mean = 0.5 * float(PARAMS.pam.table.force(P90, 0.0))
     eps = np.empty(n)
     for k in range(n):
-        SPTA.set_pam_force(data, float(np.clip(f_mean + 150.0 * rng.standard_normal(), 0.0, 2 * f_mean)))
-        SPTA.apply_spring(data)
+        data.ctrl[SPTA.pam_actuator_id] = float(np.clip(f_mean + 150.0 * rng.standard_normal(), 0.0, 2 * f_mean))
         mujoco.mj_step(MODEL, data)
         eps[k] = SPTA.pam_contraction(data)
     assert all(v == 0 for v in _warnings(data).values()), _warnings(data)
@@ -153,7 +151,6 @@ def test_free_oscillation_decays_at_the_damping_rate():
     prev = None
     for _ in range(int(round(t_end / MODEL.opt.timestep))):
         data.ctrl[SPTA.pam_actuator_id] = f_pam
-        SPTA.apply_spring(data)
         mujoco.mj_step(MODEL, data)
         dx = SPTA.plate_position(data) - x_eq
         if prev is not None and prev[1] > 0 and data.qvel[0] <= 0:
@@ -219,9 +216,6 @@ def test_spring_is_continuous_monotone_and_follows_its_pieces():
     mid = 0.5 * (c.knee_start_m + c.knee_end_m)
     fd = (spring.spring_force(mid + h, c) - spring.spring_force(mid - h, c)) / (2 * h)
     assert float(spring.spring_rate(mid, c)) == pytest.approx(float(fd), rel=1e-5)
-    # the scalar hot path equals the vectorised law
-    for si in np.linspace(-1e-3, 3 * c.knee_end_m, 101):
-        assert SPTA.spring_force_scalar(si) == pytest.approx(float(spring.spring_force(si, c)), rel=1e-12, abs=1e-12)
 
 
 def test_spring_curve_rejects_bad_pieces():
@@ -266,8 +260,7 @@ def test_deterministic():
         rng = np.random.default_rng(3)
         data = SPTA.make_data("home")
         for _ in range(500):
-            SPTA.set_pam_force(data, float(rng.uniform(0, 400)))
-            SPTA.apply_spring(data)
+            data.ctrl[SPTA.pam_actuator_id] = float(rng.uniform(0, 400))
             mujoco.mj_step(MODEL, data)
         return data.qpos.copy(), data.qvel.copy()
     a, b = run(), run()
@@ -275,17 +268,6 @@ def test_deterministic():
     np.testing.assert_array_equal(a[1], b[1])
 
 
-def test_apply_pam_reads_the_tendon_and_writes_the_table_force():
-    data = SPTA.make_data(None)
-    data.qpos[SPTA.qpos_adr] = 0.03 * PARAMS.rest_length_m
-    data.qvel[SPTA.dof_adr] = -0.02
-    mujoco.mj_forward(MODEL, data)
-    p = units.psig_to_pa(47.0)
-    f, v, dv, rate = SPTA.apply_pam(data, p)
-    assert f == pytest.approx(float(PARAMS.pam.table.force(p, 0.03)), rel=1e-9)
-    assert v == pytest.approx(float(PARAMS.pam.table.volume(p, 0.03)), rel=1e-9)
-    assert dv == pytest.approx(float(PARAMS.pam.table.dvolume_deps(p, 0.03)), rel=1e-6)
-    assert rate == pytest.approx(-0.02 / PARAMS.rest_length_m, rel=1e-9)
-    assert data.ctrl[SPTA.pam_actuator_id] == f
-    np.testing.assert_allclose(spta.spring_tension(np.array([0.0, 1e-3]), PARAMS),
-                               spring.spring_force(PARAMS.extension_at_zero_m + np.array([0.0, 1e-3]), PARAMS.spring))
+def test_spring_tension_is_the_spring_law_of_the_extension():
+    np.testing.assert_array_equal(spta.spring_tension(np.array([0.0, 1e-3]), PARAMS),
+                                  spring.spring_force(PARAMS.extension_at_zero_m + np.array([0.0, 1e-3]), PARAMS.spring))

@@ -76,9 +76,9 @@ def _sweep(plant, gains, params, pp, planner=None):
     """The Bode sweep's runs, {(controller, freq_hz): SptaHistory}.
 
     Runs of similar duration share a :class:`pammorph_mj.sim.batch.SptaBatch` (each history cut at
-    its own duration, equal to a single run within 1e-12, tests/test_batch.py); the grouping
+    its own duration, equal to a single run bit for bit, tests/test_batch.py); the grouping
     minimises the modelled wall time (:func:`pammorph_mj.sim.batch.plan_batches`); a group of one
-    runs on the callback path.
+    runs through loop.run.
     """
     from pammorph_mj.sim import batch as batch_mod
     x_mid = plant.x_mid

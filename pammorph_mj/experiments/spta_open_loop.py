@@ -1,7 +1,8 @@
 """``spta-open-loop``: the SPTA driven by open-loop valve signals (thesis §2.3.8, Fig. 11, 31-33).
 
-Each (signal, frequency, supply, flow) case is one coupled MuJoCo-pneumatics run
-(:class:`pammorph_mj.sim.coupling.SptaSimulation`) from rest at atmospheric PAM pressure. Per case
+Each (signal, frequency, supply, flow) case is one run of the SPTA plugin model through the one
+loop (:class:`pammorph_mj.sim.coupling.SptaSimulation`, or a batch of them) from rest at
+atmospheric PAM pressure. Per case
 the summary gives the peak-to-peak plate displacement and the PAM pressure range over the last
 cycle; ``steady_strain_90psig`` is the PAM strain after holding the valve fully open at 90 psig,
 next to the static equilibrium of :func:`pammorph_mj.models.spta.static_strain`.
@@ -65,7 +66,8 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     signals = [lambda t, shape=shape, freq=freq, amp=float(flows[flow]):
                float(valve_signal(shape, freq, amp, np.asarray(t))) for shape, freq, _, flow in combos]
     # the cases run in the batches that batch.plan_batches finds fastest (a batch gives the numbers
-    # of its single runs, tests/test_batch.py); a group of one runs on the callback path
+    # of its single runs bit for bit, tests/test_batch.py; each supply is its simulation's dynprm);
+    # a group of one runs through loop.run
     histories = [None] * len(combos)
     sims = {}
     for group in batch_mod.plan_batches(durations):

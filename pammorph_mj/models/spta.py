@@ -6,13 +6,14 @@ positive up = PAM contraction. The model is ``mjcf/spta/scene.xml``; the paramet
 
 * x = qpos of ``plate_slide``, 0 where the PAM has its rest active length L0, so the
   contraction ratio is ``eps = 1 - L_tendon / L0 = x / L0``.
-* ``F_p``: the PAM pull, written by the coupling as ``ctrl`` of actuator ``pam_pull`` (N, >= 0).
+* ``F_p``: the PAM pull: ``ctrl`` of the ``pam_pull`` motor (N, >= 0) in :func:`build_spec` and
+  :func:`mechanics_spec`; the ``pammorph.pam`` plugin in ``pam_actuator.spta_spec``.
 * ``F_s``: the four springs' total tension, :func:`spring_force` of the spring extension
-  ``s = extension_at_zero + x``, written as ``ctrl`` of ``spring_pull`` (N, >= 0) by
-  :meth:`Spta.apply_spring` every step. MuJoCo's own tendon springs are linear (with an
-  optional dead band), so they cannot hold this softening two-rate curve; Python applies it.
+  ``s = extension_at_zero + x``, applied by the native ``pammorph.spring`` actuator
+  ``spring_pull`` (:func:`mechanics_spec`). MuJoCo's own tendon springs are linear (with an
+  optional dead band), so they cannot hold this softening two-rate curve.
 * ``F_f``: viscous, the joint damping of ``plate_slide``. ``W``: gravity on the plate's mass.
-* The PAM pressure is a Python state of the coupling; the model has no sensor for it.
+* The PAM pressure is MuJoCo state (``act``) of the plugin model (``pam_actuator.PamLine``).
 """
 
 from __future__ import annotations
@@ -218,15 +219,33 @@ def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
     return spec
 
 
-class Spta:
-    """A compiled SPTA model with named accessors (the ``Physics`` of dm_control suites).
+def mechanics_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
+    """:func:`build_spec` with ``spring_pull`` the native ``pammorph.spring`` (the mechanics with
+    the PAM pull as ``ctrl`` of the ``pam_pull`` motor, N); the simulation with the pneumatic line
+    is :func:`pammorph_mj.models.pam_actuator.spta_spec`."""
+    from pammorph_mj.models import pam_actuator
+    params = params if params is not None else load_params()
+    spec = build_spec(params)
+    key = spec.key("home")
+    qpos, ctrl = list(key.qpos), list(key.ctrl)
+    spec.delete(spec.actuator(SPRING_ACTUATOR))
+    # s = x + extension_at_zero: slack at x = -extension_at_zero
+    pam_actuator.add_spring(spec, params.spring, -params.extension_at_zero_m, joint=JOINT, name=SPRING_ACTUATOR)
+    key.qpos = qpos
+    key.ctrl = ctrl
+    return spec
 
-    Accessors take an ``MjData`` of this model; positions in m, forces in N.
+
+class Spta:
+    """A compiled SPTA mechanics model (:func:`mechanics_spec`) with named accessors (the
+    ``Physics`` of dm_control suites). The accessors read any ``MjData`` of an SPTA model (this
+    one or the plugin model of :func:`pammorph_mj.models.pam_actuator.spta_spec`: same bodies,
+    joint, tendons and actuator names); positions in m, forces in N.
     """
 
     def __init__(self, params: SptaParams | None = None):
         self.params = params if params is not None else load_params()
-        self.spec = build_spec(self.params)
+        self.spec = mechanics_spec(self.params)
         self.model = self.spec.compile()
         m = self.model
         self.joint_id = m.joint(JOINT).id
@@ -238,15 +257,7 @@ class Spta:
         self.spring_actuator_id = m.actuator(SPRING_ACTUATOR).id
         self.home_key_id = m.key("home").id
         self.rest_length_m = self.params.rest_length_m
-        self._lookup = self.params.pam.table.lookup
-        self._pam_hi = float(m.actuator_ctrlrange[self.pam_actuator_id, 1])
-        self._spring_hi = float(m.actuator_ctrlrange[self.spring_actuator_id, 1])
-        c = self.params.spring
         self._s0 = self.params.extension_at_zero_m
-        self._k1, self._k2 = c.k_initial_n_per_m, c.k_final_n_per_m
-        self._s1, self._s2 = c.knee_start_m, c.knee_end_m
-        self._f2 = c.force_at_knee_end_n
-        self._a = 0.5 * (self._k2 - self._k1) / (self._s2 - self._s1)
 
     def make_data(self, keyframe: str | None = "home") -> mujoco.MjData:
         """New MjData, reset to ``keyframe`` (None: qpos0) and forwarded."""
@@ -283,51 +294,6 @@ class Spta:
         return self._s0 + float(data.qpos[self.qpos_adr])
 
     # forces ----------------------------------------------------------------------------------
-    def spring_force_scalar(self, extension_m: float) -> float:
-        """Same as :func:`spring_force` for one float, without numpy (hot path)."""
-        s = extension_m
-        if s <= 0.0:
-            return 0.0
-        if s <= self._s1:
-            return self._k1 * s
-        if s <= self._s2:
-            u = s - self._s1
-            return self._k1 * self._s1 + self._k1 * u + self._a * u * u
-        return self._f2 + self._k2 * (s - self._s2)
-
-    def apply_spring(self, data) -> float:
-        """Writes the spring tension for the current x into ``spring_pull``; returns it (N)."""
-        f = self.spring_force_scalar(self._s0 + data.qpos[self.qpos_adr])
-        if f > self._spring_hi:
-            raise ParameterError(
-                f"spring force {f:g} N at x = {data.qpos[self.qpos_adr]:g} m exceeds the actuator range"
-                f" [0, {self._spring_hi:g}] (plate beyond the PAM table's eps range)")
-        data.ctrl[self.spring_actuator_id] = f
-        return f
-
-    def set_pam_force(self, data, force_n: float) -> None:
-        """Writes the PAM pull (N) into ``pam_pull``; refuses values outside [0, table max]."""
-        if not (0.0 <= force_n <= self._pam_hi):
-            raise ParameterError(f"pam force_n={force_n!r} is outside the allowed range [0, {self._pam_hi:g}]")
-        data.ctrl[self.pam_actuator_id] = force_n
-
-    def apply_pam(self, data, p_pa: float) -> tuple[float, float, float, float]:
-        """Hot path of the coupling: PAM state from the tendon, pull written into ``pam_pull``.
-
-        Args:
-          data: MjData of this model, positions and velocities current (e.g. inside
-            ``mjcb_control``, or after ``mj_forward``).
-          p_pa: PAM absolute pressure.
-        Returns:
-          (force_n, volume_m3, dvolume_deps_m3, deps_dt): the pull applied, the internal
-          volume, dV/deps and the contraction rate, so that dV/dt = dvolume_deps * deps_dt.
-        """
-        tid = self.pam_tendon_id
-        eps = 1.0 - data.ten_length[tid] / self.rest_length_m
-        f, v, dv = self._lookup(p_pa, eps)
-        data.ctrl[self.pam_actuator_id] = f
-        return f, v, dv, -data.ten_velocity[tid] / self.rest_length_m
-
     def pam_force(self, data) -> float:
         """PAM pull (N) as MuJoCo applied it: the actuator force (= ctrl; gear -1 makes it tension)."""
         return float(data.actuator_force[self.pam_actuator_id])
@@ -341,8 +307,7 @@ class Spta:
         x = static_equilibrium(p_pa, self.params)
         data.qpos[self.qpos_adr] = x
         data.qvel[:] = 0.0
-        self.set_pam_force(data, float(self.params.pam.table.force(p_pa, x / self.rest_length_m)))
-        self.apply_spring(data)
+        data.ctrl[self.pam_actuator_id] = float(self.params.pam.table.force(p_pa, x / self.rest_length_m))
         mujoco.mj_forward(self.model, data)
         return x
 
@@ -419,7 +384,7 @@ def scene_frame(spta: Spta, data, time_s: float | None = None) -> SceneFrame:
     bottom = data.site("pam_bottom").xpos
     length = float(np.linalg.norm(top - bottom))
     # drawing only: the braid formula is kept in its geometric range; a state outside the PAM
-    # table has already been refused by the coupling
+    # table has already been refused by the simulation
     eps = min(max(1.0 - length / spta.rest_length_m, -0.5), 0.6)
     diameter = float(pam_mod.braid_diameter(eps, spta.params.pam.geometry))
     v, t = cylinder_mesh(0.5 * diameter, 0.5 * length)

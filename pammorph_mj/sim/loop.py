@@ -41,14 +41,14 @@ import mujoco.batch
 import numpy as np
 
 from pammorph_mj.control import loop_timing
-from pammorph_mj.core.errors import ParameterError, SimulationDiverged
+from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged, interrupted
 from pammorph_mj.core.validation import check_range
 
 BAD_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQPOS)
 
 #: MjData fields a plant's channels may read (bound in a batch).
-VIEW_FIELDS = ("time", "qpos", "qvel", "act", "ctrl", "actuator_force", "actuator_length",
+VIEW_FIELDS = ("time", "qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length",
                "actuator_velocity", "ten_length", "ten_velocity", "sensordata", "plugin_state")
 
 
@@ -60,6 +60,9 @@ class Plant(Protocol):
       channels: recorded name -> function(view) -> value (scalar per simulation).
       valve_actuators: indices of the actuators whose ``ctrl`` is the valve signal (V).
       default_control_dt_s: the apparatus's control period when the caller gives none.
+
+    Optional attributes: ``view_fields`` (the MjData fields the channels read, for the batch
+    record), ``reference_name`` (the name of the reference column, default ``reference``).
     """
 
     model: mujoco.MjModel
@@ -106,6 +109,10 @@ class History:
 
     def __len__(self) -> int:
         return len(self.columns["time_s"])
+
+    def last(self, duration_s: float) -> np.ndarray:
+        """Boolean mask of the rows in the final ``duration_s``."""
+        return self.time_s >= self.time_s[-1] - duration_s - 1e-12
 
     def tail(self, start_s: float) -> "History":
         """The rows at or after ``start_s``."""
@@ -159,21 +166,24 @@ def _signal_hook(valve, controller, reference, n: int):
 class _Recorder:
     def __init__(self, plant: Plant, n_rows: int, n: int):
         self.plant, self.n = plant, n
-        names = ["time_s", "voltage_v", "reference", *plant.channels]
+        self.ref_name = getattr(plant, "reference_name", "reference")
+        names = ["time_s", "voltage_v", self.ref_name, *plant.channels]
         self.rec = {k: np.full((n_rows, n), math.nan) for k in names}
         self.i = 0
+        self.rows = np.full(n, n_rows)   # rows kept per simulation (per-simulation durations)
 
     def sample(self, view, voltage, reference):
         i, rec = self.i, self.rec
         rec["time_s"][i] = view.time
         rec["voltage_v"][i] = voltage
-        rec["reference"][i] = reference
+        rec[self.ref_name][i] = reference
         for name, fn in self.plant.channels.items():
             rec[name][i] = fn(view)
         self.i += 1
 
     def histories(self, complete: bool) -> list[History]:
-        return [History({k: v[:self.i, j].copy() for k, v in self.rec.items()}, complete) for j in range(self.n)]
+        return [History({k: v[:min(self.i, self.rows[j]), j].copy() for k, v in self.rec.items()}, complete)
+                for j in range(self.n)]
 
 
 def _bad(model, view, plant, data_warnings) -> str | None:
@@ -228,23 +238,29 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
     rec.sample(data, voltage[0], ref[0])
     valves = list(plant.valve_actuators)
     k = 0
-    while k < tm.n_steps:
-        if k % tm.sub == 0:
-            if k > 0:
-                voltage, ref = law(k * tm.dt_s, plant.measurement(data))
-                data.ctrl[valves] = voltage[0]
-            if on_control is not None:
-                on_control(data)
-            if stop_when is not None and k > 0 and stop_when(data):
-                break
-        n = min(tm.chunk, tm.n_steps - k)
-        mujoco.mj_step(m, data, nstep=n)
-        k += n
-        message = _bad(m, data, plant, [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number])
-        if message:
-            fail(message)
-        if k % tm.record_every == 0:
-            rec.sample(data, voltage[0], ref[0])
+    try:
+        while k < tm.n_steps:
+            if k % tm.sub == 0:
+                if k > 0:
+                    voltage, ref = law(k * tm.dt_s, plant.measurement(data))
+                    data.ctrl[valves] = voltage[0]
+                if on_control is not None:
+                    on_control(data)
+                if stop_when is not None and k > 0 and stop_when(data):
+                    break
+            n = min(tm.chunk, tm.n_steps - k)
+            mujoco.mj_step(m, data, nstep=n)
+            k += n
+            message = _bad(m, data, plant, [mujoco.mjtWarning(w).name for w in BAD_WARNINGS
+                                            if data.warning[w].number])
+            if message:
+                fail(message)
+            if k % tm.record_every == 0:
+                rec.sample(data, voltage[0], ref[0])
+    except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: hand back what was recorded
+        if isinstance(exc, RunInterrupted):
+            raise
+        raise interrupted(exc, data.time, plant.failure_state(data), rec.histories(complete=False)[0]) from None
     return rec.histories(complete=True)[0]
 
 
@@ -274,12 +290,24 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     control instants one ``Batch.rollout`` call advances every simulation ``sub`` steps and
     records the channel inputs after each, so a batch run equals N :func:`run` calls bit for
     bit. A simulation that diverges fails the whole call (``partial``: every history so far).
+
+    ``duration_s`` may be (N,) per-simulation durations: every simulation runs to the longest
+    and each history is cut at its own duration, so it equals a single run of that length
+    (the simulations past their end keep stepping: their final MjData state is that of the
+    longest duration).
     """
-    tm = timing(plant, duration_s, control_dt_s, controller, record_every)
     view = BatchView(batch)
     n = view.qpos.shape[0]
+    durations = np.broadcast_to(np.asarray(duration_s, dtype=float), (n,)) if np.ndim(duration_s) == 0 \
+        else np.asarray(duration_s, dtype=float)
+    if durations.shape != (n,):
+        raise ParameterError(f"duration_s must be a scalar or have shape ({n},), got {durations.shape}")
+    for d_ in durations:
+        check_range("duration_s", d_, 0.0, 1e4)
+    tm = timing(plant, float(durations.max()), control_dt_s, controller, record_every)
     law = _signal_hook(valve, controller, reference, n)
     rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, n)
+    rec.rows = np.array([int(round(d_ / tm.dt_s)) // tm.record_every + 1 for d_ in durations])
     act_idx = list(plant.valve_actuators)
 
     def fail(message, sims):
@@ -322,7 +350,7 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     return rec.histories(complete=True)
 
 
-_BATCH_RECORD = ("qpos", "qvel", "act", "ctrl", "actuator_force", "actuator_length", "actuator_velocity",
+_BATCH_RECORD = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "actuator_length", "actuator_velocity",
                  "ten_length", "ten_velocity", "sensordata", "plugin_state")
 
 

@@ -1,6 +1,6 @@
 """An independent ``scipy.integrate.solve_ivp`` integration of the SPTA equations (bench, tests).
 
-The same model as :class:`pammorph_mj.sim.coupling.SptaSimulation`, written as one ODE and
+The same model as :class:`pammorph_mj.sim.coupling.SptaSimulation` (the native plugin), written as one ODE and
 integrated to a chosen ``rtol`` between control updates (zero-order hold of the valve signal):
 
   state y = (x, v, P, m_air, u_spool)
@@ -11,8 +11,11 @@ integrated to a chosen ``rtol`` between control updates (zero-order hold of the 
   m'   = net flow
   u'   = (u_cmd - u) / tau          (tau = 0, the default: u = u_cmd, the state is unused)
 
-What it leaves out: the tube's transport delay L / c (whole physics steps in the callback
-path, 2 steps = 0.2 ms for the 3 in tube at dt = 1e-4 s). An ODE has no delay line; compare
+The laws are the numpy reference's: :class:`PneumaticLine`'s valve flows, ``PamTable.lookup``,
+:func:`pammorph_mj.physics.spring.spring_force`.
+
+What it leaves out: the tube's transport delay L / c (whole physics steps in the plugin,
+2 steps = 0.2 ms for the 3 in tube at dt = 1e-4 s). An ODE has no delay line; compare
 with a zero-length tube (:func:`zero_length_tube_simulation`) to remove it from both paths.
 Plenum supplies are not represented (ideal regulator only).
 
@@ -29,6 +32,7 @@ from typing import Callable
 import numpy as np
 
 from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.physics.spring import spring_force
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.pneumatics.chamber import pressure_rate
 from pammorph_mj.physics.pneumatics.valve import check_voltage
@@ -61,10 +65,11 @@ class ScipyReference:
         mech = self.prm.mechanics
         self.M, self.c, self.g = mech.moving_mass_kg, mech.damping_n_s_per_m, mech.gravity_m_s2
         self.s0 = self.prm.extension_at_zero_m
+        self.curve = self.prm.spring
         if sim.supply.kind == "plenum":
             raise ParameterError("ScipyReference: plenum supplies are not represented (ideal supply only)")
         # a line of our own: valve_flows reads line.p and updates the fv13 warm start
-        self.line = pn.PneumaticLine(sim.pneumatic_params, sim.tube, sim.supply, sim.dt, n=1, port=sim.line.port)
+        self.line = pn.PneumaticLine(sim.pneumatic_params, sim.tube, sim.supply, sim.dt, n=1, port=2)
         self.v_tube = float(self.line.tube_volume[0])
         pp = sim.pneumatic_params
         self.air, self.law, self.tau = pp.air, pp.chamber, pp.valve.spool_time_constant_s
@@ -84,7 +89,7 @@ class ScipyReference:
         x, v, p, m, u = y
         eps = x / self.L0
         f, vol, dv = self.table.lookup(p, eps)
-        fs = self.sp.spring_force_scalar(self.s0 + x)
+        fs = float(spring_force(self.s0 + x, self.curve))
         a = (f - fs - self.M * self.g - self.c * v) / self.M
         u_eff = u if self.tau > 0.0 else self.u_cmd   # tau = 0: the spool follows the command at once
         q_in, q_ex = self.flows(p, u_eff)
@@ -99,9 +104,9 @@ class ScipyReference:
         """The state of ``sim`` now (call after ``sim.reset(...)``)."""
         sim = self.sim
         d = sim.data
-        return np.array([sim.spta.plate_position(d), sim.spta.plate_velocity(d), float(sim.line.p[0]),
-                         float(sim.line.m[0]),
-                         float(np.asarray(sim.line.u_eff).reshape(-1)[0])])  # 0-d after a scalar step, tau = 0
+        line = sim.line
+        return np.array([sim.spta.plate_position(d), sim.spta.plate_velocity(d), line.pressure_pa(d),
+                         line.mass_kg(d), line.spool_v(d)])
 
     def run(self, duration_s: float, valve: Callable[[float], float] | None = None, *, controller=None,
             reference: Callable[[float], float] | None = None, rtol: float = 1e-6,
@@ -146,7 +151,7 @@ class ScipyReference:
 
 def zero_length_tube_simulation(**kwargs):
     """An :class:`SptaSimulation` like the default but with a zero-length tube: no transport
-    delay (and no tube loss or volume), so the callback path and the ODE have the same model."""
+    delay (and no tube loss or volume), so the plugin simulation and the ODE have the same model."""
     from pammorph_mj.sim import coupling
     plumbing = spta_mod.load_spta_pneumatics()
     plumbing = dataclasses.replace(plumbing, tube_length_in=0.0)
@@ -155,7 +160,7 @@ def zero_length_tube_simulation(**kwargs):
 
 def compare(history, ref: ReferenceHistory) -> dict:
     """Max |difference| of displacement and pressure at the reference's sample times,
-    relative to the callback run's peak-to-peak (over the whole run)."""
+    relative to the MuJoCo run's peak-to-peak (over the whole run)."""
     dx = np.interp(ref.time_s, history.time_s, history.displacement_m) - ref.displacement_m
     dp = np.interp(ref.time_s, history.time_s, history.p_pa) - ref.p_pa
     ptp_x = float(np.ptp(history.displacement_m))
