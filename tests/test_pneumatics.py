@@ -278,19 +278,6 @@ def test_misspelt_valve_key_named(tmp_path):
         pn.load_params(bad)
 
 
-@pytest.mark.parametrize("loss", ["none", "fv7", "fv13"])
-@pytest.mark.parametrize("law", pn.LAWS)
-def test_scalar_fast_path_equals_batch_path(loss, law):
-    # one simulation takes the plain-float path; a batch of two identical ones the numpy path
-    prm = pn.load_params(law=law)
-    tube = pn.default_tube(in_to_m(24), loss)
-    sig = lambda t: 4.8 - 4.8 * np.sin(2 * np.pi * 7 * t)
-    one = simulate_vessel(prm, tube, pn.Supply(P90), V15, sig, 0.15, 5e-5, 1)
-    two = simulate_vessel(prm, [tube, tube], pn.Supply(P90), V15, lambda t: np.full(2, sig(t)), 0.15, 5e-5, 2)
-    np.testing.assert_allclose(one.p_pa[:, 0], two.p_pa[:, 0], rtol=1e-10)
-    np.testing.assert_allclose(one.mdot_valve_kg_s[:, 0], two.mdot_valve_kg_s[:, 0], rtol=1e-8, atol=1e-12)
-
-
 def test_finite_plenum_sags_during_a_fill_and_recovers():
     dt = 5e-5
     plenum = pn.Supply(P90, kind="plenum", line_pressure_pa=psig_to_pa(120.0))

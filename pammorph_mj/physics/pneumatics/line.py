@@ -19,7 +19,6 @@ atmosphere) is allowed, with the tube on the correct side of the orifice.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Sequence
 
 import numpy as np
@@ -98,27 +97,6 @@ def path_flow(area, p_res, p_ch, tube_len, tube_bore, loss_fv7, loss_fv13, turb_
     return np.where(into, m, -m)
 
 
-def path_flow_scalar(area, p_res, p_ch, tube_len, tube_bore, loss_fv7, loss_fv13, turb_into, turb_out_of,
-                     air: Air, law: OrificeLaw, leak, guess):
-    """:func:`path_flow` for one simulation in plain floats (the N = 1 hot path).
-
-    ``guess`` is a one-element list holding the fv13 warm start, updated in place.
-    """
-    from pammorph_mj.physics.pneumatics import scalar
-    into = p_res >= p_ch
-    p_u, p_d = (p_res, p_ch) if into else (p_ch, p_res)
-    m = scalar.mass_flow(area, p_u, p_d, air, law, leak)
-    if loss_fv7:
-        r_t = 32.0 * air.viscosity_pa_s / tube_bore**2
-        m *= math.exp(-r_t * air.rt / (2.0 * p_d) * tube_len / air.speed_of_sound_m_s)
-    elif loss_fv13 and m > 0.0:
-        m13, _, _, _ = scalar.fv13_flow(area, p_u, p_d, tube_len, tube_bore, not into,
-                                        turb_into if into else turb_out_of, air, law, leak, guess=guess[0])
-        guess[0] = m13 / m
-        m = m13
-    return m if into else -m
-
-
 class PneumaticLine:
     """A batch of N independent valve-port -> tube -> chamber lines.
 
@@ -173,8 +151,6 @@ class PneumaticLine:
         self._p_atm = np.full(self.n, air.p_atm_pa)
         self._guess_in = np.ones(self.n)   # fv13 warm start: last m / m_0 of each path
         self._guess_ex = np.ones(self.n)
-        self._guess_in_s = [1.0]
-        self._guess_ex_s = [1.0]
         self.delay_in.reset()
         self.delay_ex.reset()
         self.time_s = 0.0
@@ -200,8 +176,6 @@ class PneumaticLine:
     def valve_flows(self, voltage_v):
         """Flows at the valve for the current state and a voltage, without advancing."""
         prm = self.params
-        if self.n == 1:
-            return self._valve_flows_scalar(float(np.asarray(voltage_v).reshape(-1)[0]))
         u = np.broadcast_to(np.asarray(voltage_v, dtype=float), (self.n,))
         a_in, a_ex = prm.areas.port(self.port, u)
         leak = prm.areas.in_deadband(u)
@@ -211,20 +185,6 @@ class PneumaticLine:
         q_ex = path_flow(a_ex, self._p_atm, self.p, *args, self.turb_into, self.turb_out,
                          prm.air, prm.orifice, leak, self._guess_ex)
         return q_in, q_ex
-
-    def _valve_flows_scalar(self, u: float):
-        prm = self.params
-        areas = prm.areas
-        a_in = float(np.interp(u, areas.voltage_v, getattr(areas, f"in{self.port}")))
-        a_ex = float(np.interp(u, areas.voltage_v, getattr(areas, f"ex{self.port}")))
-        lo, hi = areas.deadband_v
-        leak = lo <= u <= hi
-        args = (float(self.tube_len[0]), float(self.tube_bore[0]), bool(self.fv7[0]), bool(self.fv13[0]),
-                bool(self.turb_into[0]), bool(self.turb_out[0]), prm.air, prm.orifice, leak)
-        p_ch = float(self.p[0])
-        q_in = path_flow_scalar(a_in, float(self.p_supply[0]), p_ch, *args, self._guess_in_s)
-        q_ex = path_flow_scalar(a_ex, prm.air.p_atm_pa, p_ch, *args, self._guess_ex_s)
-        return np.array([q_in]), np.array([q_ex])
 
     def step(self, voltage_v, volume_m3, dvolume_dt_m3_s=0.0) -> StepFlows:
         """Advances the line by one time step.
