@@ -2,24 +2,20 @@
 
 Run: ``python -m bench.native_plugin`` (about a minute on 2 cores). Prints
 
-* the largest relative pressure difference plugin vs Python coupling for each case of
+* the largest relative pressure difference plugin vs the reference coupling (tests/reference_coupling.py) for each case of
   ``tests/test_native_pam.py`` (the tests assert <= 1e-9),
 * the fill pressure against the time step for Euler, implicitfast and RK4 and the fitted order,
 * the per-step cost of the SPTA with the plugin (fv13, 3 in tube, spring plugin) against the same
   MJCF with MuJoCo's ``cylinder`` on the PAM tendon (spring a constant motor), single
   ``mj_step(nstep=N)`` and ``mujoco.batch.Batch`` N = 64; best of several repeats (the machine
-  is shared).
+  is shared): ``bench.run.spta_costs``, the measurement of ``make bench`` section (a).
 """
 
 from __future__ import annotations
 
-import math
 import sys
 import tempfile
-import time
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 
@@ -46,46 +42,8 @@ def convergence():
     return dts, out
 
 
-def _best(fn, repeats=7):
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def step_costs(n_steps=4000, nsim=64, batch_steps=400):
-    from bench.run import cylinder_model
-    from pammorph_mj.models import pam_actuator as pa
-    from pammorph_mj.physics import pneumatics as pn
-    from pammorph_mj.core import units
-    tube = pn.default_tube(units.in_to_m(3.0), "fv13", inflow_regime="turbulent", exhaust_regime="turbulent")
-    plug = pa.spta_spec(tube=tube).compile()
-    cyl = cylinder_model()
-    res = {}
-    for label, m, ctrl in (("plugin", plug, 3.8), ("cylinder", cyl, 3.0e5)):
-        d = mujoco.MjData(m)
-
-        def single():
-            mujoco.mj_resetDataKeyframe(m, d, 0)
-            d.ctrl[0] = ctrl
-            mujoco.mj_step(m, d, n_steps)
-        res[f"{label}_single_us"] = _best(single) / n_steps * 1e6
-        b = mujoco.batch.Batch(m, nsim, nthread=2)
-
-        def batched():
-            b.reset(keyframe=0)
-            b.ctrl[:, 0] = ctrl
-            b.step(nstep=batch_steps)
-        res[f"{label}_batch{nsim}_us"] = _best(batched, 5) / (batch_steps * nsim) * 1e6
-    res["ratio_single"] = res["plugin_single_us"] / res["cylinder_single_us"]
-    res[f"ratio_batch{nsim}"] = res[f"plugin_batch{nsim}_us"] / res[f"cylinder_batch{nsim}_us"]
-    return res
-
-
 def main():
-    print("plugin vs Python coupling: max relative pressure error, max |dx| (m)")
+    print("plugin vs reference coupling: max relative pressure error, max |dx| (m)")
     for name, e, dx in equality():
         print(f"  {name:36s} {e:9.2e} {dx:9.2e}")
     dts, out = convergence()
@@ -94,8 +52,9 @@ def main():
     for name, r in out.items():
         err = np.abs(r - lim)
         print(f"  {name:12s} p = {np.array2string(r, precision=2)}  orders {np.array2string(np.log2(err[:-1] / err[1:]), precision=2)}")
+    from bench.run import spta_costs   # the one measurement of the step cost (bench/run.py section a)
     print("step cost, SPTA, 3 in fv13 tube (best of repeats):")
-    for k, v in step_costs().items():
+    for k, v in spta_costs().items():
         print(f"  {k:24s} {v:8.3f}")
 
 

@@ -4,14 +4,18 @@ to ``bench/results.json`` and printed as a table. Benchmarks measure; they asser
 Run: ``python -m bench.run`` (about a few minutes on 2 cores); ``python -m bench.run --all`` also
 times ``pammorph run all --quick`` in a subprocess (several minutes more).
 
-Sections (issue 8):
-  a. SPTA cost per simulation-step: our pneumatic PAM (callback path, batch path) against the
-     same MJCF with MuJoCo's built-in ``cylinder`` actuator on the PAM tendon (ctrl = pressure).
-  b. a reduced closed-loop sweep (6 frequencies, PID, 0.05 s + 1 period each): batch vs
-     sequential callback runs vs ``scipy.integrate.solve_ivp`` on the same equations.
+Sections (issues 8, 11):
+  a. SPTA cost per simulation-step: the native ``pammorph.pam`` plugin (fv13, 3 in tube) against
+     the same MJCF with MuJoCo's built-in ``cylinder`` on the PAM tendon, single ``mj_step(nstep)``
+     (``spta_step_over_cylinder``) and ``mujoco.batch`` N = 64 (``batch64_over_cylinder_batch``);
+     and the closed loop's cost per step through loop.run / loop.run_batch (sim.batch's cost model).
+  b. the full spta-closed-loop PID Bode sweep through our fastest path against
+     ``scipy.integrate.solve_ivp`` at matched accuracy (``bode_sweep_speedup_vs_scipy``).
   c. skin model step cost against vertex count, fitted exponent.
-  d. the cell's real-time factor.
+  d. the cell's real-time factor (``--cell`` or ``--all``).
   e. ``pammorph run all --quick`` wall time (``--all`` only).
+
+``results.json`` holds the three keys at the top level and ``targets`` {key: {goal, value, met}}.
 """
 
 from __future__ import annotations
@@ -27,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-TARGET_BATCH_OVER_CYLINDER = 2.0
+TARGET_STEP_OVER_CYLINDER = 1.5
+TARGET_BATCH_OVER_CYLINDER = 1.5
 TARGET_SWEEP_OVER_SCIPY = 10.0
 TARGET_CELL_RTF = 1.0
 
@@ -71,19 +76,20 @@ def mujoco_step(model_name: str, steps: int = 2000) -> float:
 
 
 # --------------------------------------------------------------------------------------------
-# (a) SPTA: our PAM vs MuJoCo's cylinder actuator
+# (a) SPTA: the native PAM plugin vs MuJoCo's cylinder actuator
 # --------------------------------------------------------------------------------------------
 
 def cylinder_model():
-    """The SPTA MJCF with ``pam_pull`` replaced by a ``cylinder`` on the PAM tendon (MjSpec).
+    """The SPTA MJCF of the plugin model with ``pam_pull`` a ``cylinder`` on the PAM tendon (MjSpec).
 
-    Area: the PAM's pull per gauge pressure at mid-table contraction (a rough equivalent piston);
-    timeconst 5 ms (the spool's); ctrl = gauge pressure, Pa. The spring pull stays a constant
-    motor ctrl (its home value): the model is stepped with plain ``mj_step``, no callback.
+    :func:`pammorph_mj.models.spta.mechanics_spec` (the spring is the same ``pammorph.spring``
+    plugin as in the PAM model) with the PAM motor turned into a cylinder. Area: the PAM's pull
+    per gauge pressure at eps 0.05 (a rough equivalent piston); timeconst 5 ms (the spool's);
+    ctrl = gauge pressure, Pa.
     """
     from pammorph_mj.models import spta
     params = spta.load_params()
-    spec = spta.build_spec(params)
+    spec = spta.mechanics_spec(params)
     table = params.pam.table
     p_hi = table.p_range_pa[1]
     area = float(table.force(p_hi, 0.05)) / (p_hi - params.pam.geometry.p_atm_pa)
@@ -92,57 +98,95 @@ def cylinder_model():
     act.ctrlrange = [0.0, 7.0e5]
     key = spec.key("home")
     key.act = [0.0]
+    key.ctrl = [3.0e5, 0.0]
     return spec.compile()
 
 
-def spta_costs(ns=(1, 16, 64), duration_s: float = 0.02):
+def plugin_model():
+    """The SPTA with the ``pammorph.pam`` line (fv13, the 3 in tube of spta_pneumatics.toml, turbulent both
+    ways) and the spring plugin: :func:`pammorph_mj.models.pam_actuator.spta_spec`."""
+    from pammorph_mj.models import pam_actuator as pa
+    return pa.spta_spec().compile()
+
+
+def _best(fn, repeats=7):
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def spta_costs(n_steps=4000, nsim=64, batch_steps=400, nthread=2):
+    """Per simulation-step cost (us) of the plugin SPTA and of the cylinder model: single
+    ``mj_step(nstep)`` and ``mujoco.batch.Batch`` of ``nsim`` (``step(nstep)``), best of repeats."""
     import mujoco
     import mujoco.batch
+    res = {}
+    for label, m, ctrl in (("plugin", plugin_model(), 3.8), ("cylinder", cylinder_model(), 3.0e5)):
+        d = mujoco.MjData(m)
+
+        def single():
+            mujoco.mj_resetDataKeyframe(m, d, 0)
+            d.ctrl[0] = ctrl
+            mujoco.mj_step(m, d, n_steps)
+        res[f"{label}_single_us"] = _best(single) / n_steps * 1e6
+        b = mujoco.batch.Batch(m, nsim, nthread=nthread)
+        ctrl_b = b.bind("ctrl")
+
+        def batched():
+            b.reset(keyframe=0)
+            ctrl_b[:, 0] = ctrl
+            b.step(nstep=batch_steps)
+        res[f"{label}_batch{nsim}_us"] = _best(batched, 5) / (batch_steps * nsim) * 1e6
+    res["ratio_single"] = res["plugin_single_us"] / res["cylinder_single_us"]
+    res[f"ratio_batch{nsim}"] = res[f"plugin_batch{nsim}_us"] / res[f"cylinder_batch{nsim}_us"]
+    return res
+
+
+def spta_rows():
+    c = spta_costs()
+    return [
+        {"section": "a", "key": "spta_step_over_cylinder", "what": "SPTA single mj_step(nstep): plugin vs cylinder",
+         "n": 1, "ours_us": c["plugin_single_us"], "cylinder_us": c["cylinder_single_us"],
+         "ratio": c["ratio_single"], "target": TARGET_STEP_OVER_CYLINDER,
+         "met": c["ratio_single"] <= TARGET_STEP_OVER_CYLINDER},
+        {"section": "a", "key": "batch64_over_cylinder_batch", "what": "SPTA mujoco.batch N=64: plugin vs cylinder",
+         "n": 64, "ours_us": c["plugin_batch64_us"], "cylinder_us": c["cylinder_batch64_us"],
+         "ratio": c["ratio_batch64"], "target": TARGET_BATCH_OVER_CYLINDER,
+         "met": c["ratio_batch64"] <= TARGET_BATCH_OVER_CYLINDER},
+    ]
+
+
+def loop_costs(ns=(1, 2, 4, 8, 16, 32, 64), duration_s=0.2):
+    """Wall time per physics step (ms) of the closed loop through loop.run (N = 1) and
+    loop.run_batch (N > 1, nthread 1): the measurements behind sim.batch's cost model."""
     from pammorph_mj.sim import batch, coupling
-    rows = []
-    sig = lambda t: 5.0 - 4.5 * math.sin(2.0 * math.pi * 10.0 * t)
-    # callback path, single
     sim = coupling.SptaSimulation()
+    sim.reset(P_MID_PA)
+    x_mid = sim.displacement_m()
+    ref = lambda t: x_mid + 1e-3 * math.sin(2 * math.pi * 10 * t)
     n_steps = int(round(duration_s / sim.dt))
-
-    def cb():
-        sim.reset()
-        sim.run(duration_s, sig, record_every=10)
-    t_cb = _best_of(cb) / n_steps
-    # cylinder, single: Python loop of ctrl write + mj_step (the same loop shape as ours)
-    m = cylinder_model()
-    d = mujoco.MjData(m)
-    aid = m.actuator(spta_pam_name()).id
-    dt = m.opt.timestep
-
-    def cyl():
-        mujoco.mj_resetDataKeyframe(m, d, 0)
-        for k in range(n_steps):
-            d.ctrl[aid] = 3.0e5 + 2.0e5 * math.sin(2.0 * math.pi * 10.0 * k * dt)
-            mujoco.mj_step(m, d)
-    t_cyl = _best_of(cyl) / n_steps
-    rows.append({"section": "a", "what": "SPTA single: callback path vs cylinder mj_step", "n": 1,
-                 "ours_us": t_cb * 1e6, "cylinder_us": t_cyl * 1e6, "ratio": t_cb / t_cyl})
+    out = {}
     for n in ns:
-        b = batch.SptaBatch(n)
+        if n == 1:
+            def go():
+                sim.reset(P_MID_PA)
+                c = _pid()
+                c.reset(measurement_m=x_mid)
+                sim.run(duration_s, controller=c, reference=ref, record_every=10)
+        else:
+            b = batch.SptaBatch(n)
 
-        def ours():
-            b.reset()
-            b.run(duration_s, sig, record_every=10)
-        t_ours = _best_of(ours) / (n_steps * n)
-        cb_ = mujoco.batch.Batch(m, n, nthread=1, persistent=True)
-        ctrl = cb_.bind("ctrl")
-
-        def cylb():
-            cb_.reset(keyframe=0)
-            for k in range(n_steps):
-                ctrl[:, aid] = 3.0e5 + 2.0e5 * math.sin(2.0 * math.pi * 10.0 * k * dt)
-                cb_.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
-        t_cylb = _best_of(cylb) / (n_steps * n)
-        rows.append({"section": "a", "what": "SPTA batched: SptaBatch vs cylinder Batch", "n": n,
-                     "ours_us": t_ours * 1e6, "cylinder_us": t_cylb * 1e6, "ratio": t_ours / t_cylb,
-                     "target": TARGET_BATCH_OVER_CYLINDER, "met": t_ours / t_cylb <= TARGET_BATCH_OVER_CYLINDER})
-    return rows
+            def go():
+                b.reset(P_MID_PA)
+                c = _pid(n)
+                c.reset(measurement_m=x_mid)
+                b.run(duration_s, controller=c, reference=ref, record_every=10)
+        out[n] = _best(go, 3) / n_steps * 1e3
+    slope, icpt = np.polyfit([n for n in ns if n > 1], [out[n] for n in ns if n > 1], 1)
+    return {"per_step_ms": out, "batch_fit_ms": (float(icpt), float(slope))}
 
 
 def spta_pam_name():
@@ -151,12 +195,25 @@ def spta_pam_name():
 
 
 # --------------------------------------------------------------------------------------------
-# (b) closed-loop sweep: batch vs sequential vs scipy solve_ivp
+# (b) the full closed-loop PID Bode sweep: our fastest path vs scipy solve_ivp
 # --------------------------------------------------------------------------------------------
 
-SWEEP_FREQS_HZ = (2.0, 5.0, 10.0, 20.0, 30.0, 42.0)
-SWEEP_SETTLE_S = 0.05
+SWEEP_SETTLE_S = 0.1     # experiments/spta-closed-loop.toml [params]
+SWEEP_FIT_PERIODS = 2
 P_MID_PA = 4.0e5
+
+
+def _sweep_freqs():
+    from pammorph_mj import experiments
+    return [float(f) for f in experiments.get("spta-closed-loop").params()["sweep_freqs_hz"]] \
+        if hasattr(experiments, "get") else _toml_freqs()
+
+
+def _toml_freqs():
+    import tomllib
+    from pammorph_mj.core import resources
+    doc = tomllib.loads(resources.data_path("experiments", "spta-closed-loop.toml").read_text())
+    return [float(f) for f in doc["params"]["sweep_freqs_hz"]]
 
 
 def _pid(n=1):
@@ -166,8 +223,6 @@ def _pid(n=1):
     return ctl.DisplacementController(pid, sensor, n=n)
 
 
-# The scipy reference lives in the package (pammorph_mj/reference_ode.py, tested against the
-# callback path in tests/test_scipy_reference.py); re-exported here for older callers.
 from pammorph_mj.sim.reference_ode import ScipyReference  # noqa: E402
 
 MATCH_TOL_REL_PTP = 0.01
@@ -175,9 +230,9 @@ MATCH_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6)
 
 
 def _match_scipy_at_10hz(mk_sim):
-    """Closed loop at 10 Hz (0.05 s + 1 period) on the callback path and by solve_ivp, same sim.
+    """Closed loop at 10 Hz (0.05 s + 1 period) on the MuJoCo path and by solve_ivp, same sim.
 
-    Returns ({rtol: (displacement error, pressure error)} relative to the callback run's
+    Returns ({rtol: (displacement error, pressure error)} relative to the MuJoCo run's
     peak-to-peak, the first rtol with both <= MATCH_TOL_REL_PTP (None if none), self-error of
     the chosen rtol against rtol 1e-8).
     """
@@ -186,7 +241,7 @@ def _match_scipy_at_10hz(mk_sim):
     sim.reset(P_MID_PA)
     x_mid = sim.displacement_m()
     pp = 0.1 * 0.0254
-    dur = SWEEP_SETTLE_S + 1.0 / 10.0
+    dur = 0.05 + 1.0 / 10.0
     ref = lambda t: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * 10.0 * t)
     c = _pid()
     c.reset(measurement_m=x_mid)
@@ -213,16 +268,24 @@ def _match_scipy_at_10hz(mk_sim):
     return out, chosen, self_err
 
 
-def sweep_costs():
+def sweep_costs(scipy_budget_s: float = 2.5):
+    """The full PID Bode sweep (the experiment's 23 frequencies, settle 0.1 s + 2 periods, 1 below 1 Hz).
+
+    Ours: the runs grouped by ``plan_batches`` (single loop.run or loop.run_batch), and all runs
+    one by one; the faster counts. scipy: at the rtol matched at 10 Hz; its cost is proportional
+    to the number of 1 ms control periods (one solve_ivp call each, about a fixed number of RHS
+    calls per period in the settled loop), so it is timed on the sweep's runs from the highest
+    frequency down until ``scipy_budget_s`` of simulated time, and extrapolated by simulated time.
+    """
     from pammorph_mj.sim import batch, coupling
-    rows = []
+    from pammorph_mj.sim.reference_ode import zero_length_tube_simulation
+    freqs = _toml_freqs()
     sim = coupling.SptaSimulation()
     sim.reset(P_MID_PA)
     x_mid = sim.displacement_m()
-    x_home = sim.x_home_m
     pp = 0.1 * 0.0254
-    durations = [SWEEP_SETTLE_S + 1.0 / f for f in SWEEP_FREQS_HZ]
-    refs = [lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t) for f in SWEEP_FREQS_HZ]
+    durations = [SWEEP_SETTLE_S + (1 if f < 1.0 else SWEEP_FIT_PERIODS) / f for f in freqs]
+    refs = [lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t) for f in freqs]
     rec = int(round(1e-3 / sim.dt))
 
     def sequential():
@@ -234,9 +297,9 @@ def sweep_costs():
             out.append(sim.run(dur, controller=c, reference=ref, record_every=rec))
         return out
 
-    def batched(groups):
+    def planned():
         out = {}
-        for g in groups:
+        for g in batch.plan_batches(durations):
             if len(g) == 1:
                 sim.reset(P_MID_PA)
                 c = _pid()
@@ -255,62 +318,47 @@ def sweep_costs():
     t0 = time.perf_counter()
     seq = sequential()
     t_seq = time.perf_counter() - t0
-    planned = batch.plan_batches(durations)
     t0 = time.perf_counter()
-    hp = batched(planned)
+    hp = planned()
     t_plan = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    ha = batched([list(range(len(durations)))])
-    t_all = time.perf_counter() - t0
-    eq = max(float(np.max(np.abs(a.displacement_m - s.displacement_m)) / np.max(np.abs(s.displacement_m)))
-             for hs in (hp, ha) for a, s in zip(hs, seq))
+    identical = all(np.array_equal(a.displacement_m, b.displacement_m) for a, b in zip(hp, seq))
+    best = min(t_seq, t_plan)
 
-    # scipy: rtol matched at 10 Hz with a zero-length tube in both paths (the ODE has no
-    # transport delay; the 3 in tube's 0.2 ms alone is ~1.7 % of peak-to-peak at 10 Hz),
-    # then the sweep timed on the bench's own model (3 in tube, fv13 loss, delay left out)
-    from pammorph_mj.sim.reference_ode import compare, zero_length_tube_simulation
     match, chosen, self_err = _match_scipy_at_10hz(zero_length_tube_simulation)
     matched = chosen is not None
     chosen = chosen if matched else MATCH_RTOLS[-1]
     ref_sp = ScipyReference(sim)
-    i10 = SWEEP_FREQS_HZ.index(10.0)
-    sim.reset(P_MID_PA)
-    c = _pid()
-    c.reset(measurement_m=x_mid)
-    e3 = compare(seq[i10], ref_sp.run(durations[i10], controller=c, reference=refs[i10], rtol=chosen))
-    match_3in = {"x": e3["x_rel_ptp"], "p": e3["p_rel_ptp"]}
-
-    def scipy_sweep():
-        for ref, dur in zip(refs, durations):
-            sim.reset(P_MID_PA)
-            c = _pid()
-            c.reset(measurement_m=x_mid)
-            ref_sp.run(dur, controller=c, reference=ref, rtol=chosen)
-    t0 = time.perf_counter()
-    scipy_sweep()
-    t_sp = time.perf_counter() - t0
-    base = {"section": "b", "freqs_hz": list(SWEEP_FREQS_HZ), "durations_s": durations,
-            "note": ("reduced sweep: 6 frequencies, PID, 0.05 s + 1 period each, dt 1e-4 s; scipy sweep on the "
-                     "same model (3 in tube, fv13) minus the tube's 0.2 ms transport delay, at the rtol matched "
-                     "at 10 Hz with a zero-length tube")}
-    rows.append({**base, "what": "sweep: planned batches vs sequential", "ours_s": t_plan, "other_s": t_seq,
-                 "ratio": t_seq / t_plan, "groups": planned})
-    rows.append({**base, "what": "sweep: one batch (all to longest) vs sequential", "ours_s": t_all,
-                 "other_s": t_seq, "ratio": t_seq / t_all})
-    best = min(t_plan, t_all, t_seq)
-    rows.append({**base, "what": "sweep: best MuJoCo path vs scipy solve_ivp", "ours_s": best, "other_s": t_sp,
-                 "ratio": t_sp / best, "target": TARGET_SWEEP_OVER_SCIPY, "met": t_sp / best >= TARGET_SWEEP_OVER_SCIPY,
-                 "scipy_over_sequential": t_sp / t_seq, "scipy_over_planned": t_sp / t_plan,
-                 "scipy_over_one_batch": t_sp / t_all,
-                 "scipy_rtol": chosen, "scipy_matched": matched, "match_tol_rel_ptp": MATCH_TOL_REL_PTP,
-                 "scipy_match_at_10hz_rel_to_pp": match,
-                 "scipy_match_note": ("closed loop 10 Hz, max |callback - scipy| / callback peak-to-peak of "
-                                      "displacement (x) and pressure (p), zero-length tube in both paths; "
-                                      "the residual is the callback path's explicit dt = 1e-4 s step"),
-                 "scipy_self_error_vs_rtol_1e-8": self_err,
-                 "scipy_match_3in_tube_with_delay_in_callback_only": match_3in,
-                 "batch_vs_loop_max_rel_displacement": eq})
-    return rows
+    timed_sim_s, t_sp = 0.0, 0.0
+    timed = []
+    for i in sorted(range(len(freqs)), key=lambda i: -freqs[i]):
+        if timed_sim_s >= scipy_budget_s:
+            break
+        sim.reset(P_MID_PA)
+        c = _pid()
+        c.reset(measurement_m=x_mid)
+        t0 = time.perf_counter()
+        ref_sp.run(durations[i], controller=c, reference=refs[i], rtol=chosen)
+        t_sp += time.perf_counter() - t0
+        timed_sim_s += durations[i]
+        timed.append(freqs[i])
+    total_sim_s = float(sum(durations))
+    t_sp_full = t_sp * total_sim_s / timed_sim_s
+    ratio = t_sp_full / best
+    return [{"section": "b", "key": "bode_sweep_speedup_vs_scipy",
+             "what": "full PID Bode sweep: fastest MuJoCo path vs scipy solve_ivp", "ours_s": best,
+             "other_s": t_sp_full, "ratio": ratio, "target": TARGET_SWEEP_OVER_SCIPY,
+             "met": ratio >= TARGET_SWEEP_OVER_SCIPY, "freqs_hz": freqs, "sweep_sim_s": total_sim_s,
+             "ours_sequential_s": t_seq, "ours_planned_s": t_plan, "groups": batch.plan_batches(durations),
+             "planned_equals_sequential_bitwise": identical,
+             "scipy_timed_freqs_hz": timed, "scipy_timed_sim_s": timed_sim_s, "scipy_timed_wall_s": t_sp,
+             "scipy_extrapolation": "wall time x (sweep simulated time / timed simulated time)",
+             "scipy_rtol": chosen, "scipy_matched": matched, "match_tol_rel_ptp": MATCH_TOL_REL_PTP,
+             "scipy_match_at_10hz_rel_to_pp": match, "scipy_self_error_vs_rtol_1e-8": self_err,
+             "note": ("PID (kp 600 V/m, ki 12000/4, kd 1.2, 50 Hz Butterworth), 0.1 in p-p about the 400 kPa "
+                      "equilibrium, dt 1e-4 s, control 1 ms; matched accuracy: the first rtol within 1 % of "
+                      "p-p of the MuJoCo run in displacement and pressure, closed loop 10 Hz, zero-length tube in "
+                      "both (the ODE has no transport delay); the scipy sweep runs on the 3 in fv13 model minus "
+                      "its 0.2 ms delay")}]
 
 
 # --------------------------------------------------------------------------------------------
@@ -373,23 +421,15 @@ def run_all_quick():
 
 
 WHY = {
-    "a": ("missed: the batch's per-step cost is the numpy PneumaticLine (fv13: 3-6 residual "
-          "evaluations of ~25 numpy calls each per path per step, ~0.8 ms per step at N = 16-64, see the "
-          "'pneumatic line step' rows) plus Python per step; the cylinder batch is one C call. Would reach "
-          "it: the line and PAM lookup in C (a MuJoCo actuator/engine plugin with the pneumatic state in "
-          "act or plugin_state, so Batch/rollout step N sims with nstep > 1 without Python), or a "
-          "compiled fv13 (numba) in pammorph_mj/pneumatics."),
-    "b": ("missed: at matched accuracy solve_ivp needs only rtol 1e-3 (its own error ~2e-5 of p-p; the "
-          "residual 0.4 % is the callback path's explicit 1e-4 s step) and then takes one RK45 step (~8 "
-          "RHS calls) per 1 ms control period, against 10 coupled steps (mj_step + Python callback + "
-          "fv13) per period on our paths; the batch does not help here (plan_batches keeps the 6 runs "
-          "apart, one batch pads to the longest run and costs ~2 ms/step in numpy fv13). Would reach "
-          "it: the pneumatics in C (actuator plugin) so a step costs ~ a bare mj_step, and batching "
-          "across the sweep with nstep > 1."),
-    "d": ("missed: the cell steps a Python mjcb_control per physics step with the plain-float "
-          "pneumatics (~0.3 ms/step); reaching 1x needs the pneumatic line in C (actuator plugin) "
-          "or a larger physics step."),
+    "d": ("missed: the cell steps a Python mjcb_control per physics step with the numpy "
+          "pneumatics; reaching 1x needs the cell on the pammorph.pam plugin (issue 11, the lead's port)."),
 }
+
+
+def loop_rows():
+    c = loop_costs()
+    return [{"section": "a", "what": "closed loop per physics step: loop.run (N=1), loop.run_batch (N>1)",
+             "per_step_ms": {str(k): v for k, v in c["per_step_ms"].items()}, "batch_fit_ms": c["batch_fit_ms"]}]
 
 
 def main(argv=None) -> int:
@@ -407,7 +447,10 @@ def main(argv=None) -> int:
                          "per_sim_step_us": cost * 1e6})
         except Exception as exc:  # noqa: BLE001
             rows.append({"section": "-", "what": f"mj_step {name}", "error": str(exc)})
-    for fn in (spta_costs, sweep_costs, skin_costs, cell_rtf):
+    sections = [spta_rows, loop_rows, sweep_costs, skin_costs]
+    if "--cell" in argv or "--all" in argv:   # the cell is being ported (issue 11): opt in
+        sections.append(cell_rtf)
+    for fn in sections:
         try:
             rows.extend(fn())
         except Exception as exc:  # noqa: BLE001 - a broken section is reported, the rest still runs
@@ -419,8 +462,10 @@ def main(argv=None) -> int:
     for r in rows:
         if r.get("met") is False and r["section"] in WHY:
             r["why_missed"] = WHY[r["section"]]
+    targets = {r["key"]: {"goal": ("<= " if r["key"] != "bode_sweep_speedup_vs_scipy" else ">= ") + f"{r['target']:g}",
+                          "value": r["ratio"], "met": r["met"]} for r in rows if "key" in r and "ratio" in r}
     out = {"machine": platform.platform(), "python": platform.python_version(), "cpus": __import__("os").cpu_count(),
-           "rows": rows}
+           **{k: v["value"] for k, v in targets.items()}, "targets": targets, "rows": rows}
     path = Path(__file__).resolve().parent / "results.json"
     path.write_text(json.dumps(out, indent=2, default=float) + "\n")
     print(f"{'sec':3s} {'benchmark':58s} {'N':>4s} {'ours':>12s} {'other':>12s} {'ratio':>8s}  target")
@@ -432,22 +477,21 @@ def main(argv=None) -> int:
             print(f"{sec:3s} {what:58s} {r['n']:4d} {r['per_step_us']:10.1f}us {r['per_sim_step_us']:10.2f}us/sim")
         elif "ours_us" in r:
             tgt = f"<= {r['target']:g}x {'met' if r['met'] else 'MISSED'}" if "target" in r else ""
-            print(f"{sec:3s} {what:58s} {r['n']:4d} {r['ours_us']:10.2f}us {r['cylinder_us']:10.2f}us "
+            print(f"{sec:3s} {what:58s} {r['n']:4d} {r['ours_us']:10.3f}us {r['cylinder_us']:10.3f}us "
                   f"{r['ratio']:8.1f}  {tgt}")
         elif "ours_s" in r:
             tgt = f">= {r['target']:g}x {'met' if r['met'] else 'MISSED'}" if "target" in r else ""
             print(f"{sec:3s} {what:58s} {'':4s} {r['ours_s']:11.2f}s {r['other_s']:11.2f}s {r['ratio']:8.1f}  {tgt}")
             if "scipy_rtol" in r:
                 mt = ", ".join(f"rtol {k}: x {v['x']:.2%} p {v['p']:.2%}" for k, v in r["scipy_match_at_10hz_rel_to_pp"].items())
-                m3 = r["scipy_match_3in_tube_with_delay_in_callback_only"]
-                print(f"    scipy / sequential {r['scipy_over_sequential']:.2f}x, scipy / planned batches "
-                      f"{r['scipy_over_planned']:.2f}x, scipy / one batch {r['scipy_over_one_batch']:.2f}x")
-                print(f"    matched accuracy: scipy rtol {r['scipy_rtol']:g} "
-                      f"({'within' if r['scipy_matched'] else 'NOT within'} {r['match_tol_rel_ptp']:.0%} of p-p of the "
-                      f"callback run, closed loop 10 Hz, zero-length tube: {mt}); scipy self-error vs rtol 1e-8 "
-                      f"{r['scipy_self_error_vs_rtol_1e-8'] if r['scipy_self_error_vs_rtol_1e-8'] is None else format(r['scipy_self_error_vs_rtol_1e-8'], '.1e')}; "
-                      f"3 in tube (delay in callback only): x {m3['x']:.2%} p {m3['p']:.2%}; "
-                      f"batch vs loop {r['batch_vs_loop_max_rel_displacement']:.2g}")
+                print(f"    ours: sequential {r['ours_sequential_s']:.2f} s, planned batches {r['ours_planned_s']:.2f} s "
+                      f"(bit-identical: {r['planned_equals_sequential_bitwise']}); sweep {r['sweep_sim_s']:.2f} s simulated")
+                print(f"    scipy rtol {r['scipy_rtol']:g} ({'matched' if r['scipy_matched'] else 'NOT matched'}: {mt}); "
+                      f"timed {r['scipy_timed_sim_s']:.2f} s simulated ({r['scipy_timed_freqs_hz']} Hz) in "
+                      f"{r['scipy_timed_wall_s']:.2f} s, extrapolated to {r['other_s']:.1f} s")
+        elif "batch_fit_ms" in r:
+            print(f"{sec:3s} {what:58s} " + ", ".join(f"N={k}: {v:.4f}" for k, v in r["per_step_ms"].items())
+                  + f" ms/step; batch fit a + b N = {r['batch_fit_ms'][0]:.4f} + {r['batch_fit_ms'][1]:.5f} N ms")
         elif "scaling_exponent" in r:
             pts = ", ".join(f"{v:.0f}:{c:.0f}us" for v, c in zip(r["vertices"], r["per_step_us"]))
             print(f"{sec:3s} {what:58s} {pts}; exponent {r['scaling_exponent']:.2f}")

@@ -177,12 +177,13 @@ class SptaBatch:
 # --------------------------------------------------------------------------------------------
 
 # Wall time per physics step (ms), SPTA plugin model, fv13 3 in tube, dt 1e-4 s, closed loop
-# (PID stepped every 1 ms), measured on the 2-core reference machine (shared), best of 3
-# (python -m bench.run, section a/b): one simulation through loop.run (mj_step nstep=10 per
-# control period): 0.0060 ms; a batch of N through loop.run_batch (Batch.rollout per control
-# period, nthread 1): 0.008 + 0.0042 N ms (N = 2..64).
-SINGLE_STEP_MS = 0.0060
-BATCH_STEP_MS = (0.008, 0.0042)   # a + b N
+# (PID stepped every 1 ms, a row recorded every 1 ms), measured on the 2-core reference machine
+# (shared with other jobs, load ~2), best of 3 (bench.run.loop_costs, results.json section a):
+# one simulation through loop.run: 0.0129 ms; a batch of N through loop.run_batch (nthread 1):
+# N = 2, 4, 8, 16, 32, 64: 0.0227, 0.0276, 0.0577, 0.0911, 0.157, 0.349 ms, fitted
+# 0.0083 + 0.0052 N. (The former numpy path: 0.30 ms single, 2.0 + 0.01 N ms batched.)
+SINGLE_STEP_MS = 0.0129
+BATCH_STEP_MS = (0.0083, 0.0052)   # a + b N
 
 
 def step_cost_ms(n: int, single_ms: float = SINGLE_STEP_MS, batch_ms: tuple = BATCH_STEP_MS) -> float:
