@@ -312,8 +312,11 @@ def _assert_partial(out: Path, kind: str, expect_table=True):
     assert "strain_at_585kpa" not in s and "cases" not in s        # no figure it did not compute
     if expect_table:
         assert s["failure"]["time_s"] > 0 and s["failure"]["state"]
-        assert (out / "partial.csv").is_file() and (out / "recording.rrd").stat().st_size > 0
-        rows = (out / "partial.csv").read_text().splitlines()
+        # one partial table per history: partial.csv, or partial_<i>.csv for a batch's simulations
+        first = out / f"{s['partial_tables'][0]}.csv"
+        assert first.is_file() and (out / "recording.rrd").stat().st_size > 0
+        assert {f"{n}.csv" for n in s["partial_tables"]} == {c.name for c in out.glob("partial*.csv")}
+        rows = first.read_text().splitlines()
         assert rows[0].startswith("time_s,") and len(rows) - 1 == s["partial_samples"][0] > 1
     _no_leftovers(out)
 

@@ -158,7 +158,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "dynamic_load_kpa": Num(0.0, 100.0, unit="kPa"),
         "dynamic_chord_vertices": Num(3, 65, integer=True),
         "dynamic_rows_between_ribs": Num(1, 17, integer=True),
-        "step_cost_meshes": ListOf(ListOf(Num(1, 65, integer=True), min_len=2, max_len=2), min_len=0),
+        "step_cost_meshes": ListOf(ListOf(Num(1, 65, integer=True), min_len=2, max_len=2)),
         "step_cost_steps": Num(1, 100000, integer=True),
     }),
     "spta-open-loop": Schema({

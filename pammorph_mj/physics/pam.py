@@ -373,6 +373,16 @@ class PamTable:
         """Internal volume V(P, eps) in m^3; arrays of any shape, bilinear."""
         return self._interp(self.volume_m3, p_pa, eps)
 
+    def volume_or_nan(self, p_pa, eps):
+        """V(P, eps) as :meth:`volume`, but nan where (P, eps) lies outside the table instead of
+        an error: for recording the last states of a run that the table's range then ends."""
+        p, e = np.broadcast_arrays(np.asarray(p_pa, dtype=float), np.asarray(eps, dtype=float))
+        inside = (p >= self._p0) & (p <= self._p1) & (e >= self._e0) & (e <= self._e1)
+        out = np.full(p.shape, np.nan)
+        if inside.any():
+            out[inside] = self.volume(p[inside], e[inside])
+        return out
+
     def dvolume_deps(self, p_pa, eps):
         """dV/deps in m^3 (interpolated dV/deps table); arrays of any shape."""
         return self._interp(self.dvolume_deps_m3, p_pa, eps)

@@ -117,7 +117,7 @@ class CellSimulation:
             "eps": lambda v: eps_each(v).mean(axis=-1),
             "pam_force_n": lambda v: v.actuator_force[..., pams].mean(axis=-1) / self._eta,
             "skin_force_n": lambda v: (k_skin * (v.ten_length[..., skin] - l_skin) + c_skin * v.ten_velocity[..., skin]),
-            "volume_m3": lambda v: table.volume(pressure(v)[..., None], eps_each(v)).sum(axis=-1),
+            "volume_m3": lambda v: table.volume_or_nan(pressure(v)[..., None], eps_each(v)).sum(axis=-1),
             "mdot_valve_kg_s": valve_flow,
         }
 

@@ -115,6 +115,10 @@ class History:
     def __len__(self) -> int:
         return len(self.columns["time_s"])
 
+    def last(self, duration_s: float) -> np.ndarray:
+        """Boolean mask of the rows in the final ``duration_s``."""
+        return self.time_s >= self.time_s[-1] - duration_s - 1e-12
+
     def tail(self, start_s: float) -> "History":
         """The rows at or after ``start_s``."""
         sel = self.time_s >= start_s - 1e-12
@@ -197,6 +201,7 @@ class _Recorder:
         self.voltage = np.empty((n_rows, n))
         self.reference = np.empty((n_rows, n))
         self.i = 0
+        self.rows = np.full(n, n_rows)   # rows kept per simulation (per-simulation durations)
 
     def sample(self, view, voltage, reference):
         """One row from a state view of one simulation (MjData) or of all (batch arrays)."""
@@ -225,7 +230,8 @@ class _Recorder:
         cols = {"time_s": self.time[:k], "voltage_v": self.voltage[:k], ref_name: self.reference[:k]}
         for name, fn in self.plant.channels.items():
             cols[name] = np.broadcast_to(np.asarray(fn(view), dtype=float), (k, self.n))
-        return [History({name: np.array(v[:, j]) for name, v in cols.items()}, complete) for j in range(self.n)]
+        return [History({name: np.array(v[:min(k, self.rows[j]), j]) for name, v in cols.items()}, complete)
+                for j in range(self.n)]
 
 
 def _sizes(model: mujoco.MjModel, data, fields) -> dict[str, int]:
@@ -349,13 +355,25 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     control instants one ``Batch.rollout`` call advances every simulation ``sub`` steps and
     records the fields after each, so a batch run equals N :func:`run` calls bit for bit. A
     simulation that diverges fails the whole call (``partial``: every history so far).
+
+    ``duration_s`` may be (N,) per-simulation durations: every simulation runs to the longest
+    and each history is cut at its own duration, so it equals a single run of that length
+    (the simulations past their end keep stepping: their final MjData state is that of the
+    longest duration).
     """
-    tm = timing(plant, duration_s, control_dt_s, controller, record_every)
     fields = tuple(getattr(plant, "view_fields", VIEW_FIELDS))
     view = BatchView(batch, ("time", *fields, *(("ctrl",) if "ctrl" not in fields else ())))
     n = view.qpos.shape[0]
+    durations = np.broadcast_to(np.asarray(duration_s, dtype=float), (n,)) if np.ndim(duration_s) == 0 \
+        else np.asarray(duration_s, dtype=float)
+    if durations.shape != (n,):
+        raise ParameterError(f"duration_s must be a scalar or have shape ({n},), got {durations.shape}")
+    for d_ in durations:
+        check_range("duration_s", d_, 0.0, 1e4)
+    tm = timing(plant, float(durations.max()), control_dt_s, controller, record_every)
     law = _law(valve, controller, reference, n)
     rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, n, _sizes(plant.model, view, fields))
+    rec.rows = np.array([int(round(d_ / tm.dt_s)) // tm.record_every + 1 for d_ in durations])
     act_idx = list(plant.valve_actuators)
     record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
