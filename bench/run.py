@@ -407,7 +407,8 @@ def main(argv=None) -> int:
                          "per_sim_step_us": cost * 1e6})
         except Exception as exc:  # noqa: BLE001
             rows.append({"section": "-", "what": f"mj_step {name}", "error": str(exc)})
-    for fn in (spta_costs, sweep_costs, skin_costs, cell_rtf):
+    from bench import skin as skin_bench
+    for fn in (spta_costs, sweep_costs, skin_costs, cell_rtf, skin_bench.skin_step_costs, skin_bench.cell_skin_rtf):
         try:
             rows.extend(fn())
         except Exception as exc:  # noqa: BLE001 - a broken section is reported, the rest still runs
@@ -421,6 +422,8 @@ def main(argv=None) -> int:
             r["why_missed"] = WHY[r["section"]]
     out = {"machine": platform.platform(), "python": platform.python_version(), "cpus": __import__("os").cpu_count(),
            "rows": rows}
+    for r in rows:   # named figures of a section (bench/skin.py) also at the top level
+        out.update(r.get("figures", {}))
     path = Path(__file__).resolve().parent / "results.json"
     path.write_text(json.dumps(out, indent=2, default=float) + "\n")
     print(f"{'sec':3s} {'benchmark':58s} {'N':>4s} {'ours':>12s} {'other':>12s} {'ratio':>8s}  target")

@@ -4,5 +4,6 @@
 
 void pm_register_pam(void);     // pammorph.pam (pam.c)
 void pm_register_spring(void);  // pammorph.spring (spring.c)
+void pm_register_skin(void);    // pammorph.skin (skin.c)
 
 #endif  // PAMMORPH_NATIVE_PLUGINS_H_

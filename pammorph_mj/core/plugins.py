@@ -1,11 +1,13 @@
 """Loads the project's native MuJoCo plugin library once per process.
 
-The library (``native/``, built by ``pip install``: ``pammorph_mj/_native/``) registers two
-actuator plugins with MuJoCo:
+The library (``native/``, built by ``pip install``: ``pammorph_mj/_native/``) registers the
+plugins with MuJoCo:
 
 * ``pammorph.pam``: a pneumatic line (valve port, tube, chamber) feeding one or more PAMs;
   :mod:`pammorph_mj.models.pam_actuator` adds it to an ``MjSpec``.
 * ``pammorph.spring``: the SPTA's three-piece spring curve.
+* ``pammorph.skin``: the skin's out-of-plane forces (plate operator, membrane, stringers,
+  follower pressure), a passive-force plugin; :mod:`pammorph_mj.models.skin_operator` adds it.
 
 ``import pammorph_mj`` calls :func:`register`. Registering is idempotent and serialised by a
 lock: a second call returns the path loaded first. A model using the plugins must also declare
@@ -27,6 +29,7 @@ from pammorph_mj.core.errors import PammorphError
 
 PAM_PLUGIN = "pammorph.pam"
 SPRING_PLUGIN = "pammorph.spring"
+SKIN_PLUGIN = "pammorph.skin"
 LIBRARY_ENV = "PAMMORPH_MJ_PLUGIN_LIBRARY"
 _NAMES = {"linux": "libpammorph_mj_plugins.so", "darwin": "libpammorph_mj_plugins.dylib",
           "win32": "pammorph_mj_plugins.dll"}

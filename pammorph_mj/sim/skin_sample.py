@@ -11,6 +11,7 @@ from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.skin import budget
 from pammorph_mj.physics.skin.materials import Skin
 from pammorph_mj.physics import plate as skin_plate
+from pammorph_mj.models import skin_operator
 from pammorph_mj.models.skin_sample import ModelData, OutOfPlaneOperators, SkinLayout, _joint_mass_matrix, _lowest_omega, build_spec, layout, load_model_data, measures, out_of_plane_operators, tendon_spring, total_tension_n_per_m, vertex_forces_to_xfrc
 
 
@@ -18,10 +19,12 @@ from pammorph_mj.models.skin_sample import ModelData, OutOfPlaneOperators, SkinL
 class SkinSim:
     """The out-of-plane skin model in MuJoCo with our plate, stringer and pressure forces.
 
-    Use :meth:`step` instead of ``mujoco.mj_step``: between ``mj_step1`` and ``mj_step2`` it
-    writes ``qfrc_applied`` = -K u (FMC bending, relative membrane, stringers; the rib chain's
-    string stiffness comes from MuJoCo's tendons) and ``xfrc_applied`` = the follower pressure
-    on the current (deformed) triangles.
+    The forces are the native ``pammorph.skin`` passive plugin
+    (:mod:`pammorph_mj.models.skin_operator`): -K u (FMC bending, relative membrane, stringers;
+    the rib chain's string stiffness comes from MuJoCo's tendons) and the follower pressure on
+    the current (deformed) triangles, both inside ``mj_step``: no Python runs per physics step.
+    The pressure is the plugin's input (``plugin_state``), set by :attr:`pressure_pa`.
+    :meth:`reference_forces` is the numpy reference of the same generalised forces.
     """
 
     lay: SkinLayout
@@ -33,7 +36,16 @@ class SkinSim:
     triangles: np.ndarray
     omega_lowest: float
     omega_max: float
-    pressure_pa: float = 0.0
+    forces: skin_operator.SkinForces = None
+
+    @property
+    def pressure_pa(self) -> float:
+        """The (uniform) pressure on the FMC [Pa]: the mean of the plugin's per-triangle input."""
+        return float(np.mean(self.forces.pressure(self.data)))
+
+    @pressure_pa.setter
+    def pressure_pa(self, value) -> None:
+        self.forces.set_pressure(self.data, value)
 
     @classmethod
     def create(cls, lay: SkinLayout, data: ModelData | None = None) -> "SkinSim":
@@ -71,6 +83,7 @@ class SkinSim:
             j = spec.joint(name)
             j.armature = float(a)
             j.damping = [float(c), 0.0, 0.0]
+        add_sample_skin_forces(spec, lay, ops, names)
         model = spec.compile()
         m_full = _joint_mass_matrix(model, names)
         if not np.allclose(np.diag(m_full), mass + arm, rtol=1e-9):
@@ -85,21 +98,26 @@ class SkinSim:
         jids = np.array([model.joint(n).id for n in names])
         q_index, dof_index = model.jnt_qposadr[jids], model.jnt_dofadr[jids]
         return cls(lay, model, model_data, ops, q_index, dof_index, skin_plate.grid_triangles(lay.nx, lay.ny),
-                   omega_lowest, omega_max)
+                   omega_lowest, omega_max, skin_operator.SkinForces(model))
 
     def vertex_positions(self) -> np.ndarray:
         return np.array(self.data.flexvert_xpos)
 
-    def step(self):
+    def step(self, nstep: int = 1):
+        """``nstep`` physics steps (the plugin applies the skin forces inside each)."""
+        mujoco.mj_step(self.model, self.data, nstep)
+
+    def reference_forces(self) -> np.ndarray:
+        """The numpy reference of the plugin's generalised force ``[nv]`` at the current state
+        (after ``mj_forward``): -K u on the skin's joints plus the follower pressure
+        (``physics.plate.pressure_vertex_forces``) mapped through each vertex body's Jacobian."""
         m, d = self.model, self.data
-        mujoco.mj_step1(m, d)
-        u = d.qpos[self.q_index]
-        d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self.dof_index] = -(self.ops.k_passive @ u)
-        pos = d.flexvert_xpos
-        f = skin_plate.pressure_vertex_forces(pos, self.triangles, self.pressure_pa)
-        vertex_forces_to_xfrc(m, d, f, m.flex_vertbodyid, pos)
-        mujoco.mj_step2(m, d)
+        out = np.zeros(m.nv)
+        out[self.dof_index] -= self.ops.k_passive @ d.qpos[self.q_index]
+        pos = np.array(d.flexvert_xpos)
+        out += vertex_generalized_forces(m, d, skin_plate.pressure_vertex_forces(
+            pos, self.triangles, self.forces.pressure(d)), pos)
+        return out
 
     def deflections(self):
         """(downward grid deflection [nx ny], rib deflection [n_ribs]) [m] from the state."""
@@ -123,11 +141,17 @@ class SkinSim:
         out = {"time_s": [], "pressure_pa": [], "rib_deflection_m": [], "fmc_rel_deflection_m": []}
         frames = []
         every = record_every or max(1, n // 200)
-        for s in range(n):
+        # the pressure input is updated once per `chunk` steps (a control period; the ramp has
+        # >= 100 updates), MuJoCo runs the chunk with no Python per step
+        chunk = max(1, min(every, int(t_ramp / self.model.opt.timestep / 100)))
+        s = 0
+        while s < n:
+            k = min(chunk, n - s, every - s % every)
             x = min(self.data.time / t_ramp, 1.0)
             self.pressure_pa = pressure_pa * x * x * (3.0 - 2.0 * x)
-            self.step()
-            if s % every == 0 or s == n - 1:
+            self.step(k)
+            s += k
+            if s % every == 0 or s == n:
                 w, ribs = self.deflections()
                 rib, rel = measures(self.lay, w, ribs)
                 out["time_s"].append(self.data.time)
@@ -140,6 +164,28 @@ class SkinSim:
         res["frames"] = frames
         res["steps"] = n
         return res
+
+
+def add_sample_skin_forces(spec: mujoco.MjSpec, lay: SkinLayout, ops: OutOfPlaneOperators, joint_names) -> None:
+    """The sample's ``pammorph.skin`` instance: its operator terms at the set strain (the grips
+    give the pitch), the FMC tension law, the follower pressure on flex ``fmc``."""
+    ntri = 2 * (lay.nx - 1) * (lay.ny - 1)
+    skin_operator.add_skin_forces(
+        spec, terms=skin_operator.operator_terms(lay), joints=joint_names, pitch_ref_m=lay.pitch,
+        pitch_rest_m=lay.skin.rest_pitch_m, n_cells=lay.n_ribs - 1, pitch_bodies=("rib_0", f"rib_{lay.n_ribs - 1}"),
+        tension=skin_operator.tension_law(lay.skin), flex="fmc", ntriangle=ntri)
+
+
+def vertex_generalized_forces(model, data, forces, vert_xpos) -> np.ndarray:
+    """Generalised force ``[nv]`` of point forces ``[nvert, 3]`` on the flex vertices (J^T f per
+    vertex body, ``mj_applyFT``): the reference of the plugin's spatial-force accumulation."""
+    out = np.zeros(model.nv)
+    zero = np.zeros(3)
+    for v, b in enumerate(model.flex_vertbodyid):
+        if b == 0 or not np.any(forces[v]):
+            continue
+        mujoco.mj_applyFT(model, data, np.asarray(forces[v], float), zero, np.asarray(vert_xpos[v], float), int(b), out)
+    return out
 
 
 def simulate_in_plane(skin: Skin, n_samples: int = 21, data: ModelData | None = None):

@@ -1,0 +1,399 @@
+// pammorph.skin: the out-of-plane forces of the morphing skin as a MuJoCo passive-force plugin
+// (thesis §3.4; the model of pammorph_mj/models/skin_sample.py, the numpy reference of
+// pammorph_mj/physics/plate.py).
+//
+// Two forces, added to qfrc_passive in mj_passive:
+//
+// 1. A linear elastic operator on generalised coordinates u (the listed joints' qpos - qpos0):
+//    f = -K(p) u, with K a sum of sparse terms, each scaled by the current rib pitch p:
+//
+//        K(p) = sum_e (p / p_ref)^x_e [N(p) / N_ref]^t_e K_e
+//
+//    x_e the term's pitch exponent, t_e in {0, 1} marks the terms proportional to the FMC's
+//    spanwise tension N(p) = n0 + k_n (p / p_rest - 1). The orthotropic FD plate operator splits
+//    into hy^1 (D11 w_xx^2), hy^0 (the Skin #2 rods), hy^-1 (D12, D66), hy^-3 (D22 w_yy^2); the
+//    membrane stiffening into N hy^-1; the stringers' Hermite beams into L^-3, L^-2, L^-1
+//    (pammorph_mj.models.skin_operator writes them). p = |y_last - y_first| / n_cells of two
+//    named bodies (the first and last ribs); without them p = p_ref (a fixed geometry).
+// 2. The follower pressure on the flex's current triangles: triangle t carries
+//    -P_t * (area vector) / 3 on each of its vertices (physics.plate.pressure_vertex_forces),
+//    mapped to generalised forces through the vertices' bodies (a point force on the body,
+//    summed to the tree root as spatial forces about the tree's subtree COM and projected on
+//    cdof: O(nbody + nv), no per-vertex Jacobian).
+//
+// Input: the pressures P_t (Pa, one per flex element) are this instance's plugin_state (nstate =
+// `ntriangle`). They are an input, not integrated (the plugin has no advance): the caller writes
+// them between steps. plugin_state is part of mjSTATE_PLUGIN (so of mjSTATE_FULLPHYSICS):
+// mj_getState/mj_setState, mujoco.rollout's initial state and every simulation of a
+// mujoco.batch.Batch (its own MjData) carry their own pressure field; mj_resetData sets it to
+// the `pressure` attribute.
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#include "common.h"
+#include "plugins.h"
+
+#define PLUGIN_NAME "pammorph.skin"
+#define PM_MAXTERM 16
+
+static const char* const kAttributes[] = {
+    "operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
+    "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
+    "flex", "ntriangle", "pressure"};
+
+typedef struct {
+  // operator: CSR per term on the n unknowns
+  int n, nterm;
+  int* qadr;   // [n] qpos address
+  int* dadr;   // [n] dof address
+  int *rowptr[PM_MAXTERM], *col[PM_MAXTERM];
+  double* val[PM_MAXTERM];
+  double expo[PM_MAXTERM];
+  int tens[PM_MAXTERM];
+  double pitch_ref, pitch_rest, n0, kn, nref;
+  int ncell, body_first, body_last;
+  double* u;   // [n] scratch
+  double* f;   // [n] scratch
+  // pressure
+  int flex, ntri;
+  double p_default;
+  double* cfrc;  // [nbody x 6] scratch
+  int nbody;
+} pmSkin;
+
+static void skin_free(pmSkin* S) {
+  if (!S) return;
+  for (int e = 0; e < S->nterm; e++) {
+    free(S->rowptr[e]);
+    free(S->col[e]);
+    free(S->val[e]);
+  }
+  free(S->qadr);
+  free(S->dadr);
+  free(S->u);
+  free(S->f);
+  free(S->cfrc);
+  free(S);
+}
+
+// reads "a b c" into out (at most max numbers); returns the count or -1
+static int parse_list(const char* s, double* out, int max) {
+  int n = 0;
+  while (s && *s) {
+    char* end;
+    double x = strtod(s, &end);
+    if (end == s) {
+      while (*s == ' ' || *s == '\t' || *s == ',') s++;
+      if (!*s) break;
+      return -1;
+    }
+    if (n >= max || !isfinite(x)) return -1;
+    out[n++] = x;
+    s = end;
+  }
+  return n;
+}
+
+static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* S) {
+  FILE* fp = fopen(path, "r");
+  if (!fp) {
+    pm_fail(c, "joints: cannot open '%s'", path);
+    return 0;
+  }
+  char line[512];
+  int cap = 64;
+  S->qadr = (int*)malloc(sizeof(int) * cap);
+  S->dadr = (int*)malloc(sizeof(int) * cap);
+  while (fgets(line, sizeof line, fp)) {
+    size_t k = strcspn(line, "\r\n");
+    line[k] = '\0';
+    if (!line[0] || line[0] == '#') continue;
+    int j = mj_name2id(m, mjOBJ_JOINT, line);
+    if (j < 0) {
+      pm_fail(c, "joints: no joint named '%s' (%s)", line, path);
+      break;
+    }
+    if (m->jnt_type[j] != mjJNT_SLIDE && m->jnt_type[j] != mjJNT_HINGE) {
+      pm_fail(c, "joints: '%s' must be a slide or a hinge", line);
+      break;
+    }
+    if (S->n == cap) {
+      cap *= 2;
+      S->qadr = (int*)realloc(S->qadr, sizeof(int) * cap);
+      S->dadr = (int*)realloc(S->dadr, sizeof(int) * cap);
+    }
+    S->qadr[S->n] = m->jnt_qposadr[j];
+    S->dadr[S->n] = m->jnt_dofadr[j];
+    S->n++;
+  }
+  fclose(fp);
+  if (!c->err[0] && !S->n) pm_fail(c, "joints: '%s' lists no joint", path);
+  return !c->err[0];
+}
+
+// operator CSV: term,row,col,value (rows sorted or not); builds one CSR per term
+static int read_operator(pmConfig* c, const char* path, pmSkin* S) {
+  pmCsv t;
+  char err[PM_ERRLEN];
+  if (!pm_csv_read(path, &t, err, sizeof err)) {
+    pm_fail(c, "operator: %s", err);
+    return 0;
+  }
+  if (t.ncol != 4) {
+    pm_fail(c, "operator: '%s' needs 4 columns term,row,col,value, has %d", path, t.ncol);
+    pm_csv_free(&t);
+    return 0;
+  }
+  for (int e = 0; e < S->nterm; e++) {
+    S->rowptr[e] = (int*)calloc(S->n + 1, sizeof(int));
+  }
+  for (int r = 0; r < t.nrow && !c->err[0]; r++) {
+    const double* x = t.data + 4 * r;
+    int e = (int)x[0], i = (int)x[1], j = (int)x[2];
+    if (x[0] != e || e < 0 || e >= S->nterm) {
+      pm_fail(c, "operator: row %d term=%g outside [0, %d)", r + 2, x[0], S->nterm);
+    } else if (x[1] != i || x[2] != j || i < 0 || j < 0 || i >= S->n || j >= S->n) {
+      pm_fail(c, "operator: row %d index (%g, %g) outside [0, %d)", r + 2, x[1], x[2], S->n);
+    } else if (!isfinite(x[3])) {
+      pm_fail(c, "operator: row %d value is not finite", r + 2);
+    } else {
+      S->rowptr[e][i + 1]++;
+    }
+  }
+  if (!c->err[0]) {
+    int* fill[PM_MAXTERM];
+    for (int e = 0; e < S->nterm; e++) {
+      for (int i = 0; i < S->n; i++) S->rowptr[e][i + 1] += S->rowptr[e][i];
+      int nnz = S->rowptr[e][S->n];
+      S->col[e] = (int*)malloc(sizeof(int) * (nnz ? nnz : 1));
+      S->val[e] = (double*)malloc(sizeof(double) * (nnz ? nnz : 1));
+      fill[e] = (int*)malloc(sizeof(int) * S->n);
+      memcpy(fill[e], S->rowptr[e], sizeof(int) * S->n);
+    }
+    for (int r = 0; r < t.nrow; r++) {
+      const double* x = t.data + 4 * r;
+      int e = (int)x[0], i = (int)x[1];
+      int k = fill[e][i]++;
+      S->col[e][k] = (int)x[2];
+      S->val[e][k] = x[3];
+    }
+    for (int e = 0; e < S->nterm; e++) free(fill[e]);
+  }
+  pm_csv_free(&t);
+  return !c->err[0];
+}
+
+static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
+  pmConfig c;
+  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  pmSkin* S = (pmSkin*)calloc(1, sizeof(pmSkin));
+  S->nbody = m->nbody;
+  S->flex = -1;
+  S->body_first = S->body_last = -1;
+  const char* op = pm_str(&c, "operator", 0);
+  if (op) {
+    const char* joints = pm_str(&c, "joints", 1);
+    const char* ex = pm_str(&c, "exponents", 1);
+    const char* te = pm_str(&c, "tension_terms", 1);
+    double tt[PM_MAXTERM];
+    if (!c.err[0]) {
+      S->nterm = parse_list(ex, S->expo, PM_MAXTERM);
+      int nt = parse_list(te, tt, PM_MAXTERM);
+      if (S->nterm < 1) {
+        pm_fail(&c, "attribute exponents='%s' must list 1 to %d numbers", ex, PM_MAXTERM);
+        S->nterm = 0;
+      } else if (nt != S->nterm) {
+        pm_fail(&c, "attribute tension_terms='%s' must list %d values 0 or 1", te, S->nterm);
+      } else {
+        for (int e = 0; e < nt; e++) {
+          if (tt[e] != 0.0 && tt[e] != 1.0) pm_fail(&c, "attribute tension_terms: %g is not 0 or 1", tt[e]);
+          S->tens[e] = (int)tt[e];
+        }
+      }
+    }
+    S->pitch_ref = pm_num(&c, "pitch_ref", NAN, 0.0, 1.0, 1, 0, "m");
+    S->pitch_rest = pm_num(&c, "pitch_rest", S->pitch_ref, 0.0, 1.0, 1, 0, "m");
+    S->ncell = (int)pm_num(&c, "n_cells", 1, 1, 1000, 0, 0, "");
+    S->n0 = pm_num(&c, "tension_n0", 0.0, -1e6, 1e6, 0, 0, "N/m");
+    S->kn = pm_num(&c, "tension_k", 0.0, -1e7, 1e7, 0, 0, "N/m");
+    S->nref = pm_num(&c, "tension_ref", 1.0, 0.0, 1e7, 1, 0, "N/m");
+    const char* b1 = pm_str(&c, "pitch_body_first", 0);
+    const char* b2 = pm_str(&c, "pitch_body_last", 0);
+    if (!c.err[0] && (b1 || b2)) {
+      S->body_first = b1 ? mj_name2id(m, mjOBJ_BODY, b1) : -1;
+      S->body_last = b2 ? mj_name2id(m, mjOBJ_BODY, b2) : -1;
+      if (S->body_first < 0 || S->body_last < 0) {
+        pm_fail(&c, "pitch_body_first/pitch_body_last: both must name bodies ('%s', '%s')",
+                b1 ? b1 : "", b2 ? b2 : "");
+      }
+    }
+    if (!c.err[0]) read_joints(&c, m, joints, S);
+    if (!c.err[0]) read_operator(&c, op, S);
+    S->u = (double*)calloc(S->n ? S->n : 1, sizeof(double));
+    S->f = (double*)calloc(S->n ? S->n : 1, sizeof(double));
+  }
+  const char* fl = pm_str(&c, "flex", 0);
+  S->ntri = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
+  S->p_default = pm_num(&c, "pressure", 0.0, -1e7, 1e7, 0, 0, "Pa");
+  if (!c.err[0] && fl) {
+    S->flex = mj_name2id(m, mjOBJ_FLEX, fl);
+    if (S->flex < 0) {
+      pm_fail(&c, "flex: no flex named '%s'", fl);
+    } else if (m->flex_dim[S->flex] != 2) {
+      pm_fail(&c, "flex '%s' must be 2-D (triangles)", fl);
+    } else if (m->flex_elemnum[S->flex] != S->ntri) {
+      pm_fail(&c, "ntriangle=%d but flex '%s' has %d elements", S->ntri, fl, m->flex_elemnum[S->flex]);
+    }
+  } else if (!c.err[0] && S->ntri) {
+    pm_fail(&c, "ntriangle=%d needs a flex", S->ntri);
+  }
+  if (!c.err[0] && !op && S->flex < 0) pm_fail(&c, "neither an operator nor a flex: nothing to do");
+  S->cfrc = (double*)calloc(6 * (size_t)m->nbody, sizeof(double));
+  if (c.err[0]) {
+    snprintf(err, PM_ERRLEN, "%s", c.err);
+    skin_free(S);
+    return NULL;
+  }
+  return S;
+}
+
+static int skin_nstate(const mjModel* m, int instance) {
+  pmConfig c;
+  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  int n = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
+  return c.err[0] ? 0 : n;
+}
+
+static int skin_init(const mjModel* m, mjData* d, int instance) {
+  char err[PM_ERRLEN];
+  pmSkin* S = skin_create(m, instance, err);
+  if (!S) {
+    mju_warning("%s", err);
+    return -1;
+  }
+  d->plugin_data[instance] = (uintptr_t)S;
+  return 0;
+}
+
+static void skin_destroy(mjData* d, int instance) {
+  skin_free((pmSkin*)d->plugin_data[instance]);
+  d->plugin_data[instance] = 0;
+}
+
+static void skin_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {
+  pmSkin* S = (pmSkin*)plugin_data;
+  int n = S ? S->ntri : skin_nstate(m, instance);
+  double p = S ? S->p_default : 0.0;
+  for (int i = 0; i < n; i++) plugin_state[i] = p;
+}
+
+// the current rib pitch (m): the spanwise distance of the two pitch bodies over n_cells
+static double current_pitch(const mjModel* m, const mjData* d, const pmSkin* S) {
+  if (S->body_first < 0) return S->pitch_ref;
+  return fabs(d->xpos[3 * S->body_last + 1] - d->xpos[3 * S->body_first + 1]) / S->ncell;
+}
+
+static void apply_operator(const mjModel* m, mjData* d, pmSkin* S) {
+  double p = current_pitch(m, d, S);
+  double ratio = p / S->pitch_ref;
+  double tension = S->n0 + S->kn * (p / S->pitch_rest - 1.0);
+  for (int i = 0; i < S->n; i++) {
+    S->u[i] = d->qpos[S->qadr[i]] - m->qpos0[S->qadr[i]];
+    S->f[i] = 0.0;
+  }
+  for (int e = 0; e < S->nterm; e++) {
+    double s = pow(ratio, S->expo[e]);
+    if (S->tens[e]) s *= tension / S->nref;
+    const int* rp = S->rowptr[e];
+    const int* cl = S->col[e];
+    const double* v = S->val[e];
+    for (int i = 0; i < S->n; i++) {
+      double acc = 0.0;
+      for (int k = rp[i]; k < rp[i + 1]; k++) acc += v[k] * S->u[cl[k]];
+      S->f[i] += s * acc;
+    }
+  }
+  for (int i = 0; i < S->n; i++) d->qfrc_passive[S->dadr[i]] -= S->f[i];
+}
+
+static void apply_pressure(const mjModel* m, mjData* d, int instance, pmSkin* S) {
+  const mjtNum* pr = d->plugin_state + m->plugin_stateadr[instance];
+  int f = S->flex;
+  int vadr = m->flex_vertadr[f];
+  int eadr = m->flex_elemdataadr[f];
+  const int* elem = m->flex_elem + eadr;
+  const mjtNum* x = d->flexvert_xpos;  // global vertex index
+  double* cf = S->cfrc;
+  memset(cf, 0, sizeof(double) * 6 * (size_t)m->nbody);
+  int any = 0;
+  for (int t = 0; t < S->ntri; t++) {
+    double p = pr[t];
+    if (p == 0.0) continue;
+    any = 1;
+    int iv[3] = {vadr + elem[3 * t], vadr + elem[3 * t + 1], vadr + elem[3 * t + 2]};
+    const mjtNum *a = x + 3 * iv[0], *b = x + 3 * iv[1], *c = x + 3 * iv[2];
+    double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double area[3] = {0.5 * (e1[1] * e2[2] - e1[2] * e2[1]), 0.5 * (e1[2] * e2[0] - e1[0] * e2[2]),
+                      0.5 * (e1[0] * e2[1] - e1[1] * e2[0])};
+    double fv[3] = {-p * area[0] / 3.0, -p * area[1] / 3.0, -p * area[2] / 3.0};
+    for (int k = 0; k < 3; k++) {
+      int body = m->flex_vertbodyid[iv[k]];
+      if (body == 0) continue;  // on the world: reacted by the fixture
+      const mjtNum* com = d->subtree_com + 3 * m->body_rootid[body];
+      const mjtNum* pt = x + 3 * iv[k];
+      double r[3] = {pt[0] - com[0], pt[1] - com[1], pt[2] - com[2]};
+      double* s = cf + 6 * body;
+      s[0] += r[1] * fv[2] - r[2] * fv[1];
+      s[1] += r[2] * fv[0] - r[0] * fv[2];
+      s[2] += r[0] * fv[1] - r[1] * fv[0];
+      s[3] += fv[0];
+      s[4] += fv[1];
+      s[5] += fv[2];
+    }
+  }
+  if (!any) return;
+  // spatial forces about each tree's subtree COM, summed from the leaves to the root (mj_rne)
+  for (int b = m->nbody - 1; b > 0; b--) {
+    int parent = m->body_parentid[b];
+    if (parent > 0) {
+      for (int k = 0; k < 6; k++) cf[6 * parent + k] += cf[6 * b + k];
+    }
+  }
+  for (int j = 0; j < m->nv; j++) {
+    const double* s = cf + 6 * m->dof_bodyid[j];
+    const mjtNum* cd = d->cdof + 6 * j;
+    d->qfrc_passive[j] += cd[0] * s[0] + cd[1] * s[1] + cd[2] * s[2] + cd[3] * s[3] + cd[4] * s[4] +
+                          cd[5] * s[5];
+  }
+}
+
+static void skin_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  pmSkin* S = (pmSkin*)d->plugin_data[instance];
+  if (!S) return;
+  if (S->nterm) apply_operator(m, d, S);
+  if (S->flex >= 0 && S->ntri) apply_pressure(m, d, instance, S);
+}
+
+void pm_register_skin(void) {
+  if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
+    return;
+  }
+  mjpPlugin plugin;
+  mjp_defaultPlugin(&plugin);
+  plugin.name = PLUGIN_NAME;
+  plugin.capabilityflags |= mjPLUGIN_PASSIVE;
+  plugin.nattribute = sizeof(kAttributes) / sizeof(kAttributes[0]);
+  plugin.attributes = kAttributes;
+  plugin.nstate = skin_nstate;
+  plugin.init = skin_init;
+  plugin.destroy = skin_destroy;
+  plugin.reset = skin_reset;
+  plugin.compute = skin_compute;
+  mjp_registerPlugin(&plugin);
+}

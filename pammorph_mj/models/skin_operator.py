@@ -1,0 +1,241 @@
+"""The skin's out-of-plane forces as the native ``pammorph.skin`` passive plugin (builder).
+
+The plugin (``native/src/skin.c``, ``native/README.md``) applies, inside MuJoCo's
+``mj_passive``, the two forces :class:`pammorph_mj.models.skin_sample.OutOfPlaneOperators`
+and :func:`pammorph_mj.physics.plate.pressure_vertex_forces` define:
+
+* ``-K(p) u`` on the skin's generalised coordinates u (FMC vertex z, rib z, rib slope), with
+  the stiffness written as pitch-scaled terms so one file serves every strain of a cell whose
+  ribs slide spanwise: ``K(p) = sum_e (p / p_ref)^x_e [N(p) / N_ref]^t_e K_e``. The FD plate
+  operator (``physics.plate.plate_stiffness``) splits exactly by its power of the spanwise
+  spacing hy = p / (m + 1): D11 w_xx^2 ~ hy, the Skin #2 rods ~ hy^0 (EI / hy on a row of
+  width hy), D12 and D66 ~ hy^-1, D22 w_yy^2 ~ hy^-3; the FMC membrane stiffening (minus its
+  rib-chain part) ~ N hy^-1 with N the FMC + adhesive tension of the budget (affine in the
+  strain); the stringers' Hermite beams ~ L^-3 (w w), L^-2 (w theta), L^-1 (theta theta).
+  :func:`operator_terms` builds them at ``p_ref``; the test checks their sum against
+  ``out_of_plane_operators`` at other strains, the numpy operator staying the reference.
+* the follower pressure on the flex's current triangles, one value per triangle (Pa) in the
+  instance's ``plugin_state`` (:func:`set_pressure`): an input that changes during a run,
+  carried by ``mj_getState``/``mj_setState`` (``mjSTATE_PLUGIN``), ``mujoco.rollout``'s initial
+  state and each simulation of a ``mujoco.batch.Batch``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+import scipy.sparse as sp
+
+from pammorph_mj.core import plugins
+from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.models import pam_actuator
+from pammorph_mj.models import skin_sample as ss
+from pammorph_mj.physics import plate as skin_plate
+from pammorph_mj.physics.skin import load_materials
+
+SKIN_INSTANCE = "skin_forces"
+ATTRIBUTES = ("operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
+              "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
+              "flex", "ntriangle", "pressure")
+
+
+@dataclasses.dataclass(frozen=True)
+class OperatorTerm:
+    """One term ``(p / p_ref)^exponent [N / N_ref]^tension K`` of the skin stiffness."""
+
+    exponent: float
+    tension: bool
+    matrix: sp.csr_matrix
+
+
+@dataclasses.dataclass(frozen=True)
+class TensionLaw:
+    """FMC + adhesive spanwise tension N(eps) = n0 + k eps [N/m] (budget, affine in the strain)."""
+
+    n0_n_per_m: float
+    k_n_per_m: float
+
+    def at(self, strain: float) -> float:
+        return self.n0_n_per_m + self.k_n_per_m * strain
+
+
+def tension_law(skin) -> TensionLaw:
+    """Fits the FMC + adhesive tension of the budget and checks it is affine (1e-9 relative)."""
+    strains = np.array([0.0, 0.5, 1.0])
+    n = np.array([ss.fmc_tension_n_per_m(skin, e) for e in strains])
+    k = n[2] - n[0]
+    if abs(n[0] + 0.5 * k - n[1]) > 1e-9 * max(abs(n).max(), 1e-12):
+        raise ParameterError(f"skin {skin.name}: the FMC tension of the budget is not affine in strain")
+    return TensionLaw(float(n[0]), float(k))
+
+
+def unknown_joint_names(lay: ss.SkinLayout, ops: ss.OutOfPlaneOperators, prefix: str = "") -> list[str]:
+    """The joints of u in the operator's order: free FMC vertices' z, interior ribs' z, their slopes."""
+    names = [f"{prefix}v_{v % lay.nx}_{v // lay.nx}_z" for v in ops.free_vertices]
+    names += [f"{prefix}rib_{k}_z" for k in ops.interior_ribs] + [f"{prefix}rib_{k}_rx" for k in ops.interior_ribs]
+    return names
+
+
+def operator_terms(lay: ss.SkinLayout, stringer_ends: str = "clamped") -> list[OperatorTerm]:
+    """The terms of ``out_of_plane_operators(lay).k_passive`` at the layout's pitch (p_ref = lay.pitch).
+
+    Tension terms are per unit tension (N_ref = 1 N/m). Only ``stringer_ends="clamped"`` (the
+    rib unknowns of the cell and the sample) is supported.
+    """
+    if stringer_ends != "clamped":
+        raise ParameterError(f"stringer_ends={stringer_ends!r}: the plugin operator supports 'clamped' only")
+    skin = lay.skin
+    nx, ny, m = lay.nx, lay.ny, lay.m
+    ops = ss.out_of_plane_operators(lay, stringer_ends)
+    p_grid = ops.p_grid
+    nf, nr = len(ops.free_vertices), len(ops.interior_ribs)
+    n = nf + 2 * nr
+    p_grid = p_grid[:, :n]
+    mats = load_materials()
+    d = skin.fmc.response("eq27").d
+    bcs = dict(x_lo="free", x_hi="free", y_lo="clamped", y_hi="clamped")
+
+    def grid_term(k_grid):
+        return sp.csr_matrix(p_grid.T @ k_grid @ p_grid)
+
+    def d_only(*entries):
+        out = np.zeros((3, 3))
+        for i, j in entries:
+            out[i, j] = d[i, j]
+        return out
+
+    zero = np.zeros((3, 3))
+    terms = [OperatorTerm(1.0, False, grid_term(skin_plate.plate_stiffness(nx, ny, lay.hx, lay.hy, d_only((0, 0)), bcs))),
+             OperatorTerm(-1.0, False, grid_term(skin_plate.plate_stiffness(
+                 nx, ny, lay.hx, lay.hy, d_only((0, 1), (1, 0), (2, 2)), bcs))),
+             OperatorTerm(-3.0, False, grid_term(skin_plate.plate_stiffness(nx, ny, lay.hx, lay.hy, d_only((1, 1)), bcs)))]
+    if skin.rod_diameter_m > 0:
+        extra = np.zeros(ny)
+        ei_rod = ss.rod_bending_stiffness(mats.solid("carbon_rod").modulus_pa, skin.rod_diameter_m)
+        extra[lay.rib_rows[:-1] + (m + 1) // 2] = ei_rod / lay.hy
+        terms.append(OperatorTerm(0.0, False, grid_term(
+            skin_plate.plate_stiffness(nx, ny, lay.hx, lay.hy, zero, bcs, extra))))
+    k_mem = skin_plate.membrane_stiffness_y(nx, ny, lay.hx, lay.hy, 1.0) - ss._rib_row_chain(lay, 1.0)
+    terms.append(OperatorTerm(-1.0, True, grid_term(k_mem)))
+    # stringers: Hermite beams on (W_k, theta_k) of all ribs, split by their power of L
+    ei = skin.stringer_count * ss.rod_bending_stiffness(mats.solid("carbon_rod").modulus_pa, skin.stringer_diameter_m)
+    nrib = lay.n_ribs
+    interior = ops.interior_ribs
+    keep = [2 * k for k in interior] + [2 * k + 1 for k in interior]
+    ke = ss.hermite_beam_stiffness(ei, lay.pitch)
+    is_w = np.array([True, False, True, False])
+    for power, mask in ((-3.0, np.outer(is_w, is_w)), (-2.0, np.outer(is_w, ~is_w) | np.outer(~is_w, is_w)),
+                        (-1.0, np.outer(~is_w, ~is_w))):
+        kb = np.zeros((2 * nrib, 2 * nrib))
+        for k in range(nrib - 1):
+            idx = [2 * k, 2 * k + 1, 2 * k + 2, 2 * k + 3]
+            kb[np.ix_(idx, idx)] += np.where(mask, ke, 0.0)
+        full = sp.lil_matrix((n, n))
+        full[nf:, nf:] = kb[np.ix_(keep, keep)]
+        terms.append(OperatorTerm(power, False, sp.csr_matrix(full)))
+    return terms
+
+
+def evaluate_terms(terms: Sequence[OperatorTerm], pitch_ratio: float, tension_n_per_m: float) -> sp.csr_matrix:
+    """K = sum_e ratio^x_e [N]^t_e K_e (the plugin's sum, for tests and static solves)."""
+    out = None
+    for t in terms:
+        s = pitch_ratio ** t.exponent * (tension_n_per_m if t.tension else 1.0)
+        out = s * t.matrix if out is None else out + s * t.matrix
+    return sp.csr_matrix(out)
+
+
+def _write(directory: Path, stem: str, text: str) -> Path:
+    return pam_actuator._write_content(directory, stem, text)
+
+
+def write_operator(terms: Sequence[OperatorTerm], directory: Path | str | None = None) -> Path:
+    """The terms as the plugin's CSV ``term,row,col,value`` (``repr`` precision)."""
+    buf = io.StringIO()
+    buf.write("term,row,col,value\n")
+    for e, t in enumerate(terms):
+        coo = t.matrix.tocoo()
+        for i, j, v in zip(coo.row, coo.col, coo.data):
+            if v != 0.0:
+                buf.write(f"{e},{int(i)},{int(j)},{float(v)!r}\n")
+    return _write(pam_actuator.table_dir(directory), "skin_operator", buf.getvalue())
+
+
+def write_joints(names: Sequence[str], directory: Path | str | None = None) -> Path:
+    return _write(pam_actuator.table_dir(directory), "skin_joints", "".join(f"{n}\n" for n in names))
+
+
+def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None = None,
+                    joints: Sequence[str] = (), pitch_ref_m: float = 1.0, pitch_rest_m: float | None = None,
+                    n_cells: int = 1, pitch_bodies: tuple[str, str] | None = None,
+                    tension: TensionLaw | None = None, flex: str | None = None, ntriangle: int = 0,
+                    pressure_pa: float = 0.0, name: str = SKIN_INSTANCE,
+                    directory: Path | str | None = None):
+    """Adds one ``pammorph.skin`` instance to ``spec`` (and activates the plugin).
+
+    Args:
+      terms, joints: the stiffness terms (:func:`operator_terms`) on the named joints (u order).
+      pitch_ref_m: the pitch the terms were built at; pitch_rest_m: the rest pitch (strain 0).
+      pitch_bodies: (first, last) rib bodies whose spanwise distance / n_cells is the pitch;
+        None: the pitch stays ``pitch_ref_m``.
+      tension: the FMC tension law of the tension terms.
+      flex, ntriangle: the flex carrying the follower pressure and its element count.
+      pressure_pa: the pressure at reset (every triangle).
+    """
+    pam_actuator._activate(spec, plugins.SKIN_PLUGIN)
+    cfg = {"pressure": repr(float(pressure_pa)), "ntriangle": str(int(ntriangle))}
+    if terms:
+        law = tension or TensionLaw(0.0, 0.0)
+        cfg.update({
+            "operator": str(write_operator(terms, directory)), "joints": str(write_joints(joints, directory)),
+            "exponents": " ".join(repr(float(t.exponent)) for t in terms),
+            "tension_terms": " ".join("1" if t.tension else "0" for t in terms),
+            "pitch_ref": repr(float(pitch_ref_m)), "pitch_rest": repr(float(pitch_rest_m or pitch_ref_m)),
+            "n_cells": str(int(n_cells)), "tension_n0": repr(law.n0_n_per_m), "tension_k": repr(law.k_n_per_m),
+            "tension_ref": "1.0"})
+        if pitch_bodies is not None:
+            cfg["pitch_body_first"], cfg["pitch_body_last"] = pitch_bodies
+    if flex is not None:
+        cfg["flex"] = flex
+    instance = spec.add_plugin(name=name, plugin_name=plugins.SKIN_PLUGIN, active=True)
+    instance.config = cfg
+    return instance
+
+
+class SkinForces:
+    """Runtime access to a ``pammorph.skin`` instance: the pressure input by name."""
+
+    def __init__(self, model: mujoco.MjModel, name: str = SKIN_INSTANCE):
+        self.instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, name)
+        if self.instance < 0:
+            raise ParameterError(f"no pammorph.skin instance named {name!r}")
+        self.state_adr = int(model.plugin_stateadr[self.instance])
+        self.ntriangle = int(model.plugin_statenum[self.instance])
+        cfg = pam_actuator.plugin_config(model, self.instance, ATTRIBUTES)
+        self.flex = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, cfg["flex"]) if cfg.get("flex") else -1
+        self.triangles = (np.array(model.flex_elem[model.flex_elemdataadr[self.flex]:][:3 * self.ntriangle])
+                          .reshape(-1, 3) if self.flex >= 0 else np.zeros((0, 3), int))
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.state_adr, self.state_adr + self.ntriangle)
+
+    def set_pressure(self, data, pressure_pa) -> None:
+        """Uniform (scalar), per-triangle ``[nt]`` or per-vertex ``[nv]`` (mean of each triangle's
+        three vertices) pressure, Pa; ``data`` is an MjData or a batch state view ``[..., nstate]``."""
+        p = np.asarray(pressure_pa, dtype=float)
+        if p.ndim and p.shape[-1] != self.ntriangle:
+            nv = int(self.triangles.max()) + 1 if self.ntriangle else 0
+            if p.shape[-1] != nv:
+                raise ParameterError(f"pressure_pa has {p.shape[-1]} values: expected 1, {self.ntriangle} "
+                                     f"(triangles) or {nv} (vertices)")
+            p = p[..., self.triangles].mean(axis=-1)
+        data.plugin_state[..., self.slice] = p
+
+    def pressure(self, data) -> np.ndarray:
+        return np.array(data.plugin_state[..., self.slice])
