@@ -40,7 +40,7 @@ from pammorph_mj.models import xframe
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.skin import budget, load_skin
-from pammorph_mj.core.validation import build, check_range, load_toml
+from pammorph_mj.core.validation import build, check_choice, check_range, load_toml
 
 PREFIX = "xf_"
 SKIN_BOND_M = 0.0254        # bonded inactive ends, root and tip (thesis §3.4.3)
@@ -154,6 +154,32 @@ class CellLoad:
 
 
 @dataclasses.dataclass(frozen=True)
+class CellSkinFull:
+    """The full skin of the cell (``cell.toml [skin_full]``, :mod:`pammorph_mj.models.cell_skin`)."""
+
+    chord_vertices: int
+    rows_between_ribs: int
+    stringer_diameter_mm: float
+    stringer_count: int
+    courant: float
+    damping_ratio_lowest_mode: float
+    z_m: float
+    stiff_modes: str = "implicit_diagonal"
+
+    def __post_init__(self):
+        check_choice("stiff_modes", self.stiff_modes, {"implicit_diagonal", "mass_scaling"})
+        check_range("chord_vertices", self.chord_vertices, 3, 101)
+        if self.chord_vertices % 2 == 0:
+            raise ParameterError(f"chord_vertices={self.chord_vertices} must be odd (a column on the chord centre)")
+        check_range("rows_between_ribs", self.rows_between_ribs, 1, 21)
+        check_range("stringer_diameter_mm", self.stringer_diameter_mm, 0.0, 20.0, lo_open=True)
+        check_range("stringer_count", self.stringer_count, 1, 1000)
+        check_range("courant", self.courant, 0.0, 1.0, lo_open=True)
+        check_range("damping_ratio_lowest_mode", self.damping_ratio_lowest_mode, 0.0, 10.0, lo_open=True)
+        check_range("z_m", self.z_m, -0.5, 0.5)
+
+
+@dataclasses.dataclass(frozen=True)
 class CellParams:
     skin: CellSkin
     mechanism: CellMechanism
@@ -162,6 +188,7 @@ class CellParams:
     control: CellControl
     load: CellLoad
     xframe: xframe.XFrameParams
+    skin_full: CellSkinFull
 
     def replace(self, **sections) -> "CellParams":
         """A copy with whole sections or single fields changed, e.g.
@@ -176,7 +203,7 @@ class CellParams:
 
 
 _SECTIONS = {"skin": CellSkin, "mechanism": CellMechanism, "pneumatics": CellPneumatics,
-             "numerics": CellNumerics, "control": CellControl, "load": CellLoad}
+             "numerics": CellNumerics, "control": CellControl, "load": CellLoad, "skin_full": CellSkinFull}
 
 
 def load_params(path: Path | str | None = None, xframe_path: Path | str | None = None) -> CellParams:
@@ -188,6 +215,8 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
         raise ParameterError(f"unknown table [{unknown[0]}] in {path}")
     parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
+
+SKIN_MODELS = ("full", "reduced")
 
 
 # --------------------------------------------------------------------------------------------
@@ -309,13 +338,25 @@ def calibrate_efficiency(params: CellParams, table: pam_mod.PamTable, p_gauge_kp
 # MJCF through MjSpec
 # --------------------------------------------------------------------------------------------
 
-def build_spec(params: CellParams, *, loaded: bool = False, scene: Path | str | None = None) -> mujoco.MjSpec:
-    """The cell: ``mjcf/cell/scene.xml`` (including ``model.xml``) + the attached x-frame + the skin tendon.
+def build_spec(params: CellParams, *, skin: str = "reduced", skin_pressure_pa: float = 0.0, loaded: bool = False,
+               scene: Path | str | None = None, directory: Path | str | None = None,
+               info: list | None = None) -> mujoco.MjSpec:
+    """The cell: ``mjcf/cell/scene.xml`` (including ``model.xml``) + the attached x-frame + the skin.
 
     Args:
-      loaded: True: the skin under the out-of-plane load of ``[load]`` (its rest length shortened
-        by :func:`load_extension_m`).
+      skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
+        or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
+      skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
+      loaded: reduced skin only, the old sag proxy (rest length shortened by
+        :func:`load_extension_m`); kept for comparison, not used by the experiments.
+      info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
+    if skin not in SKIN_MODELS:
+        raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
+    if skin == "reduced" and skin_pressure_pa:
+        raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='full')")
+    if skin == "full" and loaded:
+        raise ParameterError("loaded=True (the sag proxy) applies to the reduced skin only")
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     xp = params.xframe
@@ -330,27 +371,42 @@ def build_spec(params: CellParams, *, loaded: bool = False, scene: Path | str | 
         child.delete(key)
     cap = child.body("cap")
     cap.add_site(name="skin_cap_edge", pos=[0.0, 0.0, 0.0], size=[0.002, 0, 0], group=3)
-    # the moving skin mass under the tip bonded end: full chord, one bond length, outboard of the cap edge
+    # the moving skin mass under the tip bonded end: full chord, one bond length, outboard of the
+    # cap edge. Reduced: the tip bonded end plus half the active region ([skin] moving_mass_kg);
+    # full: the active region's ribs and FMC are bodies of their own, so only the bonded end's
+    # share of that mass, bond / (bond + active / 2)
     chord = load_skin(params.skin.name).width_m
+    law = skin_law(params)
+    tip_mass = params.skin.moving_mass_kg
+    if skin == "full":
+        tip_mass *= SKIN_BOND_M / (SKIN_BOND_M + 0.5 * law.active_length_m)
     cap.add_geom(name="skin_tip_mass", type=mujoco.mjtGeom.mjGEOM_BOX,
                  size=[0.5 * chord, 0.5 * SKIN_BOND_M, params.skin.tip_mass_half_thickness_m],
-                 pos=[0.0, 0.5 * SKIN_BOND_M, params.skin.tip_mass_z_m], mass=params.skin.moving_mass_kg,
+                 pos=[0.0, 0.5 * SKIN_BOND_M, params.skin.tip_mass_z_m], mass=tip_mass,
                  contype=0, conaffinity=0, group=2, rgba=[0.2, 0.7, 0.3, 1.0])
     child.joint("cap_slide").frictionloss = params.mechanism.cap_frictionloss_n
     spec.attach(child, frame="xframe_mount", prefix=PREFIX)
 
-    law = skin_law(params)
     # root bond edge: 9.1 cm inboard of the cap at rest
-    spec.site("skin_root_edge").pos = [0.0, xp.geometry.active_length_start_m - law.active_length_m, 0.0]
-    ten = spec.add_tendon(name=SKIN_TENDON, width=0.003, rgba=[0.2, 0.8, 0.3, 1.0])
-    ten.wrap_site("skin_root_edge")
-    ten.wrap_site(PREFIX + "skin_cap_edge")
-    rest = law.active_length_m - law.preload_n / law.stiffness_n_m
-    if loaded:
-        rest -= load_extension_m(params)
-    ten.stiffness = [law.stiffness_n_m, 0.0, 0.0]  # linear spring (higher coefficients zero)
-    ten.springlength = [rest, rest]
-    ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
+    root_y = xp.geometry.active_length_start_m - law.active_length_m
+    spec.site("skin_root_edge").pos = [0.0, root_y, 0.0]
+    if skin == "reduced":
+        ten = spec.add_tendon(name=SKIN_TENDON, width=0.003, rgba=[0.2, 0.8, 0.3, 1.0])
+        ten.wrap_site("skin_root_edge")
+        ten.wrap_site(PREFIX + "skin_cap_edge")
+        rest = law.active_length_m - law.preload_n / law.stiffness_n_m
+        if loaded:
+            rest -= load_extension_m(params)
+        ten.stiffness = [law.stiffness_n_m, 0.0, 0.0]  # linear spring (higher coefficients zero)
+        ten.springlength = [rest, rest]
+        ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
+    else:
+        from pammorph_mj.models import cell_skin
+        full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",
+                                       cap_joint=PREFIX + "cap_slide", timestep_s=params.numerics.timestep_s,
+                                       pressure_pa=skin_pressure_pa, directory=directory)
+        if info is not None:
+            info.append(full)
     model = spec.compile()
     spec.add_key(name="home", qpos=[0.0] * model.nq, ctrl=[0.0] * model.nu)
     return spec

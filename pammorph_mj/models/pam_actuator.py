@@ -454,13 +454,15 @@ def _home_act(spec: mujoco.MjSpec, key, qpos_home, p_pa: float, lines: Sequence[
 def cell_spec(cell_params=None, *, supply_pa: float | None = None,
               pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None,
               loaded: bool = False, timestep_s: float | None = None,
-              directory: Path | str | None = None) -> mujoco.MjSpec:
+              directory: Path | str | None = None, skin: str = "reduced", skin_pressure_pa: float = 0.0,
+              info: list | None = None) -> mujoco.MjSpec:
     """:func:`pammorph_mj.models.cell.build_spec` with the two PAM motors replaced by one
     ``pammorph.pam`` line (instance ``pam_line``, the tee: shared pressure, summed volume),
     each PAM's pull scaled by the mechanism efficiency.
 
     The actuators keep the motors' names (``xf_pam_inboard_motor`` carries the valve signal and
-    the line's state); the cell skin stays the linear MuJoCo tendon spring it is. The ``home``
+    the line's state); ``skin``, ``skin_pressure_pa`` and ``info`` go to
+    :func:`pammorph_mj.models.cell.build_spec` (full or reduced skin). The ``home``
     keyframe has the valve at neutral and the line at rest at atmospheric pressure.
     """
     from pammorph_mj.models import cell, xframe
@@ -471,7 +473,8 @@ def cell_spec(cell_params=None, *, supply_pa: float | None = None,
     pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
     table = table if table is not None else cell.pam_table()
     supply_pa = supply_pa if supply_pa is not None else units.kpa_gauge_to_pa(620.0)
-    spec = cell.build_spec(params, loaded=loaded)
+    spec = cell.build_spec(params, loaded=loaded, skin=skin, skin_pressure_pa=skin_pressure_pa,
+                           directory=directory, info=info)
     key = spec.key("home")
     qpos_home = list(key.qpos)    # read before the actuators change (deleting one clears the key)
     names = [cell.PREFIX + a for a in xframe.PAM_MOTORS]

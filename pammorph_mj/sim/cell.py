@@ -22,7 +22,7 @@ from pammorph_mj import control as ctl
 from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
 from pammorph_mj.core.validation import check_range
-from pammorph_mj.models import pam_actuator, xframe
+from pammorph_mj.models import pam_actuator, skin_operator, xframe
 from pammorph_mj.models.cell import SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
@@ -45,7 +45,12 @@ class CellSimulation:
     Args:
       params: cell parameters (default ``cell.toml``).
       supply_pa: regulator pressure, absolute.
-      loaded: the skin under the out-of-plane load (:func:`pammorph_mj.models.cell.build_spec`).
+      skin: "full" (the skin sample's model on the cell's ribs: FMC flex, plate operator,
+        stringers, follower pressure; :mod:`pammorph_mj.models.cell_skin`) or "reduced" (one
+        tendon spring from the budget, fast, unloaded only).
+      skin_pressure_pa: full skin: the distributed pressure on the FMC (uniform; a field can be
+        set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
+      loaded: reduced skin: the old sag proxy (comparison only).
       physics_dt_s: overrides ``[numerics] timestep_s``.
       pneumatic_params: shared valve/orifice/chamber parameters (default ``pn.load_params()``).
       table: the PAM table (default the x-frame PAM's, :func:`pammorph_mj.models.cell.pam_table`).
@@ -54,6 +59,7 @@ class CellSimulation:
     reference_name = "reference_strain"
 
     def __init__(self, params: CellParams | None = None, supply_pa: float = units.kpa_gauge_to_pa(620.0), *,
+                 skin: str = "reduced", skin_pressure_pa: float = 0.0,
                  loaded: bool = False, physics_dt_s: float | None = None,
                  pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None):
         params = params if params is not None else load_params()
@@ -64,8 +70,14 @@ class CellSimulation:
         self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
         self.table = table if table is not None else pam_table()
         check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
+        self.skin = skin
+        info: list = []
         self.model = pam_actuator.cell_spec(params, supply_pa=float(supply_pa), pneumatic_params=self.pneumatic_params,
-                                            table=self.table, loaded=loaded).compile()
+                                            table=self.table, loaded=loaded, skin=skin,
+                                            skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
+        self.skin_info = info[0] if info else None
+        self.skin_forces = skin_operator.SkinForces(self.model) if skin == "full" else None
+        self._skin_pressure = skin_pressure_pa
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self.law = skin_law(params)
@@ -74,7 +86,16 @@ class CellSimulation:
         oid = lambda kind, name: mujoco.mj_name2id(m, kind, name)
         self._tendons = [oid(mujoco.mjtObj.mjOBJ_TENDON, PREFIX + t) for t in xframe.PAM_TENDONS]
         self._pams = list(self.line.actuators)
-        self._skin = oid(mujoco.mjtObj.mjOBJ_TENDON, SKIN_TENDON)
+        if skin == "full":
+            n = self.skin_info.layout.n_ribs - 1
+            self._skin = oid(mujoco.mjtObj.mjOBJ_TENDON, f"skin_cell_{n - 1}")   # the cell on the cap
+            lay = self.skin_info.layout
+            self._kc = (lay.n_ribs - 1) // 2
+            self._rib_z = [int(m.jnt_qposadr[oid(mujoco.mjtObj.mjOBJ_JOINT, f"rib_{k}_z")]) if 0 < k < n else -1
+                           for k in range(n + 1)]
+            self._z0 = float(params.skin_full.z_m)
+        else:
+            self._skin = oid(mujoco.mjtObj.mjOBJ_TENDON, SKIN_TENDON)
         cap = oid(mujoco.mjtObj.mjOBJ_JOINT, PREFIX + "cap_slide")
         self.cap_qpos, self.cap_dof = int(m.jnt_qposadr[cap]), int(m.jnt_dofadr[cap])
         self.home_key = oid(mujoco.mjtObj.mjOBJ_KEY, "home")
@@ -109,7 +130,7 @@ class CellSimulation:
                 return v.act[..., adr + lay.pending] - v.act[..., adr + lay.pending + 1]
             return v.act_dot[..., adr + 1]     # no delay line: the valve flow reaches the PAMs
 
-        return {
+        chans = {
             "p_pa": pressure,
             "supply_pa": lambda v: np.broadcast_to(self.model.actuator_dynprm[supply_act, 0],
                                                    np.shape(v.qpos[..., 0])).copy(),
@@ -122,6 +143,30 @@ class CellSimulation:
             "volume_m3": lambda v: table.volume(pressure(v)[..., None], eps_each(v)).sum(axis=-1),
             "mdot_valve_kg_s": valve_flow,
         }
+        if self.skin == "full":
+            sl, kc, rz = self.skin_info.layout, self._kc, self._rib_z
+            # FMC at mid-cell after the centre rib, chord centre: its z slide (1 row between
+            # ribs: the mid-cell row; else the two rows around mid-cell averaged, as measures())
+            j_mid = sl.rib_rows[kc] + (sl.m + 1) // 2
+            ic = sl.nx // 2
+            rows = [j_mid] if (sl.m + 1) % 2 == 0 else [j_mid, j_mid + 1]
+            mids = [int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, f"v_{ic}_{j}_z")])
+                    for j in rows]
+
+            def rib_w(v, k):
+                return -v.qpos[..., rz[k]] if rz[k] >= 0 else np.zeros(np.shape(v.qpos[..., 0]))
+
+            def fmc_rel(v):
+                w_mid = -np.mean([v.qpos[..., q] for q in mids], axis=0)
+                return w_mid - 0.5 * (rib_w(v, kc) + rib_w(v, kc + 1))
+
+            sadr = self.skin_forces.slice
+            chans.update({
+                "rib_deflection_m": lambda v: rib_w(v, kc),
+                "fmc_rel_deflection_m": fmc_rel,
+                "skin_pressure_pa": lambda v: np.mean(v.plugin_state[..., sadr], axis=-1),
+            })
+        return chans
 
     view_fields = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "ten_length", "ten_velocity",
                    "plugin_state")
@@ -147,8 +192,25 @@ class CellSimulation:
         mujoco.mj_forward(self.model, self.data)
         if p0_pa is not None:
             self.line.set_state(self.data, float(p0_pa))
+        if self.skin_forces is not None:
+            self.skin_forces.set_pressure(self.data, self._skin_pressure)
         self.data.ctrl[self.line.supply_actuator] = self.pneumatic_params.valve.neutral_v
         mujoco.mj_forward(self.model, self.data)
+
+    def set_skin_pressure(self, pressure_pa) -> None:
+        """Full skin: the distributed pressure on the FMC (Pa): uniform, per triangle or per flex
+        vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset."""
+        if self.skin_forces is None:
+            raise ParameterError("skin='reduced' carries no pressure: use skin='full'")
+        self.skin_forces.set_pressure(self.data, pressure_pa)
+        self._skin_pressure = np.array(pressure_pa, dtype=float)
+        mujoco.mj_forward(self.model, self.data)
+
+    def skin_deflections(self) -> dict:
+        """Full skin: centre-rib and FMC relative deflection (m, downward positive)."""
+        ch = self.channels
+        return {"rib_deflection_m": float(ch["rib_deflection_m"](self.data)),
+                "fmc_rel_deflection_m": float(ch["fmc_rel_deflection_m"](self.data))}
 
     def set_supply_pressure(self, supply_pa: float) -> None:
         """Steps the (ideal) regulator to ``supply_pa`` (absolute)."""
@@ -258,10 +320,13 @@ class CellSimulation:
                                                              "p_pa": self.pressure_pa}, partial=h)
         mujoco.mj_forward(self.model, self.data)
         eps = self.pam_contractions()
-        return {"p_gauge_kpa": units.pa_to_kpa_gauge(self.pressure_pa), "strain": self.strain(),
-                "pam_force_n": float(np.mean(self.table.force(self.pressure_pa, eps))),
-                "skin_force_n": self.skin_force_n(), "eps": float(np.mean(eps)),
-                "max_speed": float(np.max(np.abs(self.data.qvel))), "settle_s": float(self.data.time) - t0}
+        out = {"p_gauge_kpa": units.pa_to_kpa_gauge(self.pressure_pa), "strain": self.strain(),
+               "pam_force_n": float(np.mean(self.table.force(self.pressure_pa, eps))),
+               "skin_force_n": self.skin_force_n(), "eps": float(np.mean(eps)),
+               "max_speed": float(np.max(np.abs(self.data.qvel))), "settle_s": float(self.data.time) - t0}
+        if self.skin_forces is not None:
+            out.update(self.skin_deflections())
+        return out
 
 
 def _with_reference_strain(h: loop.History, active_length_m: float) -> loop.History:
