@@ -1,8 +1,7 @@
 """``make bench``: costs of the SPTA paths, the closed-loop sweep, the skin and the cell, written
 to ``bench/results.json`` and printed as a table. Benchmarks measure; they assert nothing.
 
-Run: ``python -m bench.run`` (about a few minutes on 2 cores); ``python -m bench.run --all`` also
-times ``pammorph run all --quick`` in a subprocess (several minutes more).
+Run: ``python -m bench.run`` (several minutes on 2 cores; ``--no-run-all`` skips section e).
 
 Sections (issues 8, 11):
   a. SPTA cost per simulation-step: the native ``pammorph.pam`` plugin (fv13, 3 in tube) against
@@ -11,11 +10,13 @@ Sections (issues 8, 11):
      and the closed loop's cost per step through loop.run / loop.run_batch (sim.batch's cost model).
   b. the full spta-closed-loop PID Bode sweep through our fastest path against
      ``scipy.integrate.solve_ivp`` at matched accuracy (``bode_sweep_speedup_vs_scipy``).
-  c. skin model step cost against vertex count, fitted exponent.
-  d. the cell's real-time factor (``--cell`` or ``--all``).
-  e. ``pammorph run all --quick`` wall time (``--all`` only).
+  c. the skin (bench/skin.py): skin sample step cost on the ``pammorph.skin`` plugin against
+     vertex count (``skin_step_exponent``, ``skin_step_us_657``) and the full-skin cell's
+     real-time factor at 9.58 kPa, 1 Hz cycling (``cell_skin_rtf``).
+  d. the reduced cell's real-time factor, 1 Hz cycling, one core (``cell_rtf``).
+  e. ``pammorph run all --quick`` wall time (``run_all_quick_s``).
 
-``results.json`` holds the three keys at the top level and ``targets`` {key: {goal, value, met}}.
+``results.json`` holds every key at the top level and ``targets`` {key: {goal, value, met}}.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ import numpy as np
 TARGET_STEP_OVER_CYLINDER = 1.5
 TARGET_BATCH_OVER_CYLINDER = 1.5
 TARGET_SWEEP_OVER_SCIPY = 10.0
-TARGET_CELL_RTF = 1.0
+TARGET_CELL_RTF = 20.0
 
 
 def _per_call(fn, n_calls: int, repeats: int = 3) -> float:
@@ -365,65 +366,36 @@ def sweep_costs(scipy_budget_s: float = 2.5):
 # (c) skin, (d) cell, (e) run all
 # --------------------------------------------------------------------------------------------
 
-def skin_costs():
-    try:
-        from pammorph_mj.models import skin_sample as sm
-        from pammorph_mj.sim import skin_sample as skin_sim
-        from pammorph_mj.physics.skin import load_skin, load_skins
-        data = sm.load_model_data()
-        skins = load_skins()
-        name = next(iter(skins))
-        pts = []
-        for nx in (5, 9, 17):
-            lay = sm.layout(load_skin(name), 0.5, sm.MeshParams(nx, 3))
-            s = skin_sim.SkinSim.create(lay, data)
-            s.pressure_pa = 1000.0
-            nv = int(s.model.nflexvert)
-            cost = _per_call(s.step, 200, repeats=2)
-            pts.append((nv, cost))
-        nv, c = np.array(pts).T
-        expo = float(np.polyfit(np.log(nv), np.log(c), 1)[0])
-        return [{"section": "c", "what": f"skin step ({name}, rows_between_ribs 3)", "vertices": nv.tolist(),
-                 "per_step_us": (c * 1e6).tolist(), "scaling_exponent": expo}]
-    except Exception as exc:  # noqa: BLE001 - another engineer's module: reported, not fatal
-        return [{"section": "c", "what": "skin step", "error": f"unavailable: {type(exc).__name__}: {exc}"}]
+def cell_rtf(duration_s: float = 2.0):
+    """The reduced cell (one skin tendon) cycled 1 Hz open loop from rest, recording at 100 Hz as
+    cell-dynamic does, one simulation on one core: simulated time / wall time (best of 3)."""
+    from pammorph_mj.sim import cell as cell_sim
+    sim = cell_sim.CellSimulation()
+    square = lambda t: 0.0 if (t % 1.0) < 0.5 else 10.0
+    every = int(round(0.01 / sim.dt))
 
-
-def cell_rtf():
-    try:
-        from pammorph_mj.sim import cell as cell_sim
-        sim = cell_sim.CellSimulation()
+    def once():
         sim.reset()
-        dur = 0.2
-        t0 = time.perf_counter()
-        sim.run(dur, lambda t: 3.0, record_every=100)
-        wall = time.perf_counter() - t0
-        rtf = dur / wall
-        row = {"section": "d", "what": "cell real-time factor (open loop, 0.2 s)", "sim_s": dur, "wall_s": wall,
-               "rtf": rtf, "target": TARGET_CELL_RTF, "met": rtf >= TARGET_CELL_RTF,
-               "physics_dt_s": float(sim.model.opt.timestep) if hasattr(sim, "model") else None}
-        return [row]
-    except Exception as exc:  # noqa: BLE001
-        return [{"section": "d", "what": "cell real-time factor", "error": f"unavailable: {type(exc).__name__}: {exc}"}]
+        sim.run(duration_s, square, record_every=every)
+    wall = _best_of(once, repeats=3)
+    rtf = duration_s / wall
+    return [{"section": "d", "key": "cell_rtf", "what": "reduced cell real-time factor (1 Hz cycling, one core)",
+             "sim_s": duration_s, "wall_s": wall, "rtf": rtf, "ratio": rtf, "goal_op": ">=",
+             "target": TARGET_CELL_RTF, "met": rtf >= TARGET_CELL_RTF, "physics_dt_s": sim.dt}]
 
 
 def run_all_quick():
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            r = subprocess.run([sys.executable, "-m", "pammorph_mj.cli", "run", "all", "--quick", "--out", tmp],
-                               capture_output=True, text=True, timeout=3600)
-            wall = time.perf_counter() - t0
-        return [{"section": "e", "what": "pammorph run all --quick", "wall_s": wall, "returncode": r.returncode,
-                 **({} if r.returncode == 0 else {"stderr_tail": r.stderr[-500:]})}]
-    except Exception as exc:  # noqa: BLE001
-        return [{"section": "e", "what": "pammorph run all --quick", "error": f"unavailable: {exc}"}]
-
-
-WHY = {
-    "d": ("missed: the cell steps a Python mjcb_control per physics step with the numpy "
-          "pneumatics; reaching 1x needs the cell on the pammorph.pam plugin (issue 11, the lead's port)."),
-}
+    """``pammorph run all --quick`` in a subprocess, wall time (reported, no goal)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "pammorph_mj.cli", "run", "all", "--quick", "--out", tmp],
+                           capture_output=True, text=True, timeout=3600)
+        wall = time.perf_counter() - t0
+    row = {"section": "e", "what": "pammorph run all --quick", "wall_s": wall, "returncode": r.returncode,
+           "figures": {"run_all_quick_s": wall}}
+    if r.returncode != 0:
+        row["stderr_tail"] = r.stderr[-500:]
+    return [row]
 
 
 def loop_rows():
@@ -447,25 +419,25 @@ def main(argv=None) -> int:
                          "per_sim_step_us": cost * 1e6})
         except Exception as exc:  # noqa: BLE001
             rows.append({"section": "-", "what": f"mj_step {name}", "error": str(exc)})
-    sections = [spta_rows, loop_rows, sweep_costs, skin_costs]
-    if "--cell" in argv or "--all" in argv:   # the cell is being ported (issue 11): opt in
-        sections.append(cell_rtf)
+    from bench import skin as skin_bench
+    sections = [spta_rows, loop_rows, sweep_costs, skin_bench.skin_step_costs, cell_rtf, skin_bench.cell_skin_rtf]
     for fn in sections:
         try:
             rows.extend(fn())
         except Exception as exc:  # noqa: BLE001 - a broken section is reported, the rest still runs
             rows.append({"section": fn.__name__, "what": fn.__name__, "error": f"{type(exc).__name__}: {exc}"})
-    if "--all" in argv:
+    if "--no-run-all" not in argv:
         rows.extend(run_all_quick())
-    else:
-        rows.append({"section": "e", "what": "pammorph run all --quick", "error": "skipped (python -m bench.run --all)"})
-    for r in rows:
-        if r.get("met") is False and r["section"] in WHY:
-            r["why_missed"] = WHY[r["section"]]
-    targets = {r["key"]: {"goal": ("<= " if r["key"] != "bode_sweep_speedup_vs_scipy" else ">= ") + f"{r['target']:g}",
-                          "value": r["ratio"], "met": r["met"]} for r in rows if "key" in r and "ratio" in r}
+    targets = {r["key"]: {"goal": r.get("goal_op", ">=" if r["key"] == "bode_sweep_speedup_vs_scipy" else "<=")
+                          + f" {r['target']:g}", "value": r["ratio"], "met": r["met"]}
+               for r in rows if "key" in r and "ratio" in r}
+    for r in rows:   # figures without a goal (run_all_quick_s, skin_step_us_657): reported
+        for k, v in r.get("figures", {}).items():
+            targets.setdefault(k, {"goal": "report", "value": v, "met": None})
     out = {"machine": platform.platform(), "python": platform.python_version(), "cpus": __import__("os").cpu_count(),
            **{k: v["value"] for k, v in targets.items()}, "targets": targets, "rows": rows}
+    for r in rows:   # named figures of a section (bench/skin.py) also at the top level
+        out.update(r.get("figures", {}))
     path = Path(__file__).resolve().parent / "results.json"
     path.write_text(json.dumps(out, indent=2, default=float) + "\n")
     print(f"{'sec':3s} {'benchmark':58s} {'N':>4s} {'ours':>12s} {'other':>12s} {'ratio':>8s}  target")
