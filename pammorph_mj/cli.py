@@ -1,7 +1,7 @@
 """``pammorph``: the command line, a thin layer over the experiment catalogue.
 
     pammorph list
-    pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...]
+    pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...] [--model-parameters SUMMARY.json]
     pammorph run all [--quick]            (then writes runs/index.md)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
     pammorph view MODEL                   (MuJoCo's viewer on spta, xframe, cell or skin)
@@ -18,6 +18,13 @@ Exit status and what stays on disk:
   computation; an interrupt while writing leaves ``--out`` as it was.
 * 1: an unexpected internal error: one line (``PAMMORPH_TRACEBACK=1`` prints the traceback),
   what was computed is kept as for 3.
+
+``--set KEY=VALUE`` overrides an experiment parameter (``[params]`` of its definition) or a model
+parameter of the data files, ``model.FILE.SECTION.KEY`` (``--set model.cell.mechanism.efficiency=0.9``,
+``--set model.xframe.pam.geometry.braid_angle_deg=27``): FILE is a file stem of
+``pammorph_mj/data/`` or ``skin/``, the rest the key's TOML path in it. Every run records the model
+files it read (after overrides) in ``summary.json`` ``model_parameters``;
+``--model-parameters SUMMARY.json`` reruns with exactly those values.
 
 ``--out`` is replaced whole and atomically (:mod:`pammorph_mj.output.rundir`): it holds the previous
 complete result or the new one, never a mix.
@@ -70,7 +77,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="output folder (default runs/ID)")
     run.add_argument("--spawn", action="store_true", help="open the rerun viewer as well")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                     help="override one parameter of the definition (TOML value syntax)")
+                     help="override one parameter of the definition, or a model parameter "
+                          "model.FILE.SECTION.KEY of the data files (TOML value syntax)")
+    run.add_argument("--model-parameters", type=Path, default=None, metavar="SUMMARY.json",
+                     help="run with the model parameters recorded in a summary.json (--set wins)")
     from pammorph_mj import sweep
     sweep.add_sweep_parser(sub)
     view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
@@ -88,6 +98,24 @@ def _parse_overrides(items):
             raise _UsageError(f"--set expects KEY=VALUE, got {item!r}")
         out[key] = parse_value(value, f"--set {key}")
     return out
+
+
+def _model_parameters_file(path) -> dict:
+    """``--model-parameters FILE``: the ``model_parameters`` of a run's summary.json as overrides."""
+    if path is None:
+        return {}
+    import json
+    from pammorph_mj.core import overrides
+    try:
+        with open(path) as fh:
+            doc = json.load(fh)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _UsageError(f"--model-parameters {path}: cannot read it as JSON ({exc})") from None
+    mp = doc.get("model_parameters", doc) if isinstance(doc, dict) else None
+    if not isinstance(mp, dict) or not all(isinstance(v, dict) for v in mp.values()):
+        raise _UsageError(f"--model-parameters {path}: expected a summary.json with model_parameters "
+                          "(file stem -> table)")
+    return overrides.from_model_parameters(mp)
 
 
 def _one_line(text: str) -> str:
@@ -108,12 +136,14 @@ def _keep(folder, result, spawn=False) -> bool:
 
 def _run_one(exp, args, out_dir: Path):
     from pammorph_mj.output import outcome, recording, rundir
-    params = exp.resolve(args.quick, _parse_overrides(args.set))   # every value checked first
-    runner = exp.load_runner()
+    given = _model_parameters_file(getattr(args, "model_parameters", None))
+    given.update(_parse_overrides(args.set))                       # --set wins over --model-parameters
+    params = exp.resolve(args.quick, given)                        # every value checked first
+    exp.load_runner()
     with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
         t0 = time.perf_counter()
         try:
-            result = runner(params, args.quick)
+            result = exp.call(params, args.quick)
         except SimulationDiverged as exc:
             res = outcome.failure_result(exp.id, exc, "diverged", params, time.perf_counter() - t0)
             kept = _keep(folder, res)

@@ -17,7 +17,6 @@ import numpy as np
 
 CELL_PRESSURES_KPA = (70.0, 207.5, 345.0, 482.5, 585.0, 620.0)
 XFRAME_PRESSURES_PSIG = (30.0, 60.0, 90.0)
-XFRAME_SKIN_STIFFNESS_N_M = 360.0 / (3.5 * 0.0254)  # experiments/xframe.toml: 360 N at 100 % (3.5 in)
 
 
 def cell_static_curve() -> dict[str, np.ndarray]:
@@ -32,11 +31,14 @@ def xframe_free_extension_curve() -> dict[str, np.ndarray]:
     from pammorph_mj.core import units
     from pammorph_mj.models import xframe
     from pammorph_mj.experiments import xframe as xf_exp
+    from pammorph_mj import experiments
     p = xframe.load_params()
+    # the linear design skin of the xframe experiment: skin_force_full_n (experiments/xframe.toml) at 100 %
+    k_skin = float(experiments.get("xframe").params["skin_force_full_n"]) / p.geometry.travel_m
     ext = []
     for psig in XFRAME_PRESSURES_PSIG:
         pull, _ = xf_exp.pam_pull_at(units.psig_to_pa(psig))
-        fe = xf_exp.free_extension(p, pull, XFRAME_SKIN_STIFFNESS_N_M, 0.5, 0.3, 50.0)
+        fe = xf_exp.free_extension(p, pull, k_skin, 0.5, 0.3, 50.0)
         ext.append(fe["extension_m"] / p.geometry.active_length_start_m)
     return {"p_gauge_psi": np.array(XFRAME_PRESSURES_PSIG), "extension": np.array(ext)}
 

@@ -12,6 +12,7 @@ to one row of scalar figures from its ``summary``:
   keys (``fmc.fmc1.e2_kpa_eq27``);
 * lists are skipped (``cases``-style lists of dicts included), and so are strings: a list item
   can still be asked for explicitly with an integer path segment, ``--metric e1_over_e0.0.e1_over_e0``;
+* ``model_parameters`` (the data files a point read) is kept in its point file, not in the table;
 * ``--metric KEY`` keeps only the columns equal to KEY or under it (``--metric fmc.fmc1``).
 
 Outputs in ``--out`` (default ``runs/sweep-<ID>/``): ``sweep.csv`` and ``sweep.parquet`` with
@@ -185,8 +186,9 @@ def _check_grid(exp, grid: Mapping[str, Sequence], quick: bool) -> dict[str, lis
     params = exp.parameters(quick)
     out = {}
     for key, values in grid.items():
-        if key not in params:
-            raise ParameterError(f"grid key {key!r} is not a parameter of {exp.id}; allowed: {sorted(params)}")
+        if key not in params and not key.startswith("model."):
+            raise ParameterError(f"grid key {key!r} is not a parameter of {exp.id}; allowed: {sorted(params)} "
+                                 "or a model parameter model.FILE.SECTION.KEY")
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or len(values) == 0:
             raise ParameterError(f"grid key {key!r} needs a non-empty list of values, got {values!r}")
         out[key] = list(values)
@@ -332,8 +334,8 @@ def flatten_summary(summary: Mapping[str, Any], prefix: str = "") -> dict[str, A
     out: dict[str, Any] = {}
     for key, value in summary.items():
         name = f"{prefix}{key}"
-        if key == "notes" and not prefix:
-            continue
+        if key in ("notes", "model_parameters", "model_overrides") and not prefix:
+            continue   # the point file keeps them; the grid columns name the overrides
         if isinstance(value, Mapping):
             out.update(flatten_summary(value, name + "."))
         elif _is_scalar(value):

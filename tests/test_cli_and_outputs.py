@@ -35,7 +35,7 @@ def test_bad_input_is_one_line_and_exit_2(argv, fragment, capsys, tmp_path):
 def test_every_definition_loads_and_has_a_runner():
     for exp in experiments.catalogue().values():
         assert callable(exp.load_runner())
-        assert set(exp.quick) <= set(exp.params)
+        assert set(exp.quick) - {"model"} <= set(exp.params)   # [quick] model.*: model parameters
 
 
 def test_quick_fixed_volume_writes_every_output(tmp_path):

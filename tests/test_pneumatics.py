@@ -246,7 +246,7 @@ def test_valve_characterisation_round_trip(port, direction, voltages):
 def test_valve_area_csv_round_trip(tmp_path):
     path = tmp_path / "areas.csv"
     PRM.areas.to_csv(path)
-    back = pn.ValveAreas.from_csv(path)
+    back = pn.ValveAreas.from_csv(path, PRM.areas.deadband_v)
     for name in ("voltage_v", "in2", "ex2", "in4", "ex4"):
         np.testing.assert_allclose(getattr(back, name), getattr(PRM.areas, name), rtol=1e-9)
     prm = pn.load_params(areas_csv=path)

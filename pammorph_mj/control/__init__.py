@@ -10,7 +10,7 @@ from pammorph_mj.control.timing import (  # noqa: F401
 )
 from pammorph_mj.control.pid import (  # noqa: F401
     INCH_M,
-    VALVE_NEUTRAL_V,
+    valve_defaults,
     ANTIWINDUP_CHOICES,
     derivative_tau_from_n,
     PIDParams,

@@ -60,9 +60,19 @@ if TYPE_CHECKING:
     from pammorph_mj.control.tuning import Gains
 
 INCH_M = 0.0254
-VALVE_NEUTRAL_V = 4.8
 
 ANTIWINDUP_CHOICES = ("back-calculation", "clamping", "none")
+
+
+def valve_defaults(params) -> None:
+    """Fills a frozen params object's ``bias_v``, ``v_min``, ``v_max`` left None with the valve's
+    neutral signal and input range (``pneumatics.toml [valve]``, their one source)."""
+    if params.bias_v is None or params.v_min is None or params.v_max is None:
+        from pammorph_mj.physics.pneumatics import load_valve_spec
+        valve = load_valve_spec()
+        for name, value in (("bias_v", valve.neutral_v), ("v_min", valve.signal_min_v), ("v_max", valve.signal_max_v)):
+            if getattr(params, name) is None:
+                object.__setattr__(params, name, float(value))
 
 
 
@@ -92,8 +102,9 @@ class PIDParams:
       kd: derivative gain, V s/m (>= 0); ``kd = kp Td``.
       dt_s: control period, s.
       derivative_tau_s: first-order filter time constant on the derivative, s (>= 0).
-      bias_v: output at zero action, V; the valve's neutral signal.
-      v_min, v_max: output saturation, V (the valve accepts 0–10 V).
+      bias_v: output at zero action, V; None: the valve's neutral signal (``pneumatics.toml [valve] neutral_v``).
+      v_min, v_max: output saturation, V; None: the valve's input range (``[valve] signal_min_v``,
+        ``signal_max_v``).
       direction: -1 or +1, sign of the action in the output (see the module docstring;
         -1 for the lead's plant, where a lower voltage increases the displacement).
       antiwindup: "back-calculation", "clamping" or "none".
@@ -106,14 +117,15 @@ class PIDParams:
     kd: float
     dt_s: float
     derivative_tau_s: float = 0.0
-    bias_v: float = VALVE_NEUTRAL_V
-    v_min: float = 0.0
-    v_max: float = 10.0
+    bias_v: float | None = None
+    v_min: float | None = None
+    v_max: float | None = None
     direction: int = -1
     antiwindup: str = "back-calculation"
     tracking_tau_s: float | None = None
 
     def __post_init__(self):
+        valve_defaults(self)
         check_range("kp", self.kp, 0.0)
         check_range("ki", self.ki, 0.0)
         check_range("kd", self.kd, 0.0)

@@ -7,7 +7,7 @@ from typing import Callable
 import numpy as np
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_choice, check_range
-from pammorph_mj.control.pid import VALVE_NEUTRAL_V
+from pammorph_mj.control.pid import valve_defaults
 
 
 # ---------------------------------------------------------------------------------------------
@@ -225,17 +225,18 @@ class RelayParams:
     Attributes:
       amplitude_v: relay half-amplitude d, V: action is +d or -d.
       hysteresis_m: switching band eps, m (>= 0): switch up below -eps, down above +eps.
-      bias_v, direction, v_min, v_max: as in :class:`PIDParams`.
+      bias_v, direction, v_min, v_max: as in :class:`PIDParams` (None: the valve's).
     """
 
     amplitude_v: float
     hysteresis_m: float = 0.0
-    bias_v: float = VALVE_NEUTRAL_V
+    bias_v: float | None = None
     direction: int = -1
-    v_min: float = 0.0
-    v_max: float = 10.0
+    v_min: float | None = None
+    v_max: float | None = None
 
     def __post_init__(self):
+        valve_defaults(self)
         check_range("amplitude_v", self.amplitude_v, 0.0, lo_open=True)
         check_range("hysteresis_m", self.hysteresis_m, 0.0)
         check_choice("direction", self.direction, (-1, 1))

@@ -100,11 +100,15 @@ def _typed(cls, mapping: Mapping[str, Any], context: str) -> dict:
 
 
 def load_toml(path: Path | str) -> dict:
-    """Reads a TOML file, turning a syntax error into a ParameterError naming the file."""
+    """Reads a TOML file, turning a syntax error into a ParameterError naming the file.
+
+    A model data file (``pammorph_mj/data``, ``skin/``) comes back with the active
+    ``model.*`` overrides applied and is recorded (:mod:`pammorph_mj.core.overrides`)."""
+    from pammorph_mj.core import overrides
     path = Path(path)
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            return overrides.apply_to(path, tomllib.load(fh))
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: {exc}") from None
     except FileNotFoundError:

@@ -28,7 +28,7 @@ import importlib.util
 from pathlib import Path
 from typing import Any, Callable
 
-from pammorph_mj.core import resources
+from pammorph_mj.core import overrides, resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import load_toml
 
@@ -48,13 +48,17 @@ class Experiment:
     path: Path
 
     def parameters(self, quick: bool = False) -> dict[str, Any]:
-        """The parameters of the full run, with the quick overrides applied if asked."""
-        merged = dict(self.params)
+        """The parameters of the full run, with the quick overrides applied if asked.
+
+        A ``model`` table in ``[params]`` or ``[quick]`` (``model.cell.control.kp_lo_v_m = 150.0``)
+        holds model-parameter overrides: they come back as dotted ``model.*`` keys."""
+        merged = _flat_model(self.params)
         if quick:
-            unknown = sorted(set(self.quick) - set(self.params))
+            q = _flat_model(self.quick)
+            unknown = sorted(k for k in set(q) - set(merged) if not overrides.is_model_key(k))
             if unknown:
                 raise ParameterError(f"{self.path.name}: [quick] key {unknown[0]!r} is not in [params]")
-            merged.update(self.quick)
+            merged.update(q)
         return merged
 
     broken = None   # a BrokenExperiment's error message
@@ -70,32 +74,57 @@ class Experiment:
             raise ParameterError(f"{self.path.name}: runner {self.runner!r}: {module_name} has no function {func!r}")
         return fn
 
-    def resolve(self, quick: bool = False, overrides: dict[str, Any] | None = None,
+    def resolve(self, quick: bool = False, user_overrides: dict[str, Any] | None = None,
                 option: str = "--set") -> dict[str, Any]:
-        """The parameters of a run: definition, [quick], then ``overrides``, all checked.
+        """The parameters of a run: definition, [quick], then ``user_overrides``, all checked.
 
         Raises:
           ParameterError: an unknown key, or a value refused by the schema; the message names
             ``option`` for an overridden key and the definition file for the others.
+
+        Model parameters (``model.FILE.SECTION.KEY``, :mod:`pammorph_mj.core.overrides`) are
+        accepted beside the definition's own and checked against the data files; they come
+        back in the returned dict, after the experiment's parameters, sorted.
         """
         from pammorph_mj.experiments import schemas
-        params = self.parameters(quick)
-        overrides = dict(overrides or {})
-        for key, value in overrides.items():
-            if key not in params:
-                raise ParameterError(f"{self.id}: unknown parameter {key!r} ({option}); allowed: {sorted(params)}")
-            params[key] = value
+        from pammorph_mj.models import parameters as model_parameters
+        params, model = overrides.split(self.parameters(quick))
+        given = dict(user_overrides or {})
+        for key, value in given.items():
+            if overrides.is_model_key(key):
+                model[key] = value
+            elif key not in params:
+                raise ParameterError(f"{self.id}: unknown parameter {key!r} ({option}); allowed: {sorted(params)} "
+                                     f"or a model parameter model.FILE.SECTION.KEY")
+            else:
+                params[key] = value
 
         def origin(key):
-            if key in overrides:
+            if key in given:
                 return f"{self.id} {option}"
             table = "[quick]" if quick and key in self.quick else "[params]"
             return f"{self.path.name} {table}"
-        return schemas.schema(self.id).validate(params, self.params, origin, overridden=set(overrides))
+        out = schemas.schema(self.id).validate(params, self.params, origin, overridden=set(given))
+        where = option if any(overrides.is_model_key(k) for k in given) else f"{self.path.name} [model]"
+        out.update(model_parameters.check(model, where))
+        return out
+
+    def call(self, params: dict[str, Any], quick: bool = False):
+        """Runs the runner on resolved ``params``: the ``model.*`` keys applied to the data files
+        while it runs; the result's summary gets ``model_parameters`` (every model file read,
+        after overrides: file stem -> document)."""
+        exp_params, model = overrides.split(params)
+        runner = self.load_runner()
+        with overrides.applied(model) as read:
+            result = runner(exp_params, quick)
+        result.summary["model_parameters"] = {stem: read[stem] for stem in sorted(read)}
+        if model:
+            result.summary["model_overrides"] = dict(model)
+        return result
 
     def run(self, quick: bool = False, overrides: dict[str, Any] | None = None, option: str = "--set"):
         params = self.resolve(quick, overrides, option)
-        return self.load_runner()(params, quick)
+        return self.call(params, quick)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +143,14 @@ class BrokenExperiment:
         raise ParameterError(f"experiment {self.id!r} is broken: {self.broken}")
 
     parameters = resolve = run = load_runner = _refuse
+
+
+def _flat_model(table: dict[str, Any]) -> dict[str, Any]:
+    """A definition table with its ``model`` sub-table as dotted ``model.*`` keys."""
+    out = {k: v for k, v in table.items() if k != "model"}
+    if isinstance(table.get("model"), dict):
+        out.update(overrides.flatten(table["model"], "model"))
+    return out
 
 
 def _read(path: Path) -> Experiment:

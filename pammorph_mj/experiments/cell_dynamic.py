@@ -159,8 +159,6 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     sim.reset()
     open_h = timed(lambda: sim.run(dur, square_valve(f), record_every=every))
     last = open_h.tail(dur - 1.0 / f)   # the final cycle
-    if "kp_lo_v_m" in params:   # a narrower bracket (quick runs)
-        prm = prm.replace(control={"kp_lo_v_m": float(params["kp_lo_v_m"]), "kp_hi_v_m": float(params["kp_hi_v_m"])})
     u = mid_stroke_ultimate_gain(sim, prm, float(params["zn_rtol"]))
     lo, hi = float(params["ref_min_strain"]), float(params["ref_max_strain"])
     ref = lambda t: lo + (hi - lo) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f * t))

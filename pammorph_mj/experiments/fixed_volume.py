@@ -34,12 +34,16 @@ def waveform(shape: str, phase):
     raise ParameterError(f"signal {shape!r} is not one of {list(SHAPES)}")
 
 
-def valve_signal(shape, freq_hz, amplitude_v, t, neutral_v=4.8):
-    """4.8 V minus amplitude x waveform: the first half-cycle opens port 2 to the supply.
+def valve_signal(shape, freq_hz, amplitude_v, t, valve=None):
+    """The valve's neutral (4.8 V) minus amplitude x waveform: the first half-cycle opens port 2
+    to the supply. ``valve``: a :class:`~pammorph_mj.physics.pneumatics.ValveSpec` (default
+    ``pneumatics.toml [valve]``).
 
-    Raises ParameterError if the signal leaves the valve's 0-10 V range (amplitude too large)."""
-    u = neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t)
-    return check_voltage(u, f"valve signal (neutral {neutral_v:g} V - amplitude {amplitude_v:g} V)")
+    Raises ParameterError if the signal leaves the valve's input range (amplitude too large)."""
+    from pammorph_mj.physics.pneumatics import load_valve_spec
+    valve = valve if valve is not None else load_valve_spec()
+    u = valve.neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t)
+    return check_voltage(u, valve, f"valve signal (neutral {valve.neutral_v:g} V - amplitude {amplitude_v:g} V)")
 
 
 def rise_time_10_90(t, p, t0, t1):

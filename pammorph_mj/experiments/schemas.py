@@ -109,9 +109,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "gain_scales": ListOf(Num(0.0, 10.0, lo_open=True)),
         "scene_frame_s": Num(0.0, 1.0, lo_open=True, unit="s"),
         "tuning_reference_candidates": Bool(),
-        "kp_lo_v_m": Num(0.0, 1e6, lo_open=True, unit="V/m"),
-        "kp_hi_v_m": Num(0.0, 1e6, lo_open=True, unit="V/m"),
-    }, (less_than("ref_min_strain", "ref_max_strain"), less_than("kp_lo_v_m", "kp_hi_v_m"))),
+    }, (less_than("ref_min_strain", "ref_max_strain"),)),
     "fixed-volume": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
         "supply_psig": Num(1.0, 145.0, unit="psig"),

@@ -32,7 +32,6 @@ The plate, membrane and stringer forces and the follower pressure are applied be
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 
 import mujoco
@@ -40,7 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from pammorph_mj.core import resources
+from pammorph_mj.core import overrides, resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.skin import budget, load_materials
 from pammorph_mj.physics.skin.materials import Skin
@@ -137,7 +136,7 @@ class ModelData:
     plate_validation: PlateValidationParams
 
 
-@functools.cache
+@overrides.cached
 def load_model_data() -> ModelData:
     """``skin/mujoco.toml``, validated."""
     path = resources.data_path("skin", "mujoco.toml")

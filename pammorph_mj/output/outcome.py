@@ -30,6 +30,8 @@ def _tables_of(partial) -> list[Table]:
             cols = {f.name: getattr(item, f.name) for f in dataclasses.fields(item)}
         elif isinstance(item, Mapping):
             cols = dict(item)
+        elif isinstance(getattr(item, "columns", None), Mapping):   # a sim.loop.History
+            cols = dict(item.columns)
         else:
             continue
         arrays = {k: np.asarray(v, dtype=float) for k, v in cols.items()

@@ -22,7 +22,6 @@ from pammorph_mj.core import units
 from pammorph_mj.control import control_substeps
 from pammorph_mj.core.errors import ParameterError
 
-V_MIN, V_MAX = 0.0, 10.0   # valve command range (V): 0 V port 2 to supply, 10 V to exhaust
 
 
 class SpanTrackingEnv(dm_env.Environment):
@@ -55,6 +54,8 @@ class SpanTrackingEnv(dm_env.Environment):
         seed = check_value("seed", seed, Num(0, 2**63 - 1, integer=True), where)
         self._sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa))
         self._sub = control_substeps(self._sim.dt, control_dt_s)
+        valve = self._sim.pneumatic_params.valve   # the valve's input range, pneumatics.toml [valve]
+        self._signal_v = (float(valve.signal_min_v), float(valve.signal_max_v))
         self._control_dt = control_dt_s
         self._n = int(episode_steps)
         self._lo, self._hi = target_min_strain, target_max_strain
@@ -93,8 +94,9 @@ class SpanTrackingEnv(dm_env.Environment):
         if arr.shape not in ((1,), ()):
             raise ParameterError(f"action has shape {arr.shape}; action_spec wants (1,) (one valve voltage)")
         v = float(arr.reshape(-1)[0])
-        if not V_MIN <= v <= V_MAX:   # also rejects NaN
-            raise ParameterError(f"action={v!r} outside [{V_MIN:g}, {V_MAX:g}] V (action_spec bounds)")
+        v_min, v_max = self._signal_v
+        if not v_min <= v <= v_max:   # also rejects NaN
+            raise ParameterError(f"action={v!r} outside [{v_min:g}, {v_max:g}] V (action_spec bounds)")
         self._sim.run(self._sub * self._sim.dt, lambda t: v, control_dt_s=self._sub * self._sim.dt,
                       record_every=self._sub)
         self._t += 1
@@ -111,7 +113,7 @@ class SpanTrackingEnv(dm_env.Environment):
                 "pressure_pa": specs.Array((1,), np.float64, "pressure_pa")}
 
     def action_spec(self):
-        return specs.BoundedArray((1,), np.float64, V_MIN, V_MAX, "valve_voltage_v")
+        return specs.BoundedArray((1,), np.float64, *self._signal_v, "valve_voltage_v")
 
     def reward_spec(self):
         return specs.Array((), np.float64, "reward")

@@ -75,7 +75,7 @@ class ScipyReference:
     def flows(self, p_pa: float, u_v: float) -> tuple[float, float]:
         """(supply-path flow, exhaust-path flow) at the valve, kg/s, + into the PAM."""
         self.line.p[0] = p_pa
-        check_voltage(u_v)   # the same 0-10 V refusal as the MuJoCo path
+        check_voltage(u_v, self.sim.pneumatic_params.valve)   # the same signal-range refusal as the MuJoCo path
         q_in, q_ex = self.line.valve_flows(u_v)
         return float(q_in[0]), float(q_ex[0])
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pammorph_mj.core import resources
+from pammorph_mj.core import overrides, resources
 from pammorph_mj.physics.pneumatics.air import Air
 from pammorph_mj.physics.pneumatics.chamber import ChamberLaw, fill_rate_choked, gas_temperature, pressure_rate
 from pammorph_mj.physics.pneumatics.line import PneumaticLine, PneumaticParams, StepFlows
@@ -54,10 +54,18 @@ def load_params(path: Path | str | None = None, law: str | None = None, areas_cs
     chamber = build(ChamberLaw, raw.get("chamber", {}), f"{name} [chamber]")
     valve = build(ValveSpec, {**raw.get("valve", {}), **valve_overrides}, f"{name} [valve]")
     if areas_csv is not None:
-        areas = ValveAreas.from_csv(areas_csv, (valve.deadband_low_v, valve.deadband_high_v))
+        areas = ValveAreas.from_csv(areas_csv, (valve.deadband_low_v, valve.deadband_high_v),
+                                    (valve.signal_min_v, valve.signal_max_v))
     else:
         areas = areas_from_nominal_flow(valve, air, orifice)
     return PneumaticParams(air, orifice, chamber, valve, areas)
+
+
+@overrides.cached
+def load_valve_spec(path: Path | str | None = None) -> ValveSpec:
+    """The valve's constants alone (``[valve]``): signal range, neutral, deadband, ... (cached:
+    controllers and signal generators ask for them often)."""
+    return build(ValveSpec, load_config(path).get("valve", {}), f"{path or 'pneumatics.toml'} [valve]")
 
 
 def default_tube(length_m: float, loss_model: str = "fv13", path: Path | str | None = None, **kw) -> Tube:
@@ -71,6 +79,6 @@ __all__ = [
     "Air", "ChamberLaw", "DelayLine", "LAWS", "LOSS_MODELS", "OrificeLaw", "PneumaticLine", "PneumaticParams",
     "StepFlows", "Supply", "Tube", "ValveAreas", "ValveSpec", "areas_from_nominal_flow", "choked_flow",
     "darcy_pressure_drop", "default_tube", "discharge_coefficient", "fill_rate_choked", "friction_factor",
-    "fv7_factor", "fv13_flow", "gas_temperature", "load_config", "load_params", "mass_flow", "nominal_max_area",
+    "fv7_factor", "fv13_flow", "gas_temperature", "load_config", "load_params", "load_valve_spec", "mass_flow", "nominal_max_area",
     "pressure_rate", "signed_mass_flow", "sonic_term", "subsonic_term",
 ]

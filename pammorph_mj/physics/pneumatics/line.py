@@ -241,8 +241,8 @@ class PneumaticLine:
         prm = self.params
         air = prm.air
         u = np.asarray(voltage_v, dtype=float)
-        if u.min() < 0.0 or u.max() > 10.0 or not np.isfinite(u).all():
-            check_voltage(voltage_v)  # raises with the field and range
+        if u.min() < prm.valve.signal_min_v or u.max() > prm.valve.signal_max_v or not np.isfinite(u).all():
+            check_voltage(voltage_v, prm.valve)  # raises with the field and range
         self.u_eff = spool_step(self.u_eff, voltage_v, self.dt, prm.valve.spool_time_constant_s)
         q_in, q_ex = self.valve_flows(self.u_eff)
         c_in = self.delay_in.push_pop(q_in)

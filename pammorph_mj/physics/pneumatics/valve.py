@@ -23,25 +23,29 @@ from pammorph_mj.physics.pneumatics.orifice import OrificeLaw, mass_flow
 from pammorph_mj.core.validation import check_range
 
 PATHS = ("in2", "ex2", "in4", "ex4")
-V_MIN, V_MAX = 0.0, 10.0
 
 
 @dataclasses.dataclass(frozen=True)
 class ValveSpec:
-    """Datasheet and model constants of the valve (values and sources in data/pneumatics.toml)."""
+    """Datasheet and model constants of the valve: the values and their sources live only in
+    ``data/pneumatics.toml [valve]`` (:func:`pammorph_mj.physics.pneumatics.load_valve_spec`)."""
 
-    nominal_flow_l_per_min: float = 700.0
-    nominal_p_up_bar_gauge: float = 6.0
-    nominal_dp_bar: float = 1.0
-    neutral_v: float = 4.8
-    deadband_low_v: float = 4.3
-    deadband_high_v: float = 5.3
-    leak_area_fraction: float = 0.01
-    exhaust_area_ratio: float = 1.0
-    closing_margin_v: float = 0.2
-    spool_time_constant_s: float = 0.0
+    nominal_flow_l_per_min: float
+    nominal_p_up_bar_gauge: float
+    nominal_dp_bar: float
+    signal_min_v: float
+    signal_max_v: float
+    neutral_v: float
+    deadband_low_v: float
+    deadband_high_v: float
+    leak_area_fraction: float
+    exhaust_area_ratio: float
+    closing_margin_v: float
+    spool_time_constant_s: float
 
     def __post_init__(self):
+        V_MIN, V_MAX = self.signal_min_v, self.signal_max_v
+        check_range("valve.signal_max_v", V_MAX, V_MIN, 100.0, lo_open=True)
         check_range("valve.nominal_flow_l_per_min", self.nominal_flow_l_per_min, 1.0, 1e5)
         check_range("valve.nominal_p_up_bar_gauge", self.nominal_p_up_bar_gauge, 0.1, 20.0)
         check_range("valve.nominal_dp_bar", self.nominal_dp_bar, 0.01, self.nominal_p_up_bar_gauge)
@@ -54,15 +58,20 @@ class ValveSpec:
                     min(self.deadband_low_v - V_MIN, V_MAX - self.deadband_high_v))
         check_range("valve.spool_time_constant_s", self.spool_time_constant_s, 0.0, 1.0)
 
+    def check_signal(self, voltage_v, name="valve voltage"):
+        """Refuses signals outside the valve's input range (signal_min_v to signal_max_v)."""
+        return check_range(name, voltage_v, self.signal_min_v, self.signal_max_v)
+
 
 @dataclasses.dataclass(frozen=True)
 class ValveAreas:
     """Orifice area (m^2) of each path against signal voltage, linearly interpolated.
 
     Attributes:
-      voltage_v: strictly increasing breakpoints covering [0, 10] V.
+      voltage_v: strictly increasing breakpoints covering ``signal_v``.
       in2, ex2, in4, ex4: areas at the breakpoints, >= 0.
-      deadband_v: (low, high) edges of the leak region.
+      deadband_v: (low, high) edges of the leak region (the valve's deadband_low_v, deadband_high_v).
+      signal_v: (min, max) input range the breakpoints must cover; None: not checked.
     """
 
     voltage_v: np.ndarray
@@ -70,14 +79,16 @@ class ValveAreas:
     ex2: np.ndarray
     in4: np.ndarray
     ex4: np.ndarray
-    deadband_v: tuple[float, float] = (4.3, 5.3)
+    deadband_v: tuple[float, float]
+    signal_v: tuple[float, float] | None = None
 
     def __post_init__(self):
         v = np.asarray(self.voltage_v, dtype=float)
         if v.ndim != 1 or v.size < 2 or np.any(np.diff(v) <= 0):
             raise ParameterError("valve areas: voltage_v must be a strictly increasing 1-D list")
-        if v[0] > V_MIN or v[-1] < V_MAX:
-            raise ParameterError(f"valve areas: voltage_v must cover [{V_MIN}, {V_MAX}] V, got [{v[0]}, {v[-1]}]")
+        if self.signal_v is not None and (v[0] > self.signal_v[0] or v[-1] < self.signal_v[1]):
+            raise ParameterError(f"valve areas: voltage_v must cover [{self.signal_v[0]}, {self.signal_v[1]}] V, "
+                                 f"got [{v[0]}, {v[-1]}]")
         for name in PATHS:
             a = np.asarray(getattr(self, name), dtype=float)
             if a.shape != v.shape:
@@ -105,7 +116,7 @@ class ValveAreas:
                    comments="", fmt="%.10g")
 
     @classmethod
-    def from_csv(cls, path: Path | str, deadband_v=(4.3, 5.3)) -> "ValveAreas":
+    def from_csv(cls, path: Path | str, deadband_v, signal_v=None) -> "ValveAreas":
         """Loads a table with columns voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2 (header required)."""
         path = Path(path)
         try:
@@ -117,7 +128,8 @@ class ValveAreas:
         expected = ["voltage_v", "in2_m2", "ex2_m2", "in4_m2", "ex4_m2"]
         if header != expected:
             raise ParameterError(f"{path}: header must be {','.join(expected)}, got {','.join(header)}")
-        return cls(data[:, 0], data[:, 1], data[:, 2], data[:, 3], data[:, 4], tuple(deadband_v))
+        return cls(data[:, 0], data[:, 1], data[:, 2], data[:, 3], data[:, 4], tuple(deadband_v),
+                   None if signal_v is None else tuple(signal_v))
 
 
 def nominal_max_area(spec: ValveSpec, air: Air, law: OrificeLaw) -> float:
@@ -145,12 +157,13 @@ def areas_from_nominal_flow(spec: ValveSpec, air: Air, law: OrificeLaw) -> Valve
     a_leak = spec.leak_area_fraction * a_max
     a_ex = spec.exhaust_area_ratio * a_max
     lo, hi, dm = spec.deadband_low_v, spec.deadband_high_v, spec.closing_margin_v
+    V_MIN, V_MAX = spec.signal_min_v, spec.signal_max_v
     v = np.array([V_MIN, lo - dm, lo, hi, hi + dm, V_MAX])
-    in2 = np.array([a_max, a_leak + (a_max - a_leak) * dm / lo, a_leak, a_leak, 0.0, 0.0])
+    in2 = np.array([a_max, a_leak + (a_max - a_leak) * dm / (lo - V_MIN), a_leak, a_leak, 0.0, 0.0])
     ex2 = np.array([0.0, 0.0, a_leak, a_leak, a_leak + (a_ex - a_leak) * dm / (V_MAX - hi), a_ex])
     in4 = np.array([0.0, 0.0, a_leak, a_leak, a_leak + (a_max - a_leak) * dm / (V_MAX - hi), a_max])
-    ex4 = np.array([a_ex, a_leak + (a_ex - a_leak) * dm / lo, a_leak, a_leak, 0.0, 0.0])
-    return ValveAreas(v, in2, ex2, in4, ex4, (lo, hi))
+    ex4 = np.array([a_ex, a_leak + (a_ex - a_leak) * dm / (lo - V_MIN), a_leak, a_leak, 0.0, 0.0])
+    return ValveAreas(v, in2, ex2, in4, ex4, (lo, hi), (V_MIN, V_MAX))
 
 
 def spool_step(u_eff_v, u_cmd_v, dt_s: float, time_constant_s: float):
@@ -161,6 +174,6 @@ def spool_step(u_eff_v, u_cmd_v, dt_s: float, time_constant_s: float):
     return u_eff_v + (u_cmd_v - u_eff_v) * k
 
 
-def check_voltage(voltage_v, name="valve voltage"):
-    """Refuses signals outside the valve's 0–10 V input range."""
-    return check_range(name, voltage_v, V_MIN, V_MAX)
+def check_voltage(voltage_v, spec: ValveSpec, name="valve voltage"):
+    """Refuses signals outside the valve's input range (``spec.check_signal``)."""
+    return spec.check_signal(voltage_v, name)

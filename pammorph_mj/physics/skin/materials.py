@@ -8,11 +8,10 @@ misspelt key is refused by name and a value out of range names the field and its
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 
-from pammorph_mj.core import resources
+from pammorph_mj.core import overrides, resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.skin import laminate as clpt
 from pammorph_mj.physics.skin.honeycomb import HoneycombCell
@@ -160,7 +159,7 @@ def parse_materials(raw: dict, context: str = "materials.toml") -> MaterialLibra
     return MaterialLibrary(elastomers, fibres, solids, adhesives)
 
 
-@functools.cache
+@overrides.cached
 def load_materials() -> MaterialLibrary:
     """The material library of ``skin/materials.toml``."""
     path = resources.data_path("skin", "materials.toml")
@@ -320,7 +319,7 @@ def parse_laminates(raw: dict, materials: MaterialLibrary, context: str = "lamin
     return out
 
 
-@functools.cache
+@overrides.cached
 def load_laminates() -> dict[str, Laminate]:
     """All lay-ups of ``skin/laminates.toml``, by name."""
     path = resources.data_path("skin", "laminates.toml")
@@ -402,7 +401,7 @@ def parse_honeycomb(raw: dict, materials: MaterialLibrary, context: str = "honey
     return cells, sweep
 
 
-@functools.cache
+@overrides.cached
 def _honeycomb_file():
     path = resources.data_path("skin", "honeycomb.toml")
     return parse_honeycomb(load_toml(path), load_materials(), path.name)
@@ -551,7 +550,7 @@ def parse_skins(raw: dict, materials: MaterialLibrary, laminates: dict[str, Lami
     return out
 
 
-@functools.cache
+@overrides.cached
 def load_skins() -> dict[str, Skin]:
     """All skins of ``skin/skins.toml``, by name."""
     path = resources.data_path("skin", "skins.toml")
