@@ -79,6 +79,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override one parameter of the definition, or a model parameter "
                           "model.FILE.SECTION.KEY of the data files (TOML value syntax)")
+    run.add_argument("--workers", type=int, default=None,
+                     help="process pool size of an experiment that evaluates in parallel (cell-design)")
+    run.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                     help="Dask scheduler of an experiment that evaluates in parallel (cell-design)")
     run.add_argument("--model-parameters", type=Path, default=None, metavar="SUMMARY.json",
                      help="run with the model parameters recorded in a summary.json (--set wins)")
     from pammorph_mj import sweep
@@ -138,6 +142,12 @@ def _run_one(exp, args, out_dir: Path):
     from pammorph_mj.output import outcome, recording, rundir
     given = _model_parameters_file(getattr(args, "model_parameters", None))
     given.update(_parse_overrides(args.set))                       # --set wins over --model-parameters
+    for name in ("workers", "scheduler"):                          # parallel evaluation (cell-design)
+        value = getattr(args, name, None)
+        if value is not None:
+            if name not in exp.params:
+                raise _UsageError(f"--{name}: {exp.id} has no parallel evaluation")
+            given[name] = value
     params = exp.resolve(args.quick, given)                        # every value checked first
     exp.load_runner()
     with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
@@ -172,6 +182,9 @@ def _run_one(exp, args, out_dir: Path):
         result.summary["complete"] = True
         try:
             paths = recording.write_all(result, folder.tmp, spawn=args.spawn)
+            for name, child in getattr(result, "children", {}).items():   # results of their own
+                child.summary.setdefault("complete", True)
+                paths += recording.write_all(child, folder.tmp / name)
             folder.commit()
         except KeyboardInterrupt as exc:
             raise _RunEnded(_interrupt_code(exc), f"{exp.id}: interrupted while writing; "

@@ -211,34 +211,12 @@ def point_id(experiment_id: str, quick: bool, params: Mapping[str, Any]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-_CODE_VERSION = None
-
-
 def code_version() -> str:
-    """A 16-hex-digit hash of the package's Python sources and data files (and the definitions).
+    """A 16-hex-digit hash of the package's sources and data (:func:`pammorph_mj.core.resources.code_version`).
 
     A point computed by other code carries another version and is recomputed."""
-    global _CODE_VERSION
-    if _CODE_VERSION is None:
-        from pammorph_mj.core import resources
-        pkg = Path(__file__).resolve().parent
-        files = [f for f in pkg.rglob("*") if f.is_file() and f.suffix in (".py", ".toml", ".csv", ".xml", ".json")
-                 and "__pycache__" not in f.parts and "_data" not in f.relative_to(pkg).parts]
-        roots = [(pkg, files)]
-        for folder in resources.FOLDERS:
-            try:
-                root = resources.data_root(folder)
-            except ParameterError:
-                continue
-            roots.append((root, [f for f in root.rglob("*") if f.is_file()]))
-        h = hashlib.sha256()
-        for root, fs in roots:
-            for f in sorted(fs):
-                h.update(f"{root.name}/{f.relative_to(root).as_posix()}\0".encode())
-                h.update(f.read_bytes())
-                h.update(b"\0")
-        _CODE_VERSION = h.hexdigest()[:16]
-    return _CODE_VERSION
+    from pammorph_mj.core import resources
+    return resources.code_version()
 
 
 def _record_digest(record: Mapping[str, Any]) -> str:

@@ -514,7 +514,8 @@ def test_tampered_and_foreign_point_files_are_recomputed(tmp_path, monkeypatch):
     again = sweep.run_sweep("fmc-design", FMC_GRID, quick=True, out_dir=out, executor="serial")
     assert (again.n_computed, again.n_reused) == (2, 4)
     assert again.csv_path.read_bytes() == first.csv_path.read_bytes()
-    monkeypatch.setattr(sweep, "_CODE_VERSION", "0000000000000000")   # other code: everything again
+    from pammorph_mj.core import resources
+    monkeypatch.setattr(resources, "_CODE_VERSION", "0000000000000000")   # other code: everything again
     other = sweep.run_sweep("fmc-design", FMC_GRID, quick=True, out_dir=out, executor="serial")
     assert (other.n_computed, other.n_reused) == (6, 0)
 

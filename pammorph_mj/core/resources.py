@@ -39,3 +39,32 @@ def package_data(name: str) -> Path:
     if not path.exists():
         raise ParameterError(f"parameter file {name!r} does not exist in {path.parent}")
     return path
+
+
+_CODE_VERSION = None
+
+
+def code_version() -> str:
+    """A 16-hex-digit hash of the package's Python sources and data files (and the definitions):
+    results cached under it (sweep points, design evaluations) are recomputed by other code."""
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import hashlib
+        pkg = _PACKAGE
+        files = [f for f in pkg.rglob("*") if f.is_file() and f.suffix in (".py", ".toml", ".csv", ".xml", ".json")
+                 and "__pycache__" not in f.parts and "_data" not in f.relative_to(pkg).parts]
+        roots = [(pkg, files)]
+        for folder in FOLDERS:
+            try:
+                root = data_root(folder)
+            except ParameterError:
+                continue
+            roots.append((root, [f for f in root.rglob("*") if f.is_file()]))
+        h = hashlib.sha256()
+        for root, fs in roots:
+            for f in sorted(fs):
+                h.update(f"{root.name}/{f.relative_to(root).as_posix()}\0".encode())
+                h.update(f.read_bytes())
+                h.update(b"\0")
+        _CODE_VERSION = h.hexdigest()[:16]
+    return _CODE_VERSION

@@ -97,6 +97,15 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "prediction_points": Num(2, 10000, integer=True),
         "scene_frame_s": Num(0.0, 1.0, unit="s (0: no scene)"),
     }, (less_than("p_min_kpa", "p_max_kpa"),)),
+    "cell-design": Schema({
+        "pop_size": Num(2, 10000, integer=True),
+        "n_gen": Num(1, 10000, integer=True),
+        "seed": Num(0, 2**31 - 1, integer=True),
+        "sensitivity": Bool(),
+        "workers": Num(0, 1024, integer=True),
+        "scheduler": Str(),
+        "cache_dir": Str(),
+    }),
     "cell-dynamic": Schema({
         "supply_kpa": Num(**cell_supply, lo_open=True),
         "freq_hz": Num(0.0, 20.0, lo_open=True, unit="Hz"),

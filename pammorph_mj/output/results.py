@@ -102,6 +102,8 @@ class ExperimentResult:
         scalars/arrays are converted by the writer).
       scene: optional 3-D scene for rerun.
       notes: free-text remarks written into ``summary.json`` under ``notes``.
+      children: results of their own (name -> ExperimentResult), written by the CLI into
+        sub-folders ``<out>/<name>/`` (cell-design's best designs run through cell-static).
     """
 
     experiment_id: str
@@ -110,6 +112,7 @@ class ExperimentResult:
     summary: dict[str, Any]
     scene: Scene | None = None
     notes: list[str] = dataclasses.field(default_factory=list)
+    children: dict[str, "ExperimentResult"] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         names = [t.name for t in self.tables]
