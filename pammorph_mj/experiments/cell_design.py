@@ -736,7 +736,8 @@ def present(space, base, base_rec, history, sens, ev, wall, params) -> Experimen
     runs = {k: _cell_static(space, json.loads(k)) for k in runs}
     static = {name: runs[_canonical(design)] for name, design in children.items()}
     summary["best_designs_cell_static"] = {
-        name: {"folder": name, **{k: r.summary.get(k) for k in ("strain_at_585kpa", "strain_at_620kpa")}}
+        name: {"folder": name, "complete": r.summary.get("complete", True),
+               **{k: r.summary.get(k) for k in ("strain_at_585kpa", "strain_at_620kpa")}}
         for name, r in static.items()}
     return ExperimentResult("cell-design", tables, figures, summary, notes=notes, children=static)
 
@@ -744,6 +745,10 @@ def present(space, base, base_rec, history, sens, ev, wall, params) -> Experimen
 def _cell_static(space: DesignSpace, design: dict) -> ExperimentResult:
     """cell-static (quick sizes) of one design: its own result, with its model parameters."""
     from pammorph_mj import experiments
+    from pammorph_mj.output import outcome
     exp = experiments.get("cell-static")
     params = exp.resolve(True, design_overrides(space, design), option="cell-design best")
-    return exp.call(params, True)
+    try:
+        return exp.call(params, True)
+    except SimulationDiverged as exc:   # kept as a failed result of its own; the study stands
+        return outcome.failure_result("cell-static", exc, "diverged", params)
