@@ -12,6 +12,7 @@ to one row of scalar figures from its ``summary``:
   keys (``fmc.fmc1.e2_kpa_eq27``);
 * lists are skipped (``cases``-style lists of dicts included), and so are strings: a list item
   can still be asked for explicitly with an integer path segment, ``--metric e1_over_e0.0.e1_over_e0``;
+* ``model_parameters`` (the data files a point read) is kept in its point file, not in the table;
 * ``--metric KEY`` keeps only the columns equal to KEY or under it (``--metric fmc.fmc1``).
 
 Outputs in ``--out`` (default ``runs/sweep-<ID>/``): ``sweep.csv`` and ``sweep.parquet`` with
@@ -185,8 +186,9 @@ def _check_grid(exp, grid: Mapping[str, Sequence], quick: bool) -> dict[str, lis
     params = exp.parameters(quick)
     out = {}
     for key, values in grid.items():
-        if key not in params:
-            raise ParameterError(f"grid key {key!r} is not a parameter of {exp.id}; allowed: {sorted(params)}")
+        if key not in params and not key.startswith("model."):
+            raise ParameterError(f"grid key {key!r} is not a parameter of {exp.id}; allowed: {sorted(params)} "
+                                 "or a model parameter model.FILE.SECTION.KEY")
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or len(values) == 0:
             raise ParameterError(f"grid key {key!r} needs a non-empty list of values, got {values!r}")
         out[key] = list(values)
@@ -209,34 +211,12 @@ def point_id(experiment_id: str, quick: bool, params: Mapping[str, Any]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-_CODE_VERSION = None
-
-
 def code_version() -> str:
-    """A 16-hex-digit hash of the package's Python sources and data files (and the definitions).
+    """A 16-hex-digit hash of the package's sources and data (:func:`pammorph_mj.core.resources.code_version`).
 
     A point computed by other code carries another version and is recomputed."""
-    global _CODE_VERSION
-    if _CODE_VERSION is None:
-        from pammorph_mj.core import resources
-        pkg = Path(__file__).resolve().parent
-        files = [f for f in pkg.rglob("*") if f.is_file() and f.suffix in (".py", ".toml", ".csv", ".xml", ".json")
-                 and "__pycache__" not in f.parts and "_data" not in f.relative_to(pkg).parts]
-        roots = [(pkg, files)]
-        for folder in resources.FOLDERS:
-            try:
-                root = resources.data_root(folder)
-            except ParameterError:
-                continue
-            roots.append((root, [f for f in root.rglob("*") if f.is_file()]))
-        h = hashlib.sha256()
-        for root, fs in roots:
-            for f in sorted(fs):
-                h.update(f"{root.name}/{f.relative_to(root).as_posix()}\0".encode())
-                h.update(f.read_bytes())
-                h.update(b"\0")
-        _CODE_VERSION = h.hexdigest()[:16]
-    return _CODE_VERSION
+    from pammorph_mj.core import resources
+    return resources.code_version()
 
 
 def _record_digest(record: Mapping[str, Any]) -> str:
@@ -332,8 +312,8 @@ def flatten_summary(summary: Mapping[str, Any], prefix: str = "") -> dict[str, A
     out: dict[str, Any] = {}
     for key, value in summary.items():
         name = f"{prefix}{key}"
-        if key == "notes" and not prefix:
-            continue
+        if key in ("notes", "model_parameters", "model_overrides") and not prefix:
+            continue   # the point file keeps them; the grid columns name the overrides
         if isinstance(value, Mapping):
             out.update(flatten_summary(value, name + "."))
         elif _is_scalar(value):

@@ -97,6 +97,15 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "prediction_points": Num(2, 10000, integer=True),
         "scene_frame_s": Num(0.0, 1.0, unit="s (0: no scene)"),
     }, (less_than("p_min_kpa", "p_max_kpa"),)),
+    "cell-design": Schema({
+        "pop_size": Num(2, 10000, integer=True),
+        "n_gen": Num(1, 10000, integer=True),
+        "seed": Num(0, 2**31 - 1, integer=True),
+        "sensitivity": Bool(),
+        "workers": Num(0, 1024, integer=True),
+        "scheduler": Str(),
+        "cache_dir": Str(),
+    }),
     "cell-dynamic": Schema({
         "supply_kpa": Num(**cell_supply, lo_open=True),
         "freq_hz": Num(0.0, 20.0, lo_open=True, unit="Hz"),
@@ -109,9 +118,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "gain_scales": ListOf(Num(0.0, 10.0, lo_open=True)),
         "scene_frame_s": Num(0.0, 1.0, lo_open=True, unit="s"),
         "tuning_reference_candidates": Bool(),
-        "kp_lo_v_m": Num(0.0, 1e6, lo_open=True, unit="V/m"),
-        "kp_hi_v_m": Num(0.0, 1e6, lo_open=True, unit="V/m"),
-    }, (less_than("ref_min_strain", "ref_max_strain"), less_than("kp_lo_v_m", "kp_hi_v_m"))),
+    }, (less_than("ref_min_strain", "ref_max_strain"),)),
     "fixed-volume": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
         "supply_psig": Num(1.0, 145.0, unit="psig"),
