@@ -14,7 +14,7 @@ from pammorph_mj.models import xframe
 
 from pammorph_mj.sim import xframe as xframe_sim
 
-from pammorph_mj.physics import linkage
+from pammorph_mj.physics import linkage, pam
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.experiments import xframe as xframe_exp
 
@@ -62,9 +62,9 @@ def test_eq1_is_virtual_work_of_eq2_geometry():
 
 def test_free_contraction_closed_form():
     # 1 - cos(54.74 deg)/cos(theta0); zero at the neutral angle itself
-    assert linkage.mckibben_free_contraction(math.radians(25.0)) == pytest.approx(
+    assert pam.ideal_free_contraction(math.radians(25.0)) == pytest.approx(
         1.0 - 1.0 / (math.sqrt(3.0) * math.cos(math.radians(25.0))), rel=1e-12)
-    assert linkage.mckibben_free_contraction(xframe.NEUTRAL_BRAID_ANGLE_RAD) == pytest.approx(0.0, abs=1e-12)
+    assert pam.ideal_free_contraction(xframe.NEUTRAL_BRAID_ANGLE_RAD) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_parameter_validation(params):

@@ -36,7 +36,8 @@ import numpy as np
 from pammorph_mj.core import resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.validation import build, check_range, load_toml
-from pammorph_mj.physics.linkage import NEUTRAL_BRAID_ANGLE_RAD, actuator_length, angle_from_active_length, mckibben_free_contraction
+from pammorph_mj.physics.linkage import actuator_length, angle_from_active_length
+from pammorph_mj.physics.pam import NEUTRAL_BRAID_ANGLE_RAD, ideal_free_contraction
 
 
 PAM_TENDONS = ("pam_inboard", "pam_outboard")
@@ -192,7 +193,7 @@ class XFramePam:
     @property
     def free_contraction(self) -> float:
         """Ideal free contraction 1 - cos(54.74 deg)/cos(theta0)."""
-        return float(mckibben_free_contraction(self.braid_angle_rad))
+        return float(ideal_free_contraction(self.braid_angle_rad))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,11 +1,9 @@
-"""Scissor x-frame kinematics (thesis §1.3.3, Eq. 1-2) and the ideal McKibben free contraction."""
+"""Scissor x-frame kinematics (thesis §1.3.3, Eq. 1-2)."""
 
 from __future__ import annotations
-import math
 import numpy as np
 from pammorph_mj.core.errors import ParameterError
 
-NEUTRAL_BRAID_ANGLE_RAD = math.acos(1.0 / math.sqrt(3.0))  # 54.7356 deg: ideal PAM pull vanishes
 
 
 # --------------------------------------------------------------------------------------------
@@ -45,16 +43,3 @@ def angle_from_active_length(active_length_m, leg_length_m):
     if np.any(ratio <= 0.0) or np.any(ratio >= 1.0):
         raise ParameterError(f"active_length_m={active_length_m!r} must lie in (0, L = {leg_length_m:g} m)")
     return np.arcsin(ratio)
-
-
-def mckibben_free_contraction(braid_angle_rad):
-    """Free contraction of an ideal McKibben PAM, 1 - cos(54.74 deg) / cos(theta0).
-
-    An inextensible braid of fibre length b has L = b cos(theta); the ideal pull
-    (pi D_max^2 P / 4)(3 cos^2 theta - 1) vanishes at cos^2 theta = 1/3, so the stroke ends at
-    L_min / L0 = cos(54.74 deg) / cos(theta0).
-
-    Args:
-      braid_angle_rad: rest braid angle from the PAM axis, any shape.
-    """
-    return 1.0 - math.cos(NEUTRAL_BRAID_ANGLE_RAD) / np.cos(braid_angle_rad)

@@ -130,8 +130,24 @@ class McKibbenGeometry:
 
     @property
     def ideal_free_contraction(self) -> float:
-        """Free contraction of the ideal actuator, 1 - cos(54.7 deg)/cos(theta0)."""
-        return 1.0 - 1.0 / (math.sqrt(3.0) * self.cos_theta0)
+        """Free contraction of the ideal actuator (:func:`ideal_free_contraction`)."""
+        return float(ideal_free_contraction(math.acos(self.cos_theta0)))
+
+
+#: braid angle at which the ideal McKibben pull (pi D_max^2 P / 4)(3 cos^2 theta - 1) vanishes
+NEUTRAL_BRAID_ANGLE_RAD = math.acos(1.0 / math.sqrt(3.0))  # 54.7356 deg
+
+
+def ideal_free_contraction(braid_angle_rad):
+    """Free contraction of an ideal McKibben PAM, 1 - cos(54.74 deg) / cos(theta0).
+
+    An inextensible braid of fibre length b has L = b cos(theta); the ideal pull vanishes at
+    cos^2 theta = 1/3, so the stroke ends at L_min / L0 = cos(54.74 deg) / cos(theta0).
+
+    Args:
+      braid_angle_rad: rest braid angle theta0 from the PAM axis, any shape.
+    """
+    return 1.0 - 1.0 / (math.sqrt(3.0) * np.cos(braid_angle_rad))
 
 
 def braid_cos_angle(eps, cos_theta0):
