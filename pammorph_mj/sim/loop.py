@@ -68,6 +68,8 @@ class Plant(Protocol):
       default_control_dt_s: the apparatus's control period when the caller gives none.
       view_fields (optional): the MjData fields the channels read (default :data:`VIEW_FIELDS`).
       reference_name (optional): the name of the reference column (default ``reference``).
+      apply_input (optional): ``apply_input(view, values (N,))`` writes the run's input signal
+        into the state (default: ``ctrl`` of ``valve_actuators``), e.g. the skin's pressure.
     """
 
     model: mujoco.MjModel
@@ -206,8 +208,8 @@ class _Recorder:
     def sample(self, view, voltage, reference):
         """One row from a state view of one simulation (MjData) or of all (batch arrays)."""
         i = self.i
-        for f in self.fields:
-            self.raw[f][i] = getattr(view, f)
+        for f in self.fields:   # multi-dimensional fields (flexvert_xpos) are stored flat
+            self.raw[f][i] = np.reshape(getattr(view, f), (self.n, -1))
         self.time[i] = view.time
         self.voltage[i] = voltage
         self.reference[i] = reference
@@ -217,7 +219,7 @@ class _Recorder:
         """Several rows at once: arrays (rows, n, dim) per field, time (rows, n)."""
         i, j = self.i, self.i + len(time)
         for f in self.fields:
-            self.raw[f][i:j] = arrays[f]
+            self.raw[f][i:j] = np.reshape(arrays[f], (j - i, self.n, -1))
         self.time[i:j] = time
         self.voltage[i:j] = voltage
         self.reference[i:j] = reference
@@ -237,6 +239,21 @@ class _Recorder:
 def _sizes(model: mujoco.MjModel, data, fields) -> dict[str, int]:
     return {f: int(np.size(getattr(data, f)) // (1 if isinstance(data, mujoco.MjData) else data.qpos.shape[0]))
             for f in fields}
+
+
+def _applier(plant: Plant, batch: bool):
+    """``(view, values (N,)) -> None``: the plant's ``apply_input`` or ctrl of its valve actuators."""
+    custom = getattr(plant, "apply_input", None)
+    if custom is not None:
+        return custom
+    idx = list(plant.valve_actuators)
+    if batch:
+        def to_ctrl(view, values):
+            view.ctrl[:, idx] = np.asarray(values)[:, None]
+    else:
+        def to_ctrl(view, values):
+            view.ctrl[idx] = values[0]
+    return to_ctrl
 
 
 def _warnings(data: mujoco.MjData) -> list[str]:
@@ -272,7 +289,7 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
     rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, 1, _sizes(m, data, fields))
     for w in BAD_WARNINGS:
         data.warning[w].number = 0
-    valves = list(plant.valve_actuators)
+    apply = _applier(plant, batch=False)
     dt = tm.dt_s
 
     def fail(message):
@@ -281,7 +298,7 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
 
     mujoco.mj_forward(m, data)
     voltage, ref = law(0.0, plant.measurement(data))
-    data.ctrl[valves] = voltage[0]
+    apply(data, voltage)
     mujoco.mj_forward(m, data)
     message = plant.check(data)
     if message:
@@ -293,7 +310,7 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
             if k % tm.sub == 0:
                 if k > 0:
                     voltage, ref = law(k * dt, plant.measurement(data))
-                    data.ctrl[valves] = voltage[0]
+                    apply(data, voltage)
                 if on_control is not None:
                     on_control(data)
                 if stop_when is not None and k > 0 and stop_when(data):
@@ -374,7 +391,7 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     law = _law(valve, controller, reference, n)
     rec = _Recorder(plant, tm.n_steps // tm.record_every + 1, n, _sizes(plant.model, view, fields))
     rec.rows = np.array([int(round(d_ / tm.dt_s)) // tm.record_every + 1 for d_ in durations])
-    act_idx = list(plant.valve_actuators)
+    apply = _applier(plant, batch=True)
     record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
     def fail(message, sims):
@@ -384,8 +401,7 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
 
     batch.forward()
     voltage, ref = law(0.0, plant.measurement(view))
-    ctrl = view.ctrl
-    ctrl[:, act_idx] = voltage[:, None]
+    apply(view, voltage)
     batch.forward()
     message = plant.check(view)
     if message:
@@ -396,7 +412,7 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
         while k < tm.n_steps:
             if k % tm.sub == 0 and k > 0:
                 voltage, ref = law(k * tm.dt_s, plant.measurement(view))
-                ctrl[:, act_idx] = voltage[:, None]
+                apply(view, voltage)
             nstep = min(tm.sub - k % tm.sub, tm.n_steps - k)
             t_before = view.time.copy()
             try:

@@ -12,6 +12,7 @@ from pammorph_mj.physics.skin import budget
 from pammorph_mj.physics.skin.materials import Skin
 from pammorph_mj.physics import plate as skin_plate
 from pammorph_mj.models import skin_operator
+from pammorph_mj.sim import loop
 from pammorph_mj.models.skin_sample import ModelData, OutOfPlaneOperators, SkinLayout, _joint_mass_matrix, _lowest_omega, build_spec, layout, load_model_data, measures, out_of_plane_operators, tendon_spring, total_tension_n_per_m
 
 
@@ -103,6 +104,49 @@ class SkinSim:
     def vertex_positions(self) -> np.ndarray:
         return np.array(self.data.flexvert_xpos)
 
+    # the skin sample as a plant of the one loop (pammorph_mj.sim.loop): the run's input signal
+    # is the pressure on the FMC (the plugin's per-triangle input), no actuator
+    valve_actuators = ()
+    view_fields = ("qpos", "qvel", "flexvert_xpos", "plugin_state")
+
+    @property
+    def default_control_dt_s(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def channels(self) -> dict:
+        lay, nv = self.lay, int(self.model.nflexvert)
+        rib_q = {k: int(self.model.joint(f"rib_{k}_z").qposadr[0]) for k in self.ops.interior_ribs}
+
+        def both(v):
+            w = -np.asarray(v.flexvert_xpos).reshape(*np.shape(v.flexvert_xpos)[:-1], nv, 3)[..., 2]
+            ribs = np.zeros((*w.shape[:-1], lay.n_ribs))
+            for k, q in rib_q.items():
+                ribs[..., k] = -v.qpos[..., q]
+            flat_w, flat_r = w.reshape(-1, nv), ribs.reshape(-1, lay.n_ribs)
+            out = np.array([measures(lay, a, b) for a, b in zip(flat_w, flat_r)]).reshape(*w.shape[:-1], 2)
+            return out
+        return {"pressure_pa": lambda v: np.mean(v.plugin_state[..., self.forces.slice], axis=-1),
+                "rib_deflection_m": lambda v: both(v)[..., 0],
+                "fmc_rel_deflection_m": lambda v: both(v)[..., 1]}
+
+    def apply_input(self, view, values) -> None:
+        """The run's signal is a uniform pressure (Pa): one value per simulation."""
+        v = np.asarray(values, dtype=float)
+        if isinstance(view, mujoco.MjData):
+            self.forces.set_pressure(view, float(v[0]))
+        else:   # a batch view: (nsim, ntriangle) inputs
+            view.plugin_state[:, self.forces.slice] = v[:, None]
+
+    def measurement(self, view):
+        return view.qpos[..., 0]
+
+    def check(self, view):
+        return None
+
+    def failure_state(self, view) -> dict:
+        return {"pressure_pa": float(np.mean(view.plugin_state[self.forces.slice]))}
+
     def step(self, nstep: int = 1):
         """``nstep`` physics steps (the plugin applies the skin forces inside each)."""
         mujoco.mj_step(self.model, self.data, nstep)
@@ -136,30 +180,28 @@ class SkinSim:
         """
         dyn = (data or load_model_data()).dynamic
         period = 2.0 * math.pi / self.omega_lowest
+        dt = float(self.model.opt.timestep)
         t_ramp, t_end = dyn.ramp_periods * period, (dyn.ramp_periods + dyn.settle_periods) * period
-        n = int(math.ceil(t_end / self.model.opt.timestep))
-        out = {"time_s": [], "pressure_pa": [], "rib_deflection_m": [], "fmc_rel_deflection_m": []}
-        frames = []
+        n = int(math.ceil(t_end / dt))
         every = record_every or max(1, n // 200)
-        # the pressure input is updated once per `chunk` steps (a control period; the ramp has
-        # >= 100 updates), MuJoCo runs the chunk with no Python per step
-        chunk = max(1, min(every, int(t_ramp / self.model.opt.timestep / 100)))
-        s = 0
-        while s < n:
-            k = min(chunk, n - s, every - s % every)
-            x = min(self.data.time / t_ramp, 1.0)
-            self.pressure_pa = pressure_pa * x * x * (3.0 - 2.0 * x)
-            self.step(k)
-            s += k
-            if s % every == 0 or s == n:
-                w, ribs = self.deflections()
-                rib, rel = measures(self.lay, w, ribs)
-                out["time_s"].append(self.data.time)
-                out["pressure_pa"].append(self.pressure_pa)
-                out["rib_deflection_m"].append(rib)
-                out["fmc_rel_deflection_m"].append(rel)
-                if record_every:
-                    frames.append((self.data.time, self.vertex_positions(), np.array(self.data.xpos)))
+        n = -(-n // every) * every          # whole recording intervals: the last row is the end
+        # the pressure input is updated once per control period (the ramp has >= 100 updates);
+        # MuJoCo runs the steps between with no Python
+        chunk = max(1, min(every, int(t_ramp / dt / 100)))
+        frames = []
+
+        def frame(d):
+            if record_every and int(round(d.time / dt)) % every == 0:
+                frames.append((d.time, np.array(d.flexvert_xpos), np.array(d.xpos)))
+
+        def ramp(t):
+            x = min(t / t_ramp, 1.0)
+            return pressure_pa * x * x * (3.0 - 2.0 * x)
+        h = loop.run(self, self.data, n * dt, ramp, control_dt_s=chunk * dt, record_every=every, on_control=frame)
+        if record_every:
+            frame_end = (self.data.time, self.vertex_positions(), np.array(self.data.xpos))
+            frames.append(frame_end)
+        out = {k: h[k] for k in ("time_s", "pressure_pa", "rib_deflection_m", "fmc_rel_deflection_m")}
         res = {k: np.array(v) for k, v in out.items()}
         res["frames"] = frames
         res["steps"] = n
@@ -188,6 +230,32 @@ def vertex_generalized_forces(model, data, forces, vert_xpos) -> np.ndarray:
     return out
 
 
+#: grip target updates per period of the chain's lowest mode (the in-plane run's control period)
+GRIP_UPDATES_PER_PERIOD = 50
+
+
+class _GripPlant:
+    """The skin sample on its tensile grip as a plant of the one loop: the run's input signal is
+    the grip servo's target (m)."""
+
+    view_fields = ("qpos",)
+
+    def __init__(self, model, grip_qpos: int, grip_actuator: int):
+        self.model, self._q = model, int(grip_qpos)
+        self.valve_actuators = (int(grip_actuator),)
+        self.default_control_dt_s = float(model.opt.timestep)
+        self.channels = {"grip_m": lambda v: v.qpos[..., self._q]}
+
+    def measurement(self, view):
+        return view.qpos[..., self._q]
+
+    def check(self, view):
+        return None
+
+    def failure_state(self, view) -> dict:
+        return {"grip_m": float(view.qpos[self._q])}
+
+
 def simulate_in_plane(skin: Skin, n_samples: int = 21, data: ModelData | None = None):
     """Stretch the rib chain quasi-statically in MuJoCo from 0 to ``strain_max``; the grip force.
 
@@ -207,20 +275,23 @@ def simulate_in_plane(skin: Skin, n_samples: int = 21, data: ModelData | None = 
     model.opt.timestep = 0.5 * 2.0 / omega_max
     period = 2 * math.pi / omega1
     grip = model.joint(f"rib_{n_cells}_y")
-    jid = model.actuator("grip").id
+    plant = _GripPlant(model, grip.qposadr[0], model.actuator("grip").id)
     length0 = skin.active_length_m
     strains, forces = [], []
     targets = np.linspace(0.0, data.in_plane.strain_max, n_samples)
+    dt = float(model.opt.timestep)
+    # the grip target is updated GRIP_UPDATES_PER_PERIOD times per period (the one loop's control
+    # period); MuJoCo runs the steps between with no Python
+    sub = max(1, int(round(period / dt / GRIP_UPDATES_PER_PERIOD)))
+    n = -(-int(math.ceil(data.in_plane.hold_periods * period / dt)) // sub) * sub
     prev = 0.0
     for target in targets:
         # move to the next hold point in one period (smoothstep), then settle
-        t0 = d.time
-        n = int(math.ceil(data.in_plane.hold_periods * period / model.opt.timestep))
-        for _ in range(n):
-            x = min((d.time - t0) / period, 1.0)
-            d.ctrl[jid] = length0 * (prev + (target - prev) * x * x * (3 - 2 * x))
-            mujoco.mj_step(model, d)
+        def ramp(t, a=prev, b=target):
+            x = min(t / period, 1.0)
+            return length0 * (a + (b - a) * x * x * (3 - 2 * x))
+        loop.run(plant, d, n * dt, ramp, control_dt_s=sub * dt, record_every=n)
         prev = target
         strains.append(d.qpos[grip.qposadr[0]] / length0)
-        forces.append(d.actuator_force[jid] / skin.width_m)
+        forces.append(d.actuator_force[plant.valve_actuators[0]] / skin.width_m)
     return np.array(strains), np.array(forces)
