@@ -21,21 +21,23 @@ MODELS = ("spta", "xframe", "cell", "skin")
 
 
 def build(name: str) -> mujoco.MjModel:
-    """The model ``name`` (one of :data:`MODELS`) as the package runs it."""
+    """The model ``name`` (one of :data:`MODELS`) as the package runs it: the SPTA and the cell
+    with their ``pammorph.pam`` line (ctrl = valve voltage), the x-frame on its test machine, the
+    skin sample on the ``pammorph.skin`` plugin at 50 % strain."""
+    from pammorph_mj.models import pam_actuator
     if name == "spta":
-        from pammorph_mj.models import spta
-        return spta.Spta().model
+        return pam_actuator.spta_spec().compile()
     if name == "xframe":
         from pammorph_mj.models import xframe
         return xframe.build_model(xframe.load_params())
     if name == "cell":
-        from pammorph_mj.models import cell
-        return cell.build_model(cell.load_params())
+        return pam_actuator.cell_spec().compile()
     if name == "skin":
         from pammorph_mj.models import skin_sample
         from pammorph_mj.physics.skin import load_skin
+        from pammorph_mj.sim.skin_sample import SkinSim
         lay = skin_sample.layout(load_skin("skin1"), 0.5, skin_sample.MeshParams())
-        return skin_sample.build_spec(lay).compile()
+        return SkinSim.create(lay).model
     raise ParameterError(f"unknown model {name!r}; allowed: {', '.join(MODELS)}")
 
 

@@ -88,6 +88,16 @@ def test_view_headless_is_one_line_and_exit_2(name, monkeypatch, capsys):
     assert len(err.splitlines()) == 1 and "needs a display" in err and "compiled" in err
 
 
+@pytest.mark.parametrize("name", ["spta", "cell"])
+def test_viewer_models_carry_the_valve_plugin(name):
+    """The viewer's sliders are valve voltages: the pneumatic apparatus carry pammorph.pam lines."""
+    from pammorph_mj import viewer
+    model = viewer.build(name)
+    valves = [a for a in range(model.nu) if model.actuator_plugin[a] >= 0 and model.actuator_ctrllimited[a]]
+    assert valves, "no plugin actuator with a control range"
+    assert model.actuator_ctrlrange[valves[0]].tolist() == [0.0, 10.0]
+
+
 def test_view_unknown_model_is_refused(capsys):
     assert cli.main(["view", "wing"]) == 2
     assert "unknown model 'wing'" in capsys.readouterr().err
