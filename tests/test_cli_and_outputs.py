@@ -101,3 +101,18 @@ def test_viewer_models_carry_the_valve_plugin(name):
 def test_view_unknown_model_is_refused(capsys):
     assert cli.main(["view", "wing"]) == 2
     assert "unknown model 'wing'" in capsys.readouterr().err
+
+
+def test_a_parquet_table_round_trips(tmp_path):
+    """Tables marked parquet (cell-design's Pareto set) are written as CSV and Parquet, equal."""
+    import pyarrow.parquet as pq
+    from pammorph_mj.output import recording
+    from pammorph_mj.output.results import ExperimentResult, Table
+    cols = {"supply_kpa": np.array([171.25, 194.4]), "air_g": np.array([2.54, 3.21])}
+    res = ExperimentResult("x", [Table("pareto", dict(cols), parquet=True), Table("other", dict(cols))], [], {})
+    recording.write_all(res, tmp_path)
+    assert (tmp_path / "pareto.parquet").is_file() and not (tmp_path / "other.parquet").exists()
+    back = pq.read_table(tmp_path / "pareto.parquet").to_pydict()
+    for k, v in cols.items():
+        np.testing.assert_array_equal(back[k], v)
+        np.testing.assert_array_equal(recording.read_csv(tmp_path / "pareto.csv")[k], v)

@@ -680,7 +680,7 @@ def present(space, base, base_rec, history, sens, ev, wall, params) -> Experimen
     thesis_row = _row(base_rec, space)
     tables = [Table("evaluations", _columns(evals)), Table("thesis_design", _columns([thesis_row]))]
     if pareto_rows:
-        tables.append(Table("pareto", _columns(pareto_rows)))
+        tables.append(Table("pareto", _columns(pareto_rows), parquet=True))
     if sens:
         tables.append(Table("sensitivity", sensitivity_table(space, sens)))
     figures = []

@@ -51,6 +51,14 @@ def write_csv(table: Table, path: Path) -> Path:
     return path
 
 
+def write_parquet(table: Table, path: Path) -> Path:
+    """The table's columns (float64) as a Parquet file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    pq.write_table(pa.table({c: np.asarray(v, dtype=float) for c, v in table.columns.items()}), path)
+    return path
+
+
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """Reads a CSV written by :func:`write_csv` back into columns."""
     with open(path) as fh:
@@ -126,6 +134,7 @@ def write_all(result: ExperimentResult, out_dir: Path, spawn: bool = False) -> l
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [write_csv(t, out_dir / f"{t.name}.csv") for t in result.tables]
+    paths += [write_parquet(t, out_dir / f"{t.name}.parquet") for t in result.tables if t.parquet]
     paths += [write_png(result, f, out_dir / f"{f.name}.png") for f in result.figures]
     paths.append(write_summary(result, out_dir / "summary.json"))
     paths.append(write_rrd(result, out_dir / "recording.rrd", spawn=spawn))

@@ -25,15 +25,17 @@ TIME = "time_s"
 
 @dataclasses.dataclass
 class Table:
-    """Columns of equal length, written to ``<name>.csv``.
+    """Columns of equal length, written to ``<name>.csv`` (and ``<name>.parquet`` if asked).
 
     Attributes:
       name: file stem and rerun entity prefix; letters, digits, ``_`` and ``-``.
       columns: column name -> 1-D array, all of one length.
+      parquet: also write ``<name>.parquet`` (a table users load into dataframes).
     """
 
     name: str
     columns: dict[str, np.ndarray]
+    parquet: bool = False
 
     def __post_init__(self):
         if not self.name or not all(c.isalnum() or c in "_-" for c in self.name):
