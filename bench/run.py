@@ -119,28 +119,36 @@ def _best(fn, repeats=7):
     return best
 
 
-def spta_costs(n_steps=4000, nsim=64, batch_steps=400, nthread=2):
+def spta_costs(n_steps=4000, nsim=64, batch_steps=400, nthread=2, repeats=9):
     """Per simulation-step cost (us) of the plugin SPTA and of the cylinder model: single
-    ``mj_step(nstep)`` and ``mujoco.batch.Batch`` of ``nsim`` (``step(nstep)``), best of repeats."""
+    ``mj_step(nstep)`` and ``mujoco.batch.Batch`` of ``nsim`` (``step(nstep)``). The two models
+    are timed alternately, ``repeats`` times each, and the best of each is kept, so a load that
+    comes and goes on a shared machine falls on both alike."""
     import mujoco
     import mujoco.batch
-    res = {}
+    runs = {}
     for label, m, ctrl in (("plugin", plugin_model(), 3.8), ("cylinder", cylinder_model(), 3.0e5)):
         d = mujoco.MjData(m)
-
-        def single():
-            mujoco.mj_resetDataKeyframe(m, d, 0)
-            d.ctrl[0] = ctrl
-            mujoco.mj_step(m, d, n_steps)
-        res[f"{label}_single_us"] = _best(single) / n_steps * 1e6
         b = mujoco.batch.Batch(m, nsim, nthread=nthread)
         ctrl_b = b.bind("ctrl")
 
-        def batched():
+        def single(m=m, d=d, ctrl=ctrl):
+            mujoco.mj_resetDataKeyframe(m, d, 0)
+            d.ctrl[0] = ctrl
+            mujoco.mj_step(m, d, n_steps)
+
+        def batched(b=b, ctrl_b=ctrl_b, ctrl=ctrl):
             b.reset(keyframe=0)
             ctrl_b[:, 0] = ctrl
             b.step(nstep=batch_steps)
-        res[f"{label}_batch{nsim}_us"] = _best(batched, 5) / (batch_steps * nsim) * 1e6
+        runs[label] = (single, batched)
+    best = {k: math.inf for k in ("plugin_single", "cylinder_single", "plugin_batch", "cylinder_batch")}
+    for _ in range(repeats):
+        for label, (single, batched) in runs.items():
+            best[f"{label}_single"] = min(best[f"{label}_single"], _best(single, 1))
+            best[f"{label}_batch"] = min(best[f"{label}_batch"], _best(batched, 1))
+    res = {f"{label}_single_us": best[f"{label}_single"] / n_steps * 1e6 for label in runs}
+    res.update({f"{label}_batch{nsim}_us": best[f"{label}_batch"] / (batch_steps * nsim) * 1e6 for label in runs})
     res["ratio_single"] = res["plugin_single_us"] / res["cylinder_single_us"]
     res[f"ratio_batch{nsim}"] = res[f"plugin_batch{nsim}_us"] / res[f"cylinder_batch{nsim}_us"]
     return res

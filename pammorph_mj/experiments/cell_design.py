@@ -719,8 +719,9 @@ def present(space, base, base_rec, history, sens, ev, wall, params) -> Experimen
     notes = [
         "Objectives are minimised; constraints g <= 0 are feasible. The thesis design is the data files' own values.",
         "The tracking objective uses each candidate's own ZN PID from a batched ultimate-gain search "
-        f"({space.n_gains} gains, {space.refine} refinement): its resolution is about "
-        f"{100 * ((cell.load_params().control.kp_hi_v_m / cell.load_params().control.kp_lo_v_m) ** (1 / (space.n_gains - 1)) ** (1 / (space.n_gains + 1)) - 100):.0f} % in Ku, "
+        f"({space.n_gains} gains, {space.refine} refinement): its grid steps Ku by "
+        f"{100 * ((cell.load_params().control.kp_hi_v_m / cell.load_params().control.kp_lo_v_m) ** (1 / (space.n_gains - 1)) - 1):.0f} % "
+        "before refinement, "
         "so small steps of a variable can move it in jumps (see the sensitivity table).",
         "sensitivity.csv: rows figure_index 0-4 = " + ", ".join(SENSITIVITY_FIGURES) + "; entries d ln f / d ln x "
         "(central differences), for the skin the relative change on switching; evaluations.csv skin_index "

@@ -304,8 +304,10 @@ class ReportRecording:
     def add(self, result: ExperimentResult) -> None:
         root = "/" + result.experiment_id
         log_result(self._rec, result, root)
-        self._tabs.append(layout(view_specs(result, root), {f.name: f.title for f in result.figures},
-                                 name=result.experiment_id))
+        import rerun.blueprint as rrb
+
+        tab = layout(view_specs(result, root), {f.name: f.title for f in result.figures}, name=result.experiment_id)
+        self._tabs.append(tab if tab is not None else rrb.Grid(name=result.experiment_id))  # nothing to plot
 
     def close(self) -> Path:
         import rerun.blueprint as rrb
