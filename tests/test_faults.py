@@ -321,7 +321,7 @@ def _assert_partial(out: Path, kind: str, expect_table=True):
     _no_leftovers(out)
 
 
-@pytest.mark.parametrize("sets", [["physics_dt_s=1e-3"], ["physics_dt_s=5e-4", "supplies_psig=[110.0]"]])
+@pytest.mark.parametrize("sets", [["model.spta.mechanics.timestep_s=1e-3"], ["model.spta.mechanics.timestep_s=5e-4", "supplies_psig=[110.0]"]])
 def test_diverging_spta_run_keeps_its_history_and_exits_3(sets, tmp_path, capsys):
     out = tmp_path / "o"
     argv = ["run", "spta-open-loop", "--quick", "--out", str(out)]
@@ -469,7 +469,7 @@ def test_signal_during_a_simulation_keeps_the_partial_run(sig, code, tmp_path):
 # ---------------------------------------------------------------------------------------------
 # 5. Sweeps
 
-DIVERGING_GRID = {"physics_dt_s": [1e-3, 2e-4], "freqs_hz": [[35.0]], "signals": [["sine"]]}
+DIVERGING_GRID = {"model.spta.mechanics.timestep_s": [1e-3, 2e-4], "freqs_hz": [[35.0]], "signals": [["sine"]]}
 
 
 def _assert_one_diverged(exc_info, out):
@@ -498,7 +498,7 @@ def test_dask_sweep_with_one_diverging_point(tmp_path):
 
 def test_sweep_cli_with_a_failed_point_exits_3_in_one_line(tmp_path, capsys):
     code, _, err = _cli(["sweep", "spta-open-loop", "--quick", "--serial", "--no-progress", "--out", str(tmp_path),
-                         "--grid", "physics_dt_s=1e-3", "--grid", "freqs_hz=[35.0]", "--grid", 'signals=["sine"]'],
+                         "--grid", "model.spta.mechanics.timestep_s=1e-3", "--grid", "freqs_hz=[35.0]", "--grid", 'signals=["sine"]'],
                         capsys)
     assert code == 3 and "1 of 1 points failed" in _one_line(err)
 
@@ -595,7 +595,7 @@ def test_a_dead_worker_does_not_lose_the_other_points(tmp_path):
             if busy:
                 busy[0].kill()
                 killed.append(busy[0].pid)
-    grid = {"physics_dt_s": [2e-4, 1.25e-4, 1e-4], "freqs_hz": [[35.0]], "signals": [["sine"]]}
+    grid = {"model.spta.mechanics.timestep_s": [2e-4, 1.25e-4, 1e-4], "freqs_hz": [[35.0]], "signals": [["sine"]]}
     t = threading.Thread(target=killer, daemon=True)
     t.start()
     res = sweep.run_sweep("spta-open-loop", grid, quick=True, out_dir=tmp_path / "s", executor="process", workers=2)
@@ -607,7 +607,7 @@ def test_a_dead_worker_does_not_lose_the_other_points(tmp_path):
 def _sweep_children_gone(sig, tmp_path):
     psutil = pytest.importorskip("psutil")
     p = _spawn(["sweep", "spta-open-loop", "--workers", "2", "--no-progress", "--out", str(tmp_path / "s"),
-                "--grid", "physics_dt_s=1e-4,0.5e-4", "--grid", "supplies_psig=[30.0]"])
+                "--grid", "model.spta.mechanics.timestep_s=1e-4,0.5e-4", "--grid", "supplies_psig=[30.0]"])
     proc = psutil.Process(p.pid)
     deadline = time.time() + 60
     kids = []

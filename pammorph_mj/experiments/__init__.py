@@ -107,6 +107,9 @@ class Experiment:
         out = schemas.schema(self.id).validate(params, self.params, origin, overridden=set(given))
         where = option if any(overrides.is_model_key(k) for k in given) else f"{self.path.name} [model]"
         out.update(model_parameters.check(model, where))
+        with overrides.applied(model):
+            for check in schemas.MODEL_RULES.get(self.id, ()):
+                check(out, origin)
         return out
 
     def call(self, params: dict[str, Any], quick: bool = False):

@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import functools
 
-from pammorph_mj.core import resources, units
+from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.inputs import Bool, ListOf, Num, Schema, Str, TableOf, less_than, rule
-from pammorph_mj.core.validation import load_toml
 from pammorph_mj.physics.pam import pam_table_max_psig
 
 SHAPES = ("sine", "triangle", "square")          # experiments/fixed_volume.py SHAPES
@@ -40,32 +39,18 @@ def _record_rate(rate_key: str, dt_key: str):
     return check
 
 
-@functools.lru_cache(maxsize=None)
-def spta_control_dt_s() -> float:
-    """The SPTA's control period (``spta_pneumatics.toml``), which every open-loop run uses."""
-    path = resources.package_data("spta_pneumatics.toml")
-    doc = load_toml(path)
-    value = doc.get("control_dt_s", doc.get("timing", {}).get("control_dt_s"))
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{path}: control_dt_s={value!r} is not a number")
-    return float(value)
+def _spta_record_rate(p: dict, origin) -> None:
+    """record_hz at most the SPTA model's physics rate (1 / spta.toml [mechanics] timestep_s, as
+    overridden for this run); called with the run's model parameters applied."""
+    from pammorph_mj.models import spta
+    dt = float(spta.load_params().mechanics.timestep_s)
+    if p["record_hz"] * dt > 1.0 + 1e-9:
+        raise ParameterError(f"{origin('record_hz')}: record_hz={p['record_hz']!r} exceeds the physics rate "
+                             f"1/timestep_s of spta.toml [mechanics] = {1.0 / dt:g} Hz")
 
 
-def _whole_steps(dt_key: str, control_key: str | None):
-    """Rule: the control period is a whole number (>= 1) of physics steps."""
-    @rule(dt_key, *((control_key,) if control_key else ()))
-    def check(p):
-        if dt_key not in p:
-            return
-        control = p.get(control_key) if control_key else spta_control_dt_s()
-        if control is None:
-            return
-        ratio = control / p[dt_key]
-        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
-            where = control_key or "control_dt_s of spta_pneumatics.toml"
-            raise ParameterError(f"{dt_key}={p[dt_key]!r} must divide the control period {where} = {control:g} s "
-                                 f"a whole number of times (the ratio is {ratio:.6g})")
-    return check
+#: rules that need the model's data files (with the run's model parameters applied)
+MODEL_RULES = {"spta-open-loop": (_spta_record_rate,), "spta-closed-loop": (_spta_record_rate,)}
 
 
 @rule("cycles", "freqs_hz")
@@ -175,15 +160,12 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "flow_amplitudes_v": TableOf(Num(0.0, 4.8, lo_open=True, unit="V")),
         "cycles": Num(1, 1000, integer=True),
         "min_duration_s": Num(0.0, 60.0, unit="s"),
-        "physics_dt_s": Num(1e-6, 1e-3, unit="s"),
-        "record_hz": Num(10.0, 1e6, unit="Hz"),
+        "record_hz": Num(10.0, 1e6, unit="Hz"),     # <= the model's physics rate (checked by the runner)
         "steady_hold_s": Num(0.01, 10.0, unit="s"),
-    }, (_record_rate("record_hz", "physics_dt_s"), _whole_steps("physics_dt_s", None))),
+    }),
     "spta-closed-loop": Schema({
         "supply_psig": spta_supply,
-        "physics_dt_s": Num(1e-6, 1e-3, unit="s"),
         "steady_hold_s": Num(0.01, 10.0, unit="s"),
-        "control_dt_s": Num(1e-6, 0.1, unit="s"),
         "operating_fraction": Num(0.05, 0.95),
         "peak_to_peak_in": Num(0.0, 0.3, lo_open=True, unit="in"),
         "zn_step_in": Num(0.0, 0.2, lo_open=True, unit="in"),
@@ -207,8 +189,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "scene_freq_hz": Num(0.01, 200.0, unit="Hz"),
         "scene_frame_hz": Num(1.0, 1e5, unit="Hz"),
         "record_hz": Num(10.0, 1e6, unit="Hz"),
-    }, (less_than("zn_kp_lo", "zn_kp_hi"), less_than("zn_discard_s", "zn_duration_s"),
-        _record_rate("record_hz", "physics_dt_s"), _whole_steps("physics_dt_s", "control_dt_s"))),
+    }, (less_than("zn_kp_lo", "zn_kp_hi"), less_than("zn_discard_s", "zn_duration_s"))),
     "valve-char": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
         "supply_psig": Num(1.0, 145.0, unit="psig"),

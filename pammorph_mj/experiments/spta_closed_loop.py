@@ -38,15 +38,21 @@ def _check(params):
     check_range("fit_periods", params["fit_periods"], 1, 100)
     check_range("settle_s", params["settle_s"], 0.0, 10.0)
     check_range("integral_factor", params["integral_factor"], 0.0, 10.0)
+    dt = float(spta_mod.load_params().mechanics.timestep_s)   # the model's physics step
+    check_range("record_hz", params["record_hz"], 10.0, 1.0 / dt)
     check_range("zn_step_in", params["zn_step_in"], 0.0, 0.2, lo_open=True)
+
+
+def _control_dt_s() -> float:
+    """The SPTA controller's period: spta_pneumatics.toml control_dt_s (or its override)."""
+    return float(spta_mod.load_spta_pneumatics().control_dt_s)
 
 
 class _Plant:
     """The coupled simulation at the operating point: runs that start from the same state."""
 
     def __init__(self, params):
-        self.sim = coupling.SptaSimulation(psig_to_pa(params["supply_psig"]),
-                                           physics_dt_s=params["physics_dt_s"])
+        self.sim = coupling.SptaSimulation(psig_to_pa(params["supply_psig"]))   # the model's step
         sp = self.sim.spta
         supply = self.sim.supply.pressure_pa
         x_full = spta_mod.static_equilibrium(supply, sp.params) - self.sim.x_home_m
@@ -54,7 +60,7 @@ class _Plant:
         p_atm = self.sim.p_atm_pa
         self.p_mid = brentq(lambda p: spta_mod.static_equilibrium(p, sp.params) - self.sim.x_home_m - self.x_mid,
                             p_atm, supply, xtol=1e-6)
-        self.control_dt = float(params["control_dt_s"])
+        self.control_dt = _control_dt_s()
         self.record_every = max(1, int(round(1.0 / (params["record_hz"] * self.sim.dt))))
 
     def run(self, controller, reference, duration_s, record_every=None, **kw):
@@ -65,7 +71,7 @@ class _Plant:
 
 
 def _controller(kind, gains, params, cutoff_hz=None):
-    pid = ctl.PIDParams.from_gains(gains, params["control_dt_s"], derivative_tau_s=params["derivative_tau_s"])
+    pid = ctl.PIDParams.from_gains(gains, _control_dt_s(), derivative_tau_s=params["derivative_tau_s"])
     pid, sensor = ctl.experimental_variant(pid, cutoff_hz=cutoff_hz or params["filter_cutoff_hz"],
                                            order=params["filter_order"],
                                            integral_factor=params["integral_factor"])
@@ -125,7 +131,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     step = in_to_m(params["zn_step_in"])
 
     def simulate(kp):
-        con = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=params["control_dt_s"]))
+        con = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=_control_dt_s()))
         h = plant.run(con, lambda t: x_mid + step, params["zn_duration_s"], record_every=1)
         return h.time_s, h.displacement_m
 
@@ -235,7 +241,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
                       for c in params["butterworth_cutoffs_hz"])),)))
 
     from pammorph_mj.experiments.spta_open_loop import steady_strain
-    steady = steady_strain(params["supply_psig"], params["physics_dt_s"], float(params["steady_hold_s"]))
+    steady = steady_strain(params["supply_psig"], plant.sim.dt, float(params["steady_hold_s"]))
 
     summary = {
         "steady_strain_90psig": steady["simulated"],
@@ -253,7 +259,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         "rotor_tracking_rms_in": rotor["PID"],
         "rotor_tracking_rms_in_by_controller": rotor,
         "butterworth": butter,
-        "physics_dt_s": plant.sim.dt, "control_dt_s": params["control_dt_s"],
+        "physics_dt_s": plant.sim.dt, "control_dt_s": plant.control_dt,
         "quick": quick,
     }
     notes = [

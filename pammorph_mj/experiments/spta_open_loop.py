@@ -32,11 +32,15 @@ def _check(params):
     for k, v in params["flow_amplitudes_v"].items():
         check_range(f"flow_amplitudes_v.{k}", v, 0.0, 4.8)
     check_range("cycles", params["cycles"], 1, 1000)
-    check_range("physics_dt_s", params["physics_dt_s"], 1e-6, 1e-3)
-    check_range("record_hz", params["record_hz"], 10.0, 1.0 / params["physics_dt_s"])
+    check_range("record_hz", params["record_hz"], 10.0, 1.0 / physics_dt_s())
     check_range("steady_hold_s", params["steady_hold_s"], 0.01, 10.0)
     if not params["signals"] or not params["freqs_hz"]:
         raise ParameterError("signals and freqs_hz must not be empty")
+
+
+def physics_dt_s() -> float:
+    """The physics step: the SPTA model's own (spta.toml [mechanics] timestep_s, or its override)."""
+    return float(spta_mod.load_params().mechanics.timestep_s)
 
 
 def _name(shape, freq, psig, flow):
@@ -54,7 +58,7 @@ def steady_strain(psig: float, dt: float, hold_s: float, spta=None) -> dict:
 
 def run(params: dict, quick: bool = False) -> ExperimentResult:
     _check(params)
-    dt = float(params["physics_dt_s"])
+    dt = physics_dt_s()
     rec_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
     flows = params["flow_amplitudes_v"]
     model = spta_mod.Spta()
