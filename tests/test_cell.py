@@ -193,3 +193,23 @@ def test_scene_skin_stretches_with_cap(params):
     # PAM lines have the tendons' current lengths
     for line, t in zip(cell_sim.scene_frame(sim).lines["pams"], sim._tendons):
         assert np.linalg.norm(line[-1] - line[0]) == pytest.approx(sim.data.ten_length[t], rel=1e-9)
+
+
+def test_valve_flow_channel_is_net_inflow_and_balances_the_gas_mass():
+    """mdot_valve_kg_s is the net flow into the line at the valve (+ filling, - exhausting), and
+    its time integral equals the gas the line gained plus what is still in flight in the tube."""
+    from pammorph_mj.sim import cell as cell_sim
+    sim = cell_sim.CellSimulation()
+    sim.reset()
+    m0 = sim.line.mass_kg(sim.data)
+    valve = lambda t: 0.0 if t < 0.05 else 10.0
+    h = sim.run(0.1, valve)
+    fill, exhaust = h.time_s <= 0.05, h.time_s > 0.06
+    assert np.all(h.mdot_valve_kg_s[fill][1:] >= 0.0) and np.mean(h.mdot_valve_kg_s[fill]) > 0.0
+    assert np.mean(h.mdot_valve_kg_s[exhaust]) < 0.0
+    # mass balance: sum of this-step valve flows x dt = gained mass + mass in the delay line
+    lay, st = sim.line.layout, sim.line.state_adr
+    in_flight = float(np.sum(sim.data.plugin_state[st + 2:st + 2 + 2 * lay.delay_steps])) * sim.dt
+    delivered = float(np.sum(h.mdot_valve_kg_s[1:])) * sim.dt
+    gained = sim.line.mass_kg(sim.data) - m0
+    assert delivered == pytest.approx(gained + in_flight, rel=1e-9, abs=1e-12)

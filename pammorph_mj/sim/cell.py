@@ -125,7 +125,7 @@ class CellSimulation:
 
         def valve_flow(v):
             if lay.pending >= 0:
-                return v.act[..., adr + lay.pending] - v.act[..., adr + lay.pending + 1]
+                return v.act[..., adr + lay.pending] + v.act[..., adr + lay.pending + 1]   # both signed into the PAMs
             return v.act_dot[..., adr + 1]     # no delay line: the valve flow reaches the PAMs
 
         chans = {
