@@ -219,6 +219,18 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "noise_pa": Num(0.0, 1e4, unit="Pa"),
         "seed": Num(0, 2**32 - 1, integer=True),
     }),
+    "aero-loads": Schema({
+        "supply_kpa": Num(0.0, 700.0, lo_open=True, unit="kPa gauge"),
+        "uniform_kpa": Num(0.0, 50.0, unit="kPa"),
+        "deflection_limit_mm": Num(0.0, 100.0, lo_open=True, unit="mm"),
+        "climb_airspeed_m_s": Num(5.0, 60.0, unit="m/s"),
+        "climb_angle_deg": Num(0.0, 30.0, unit="deg"),
+        "pullup_airspeed_m_s": Num(5.0, 60.0, unit="m/s"),
+        "pullup_load_factor": Num(1.0, 6.0),
+        "gust_velocity_m_s": Num(0.0, 20.0, unit="m/s"),
+        "field_update_s": Num(0.001, 0.1, unit="s (a whole number of 1 ms control periods)"),
+        "scene_exaggeration": Num(1.0, 1000.0),
+    }),
     "span-morphing": Schema({
         "n_strains": Num(2, 1001, integer=True),
         "cells_per_tip": ListOf(Num(1, 5, integer=True)),

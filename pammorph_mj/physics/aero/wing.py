@@ -89,9 +89,11 @@ class CellParams:
 @dataclasses.dataclass(frozen=True)
 class AircraftParams:
     mass_kg: float = 8.0
+    roll_inertia_kg_m2: float = 0.72
 
     def __post_init__(self):
         check_range("mass_kg", self.mass_kg, 0.0, 1.0e4, lo_open=True)
+        check_range("roll_inertia_kg_m2", self.roll_inertia_kg_m2, 0.0, 1.0e5, lo_open=True)
 
 
 @dataclasses.dataclass(frozen=True)
