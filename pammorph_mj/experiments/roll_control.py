@@ -1,0 +1,350 @@
+"""Experiment ``roll-control``: two morphing cells as the UAV's wingtips, tracking a roll-moment command.
+
+Thesis §1.1 (Fig. 1): differential span between the wingtips rolls the aircraft in place of
+ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
+
+* two reduced cells (left and right tip) are two simulations of one cell model in a
+  ``mujoco.batch.Batch`` (:func:`pammorph_mj.sim.loop.run_batch`), each with its valve and its
+  PID: Ziegler-Nichols on the cell's mid-stroke ultimate gain (measured by cell-dynamic,
+  ``cell_ku_v_m``/``cell_tu_s``) with the thesis's variant (integral / 4, 50 Hz Butterworth;
+  ``cell.toml [control]``). Every aircraft of the run (a step manoeuvre and one per sweep
+  frequency) is one pair of simulations in the same batch;
+* the roll-moment command Cl_cmd maps to the two strain references through the wing's slope
+  dCl/d(eps_R - eps_L) about the mean strain: eps_R,L = mean +/- Cl_cmd / (2 slope);
+* every control period the flight computer reads both cells' extension, the wing's roll moment
+  at those extensions and the current roll rate comes from the lifting line
+  (:class:`~pammorph_mj.physics.aero.roll.RollTable`: Cl = Cl0(eps_L, eps_R) + Cl_p p b / 2V), and
+  the airframe's one-degree-of-freedom roll I_xx p' = q S b Cl advances (exactly, Cl0 held);
+* the air load on each cell (its lift, from the same lifting line at its own extension) is
+  recorded. In the reduced cell it does not act on the mechanics: the load is normal to the
+  cell's stroke; its component along the stroke is bounded by the pressure times the skin's
+  slope, reported as ``air_load_stroke_bound_n`` against the skin's own tension.
+
+Outputs: the achieved roll moment's bandwidth over the 1-5 Hz sweep (-3 dB of Cl0 against the
+command), the rise time of a step, the airframe's peak roll rate, the supply air per manoeuvre
+(step in and back out), and the mass balance of the lines (valve flow = change of line mass).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from pammorph_mj import control as ctl
+from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.models import cell
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.physics.aero.roll import (RollTable, roll_mode_time_constant_s, roll_rate_step,
+                                           steady_roll_rate_rad_s)
+from pammorph_mj.physics.aero.wing import UavWing, load_params
+from pammorph_mj.sim import loop
+from pammorph_mj.sim.cell import CellSimulation
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    cell_ku_v_m: float = 293.0
+    cell_tu_s: float = 0.0299
+    mean_strain: float = 0.5
+    pre_hold_s: float = 0.6
+    step_differential: float = 0.6
+    step_hold_s: float = 0.5
+    sine_differential: float = 0.3
+    sine_freqs_hz: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0, 5.0)
+    sine_cycles: int = 4
+    table_grid: int = 11
+    airspeed_m_s: float = 0.0        # 0: the cruise of data/aero.toml
+    deflection_limit_mm: float = 2.5
+
+    def __post_init__(self):
+        check_range("mean_strain", self.mean_strain, 0.1, 0.9)
+        check_range("step_differential", self.step_differential, 0.0, 1.6, lo_open=True)
+        check_range("sine_differential", self.sine_differential, 0.0, 1.6, lo_open=True)
+        check_range("sine_cycles", self.sine_cycles, 2, 100)
+
+
+class FlightComputer:
+    """The cells' PID loops (N = 2 per aircraft) plus, each control period, the wing's roll
+    moment at the measured extensions and the airframe's roll (quacks like
+    :class:`~pammorph_mj.control.DisplacementController` for :func:`loop.run_batch`)."""
+
+    def __init__(self, inner: ctl.DisplacementController, table: RollTable, inertia_kg_m2: float,
+                 active_length_m: float, start_s: float):
+        self.inner, self.pid = inner, inner.pid
+        self.table, self.inertia, self.a_len, self.start_s = table, inertia_kg_m2, active_length_m, start_s
+        self.n_aircraft = inner.n // 2
+        self.p = np.zeros(self.n_aircraft)
+        self.k = 0
+        self.rows = {"time_s": [], "cl0": [], "cl": [], "roll_rate_rad_s": [], "lift_left_n": [], "lift_right_n": []}
+
+    def step(self, reference_m, measurement_m):
+        t = self.k * self.pid.dt_s
+        self.k += 1
+        strain = np.asarray(measurement_m, dtype=float) / self.a_len
+        sl, sr = strain[0::2], strain[1::2]
+        cl0, clp = self.table.coefficients(sl, sr)
+        ll, lr = self.table.cell_lift_n(sl, sr)
+        r = self.rows
+        r["time_s"].append(t)
+        r["cl0"].append(cl0)
+        r["cl"].append(cl0 + clp * self.table.roll_rate_hat(self.p))
+        r["roll_rate_rad_s"].append(self.p.copy())
+        r["lift_left_n"].append(ll)
+        r["lift_right_n"].append(lr)
+        if t >= self.start_s - 1e-12:
+            self.p = roll_rate_step(self.p, cl0, clp, self.pid.dt_s, self.table, self.inertia)
+        return self.inner.step(reference_m, measurement_m)
+
+    def arrays(self) -> dict:
+        return {k: np.asarray(v) for k, v in self.rows.items()}
+
+
+class LinePlant:
+    """The cell as the loop's plant with the valve's two port flows and the line's gas as extra
+    channels: ``mdot_supply_kg_s`` (supply path, + into the line), ``mdot_exhaust_kg_s`` (exhaust
+    path, + out to atmosphere), both as the valve passes them (before the tube's transport delay),
+    ``line_mass_kg`` (gas in PAMs and tube, delivered) and ``tube_transit_kg`` (mass between the
+    valve and the PAMs, the delay line's contents). Conservation: supply - exhaust flow
+    integrated = change of line mass + tube transit. (The cell's own ``mdot_valve_kg_s`` with a
+    delay line is q_in - q_ex of the signed port flows, which counts exhaust as inflow: see
+    the report of issue 15.)"""
+
+    def __init__(self, sim: CellSimulation):
+        self.sim = sim
+        self.model = sim.model
+        self.valve_actuators = sim.valve_actuators
+        self.default_control_dt_s = sim.default_control_dt_s
+        self.view_fields = sim.view_fields
+        line = sim.line
+        lay, adr, sadr, h = line.layout, line.act_adr, line.state_adr, sim.dt
+        m0 = line.m0_kg
+        if lay.pending < 0:
+            raise ValueError("the roll-control mass balance expects the cell's tube delay line")
+        k = lay.delay_steps
+        self.channels = dict(sim.channels)
+        self.channels.update({
+            "mdot_supply_kg_s": lambda v: v.act[..., adr + lay.pending],
+            "mdot_exhaust_kg_s": lambda v: -v.act[..., adr + lay.pending + 1],
+            "line_mass_kg": lambda v: m0 + v.act[..., adr + 1],
+            "tube_transit_kg": lambda v: h * v.plugin_state[..., sadr + 2:sadr + 2 + 2 * k].sum(axis=-1),
+        })
+
+    def measurement(self, view):
+        return self.sim.measurement(view)
+
+    def check(self, view):
+        return self.sim.check(view)
+
+    def failure_state(self, view):
+        return self.sim.failure_state(view)
+
+
+def _rise_time(t, y, target, t0):
+    """10-90 % rise time of y towards ``target`` after t0 (nan if 90 % is never reached)."""
+    sel = t >= t0
+    ts, ys = t[sel], y[sel] / target
+    i10 = np.flatnonzero(ys >= 0.1)
+    i90 = np.flatnonzero(ys >= 0.9)
+    if i10.size == 0 or i90.size == 0:
+        return math.nan
+    return float(ts[i90[0]] - ts[i10[0]])
+
+
+def _batch(sim: CellSimulation, n: int):
+    b = mujoco.batch.Batch(sim.model, n, nthread=1)
+    b.reset(keyframe=sim.home_key)
+    b.bind("ctrl")[:, sim.line.supply_actuator] = sim.pneumatic_params.valve.neutral_v
+    b.forward()
+    return b
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "roll-control [params]")
+    base = load_params()
+    wing = UavWing(base)
+    flight = base.cruise.flight
+    if p.airspeed_m_s > 0.0:
+        flight = dataclasses.replace(flight, airspeed_m_s=p.airspeed_m_s)
+    table = RollTable.build(wing, flight, p.table_grid, p.mean_strain)
+    slope = table.differential_slope(p.mean_strain)
+    inertia = base.aircraft.roll_inertia_kg_m2
+
+    prm = cell.load_params()
+    sim = CellSimulation(prm)
+    a_len = sim.law.active_length_m
+    c = prm.control
+    dt = prm.pneumatics.control_dt_s
+    gains = ctl.ziegler_nichols(p.cell_ku_v_m, p.cell_tu_s, c.zn_kind)
+    pid, sensor = ctl.experimental_variant(ctl.PIDParams.from_gains(gains, dt), c.filter_cutoff_hz, c.filter_order,
+                                           c.integral_factor)
+
+    freqs = np.asarray(p.sine_freqs_hz, dtype=float)
+    n_air = 1 + freqs.size
+    t0 = p.pre_hold_s
+    step_end = t0 + 2.0 * p.step_hold_s
+    durations = [step_end] + [t0 + 0.25 + p.sine_cycles / f for f in freqs]   # 0.25 s ramp into each sine
+    cl_step = slope * p.step_differential
+    cl_amp = slope * p.sine_differential
+
+    def command_cl(t):
+        """Cl command of every aircraft at t: [0] the step manoeuvre, [1:] the sines."""
+        out = np.zeros(n_air)
+        if t >= t0:
+            out[0] = cl_step if t < t0 + p.step_hold_s else 0.0
+            ramp = min(1.0, (t - t0) / 0.25)
+            out[1:] = ramp * cl_amp * np.sin(2.0 * np.pi * freqs * (t - t0))
+        return out
+
+    def reference(t):
+        d = command_cl(t) / slope
+        ref = np.empty(2 * n_air)
+        ref[0::2] = p.mean_strain - d / 2
+        ref[1::2] = p.mean_strain + d / 2
+        return ref * a_len
+
+    batch = _batch(sim, 2 * n_air)
+    fc = FlightComputer(ctl.DisplacementController(pid, sensor, n=2 * n_air), table, inertia, a_len, t0)
+    hs = loop.run_batch(LinePlant(sim), batch, np.repeat(durations, 2), controller=fc, reference=reference,
+                        record_every=1)
+    fa = fc.arrays()
+    tc = fa["time_s"]
+    cmd = np.array([command_cl(t) for t in tc])
+
+    # --- step manoeuvre (aircraft 0)
+    rise = _rise_time(tc, fa["cl0"][:, 0], cl_step, t0)
+    p_deg = np.degrees(fa["roll_rate_rad_s"][:, 0])
+    peak_rate = float(np.max(np.abs(p_deg[tc <= step_end])))
+    sel_step = tc <= step_end
+    hl, hr = hs[0], hs[1]
+    dt_phys = sim.dt
+    man = hl.time_s > t0 + 1e-9
+    # supply air drawn by both cells over the manoeuvre (each history row: the flow of the step
+    # that ended there, held over that step)
+    air_g = 1e3 * dt_phys * sum(float(np.sum(h.mdot_supply_kg_s[man])) for h in (hl, hr))
+    # mass balance of every line over its own history (Euler steps of the plugin: exact sums)
+    balances = []
+    for h in hs:
+        inflow = dt_phys * float(np.sum(h.mdot_supply_kg_s[1:]))
+        exhaust = dt_phys * float(np.sum(h.mdot_exhaust_kg_s[1:]))
+        dm = float(h.line_mass_kg[-1] - h.line_mass_kg[0] + h.tube_transit_kg[-1] - h.tube_transit_kg[0])
+        balances.append((inflow, exhaust, dm))
+    worst = max(range(len(hs)), key=lambda j: abs(balances[j][0] - balances[j][1] - balances[j][2]))
+    inflow, exhaust, dm = balances[worst]
+    balance = {"worst_simulation": worst, "supply_inflow_g": 1e3 * inflow, "exhausted_g": 1e3 * exhaust,
+               "line_and_tube_mass_change_g": 1e3 * dm,
+               "max_abs_error_g": 1e3 * abs(inflow - exhaust - dm),
+               "relative_error": float((inflow - exhaust - dm) / max(inflow, 1e-12))}
+
+    # --- sweep (aircraft 1..)
+    gain_db, phase_deg = [], []
+    for k, f in enumerate(freqs, start=1):
+        sel = tc <= durations[k] + 1e-9
+        g, ph = ctl.bode_point(tc[sel], cmd[sel, k], fa["cl0"][sel, k], float(f),
+                               discard_s=t0 + 0.25 + 1.0 / f)
+        gain_db.append(g)
+        phase_deg.append(ph)
+    gain_db, phase_deg = np.array(gain_db), np.array(phase_deg)
+    bw = ctl.f_gain3db_hz(freqs, gain_db)
+    bw_above = bool(math.isnan(bw) and abs(gain_db[0]) <= 3.0)
+    f45 = ctl.f_phase45_hz(freqs, phase_deg, 45.0)
+    f90 = ctl.f_phase45_hz(freqs, phase_deg, 90.0)
+
+    lifts = np.concatenate([fa["lift_left_n"].ravel(), fa["lift_right_n"].ravel()])
+    cp = base.cell
+    cell_area = wing.chord_m * (cp.span_rest_m + cp.active_rest_m * p.mean_strain)
+    peak_over_mean = 3.0      # aero-loads: the net field's peak / mean on the cell is 1.8-2.8
+    stroke_bound = float(lifts.max() / cell_area * peak_over_mean * wing.chord_m * 2.0 * p.deflection_limit_mm * 1e-3)
+    skin_force = float(np.mean(np.abs(hl.skin_force_n[hl.time_s > t0])))
+
+    tau = roll_mode_time_constant_s(table, inertia, p.mean_strain)
+    p_ss = math.degrees(steady_roll_rate_rad_s(table, p.mean_strain - p.step_differential / 2,
+                                               p.mean_strain + p.step_differential / 2))
+    summary = {
+        # -3 dB of the achieved (p = 0) roll moment against its command; the highest sweep
+        # frequency (flagged) if the gain stays within +/- 3 dB over the whole sweep
+        "roll_moment_bandwidth_hz": bw if not bw_above else float(freqs[-1]),
+        "roll_moment_bandwidth_above_sweep": bw_above,
+        "step_rise_time_s": rise,
+        "peak_roll_rate_deg_s": peak_rate,
+        "air_mass_per_manoeuvre_g": air_g,
+        "phase_lag_45_deg_hz": f45,
+        "phase_lag_90_deg_hz": f90,
+        "sweep": {"freq_hz": freqs.tolist(), "gain_db": gain_db.tolist(), "phase_deg": phase_deg.tolist()},
+        "step": {"roll_moment_coefficient_command": cl_step, "differential_strain": p.step_differential,
+                 "steady_roll_rate_deg_s": p_ss, "roll_moment_n_m": float(table.roll_moment_n_m(cl_step)),
+                 "final_roll_moment_coefficient": float(fa["cl0"][sel_step, 0][-1])},
+        "mass_balance": balance,
+        "airframe": {"roll_inertia_kg_m2": inertia, "roll_mode_time_constant_s": tau,
+                     "roll_damping_coefficient": float(table.coefficients(p.mean_strain, p.mean_strain)[1]),
+                     "roll_moment_coefficient_per_differential_strain": slope, "alpha_deg": table.alpha_deg,
+                     "airspeed_m_s": flight.airspeed_m_s, "dynamic_pressure_pa": flight.dynamic_pressure_pa},
+        "pid": {"kp_v_m": float(pid.kp), "ki_v_m_s": float(pid.ki), "kd_v_s_m": float(pid.kd),
+                "filter_hz": sensor.filter_cutoff_hz, "ku_v_m": p.cell_ku_v_m, "tu_s": p.cell_tu_s},
+        "air_load": {"cell_lift_max_n": float(lifts.max()), "cell_lift_min_n": float(lifts.min()),
+                     "air_load_stroke_bound_n": stroke_bound, "skin_force_mean_n": skin_force,
+                     "bound_over_skin_force": stroke_bound / skin_force},
+    }
+
+    every = 5
+    step_tab = Table("step", {
+        "time_s": tc[sel_step][::every], "cl_command": cmd[sel_step, 0][::every],
+        "cl_achieved": fa["cl0"][sel_step, 0][::every], "cl_total": fa["cl"][sel_step, 0][::every],
+        "roll_rate_deg_s": p_deg[sel_step][::every],
+        "lift_left_n": fa["lift_left_n"][sel_step, 0][::every], "lift_right_n": fa["lift_right_n"][sel_step, 0][::every]})
+    cells_tab = Table("step_cells", {
+        "time_s": hl.time_s[::10], "strain_left": hl.strain[::10], "strain_right": hr.strain[::10],
+        "reference_left": hl.reference[::10] / a_len, "reference_right": hr.reference[::10] / a_len,
+        "voltage_left_v": hl.voltage_v[::10], "voltage_right_v": hr.voltage_v[::10],
+        "mdot_left_g_s": 1e3 * (hl.mdot_supply_kg_s - hl.mdot_exhaust_kg_s)[::10],
+        "mdot_right_g_s": 1e3 * (hr.mdot_supply_kg_s - hr.mdot_exhaust_kg_s)[::10]})
+    k_last = freqs.size
+    sel_last = tc <= durations[k_last]
+    sine_tab = Table("sine_fastest", {"time_s": tc[sel_last][::every], "cl_command": cmd[sel_last, k_last][::every],
+                                      "cl_achieved": fa["cl0"][sel_last, k_last][::every]})
+    bode_tab = Table("sweep", {"freq_hz": freqs, "gain_db": gain_db, "phase_deg": phase_deg})
+    figs = [
+        Figure("step", "Roll-moment step: differential extension of the two wingtip cells", (
+            Panel("roll-moment coefficient", "time (s)", "Cl", (
+                Line("step", "time_s", "cl_command", "command", ":"),
+                Line("step", "time_s", "cl_achieved", "achieved (p = 0)"),
+                Line("step", "time_s", "cl_total", "with roll damping", "--"))),
+            Panel("cell strains", "time (s)", "strain", (
+                Line("step_cells", "time_s", "strain_left", "left"),
+                Line("step_cells", "time_s", "strain_right", "right"),
+                Line("step_cells", "time_s", "reference_left", "left ref", ":"),
+                Line("step_cells", "time_s", "reference_right", "right ref", ":"))),
+            Panel("roll rate", "time (s)", "deg/s", (Line("step", "time_s", "roll_rate_deg_s"),)),
+            Panel("valve flow", "time (s)", "g/s", (
+                Line("step_cells", "time_s", "mdot_left_g_s", "left"),
+                Line("step_cells", "time_s", "mdot_right_g_s", "right"))),
+        ), ncols=2),
+        Figure("sweep", "Achieved roll moment / command, 1-5 Hz", (
+            Panel("gain", "frequency (Hz)", "dB", (Line("sweep", "freq_hz", "gain_db", style="o-"),)),
+            Panel("phase", "frequency (Hz)", "deg", (Line("sweep", "freq_hz", "phase_deg", style="o-"),)),
+            Panel(f"{freqs[-1]:g} Hz", "time (s)", "Cl", (
+                Line("sine_fastest", "time_s", "cl_command", "command", ":"),
+                Line("sine_fastest", "time_s", "cl_achieved", "achieved"))),
+        ), ncols=3),
+    ]
+    notes = [
+        f"Airframe (data/aero.toml, chosen): {base.aircraft.mass_kg:g} kg, I_xx {inertia:g} kg m^2, "
+        f"{flight.airspeed_m_s:g} m/s at {flight.altitude_m:g} m; roll damping Cl_p from the lifting line; "
+        f"roll-mode time constant {tau:.3f} s. Wing and fuselage only (no tail, no aeroelasticity).",
+        f"Command: Cl_cmd -> eps_R,L = {p.mean_strain:g} +/- Cl_cmd / (2 x {slope:.4f}); step of "
+        f"{p.step_differential:g} differential strain held {p.step_hold_s:g} s then back to 0 (one manoeuvre); "
+        f"sines of {p.sine_differential:g} differential amplitude.",
+        f"PID per cell: ZN {c.zn_kind} on Ku {p.cell_ku_v_m:g} V/m, Tu {1e3 * p.cell_tu_s:g} ms (cell-dynamic's "
+        f"mid-stroke measurement), integral x {c.integral_factor:g}, {c.filter_cutoff_hz:g} Hz Butterworth.",
+        f"Air loads: each cell's lift {lifts.min():.2f}-{lifts.max():.2f} N, normal to its stroke; its component "
+        f"along the stroke is at most {stroke_bound:.3f} N (peak pressure x chord x 2 x the 2.5 mm deflection "
+        f"limit) against a skin tension of ~{skin_force:.0f} N, so the reduced cell carries no aero force.",
+        "Bandwidth: the first sweep frequency where |Cl0 / Cl_cmd| leaves +/- 3 dB (python-control's and the "
+        "spta-closed-loop convention); the PID's closed-loop peak (ZN, Tu ~ 30 ms) lifts the gain by ~2 dB "
+        "before it falls, so the 45 and 90 deg phase-lag frequencies are reported beside it.",
+        "Air mass per manoeuvre: supply air into both cells (positive valve flow) from the step's start to its "
+        "end; mass balance: supply - exhaust flow integrated = the change of gas in the PAMs, tube and delay line.",
+    ]
+    return ExperimentResult("roll-control", [step_tab, cells_tab, sine_tab, bode_tab], figs, summary, notes=notes)
