@@ -63,7 +63,7 @@ class Params:
         check_range("mean_strain", self.mean_strain, 0.1, 0.9)
         check_range("step_differential", self.step_differential, 0.0, 1.6, lo_open=True)
         check_range("sine_differential", self.sine_differential, 0.0, 1.6, lo_open=True)
-        check_range("sine_cycles", self.sine_cycles, 2, 100)
+        check_range("sine_cycles", self.sine_cycles, 3, 100)
 
 
 class FlightComputer:

@@ -240,7 +240,7 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "step_hold_s": Num(0.01, 10.0, unit="s"),
         "sine_differential": Num(0.0, 1.6, lo_open=True),
         "sine_freqs_hz": ListOf(Num(0.1, 200.0, unit="Hz"), unique=True),
-        "sine_cycles": Num(2, 100, integer=True),
+        "sine_cycles": Num(3, 100, integer=True),
         "table_grid": Num(2, 201, integer=True),
         "airspeed_m_s": Num(0.0, 60.0, unit="m/s (0: the cruise of data/aero.toml)"),
         "deflection_limit_mm": Num(0.0, 100.0, lo_open=True, unit="mm"),
