@@ -8,7 +8,7 @@ mapping of the pressure field onto a skin mesh. See ``docs/aero.md``.
 Modules: :mod:`.atmosphere` (ISA, flight condition), :mod:`.section` (NeuralFoil, chordwise
 pressure, flap effectiveness), :mod:`.lifting_line` (Prandtl / Glauert), :mod:`.wing` (the UAV of
 ``data/aero.toml`` with morphing tips and the aileron reference), :mod:`.loads` (pressure per
-triangle of a skin mesh).
+triangle of a skin mesh), :mod:`.roll` (roll-moment table of the two tip strains, 1-DOF roll).
 """
 
 from pammorph_mj.physics.aero.atmosphere import Atmosphere, FlightCondition, isa
