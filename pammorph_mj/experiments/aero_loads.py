@@ -262,6 +262,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "peak_dp_kpa": np.array([r_["peak_dp_kpa"] for r_ in allr]),
         "mean_dp_kpa": np.array([r_["mean_dp_kpa"] for r_ in allr]),
         "strain_at_620kpa": np.array([r_["strain_at_620kpa"] for r_ in allr]),
+        "strain_change_1e3": 1e3 * (np.array([r_["strain_at_620kpa"] for r_ in allr]) - strain0),
         "max_deflection_mm": np.array([r_["max_deflection_mm"] for r_ in allr]),
         "centre_deflection_mm": np.array([r_["centre_deflection_mm"] for r_ in allr]),
         "limit_mm": np.full(len(allr), p.deflection_limit_mm)})
@@ -275,8 +276,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             Panel("deflection (max over the FMC)", "condition", "mm", (
                 Line("conditions", "condition", "max_deflection_mm", "max |w|", "o-"),
                 Line("conditions", "condition", "limit_mm", "2.5 mm limit", "--"))),
-            Panel("strain at 620 kPa", "condition", "strain", (
-                Line("conditions", "condition", "strain_at_620kpa", style="o-"),)),
+            Panel(f"strain at 620 kPa - unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
+                Line("conditions", "condition", "strain_change_1e3", style="o-"),)),
         ), ncols=3),
         Figure("chordwise", "Pressure difference across the cell at mid-span (settled, net field)", (
             Panel("p_lower - p_upper", "x/c", "Pa", tuple(
