@@ -1,6 +1,15 @@
-"""Shared fixtures."""
+"""Shared fixtures, and one hypothesis profile for the whole suite.
+
+Hypothesis runs derandomized: the same examples every run, so CI is deterministic like the
+rest of the project (the property tests still explore hundreds of inputs; an input they once
+found failing is kept as a parametrised case where it mattered).
+"""
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("pammorph", derandomize=True, database=None)
+settings.load_profile("pammorph")
 
 
 @pytest.fixture(scope="session")

@@ -121,7 +121,7 @@ BAD_SETS = [
     ("cell-dynamic", ["tuning_reference_candidates=1"], "not a boolean"),
     ("cell-dynamic", ["supply_kpa=900"], "top of the x-frame PAM table"),
     ("fixed-volume", ["supply_psig=900"], "supply_psig=900"),
-    ("fixed-volume", ["freqs_hz=[3.0]"], "no entry for frequency 3.0"),
+    ("fixed-volume", ["freqs_hz=[3.0]"], "freqs_hz has 3.0 but cycles="),
     ("fixed-volume", ['loss_models=["fv9"]'], "not a known choice"),
     ("honeycomb-design", ["n_strains=2"], "[3, 10001]"),
     ("valve-char", ["seed=-1"], "seed=-1"),

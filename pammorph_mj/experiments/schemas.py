@@ -58,8 +58,8 @@ def _cycles_cover_freqs(p):
     if "cycles" in p and "freqs_hz" in p:
         for f in p["freqs_hz"]:
             if str(float(f)) not in p["cycles"]:
-                raise ParameterError(f"cycles={p['cycles']!r} has no entry for frequency {float(f)!r} "
-                                     f"(keys are frequencies as written by str(float(f)))")
+                raise ParameterError(f"freqs_hz has {float(f)!r} but cycles={p['cycles']!r} has no entry for it "
+                                     f"(cycles keys are frequencies as written by str(float(f)))")
 
 
 @functools.lru_cache(maxsize=None)
