@@ -30,15 +30,44 @@ def test_full_and_reduced_cells_agree_unloaded(held):
     assert abs(out["full"][1]["rib_deflection_m"]) < 1e-6
 
 
+def test_skin_reaction_pulls_by_the_fmc_stretch(held):
+    # the operator's in-plane reaction at the loaded state: the membrane (tension) term pulls the
+    # cap in (dE/dp > 0), by the FMC's stiffness times its arc-length excess less N w excess / p
+    import numpy as np
+    from pammorph_mj.models import skin_operator as so
+    import mujoco
+
+    prm, out = held
+    sim = out["loaded"][0]
+    m, d, info = sim.model, sim.data, sim.skin_info
+    lay0 = info.layout
+    qadr = [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in info.joints]
+    u = d.qpos[qadr] - m.qpos0[qadr]
+    pitch = cell_skin.cell_layout(prm, out["loaded"][1]["strain"]).pitch
+    tension = so.tension_law(lay0.skin)
+    membrane = [t for t in so.operator_terms(lay0) if t.tension]
+    de_dp = so.pitch_energy_derivative(membrane, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension)
+    n = tension.at(pitch / lay0.skin.rest_pitch_m - 1.0)
+    energy = sum(0.5 * n * (pitch / lay0.pitch) ** t.exponent * float(u @ (t.matrix @ u)) for t in membrane)
+    excess = energy / (n * lay0.skin.width_m)           # E = N w (arc length excess), summed over cells
+    k_fmc = tension.k_n_per_m / lay0.skin.rest_pitch_m * lay0.skin.width_m
+    assert de_dp > 0
+    assert de_dp == pytest.approx((k_fmc - n * lay0.skin.width_m / pitch) * excess, rel=1e-9)
+    # one row between ribs: the excess of a cell sagging by delta is (delta / hy)^2 hy = 2 delta^2 / p
+    # (the parabola's 8 delta^2 / (3 p) on a fine mesh, tests/test_skin_plugin.py: 25 % more)
+    assert excess == pytest.approx(2 * out["loaded"][1]["fmc_rel_deflection_m"] ** 2 / pitch * (lay0.n_ribs - 1), rel=0.05)
+
+
 def test_loaded_skin_sags_without_warnings(held):
     _, out = held
     assert out["loaded"][1]["rib_deflection_m"] > 1e-4
     assert all(v == 0 for v in out["loaded"][0].warnings().values())
 
 
-@pytest.mark.xfail(strict=True, reason="open (mjcf/cell/README.md): the follower pressure's spanwise part on the "
-                   "FMC tilted near the cap pushes the cap out (~p w delta), the FMC's own in-plane reaction "
-                   "to its sag is not modelled (the linearised membrane acts on z only)")
+@pytest.mark.xfail(strict=True, reason="open, the model's physics says otherwise (mjcf/cell/README.md): at 300 kPa "
+                   "the follower pressure's spanwise parts push the cap out by 0.86 N (p dV/dL), the skin "
+                   "operator's in-plane reaction (pitch_reaction) adds +0.17 N (FMC stretched by its sag -0.64 N, "
+                   "its geometric part +0.24 N, stringers +0.55 N): loaded 0.60430 vs unloaded 0.60267")
 def test_loaded_curve_lies_below_unloaded(held):
     _, out = held
     assert out["loaded"][1]["strain"] < out["full"][1]["strain"]

@@ -3,10 +3,13 @@
 import mujoco
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve as sp_solve
 
 import pammorph_mj  # noqa: F401 - registers the plugins
 from pammorph_mj.models import skin_operator as so
 from pammorph_mj.models import skin_sample as sm
+from pammorph_mj.physics import plate as skin_plate
 from pammorph_mj.physics.skin import load_skin
 from pammorph_mj.sim import skin_sample as skin_sim
 
@@ -95,3 +98,68 @@ def test_bad_configuration_fails_compilation_naming_the_field():
     so.add_skin_forces(spec, flex="nope", ntriangle=2)
     with pytest.raises(ValueError, match="flex: no flex named 'nope'"):
         spec.compile()
+
+
+def test_membrane_strip_sag_and_end_pull_match_the_closed_form():
+    # a tensioned strip (span L, tension N per width) under a uniform pressure p: sag
+    # delta = p L^2 / (8 N), the surface longer than the span by 8 delta^2 / (3 L); the operator's
+    # in-plane reaction (pitch_energy_derivative) on the tension term is the FMC stretch it
+    # needs, (dN/dp) x width x excess (a pull), less the geometric N x width x excess / L
+    ny, nx, hx, span, n_cells = 201, 3, 0.01, 0.1, 1
+    tension = so.TensionLaw(0.0, 1135.8)       # the cell FMC's law (N/m), at 60 % strain
+    rest = span / 1.6
+    n = tension.at(span / rest - 1.0)
+    free = np.arange(nx, (ny - 1) * nx)
+    k = skin_plate.membrane_stiffness_y(nx, ny, hx, span / (ny - 1), 1.0).tocsr()[free][:, free]
+    width = hx * (nx - 1)
+    tx = np.full(nx, hx)
+    tx[[0, -1]] *= 0.5
+    p = 9580.0
+    load = np.tile(tx * span / (ny - 1), ny - 2) * p
+    w = sp_solve(n * k, load)
+    delta = w.reshape(ny - 2, nx)[(ny - 2) // 2, 0]
+    assert delta == pytest.approx(p * span ** 2 / (8 * n), rel=1e-4)
+    term = so.OperatorTerm(-1.0, True, sp.csr_matrix(k))
+    excess = 8 * delta ** 2 / (3 * span)
+    de_dp = so.pitch_energy_derivative([term], w, span, span, rest, tension)
+    expected = (tension.k_n_per_m / rest - n / span) * width * excess
+    assert de_dp > 0   # the energy grows with the span: the cap is pulled in
+    assert de_dp == pytest.approx(expected, rel=1e-3)
+    # and by a finite difference of the same energy (the derivative the plugin applies)
+    energy = lambda pm: 0.5 * float(w @ (so.evaluate_terms([term], pm / span, tension.at(pm / rest - 1.0)) @ w))
+    h = 1e-7
+    assert de_dp == pytest.approx((energy(span + h) - energy(span - h)) / (2 * h), rel=1e-6)
+
+
+def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
+    # the cell's full skin with a random out-of-plane state and no pressure: qfrc of the plugin
+    # = -K(p) u on the skin joints + J_cap^T (0, -dE/dp / n, 0) on the cap rib
+    from pammorph_mj.models import cell, cell_skin
+    from pammorph_mj.sim import cell as cell_sim
+
+    prm = cell.load_params()
+    sim = cell_sim.CellSimulation(prm, skin="full")
+    m, d, info = sim.model, sim.data, sim.skin_info
+    lay0 = info.layout
+    jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in info.joints]
+    qadr, dadr = m.jnt_qposadr[jid], m.jnt_dofadr[jid]
+    rng = np.random.default_rng(5)
+    d.qpos[qadr] = m.qpos0[qadr] + rng.normal(0.0, 2e-4, len(jid))
+    mujoco.mj_forward(m, d)
+    n_cells = lay0.n_ribs - 1
+    first, last = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"rib_{k}") for k in (0, n_cells))
+    pitch = abs(d.xpos[last, 1] - d.xpos[first, 1]) / n_cells
+    terms = so.operator_terms(lay0)
+    if prm.skin_full.stiff_modes == "implicit_diagonal":
+        terms = terms + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(np.array(info.implicit_stiffness))))]
+    tension = so.tension_law(lay0.skin)
+    u = d.qpos[qadr] - m.qpos0[qadr]
+    ref = np.zeros(m.nv)
+    ref[dadr] -= so.evaluate_terms(terms, pitch / lay0.pitch, tension.at(pitch / lay0.skin.rest_pitch_m - 1.0)) @ u
+    de_dp = so.pitch_energy_derivative(terms, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension)
+    jacp = np.zeros((3, m.nv))
+    mujoco.mj_jacBody(m, d, jacp, None, last)
+    ref += jacp[1] * (-de_dp / n_cells)
+    plugin = d.qfrc_passive - d.qfrc_spring - d.qfrc_damper
+    assert abs(de_dp) > 0
+    assert np.max(np.abs(plugin - ref)) <= 1e-9 * np.max(np.abs(ref))

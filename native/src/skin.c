@@ -44,7 +44,7 @@
 static const char* const kAttributes[] = {
     "operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
     "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-    "flex", "ntriangle", "pressure"};
+    "flex", "ntriangle", "pressure", "pitch_reaction"};
 
 typedef struct {
   // operator: CSR per term on the n unknowns
@@ -57,6 +57,7 @@ typedef struct {
   int tens[PM_MAXTERM];
   double pitch_ref, pitch_rest, n0, kn, nref;
   int ncell, body_first, body_last;
+  int pitch_reaction;  // apply -dE/dp on the pitch bodies (the operator's in-plane reaction)
   double* u;   // [n] scratch
   double* f;   // [n] scratch
   // pressure
@@ -234,6 +235,10 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
     }
     if (!c.err[0]) read_joints(&c, m, joints, S);
     if (!c.err[0]) read_operator(&c, op, S);
+    S->pitch_reaction = (int)pm_num(&c, "pitch_reaction", 0, 0, 1, 0, 0, "");
+    if (!c.err[0] && S->pitch_reaction && S->body_first < 0) {
+      pm_fail(&c, "pitch_reaction=1 needs pitch_body_first and pitch_body_last");
+    }
     S->u = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->f = (double*)calloc(S->n ? S->n : 1, sizeof(double));
   }
@@ -298,38 +303,71 @@ static double current_pitch(const mjModel* m, const mjData* d, const pmSkin* S) 
   return fabs(d->xpos[3 * S->body_last + 1] - d->xpos[3 * S->body_first + 1]) / S->ncell;
 }
 
-static void apply_operator(const mjModel* m, mjData* d, pmSkin* S) {
+// adds the point force f (world) at the point pt of body to the spatial-force accumulator cf
+static void add_point_force(const mjModel* m, const mjData* d, double* cf, int body, const mjtNum* pt,
+                            const double f[3]) {
+  if (body == 0) return;  // on the world: reacted by the fixture
+  const mjtNum* com = d->subtree_com + 3 * m->body_rootid[body];
+  double r[3] = {pt[0] - com[0], pt[1] - com[1], pt[2] - com[2]};
+  double* s = cf + 6 * body;
+  s[0] += r[1] * f[2] - r[2] * f[1];
+  s[1] += r[2] * f[0] - r[0] * f[2];
+  s[2] += r[0] * f[1] - r[1] * f[0];
+  s[3] += f[0];
+  s[4] += f[1];
+  s[5] += f[2];
+}
+
+// f = -K(p) u on the joints; with pitch_reaction, also the operator's in-plane reaction: the
+// energy E = u^T K(p) u / 2 depends on the pitch, so the pitch bodies carry -dE/dp along the
+// span (dp/dy_last = sign / n_cells): the tension terms' dN/dp (the FMC stretched by its sag,
+// pulling the cap in) and the geometric hy^x scalings. Returns 1 if it wrote into cf.
+static int apply_operator(const mjModel* m, mjData* d, pmSkin* S, double* cf) {
   double p = current_pitch(m, d, S);
   double ratio = p / S->pitch_ref;
   double tension = S->n0 + S->kn * (p / S->pitch_rest - 1.0);
+  double dtension = S->kn / S->pitch_rest;
+  double de_dp = 0.0;
   for (int i = 0; i < S->n; i++) {
     S->u[i] = d->qpos[S->qadr[i]] - m->qpos0[S->qadr[i]];
     S->f[i] = 0.0;
   }
   for (int e = 0; e < S->nterm; e++) {
-    double s = pow(ratio, S->expo[e]);
-    if (S->tens[e]) s *= tension / S->nref;
+    double g = pow(ratio, S->expo[e]);
+    double s = S->tens[e] ? g * tension / S->nref : g;
+    // ds/dp = s x / p + [t] g (dN/dp) / N_ref
+    double ds = s * S->expo[e] / p + (S->tens[e] ? g * dtension / S->nref : 0.0);
     const int* rp = S->rowptr[e];
     const int* cl = S->col[e];
     const double* v = S->val[e];
+    double uku = 0.0;
     for (int i = 0; i < S->n; i++) {
       double acc = 0.0;
       for (int k = rp[i]; k < rp[i + 1]; k++) acc += v[k] * S->u[cl[k]];
       S->f[i] += s * acc;
+      uku += S->u[i] * acc;
     }
+    de_dp += 0.5 * ds * uku;
   }
   for (int i = 0; i < S->n; i++) d->qfrc_passive[S->dadr[i]] -= S->f[i];
+  if (!S->pitch_reaction || de_dp == 0.0) return 0;
+  double dy = d->xpos[3 * S->body_last + 1] - d->xpos[3 * S->body_first + 1];
+  double fy = -de_dp * (dy >= 0.0 ? 1.0 : -1.0) / S->ncell;
+  double fl[3] = {0.0, fy, 0.0}, ff[3] = {0.0, -fy, 0.0};
+  add_point_force(m, d, cf, S->body_last, d->xpos + 3 * S->body_last, fl);
+  add_point_force(m, d, cf, S->body_first, d->xpos + 3 * S->body_first, ff);
+  return 1;
 }
 
-static void apply_pressure(const mjModel* m, mjData* d, int instance, pmSkin* S) {
+// follower pressure: triangle t carries -P_t (area vector) / 3 on each vertex (into cf);
+// returns 1 if any triangle is loaded
+static int apply_pressure(const mjModel* m, mjData* d, int instance, pmSkin* S, double* cf) {
   const mjtNum* pr = d->plugin_state + m->plugin_stateadr[instance];
   int f = S->flex;
   int vadr = m->flex_vertadr[f];
   int eadr = m->flex_elemdataadr[f];
   const int* elem = m->flex_elem + eadr;
   const mjtNum* x = d->flexvert_xpos;  // global vertex index
-  double* cf = S->cfrc;
-  memset(cf, 0, sizeof(double) * 6 * (size_t)m->nbody);
   int any = 0;
   for (int t = 0; t < S->ntri; t++) {
     double p = pr[t];
@@ -342,23 +380,14 @@ static void apply_pressure(const mjModel* m, mjData* d, int instance, pmSkin* S)
     double area[3] = {0.5 * (e1[1] * e2[2] - e1[2] * e2[1]), 0.5 * (e1[2] * e2[0] - e1[0] * e2[2]),
                       0.5 * (e1[0] * e2[1] - e1[1] * e2[0])};
     double fv[3] = {-p * area[0] / 3.0, -p * area[1] / 3.0, -p * area[2] / 3.0};
-    for (int k = 0; k < 3; k++) {
-      int body = m->flex_vertbodyid[iv[k]];
-      if (body == 0) continue;  // on the world: reacted by the fixture
-      const mjtNum* com = d->subtree_com + 3 * m->body_rootid[body];
-      const mjtNum* pt = x + 3 * iv[k];
-      double r[3] = {pt[0] - com[0], pt[1] - com[1], pt[2] - com[2]};
-      double* s = cf + 6 * body;
-      s[0] += r[1] * fv[2] - r[2] * fv[1];
-      s[1] += r[2] * fv[0] - r[0] * fv[2];
-      s[2] += r[0] * fv[1] - r[1] * fv[0];
-      s[3] += fv[0];
-      s[4] += fv[1];
-      s[5] += fv[2];
-    }
+    for (int k = 0; k < 3; k++) add_point_force(m, d, cf, m->flex_vertbodyid[iv[k]], x + 3 * iv[k], fv);
   }
-  if (!any) return;
-  // spatial forces about each tree's subtree COM, summed from the leaves to the root (mj_rne)
+  return any;
+}
+
+// the point forces in cf (spatial forces about each tree's subtree COM), summed from the
+// leaves to the root (as mj_rne) and projected on cdof: O(nbody + nv), no per-point Jacobian
+static void apply_spatial(const mjModel* m, mjData* d, double* cf) {
   for (int b = m->nbody - 1; b > 0; b--) {
     int parent = m->body_parentid[b];
     if (parent > 0) {
@@ -376,8 +405,12 @@ static void apply_pressure(const mjModel* m, mjData* d, int instance, pmSkin* S)
 static void skin_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   pmSkin* S = (pmSkin*)d->plugin_data[instance];
   if (!S) return;
-  if (S->nterm) apply_operator(m, d, S);
-  if (S->flex >= 0 && S->ntri) apply_pressure(m, d, instance, S);
+  double* cf = S->cfrc;
+  memset(cf, 0, sizeof(double) * 6 * (size_t)m->nbody);
+  int any = 0;
+  if (S->nterm) any |= apply_operator(m, d, S, cf);
+  if (S->flex >= 0 && S->ntri) any |= apply_pressure(m, d, instance, S, cf);
+  if (any) apply_spatial(m, d, cf);
 }
 
 void pm_register_skin(void) {

@@ -165,8 +165,11 @@ class CellSkinFull:
     damping_ratio_lowest_mode: float
     z_m: float
     stiff_modes: str = "implicit_diagonal"
+    pitch_reaction: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.pitch_reaction, bool):
+            raise ParameterError(f"pitch_reaction={self.pitch_reaction!r} must be true or false")
         check_choice("stiff_modes", self.stiff_modes, {"implicit_diagonal", "mass_scaling"})
         check_range("chord_vertices", self.chord_vertices, 3, 101)
         if self.chord_vertices % 2 == 0:
