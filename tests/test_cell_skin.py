@@ -46,13 +46,14 @@ def test_skin_reaction_pulls_by_the_fmc_stretch(held):
     pitch = cell_skin.cell_layout(prm, out["loaded"][1]["strain"]).pitch
     tension = so.tension_law(lay0.skin)
     membrane = [t for t in so.operator_terms(lay0) if t.tension]
-    de_dp = so.pitch_energy_derivative(membrane, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension)
+    c = so.stretch_constant(tension, lay0.skin.width_m, lay0.n_ribs - 1, lay0.skin.rest_pitch_m)
     n = tension.at(pitch / lay0.skin.rest_pitch_m - 1.0)
-    energy = sum(0.5 * n * (pitch / lay0.pitch) ** t.exponent * float(u @ (t.matrix @ u)) for t in membrane)
-    excess = energy / (n * lay0.skin.width_m)           # E = N w (arc length excess), summed over cells
+    _, energy, de_dp = so.nonlinear_membrane(membrane, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension, c)
+    q = energy / (n + 0.5 * c * (energy / n))     # E = N Q + c Q^2 / 2, c Q << N here
+    excess = q / lay0.skin.width_m                 # Q = w (arc length excess), summed over cells
     k_fmc = tension.k_n_per_m / lay0.skin.rest_pitch_m * lay0.skin.width_m
     assert de_dp > 0
-    assert de_dp == pytest.approx((k_fmc - n * lay0.skin.width_m / pitch) * excess, rel=1e-9)
+    assert de_dp == pytest.approx((k_fmc - (n + c * q) * lay0.skin.width_m / pitch) * excess, rel=1e-4)
     # one row between ribs: the excess of a cell sagging by delta is (delta / hy)^2 hy = 2 delta^2 / p
     # (the parabola's 8 delta^2 / (3 p) on a fine mesh, tests/test_skin_plugin.py: 25 % more)
     assert excess == pytest.approx(2 * out["loaded"][1]["fmc_rel_deflection_m"] ** 2 / pitch * (lay0.n_ribs - 1), rel=0.05)
@@ -67,7 +68,7 @@ def test_loaded_skin_sags_without_warnings(held):
 @pytest.mark.xfail(strict=True, reason="open, the model's physics says otherwise (mjcf/cell/README.md): at 300 kPa "
                    "the follower pressure's spanwise parts push the cap out by 0.86 N (p dV/dL), the skin "
                    "operator's in-plane reaction (pitch_reaction) adds +0.17 N (FMC stretched by its sag -0.64 N, "
-                   "its geometric part +0.24 N, stringers +0.55 N): loaded 0.60430 vs unloaded 0.60267")
+                   "its geometric part +0.24 N, stringers +0.55 N, plate +0.02 N): loaded 0.60430 vs unloaded 0.60267")
 def test_loaded_curve_lies_below_unloaded(held):
     _, out = held
     assert out["loaded"][1]["strain"] < out["full"][1]["strain"]

@@ -121,14 +121,24 @@ def test_membrane_strip_sag_and_end_pull_match_the_closed_form():
     assert delta == pytest.approx(p * span ** 2 / (8 * n), rel=1e-4)
     term = so.OperatorTerm(-1.0, True, sp.csr_matrix(k))
     excess = 8 * delta ** 2 / (3 * span)
-    de_dp = so.pitch_energy_derivative([term], w, span, span, rest, tension)
-    expected = (tension.k_n_per_m / rest - n / span) * width * excess
+    c = so.stretch_constant(tension, width, n_cells, rest)
+    _, energy, de_dp = so.nonlinear_membrane([term], w, span, span, rest, tension, c)
+    # Q = N-free membrane energy = w x excess; the FMC tension of the stretched length
+    assert energy == pytest.approx(n * width * excess + 0.5 * tension.k_n_per_m / rest * width * excess ** 2, rel=1e-3)
+    expected = (tension.k_n_per_m / rest - (n + tension.k_n_per_m * excess / rest) / span) * width * excess
     assert de_dp > 0   # the energy grows with the span: the cap is pulled in
     assert de_dp == pytest.approx(expected, rel=1e-3)
     # and by a finite difference of the same energy (the derivative the plugin applies)
-    energy = lambda pm: 0.5 * float(w @ (so.evaluate_terms([term], pm / span, tension.at(pm / rest - 1.0)) @ w))
+    e_at = lambda pm: so.nonlinear_membrane([term], w, pm, span, rest, tension, c)[1]
     h = 1e-7
-    assert de_dp == pytest.approx((energy(span + h) - energy(span - h)) / (2 * h), rel=1e-6)
+    assert de_dp == pytest.approx((e_at(span + h) - e_at(span - h)) / (2 * h), rel=1e-6)
+    # the z-force is the energy's gradient too
+    f, _, _ = so.nonlinear_membrane([term], w, span, span, rest, tension, c)
+    dw = np.zeros_like(w)
+    dw[len(w) // 2] = 1e-9
+    fd = -(so.nonlinear_membrane([term], w + dw, span, span, rest, tension, c)[1]
+           - so.nonlinear_membrane([term], w - dw, span, span, rest, tension, c)[1]) / 2e-9
+    assert f[len(w) // 2] == pytest.approx(fd, rel=1e-5)
 
 
 def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
@@ -154,9 +164,10 @@ def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
         terms = terms + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(np.array(info.implicit_stiffness))))]
     tension = so.tension_law(lay0.skin)
     u = d.qpos[qadr] - m.qpos0[qadr]
+    c = so.stretch_constant(tension, lay0.skin.width_m, n_cells, lay0.skin.rest_pitch_m)
+    f, _, de_dp = so.nonlinear_membrane(terms, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension, c)
     ref = np.zeros(m.nv)
-    ref[dadr] -= so.evaluate_terms(terms, pitch / lay0.pitch, tension.at(pitch / lay0.skin.rest_pitch_m - 1.0)) @ u
-    de_dp = so.pitch_energy_derivative(terms, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension)
+    ref[dadr] = f
     jacp = np.zeros((3, m.nv))
     mujoco.mj_jacBody(m, d, jacp, None, last)
     ref += jacp[1] * (-de_dp / n_cells)

@@ -44,7 +44,7 @@
 static const char* const kAttributes[] = {
     "operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
     "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-    "flex", "ntriangle", "pressure", "pitch_reaction"};
+    "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width"};
 
 typedef struct {
   // operator: CSR per term on the n unknowns
@@ -57,7 +57,9 @@ typedef struct {
   int tens[PM_MAXTERM];
   double pitch_ref, pitch_rest, n0, kn, nref;
   int ncell, body_first, body_last;
-  int pitch_reaction;  // apply -dE/dp on the pitch bodies (the operator's in-plane reaction)
+  int pitch_reaction;  // FMC tension from its arc length + -dE/dp on the pitch bodies
+  double stretch_c;    // k_n / (width n_cells pitch_rest): tension per unit membrane energy Q
+  double* ft;          // [n] scratch: sum of the tension terms' (g / N_ref) K_e u
   double* u;   // [n] scratch
   double* f;   // [n] scratch
   // pressure
@@ -78,6 +80,7 @@ static void skin_free(pmSkin* S) {
   free(S->dadr);
   free(S->u);
   free(S->f);
+  free(S->ft);
   free(S->cfrc);
   free(S);
 }
@@ -239,6 +242,10 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
     if (!c.err[0] && S->pitch_reaction && S->body_first < 0) {
       pm_fail(&c, "pitch_reaction=1 needs pitch_body_first and pitch_body_last");
     }
+    double width = pm_num(&c, "fmc_width", 0.0, 0.0, 100.0, 0, 0, "m");
+    if (!c.err[0] && S->pitch_reaction && !(width > 0.0)) pm_fail(&c, "pitch_reaction=1 needs fmc_width > 0");
+    if (!c.err[0] && S->pitch_reaction) S->stretch_c = S->kn / (width * S->ncell * S->pitch_rest);
+    S->ft = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->u = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->f = (double*)calloc(S->n ? S->n : 1, sizeof(double));
   }
@@ -318,25 +325,34 @@ static void add_point_force(const mjModel* m, const mjData* d, double* cf, int b
   s[5] += f[2];
 }
 
-// f = -K(p) u on the joints; with pitch_reaction, also the operator's in-plane reaction: the
-// energy E = u^T K(p) u / 2 depends on the pitch, so the pitch bodies carry -dE/dp along the
-// span (dp/dy_last = sign / n_cells): the tension terms' dN/dp (the FMC stretched by its sag,
-// pulling the cap in) and the geometric hy^x scalings. Returns 1 if it wrote into cf.
+// f = -K(p) u on the joints. With pitch_reaction the membrane is geometrically nonlinear and the
+// forces are the gradient of one energy:
+//   E = sum_{e untensioned} s_e u^T K_e u / 2 + N(p) Q + c Q^2 / 2,   Q = sum_{e tensioned} (g_e / N_ref) u^T K_e u / 2
+// Q = w x (the FMC's arc length over the projected span), so N(p) + c Q (c = k_n / (w n p_rest))
+// is the FMC's tension from its stretched length along the sagged surface (the tendons carry
+// its projected part). The tensioned terms' z-force uses that tension; the pitch bodies carry
+// -dE/dp / n_cells along the span (dp/dy_last = sign / n_cells): dE/dp = sum s_e' u^T K_e u / 2 +
+// N'(p) Q + (N + c Q) dQ/dp, the hy^x scalings in s_e' and dQ/dp = sum x_e Q_e / p.
+// Returns 1 if it wrote into cf.
 static int apply_operator(const mjModel* m, mjData* d, pmSkin* S, double* cf) {
   double p = current_pitch(m, d, S);
   double ratio = p / S->pitch_ref;
   double tension = S->n0 + S->kn * (p / S->pitch_rest - 1.0);
   double dtension = S->kn / S->pitch_rest;
-  double de_dp = 0.0;
+  double de_dp = 0.0, q = 0.0, dq = 0.0;
+  int nl = S->pitch_reaction;
   for (int i = 0; i < S->n; i++) {
     S->u[i] = d->qpos[S->qadr[i]] - m->qpos0[S->qadr[i]];
     S->f[i] = 0.0;
+    S->ft[i] = 0.0;
   }
   for (int e = 0; e < S->nterm; e++) {
     double g = pow(ratio, S->expo[e]);
-    double s = S->tens[e] ? g * tension / S->nref : g;
-    // ds/dp = s x / p + [t] g (dN/dp) / N_ref
-    double ds = s * S->expo[e] / p + (S->tens[e] ? g * dtension / S->nref : 0.0);
+    int tens = S->tens[e];
+    // tensioned terms: into ft with g / N_ref (the tension multiplies after the loop) when
+    // nonlinear, else s = g N / N_ref directly
+    double s = tens ? (nl ? g / S->nref : g * tension / S->nref) : g;
+    double* out = (tens && nl) ? S->ft : S->f;
     const int* rp = S->rowptr[e];
     const int* cl = S->col[e];
     const double* v = S->val[e];
@@ -344,13 +360,24 @@ static int apply_operator(const mjModel* m, mjData* d, pmSkin* S, double* cf) {
     for (int i = 0; i < S->n; i++) {
       double acc = 0.0;
       for (int k = rp[i]; k < rp[i + 1]; k++) acc += v[k] * S->u[cl[k]];
-      S->f[i] += s * acc;
+      out[i] += s * acc;
       uku += S->u[i] * acc;
     }
-    de_dp += 0.5 * ds * uku;
+    if (!nl) continue;
+    if (tens) {
+      q += 0.5 * s * uku;
+      dq += 0.5 * s * S->expo[e] / p * uku;
+    } else {
+      de_dp += 0.5 * s * S->expo[e] / p * uku;
+    }
+  }
+  if (nl) {
+    double neff = tension + S->stretch_c * q;
+    for (int i = 0; i < S->n; i++) S->f[i] += neff * S->ft[i];
+    de_dp += dtension * q + neff * dq;
   }
   for (int i = 0; i < S->n; i++) d->qfrc_passive[S->dadr[i]] -= S->f[i];
-  if (!S->pitch_reaction || de_dp == 0.0) return 0;
+  if (!nl || de_dp == 0.0) return 0;
   double dy = d->xpos[3 * S->body_last + 1] - d->xpos[3 * S->body_first + 1];
   double fy = -de_dp * (dy >= 0.0 ? 1.0 : -1.0) / S->ncell;
   double fl[3] = {0.0, fy, 0.0}, ff[3] = {0.0, -fy, 0.0};

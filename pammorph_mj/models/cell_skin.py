@@ -225,6 +225,7 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
     so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=p0, pitch_rest_m=skin.rest_pitch_m,
                        n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
                        ntriangle=len(tris), pressure_pa=pressure_pa, pitch_reaction=fs.pitch_reaction,
+                       fmc_width_m=skin.width_m,
                        directory=directory)
 
     # stiff modes: M (v+ - v) / h = -D u+ - (K - D) u is stable for K <= 4 M / h^2 + 2 D; mass

@@ -41,7 +41,7 @@ from pammorph_mj.physics.skin import load_materials
 SKIN_INSTANCE = "skin_forces"
 ATTRIBUTES = ("operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
               "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-              "flex", "ntriangle", "pressure", "pitch_reaction")
+              "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,27 +150,44 @@ def evaluate_terms(terms: Sequence[OperatorTerm], pitch_ratio: float, tension_n_
     return sp.csr_matrix(out)
 
 
-def pitch_energy_derivative(terms: Sequence[OperatorTerm], u, pitch_m: float, pitch_ref_m: float,
-                            pitch_rest_m: float, tension: TensionLaw) -> float:
-    """dE/dp [N] of the operator's energy E = u^T K(p) u / 2 at fixed u (the plugin's ``pitch_reaction``).
+def stretch_constant(tension: TensionLaw, width_m: float, n_cells: int, pitch_rest_m: float) -> float:
+    """c = k_n / (w n p_rest) [1/m^2]: the FMC tension added per unit membrane energy Q (N/m per J)."""
+    return tension.k_n_per_m / (width_m * n_cells * pitch_rest_m)
 
-    The pitch bodies carry -dE/dp / n_cells along the span: the in-plane reaction of the skin's
-    out-of-plane state. The tension terms give (dN/dp) u^T K_e u / 2 = k_FMC x (the FMC's arc
-    length excess over the projected pitch): the sag stretches the FMC and pulls the cap in;
-    the hy^x scalings give x E_e / p (at fixed vertex deflections a longer pitch lowers the
-    slopes and curvatures: a push out for x < 0).
+
+def nonlinear_membrane(terms: Sequence[OperatorTerm], u, pitch_m: float, pitch_ref_m: float, pitch_rest_m: float,
+                       tension: TensionLaw, stretch_c: float) -> tuple[np.ndarray, float, float]:
+    """The plugin's ``pitch_reaction`` operator (numpy mirror): force, energy and dE/dp at fixed u.
+
+    E = sum_untensioned s_e u^T K_e u / 2 + N(p) Q + c Q^2 / 2 with Q = sum_tensioned g_e u^T K_e u / 2
+    = w x (the FMC's arc length excess over the projected span): N(p) + c Q is the FMC tension
+    of its length along the sagged surface (the tendons carry the projected part). The pitch
+    bodies carry -dE/dp / n_cells: N'(p) Q (the FMC stretched by its sag, pulling the cap in)
+    plus the hy^x scalings (fixed deflections over a longer pitch: lower slopes and curvatures).
+
+    Returns:
+      (-dE/du [n], E [J], dE/dp [N]).
     """
     u = np.asarray(u, dtype=float)
     ratio = pitch_m / pitch_ref_m
     n = tension.n0_n_per_m + tension.k_n_per_m * (pitch_m / pitch_rest_m - 1.0)
     dn = tension.k_n_per_m / pitch_rest_m
-    out = 0.0
+    f, ft = np.zeros_like(u), np.zeros_like(u)
+    e_lin = de = q = dq = 0.0
     for t in terms:
         g = ratio ** t.exponent
-        s = g * n if t.tension else g
-        ds = s * t.exponent / pitch_m + (g * dn if t.tension else 0.0)
-        out += 0.5 * ds * float(u @ (t.matrix @ u))
-    return out
+        ku = t.matrix @ u
+        uku = float(u @ ku)
+        if t.tension:
+            ft += g * ku
+            q += 0.5 * g * uku
+            dq += 0.5 * g * t.exponent / pitch_m * uku
+        else:
+            f += g * ku
+            e_lin += 0.5 * g * uku
+            de += 0.5 * g * t.exponent / pitch_m * uku
+    neff = n + stretch_c * q
+    return -(f + neff * ft), e_lin + n * q + 0.5 * stretch_c * q * q, de + dn * q + neff * dq
 
 
 def _write(directory: Path, stem: str, text: str) -> Path:
@@ -197,7 +214,8 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
                     joints: Sequence[str] = (), pitch_ref_m: float = 1.0, pitch_rest_m: float | None = None,
                     n_cells: int = 1, pitch_bodies: tuple[str, str] | None = None,
                     tension: TensionLaw | None = None, flex: str | None = None, ntriangle: int = 0,
-                    pressure_pa: float = 0.0, pitch_reaction: bool = False, name: str = SKIN_INSTANCE,
+                    pressure_pa: float = 0.0, pitch_reaction: bool = False, fmc_width_m: float = 0.0,
+                    name: str = SKIN_INSTANCE,
                     directory: Path | str | None = None):
     """Adds one ``pammorph.skin`` instance to ``spec`` (and activates the plugin).
 
@@ -209,8 +227,9 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
       tension: the FMC tension law of the tension terms.
       flex, ntriangle: the flex carrying the follower pressure and its element count.
       pressure_pa: the pressure at reset (every triangle).
-      pitch_reaction: the pitch bodies also carry the operator's in-plane reaction -dE/dp /
-        n_cells (:func:`pitch_energy_derivative`; needs ``pitch_bodies``).
+      pitch_reaction: geometrically nonlinear membrane (the FMC tension of its arc length,
+        ``fmc_width_m`` its width) and the pitch bodies carrying the in-plane reaction -dE/dp /
+        n_cells (:func:`nonlinear_membrane`; needs ``pitch_bodies``).
     """
     pam_actuator._activate(spec, plugins.SKIN_PLUGIN)
     cfg = {"pressure": repr(float(pressure_pa)), "ntriangle": str(int(ntriangle))}
@@ -228,7 +247,10 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
         if pitch_reaction:
             if pitch_bodies is None:
                 raise ParameterError("pitch_reaction needs pitch_bodies")
+            if not fmc_width_m > 0:
+                raise ParameterError("pitch_reaction needs fmc_width_m > 0")
             cfg["pitch_reaction"] = "1"
+            cfg["fmc_width"] = repr(float(fmc_width_m))
     if flex is not None:
         cfg["flex"] = flex
     instance = spec.add_plugin(name=name, plugin_name=plugins.SKIN_PLUGIN, active=True)
