@@ -174,3 +174,21 @@ def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
     plugin = d.qfrc_passive - d.qfrc_spring - d.qfrc_damper
     assert abs(de_dp) > 0
     assert np.max(np.abs(plugin - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_rib_tops_shorten_the_fmc_span_only():
+    # b = 0 is the sample's static solve; b = 1.5 mm leaves the rib deflection (stringers, pitch)
+    # and cuts the FMC's relative sag; membrane-dominated (100 %) by ~((p - b) / p)^2, plate-
+    # dominated (0 %) by more (between ^2 and ^4)
+    data = sm.load_model_data()
+    for strain, lo_pow, hi_pow in ((0.0, 2.0, 4.0), (1.0, 0.5, 2.5)):
+        lay = sm.layout(load_skin("skin1"), strain, data.mesh, True)
+        w0, r0, _ = sm.static_deflection(lay, 9580.0, data.fixture.stringer_ends)
+        wb, rb = so.rib_top_static_deflection(lay, 9580.0, 0.0)
+        assert np.allclose(wb, w0, rtol=0, atol=1e-12) and np.allclose(rb, r0, rtol=0, atol=1e-12)
+        w1, r1 = so.rib_top_static_deflection(lay, 9580.0)
+        rib0, rel0 = sm.measures(lay, w0, r0)
+        rib1, rel1 = sm.measures(lay, w1, r1)
+        assert rib1 == pytest.approx(rib0, rel=1e-3)
+        r = (lay.pitch - lay.skin.honeycomb.rib_thickness_m) / lay.pitch
+        assert r ** hi_pow <= rel1 / rel0 <= r ** lo_pow

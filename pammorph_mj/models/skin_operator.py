@@ -290,3 +290,41 @@ class SkinForces:
 
     def pressure(self, data) -> np.ndarray:
         return np.array(data.plugin_state[..., self.slice])
+
+
+def rib_top_static_deflection(lay: ss.SkinLayout, pressure_pa: float, rib_top_m: float | None = None):
+    """Linear static solution with the FMC bonded over the rib tops (free span p - b between them).
+
+    The FMC's terms (plate, Skin #2 rods, membrane relative to the rib chain) are evaluated at
+    the free span p - b instead of the pitch p (hy -> (p - b) / (m + 1), each term by its power
+    x_e); the stringers and the rib chain keep the pitch. ``b`` defaults to the honeycomb's rib
+    thickness (``skins.toml``: the bonded width, the FMC does not stretch there). The load is
+    unchanged (the rib tops' share still reaches the ribs through the rib-row vertices). The
+    D22 term's small part on the rib chain's kinks is scaled with it (an approximation).
+
+    Returns:
+      (w_grid [nx ny] downward [m], rib W [n_ribs] downward [m]), as
+      :func:`pammorph_mj.models.skin_sample.static_deflection`.
+    """
+    import scipy.sparse.linalg as spl
+
+    b = lay.skin.honeycomb.rib_thickness_m if rib_top_m is None else float(rib_top_m)
+    if not 0.0 <= b < lay.pitch:
+        raise ParameterError(f"rib_top_m={b} must lie in [0, pitch={lay.pitch})")
+    ops = ss.out_of_plane_operators(lay)
+    terms = operator_terms(lay)
+    n_fmc = len(terms) - 3                 # the last three are the stringers' Hermite terms
+    ratio = (lay.pitch - b) / lay.pitch
+    tension = ss.fmc_tension_n_per_m(lay.skin, lay.strain)
+    k = None
+    for e, t in enumerate(terms):
+        s = (ratio ** t.exponent if e < n_fmc else 1.0) * (tension if t.tension else 1.0)
+        k = s * t.matrix if k is None else k + s * t.matrix
+    pos = lay.vertex_positions()
+    f = skin_plate.pressure_vertex_forces(pos, skin_plate.grid_triangles(lay.nx, lay.ny), pressure_pa)[:, 2]
+    u = spl.spsolve((k + ops.k_chain).tocsc(), ops.p_grid.T @ f)
+    w = -(ops.p_grid @ u)
+    ribs = np.zeros(lay.n_ribs)
+    nf = len(ops.free_vertices)
+    ribs[ops.interior_ribs] = -u[nf:nf + len(ops.interior_ribs)]
+    return w, ribs
