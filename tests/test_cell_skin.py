@@ -99,3 +99,23 @@ def test_skin_step_is_stable_at_the_cell_step():
     sim = cell_sim.CellSimulation(prm, skin="full")
     for strain in (0.0, 1.0):
         assert cell_skin.stability_ratio(sim.model, sim.skin_info, prm, strain) <= prm.skin_full.courant ** 2 * 1.01
+
+
+def test_full_skin_scene_frame_carries_the_deformed_flex(held):
+    # the scene's FMC mesh is the flex itself: its z deflection at the centre-rib's mid-cell
+    # column equals the channel's, ribs and stringers follow the rib bodies
+    import numpy as np
+
+    _, out = held
+    sim = out["loaded"][0]
+    frame = cell_sim.scene_frame(sim)
+    verts, tris = frame.meshes["skin/fmc"]
+    assert verts.shape == (sim.model.nflexvert, 3) and tris.shape[1] == 3
+    lay = sim.skin_info.layout
+    z0 = float(sim.params.skin_full.z_m)
+    kc = (lay.n_ribs - 1) // 2
+    rib_z = z0 - frame.lines["skin/ribs"][kc][0][2]
+    assert rib_z == pytest.approx(out["loaded"][1]["rib_deflection_m"], rel=1e-9)
+    assert np.max(z0 - verts[:, 2]) > out["loaded"][1]["rib_deflection_m"]
+    assert len(frame.lines["skin/stringers"]) == lay.skin.stringer_count
+    assert len(frame.lines["skin/ribs"]) == lay.n_ribs and "pams" in frame.lines

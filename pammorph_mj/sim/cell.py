@@ -402,9 +402,36 @@ def scene_frame(sim: "CellSimulation") -> SceneFrame:
     skin_root = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")].copy()
     skin_tip = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, PREFIX + "skin_cap_edge")].copy()
     pam_radius = 0.5 * sim.params.xframe.pam.braid_diameter_m   # the rest braid diameter
+    if sim.skin == "full":
+        meshes, lines, radii = full_skin_scene(sim)
+        return SceneFrame(time_s=float(d.time), transforms=tf, meshes=meshes, lines={"pams": pams, **lines},
+                          radii={"pams": pam_radius, **radii})
     return SceneFrame(time_s=float(d.time), transforms=tf, meshes={"skin": skin_mesh(sim)},
                       lines={"pams": pams, "skin_active": [np.array([skin_root, skin_tip])]},
                       radii={"pams": pam_radius, "skin_active": 0.001})
+
+
+def full_skin_scene(sim: "CellSimulation") -> tuple[dict, dict, dict]:
+    """The full skin's scene parts in the current state: the deformed FMC flex mesh
+    (``skin/fmc``: every flex vertex in world coordinates and the flex's triangles; the viewer
+    colours it by z - z(first frame), the out-of-plane deflection), the ribs as chordwise lines
+    through their bodies (``skin/ribs``) and the stringers as polylines through the ribs at
+    mid-depth (``skin/stringers``). Returns (meshes, lines, radii) for a :class:`SceneFrame`."""
+    m, d = sim.model, sim.data
+    flex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "fmc")
+    adr, num = int(m.flex_vertadr[flex]), int(m.flex_vertnum[flex])
+    verts = np.array(d.flexvert_xpos[adr:adr + num])
+    tris = np.array(sim.skin_forces.triangles)
+    lay = sim.skin_info.layout
+    skin = lay.skin
+    half = 0.5 * skin.width_m
+    ribs = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"rib_{k}") for k in range(lay.n_ribs)]
+    rib_lines = [np.stack([d.xpos[b] - [half, 0.0, 0.0], d.xpos[b] + [half, 0.0, 0.0]]) for b in ribs]
+    depth = skin.honeycomb.depth_m
+    xs = skin.stringer_positions_m() - half
+    stringers = [np.array([[x, d.xpos[b][1], d.xpos[b][2] - depth / 2] for b in ribs]) for x in xs]
+    return ({"skin/fmc": (verts, tris)}, {"skin/ribs": rib_lines, "skin/stringers": stringers},
+            {"skin/stringers": skin.stringer_diameter_m / 2})
 
 
 class SceneRecorder:
