@@ -119,3 +119,24 @@ def test_full_skin_scene_frame_carries_the_deformed_flex(held):
     assert np.max(z0 - verts[:, 2]) > out["loaded"][1]["rib_deflection_m"]
     assert len(frame.lines["skin/stringers"]) == lay.skin.stringer_count
     assert len(frame.lines["skin/ribs"]) == lay.n_ribs and "pams" in frame.lines
+
+
+@pytest.mark.xfail(strict=True, reason="open (mjcf/cell/README.md, stiff modes): mass-scaled ribs (lowest mode 4.2 Hz) "
+                   "lag the quasi-static sag in 1 Hz square-wave cycling by up to 0.36 mm of 0.46 mm; a quasi-static "
+                   "solve of the out-of-plane dofs per control period is not built")
+def test_rib_deflection_tracks_the_quasi_static_solution_in_1hz_cycling():
+    # the physical lowest skin mode is 135 Hz: at 1 Hz the real skin is quasi-static to 5e-5, so
+    # the cell's rib deflection must follow the static solve at its instantaneous strain
+    import numpy as np
+
+    prm = cell.load_params()
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim.reset()
+    h = sim.run(1.5, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=100)
+    qs = []
+    for e in h.strain:
+        lay = cell_skin.cell_layout(prm, float(e))
+        w, ribs, _ = ss.static_deflection(lay, 9580.0)
+        qs.append(ss.measures(lay, w, ribs)[0])
+    qs = np.array(qs)
+    assert np.max(np.abs(h.rib_deflection_m - qs)) < 0.05 * np.max(qs)
