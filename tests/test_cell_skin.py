@@ -30,15 +30,44 @@ def test_full_and_reduced_cells_agree_unloaded(held):
     assert abs(out["full"][1]["rib_deflection_m"]) < 1e-6
 
 
+def test_skin_reaction_pulls_by_the_fmc_stretch(held):
+    # the operator's in-plane reaction at the loaded state: the membrane (tension) term pulls the
+    # cap in (dE/dp > 0), by the FMC's stiffness times its arc-length excess less N w excess / p
+    from pammorph_mj.models import skin_operator as so
+    import mujoco
+
+    prm, out = held
+    sim = out["loaded"][0]
+    m, d, info = sim.model, sim.data, sim.skin_info
+    lay0 = info.layout
+    qadr = [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in info.joints]
+    u = d.qpos[qadr] - m.qpos0[qadr]
+    pitch = cell_skin.cell_layout(prm, out["loaded"][1]["strain"]).pitch
+    tension = so.tension_law(lay0.skin)
+    membrane = [t for t in so.operator_terms(lay0) if t.tension]
+    c = so.stretch_constant(tension, lay0.skin.width_m, lay0.n_ribs - 1, lay0.skin.rest_pitch_m)
+    n = tension.at(pitch / lay0.skin.rest_pitch_m - 1.0)
+    _, energy, de_dp = so.nonlinear_membrane(membrane, u, pitch, lay0.pitch, lay0.skin.rest_pitch_m, tension, c)
+    q = energy / (n + 0.5 * c * (energy / n))     # E = N Q + c Q^2 / 2, c Q << N here
+    excess = q / lay0.skin.width_m                 # Q = w (arc length excess), summed over cells
+    k_fmc = tension.k_n_per_m / lay0.skin.rest_pitch_m * lay0.skin.width_m
+    assert de_dp > 0
+    assert de_dp == pytest.approx((k_fmc - (n + c * q) * lay0.skin.width_m / pitch) * excess, rel=1e-4)
+    # one row between ribs: the excess of a cell sagging by delta is (delta / hy)^2 hy = 2 delta^2 / p
+    # (the parabola's 8 delta^2 / (3 p) on a fine mesh, tests/test_skin_plugin.py: 25 % more)
+    assert excess == pytest.approx(2 * out["loaded"][1]["fmc_rel_deflection_m"] ** 2 / pitch * (lay0.n_ribs - 1), rel=0.05)
+
+
 def test_loaded_skin_sags_without_warnings(held):
     _, out = held
     assert out["loaded"][1]["rib_deflection_m"] > 1e-4
     assert all(v == 0 for v in out["loaded"][0].warnings().values())
 
 
-@pytest.mark.xfail(strict=True, reason="open (mjcf/cell/README.md): the follower pressure's spanwise part on the "
-                   "FMC tilted near the cap pushes the cap out (~p w delta), the FMC's own in-plane reaction "
-                   "to its sag is not modelled (the linearised membrane acts on z only)")
+@pytest.mark.xfail(strict=True, reason="open, the model's physics says otherwise (mjcf/cell/README.md): at 300 kPa "
+                   "the follower pressure's spanwise parts push the cap out by 0.86 N (p dV/dL), the skin "
+                   "operator's in-plane reaction (pitch_reaction) adds +0.17 N (FMC stretched by its sag -0.64 N, "
+                   "its geometric part +0.24 N, stringers +0.55 N, plate +0.02 N): loaded 0.60430 vs unloaded 0.60267")
 def test_loaded_curve_lies_below_unloaded(held):
     _, out = held
     assert out["loaded"][1]["strain"] < out["full"][1]["strain"]
@@ -69,3 +98,44 @@ def test_skin_step_is_stable_at_the_cell_step():
     sim = cell_sim.CellSimulation(prm, skin="full")
     for strain in (0.0, 1.0):
         assert cell_skin.stability_ratio(sim.model, sim.skin_info, prm, strain) <= prm.skin_full.courant ** 2 * 1.01
+
+
+def test_full_skin_scene_frame_carries_the_deformed_flex(held):
+    # the scene's FMC mesh is the flex itself: its z deflection at the centre-rib's mid-cell
+    # column equals the channel's, ribs and stringers follow the rib bodies
+    import numpy as np
+
+    _, out = held
+    sim = out["loaded"][0]
+    frame = cell_sim.scene_frame(sim)
+    verts, tris = frame.meshes["skin/fmc"]
+    assert verts.shape == (sim.model.nflexvert, 3) and tris.shape[1] == 3
+    lay = sim.skin_info.layout
+    z0 = float(sim.params.skin_full.z_m)
+    kc = (lay.n_ribs - 1) // 2
+    rib_z = z0 - frame.lines["skin/ribs"][kc][0][2]
+    assert rib_z == pytest.approx(out["loaded"][1]["rib_deflection_m"], rel=1e-9)
+    assert np.max(z0 - verts[:, 2]) > out["loaded"][1]["rib_deflection_m"]
+    assert len(frame.lines["skin/stringers"]) == lay.skin.stringer_count
+    assert len(frame.lines["skin/ribs"]) == lay.n_ribs and "pams" in frame.lines
+
+
+@pytest.mark.xfail(strict=True, reason="open (mjcf/cell/README.md, stiff modes): mass-scaled ribs (lowest mode 4.2 Hz) "
+                   "lag the quasi-static sag in 1 Hz square-wave cycling by up to 0.36 mm of 0.46 mm; a quasi-static "
+                   "solve of the out-of-plane dofs per control period is not built")
+def test_rib_deflection_tracks_the_quasi_static_solution_in_1hz_cycling():
+    # the physical lowest skin mode is 135 Hz: at 1 Hz the real skin is quasi-static to 5e-5, so
+    # the cell's rib deflection must follow the static solve at its instantaneous strain
+    import numpy as np
+
+    prm = cell.load_params()
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim.reset()
+    h = sim.run(1.5, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=100)
+    qs = []
+    for e in h.strain:
+        lay = cell_skin.cell_layout(prm, float(e))
+        w, ribs, _ = ss.static_deflection(lay, 9580.0)
+        qs.append(ss.measures(lay, w, ribs)[0])
+    qs = np.array(qs)
+    assert np.max(np.abs(h.rib_deflection_m - qs)) < 0.05 * np.max(qs)

@@ -41,7 +41,7 @@ from pammorph_mj.physics.skin import load_materials
 SKIN_INSTANCE = "skin_forces"
 ATTRIBUTES = ("operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
               "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-              "flex", "ntriangle", "pressure")
+              "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +150,46 @@ def evaluate_terms(terms: Sequence[OperatorTerm], pitch_ratio: float, tension_n_
     return sp.csr_matrix(out)
 
 
+def stretch_constant(tension: TensionLaw, width_m: float, n_cells: int, pitch_rest_m: float) -> float:
+    """c = k_n / (w n p_rest) [1/m^2]: the FMC tension added per unit membrane energy Q (N/m per J)."""
+    return tension.k_n_per_m / (width_m * n_cells * pitch_rest_m)
+
+
+def nonlinear_membrane(terms: Sequence[OperatorTerm], u, pitch_m: float, pitch_ref_m: float, pitch_rest_m: float,
+                       tension: TensionLaw, stretch_c: float) -> tuple[np.ndarray, float, float]:
+    """The plugin's ``pitch_reaction`` operator (numpy mirror): force, energy and dE/dp at fixed u.
+
+    E = sum_untensioned s_e u^T K_e u / 2 + N(p) Q + c Q^2 / 2 with Q = sum_tensioned g_e u^T K_e u / 2
+    = w x (the FMC's arc length excess over the projected span): N(p) + c Q is the FMC tension
+    of its length along the sagged surface (the tendons carry the projected part). The pitch
+    bodies carry -dE/dp / n_cells: N'(p) Q (the FMC stretched by its sag, pulling the cap in)
+    plus the hy^x scalings (fixed deflections over a longer pitch: lower slopes and curvatures).
+
+    Returns:
+      (-dE/du [n], E [J], dE/dp [N]).
+    """
+    u = np.asarray(u, dtype=float)
+    ratio = pitch_m / pitch_ref_m
+    n = tension.n0_n_per_m + tension.k_n_per_m * (pitch_m / pitch_rest_m - 1.0)
+    dn = tension.k_n_per_m / pitch_rest_m
+    f, ft = np.zeros_like(u), np.zeros_like(u)
+    e_lin = de = q = dq = 0.0
+    for t in terms:
+        g = ratio ** t.exponent
+        ku = t.matrix @ u
+        uku = float(u @ ku)
+        if t.tension:
+            ft += g * ku
+            q += 0.5 * g * uku
+            dq += 0.5 * g * t.exponent / pitch_m * uku
+        else:
+            f += g * ku
+            e_lin += 0.5 * g * uku
+            de += 0.5 * g * t.exponent / pitch_m * uku
+    neff = n + stretch_c * q
+    return -(f + neff * ft), e_lin + n * q + 0.5 * stretch_c * q * q, de + dn * q + neff * dq
+
+
 def _write(directory: Path, stem: str, text: str) -> Path:
     return pam_actuator._write_content(directory, stem, text)
 
@@ -174,7 +214,8 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
                     joints: Sequence[str] = (), pitch_ref_m: float = 1.0, pitch_rest_m: float | None = None,
                     n_cells: int = 1, pitch_bodies: tuple[str, str] | None = None,
                     tension: TensionLaw | None = None, flex: str | None = None, ntriangle: int = 0,
-                    pressure_pa: float = 0.0, name: str = SKIN_INSTANCE,
+                    pressure_pa: float = 0.0, pitch_reaction: bool = False, fmc_width_m: float = 0.0,
+                    name: str = SKIN_INSTANCE,
                     directory: Path | str | None = None):
     """Adds one ``pammorph.skin`` instance to ``spec`` (and activates the plugin).
 
@@ -186,6 +227,9 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
       tension: the FMC tension law of the tension terms.
       flex, ntriangle: the flex carrying the follower pressure and its element count.
       pressure_pa: the pressure at reset (every triangle).
+      pitch_reaction: geometrically nonlinear membrane (the FMC tension of its arc length,
+        ``fmc_width_m`` its width) and the pitch bodies carrying the in-plane reaction -dE/dp /
+        n_cells (:func:`nonlinear_membrane`; needs ``pitch_bodies``).
     """
     pam_actuator._activate(spec, plugins.SKIN_PLUGIN)
     cfg = {"pressure": repr(float(pressure_pa)), "ntriangle": str(int(ntriangle))}
@@ -200,6 +244,13 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
             "tension_ref": "1.0"})
         if pitch_bodies is not None:
             cfg["pitch_body_first"], cfg["pitch_body_last"] = pitch_bodies
+        if pitch_reaction:
+            if pitch_bodies is None:
+                raise ParameterError("pitch_reaction needs pitch_bodies")
+            if not fmc_width_m > 0:
+                raise ParameterError("pitch_reaction needs fmc_width_m > 0")
+            cfg["pitch_reaction"] = "1"
+            cfg["fmc_width"] = repr(float(fmc_width_m))
     if flex is not None:
         cfg["flex"] = flex
     instance = spec.add_plugin(name=name, plugin_name=plugins.SKIN_PLUGIN, active=True)
@@ -239,3 +290,41 @@ class SkinForces:
 
     def pressure(self, data) -> np.ndarray:
         return np.array(data.plugin_state[..., self.slice])
+
+
+def rib_top_static_deflection(lay: ss.SkinLayout, pressure_pa: float, rib_top_m: float | None = None):
+    """Linear static solution with the FMC bonded over the rib tops (free span p - b between them).
+
+    The FMC's terms (plate, Skin #2 rods, membrane relative to the rib chain) are evaluated at
+    the free span p - b instead of the pitch p (hy -> (p - b) / (m + 1), each term by its power
+    x_e); the stringers and the rib chain keep the pitch. ``b`` defaults to the honeycomb's rib
+    thickness (``skins.toml``: the bonded width, the FMC does not stretch there). The load is
+    unchanged (the rib tops' share still reaches the ribs through the rib-row vertices). The
+    D22 term's small part on the rib chain's kinks is scaled with it (an approximation).
+
+    Returns:
+      (w_grid [nx ny] downward [m], rib W [n_ribs] downward [m]), as
+      :func:`pammorph_mj.models.skin_sample.static_deflection`.
+    """
+    import scipy.sparse.linalg as spl
+
+    b = lay.skin.honeycomb.rib_thickness_m if rib_top_m is None else float(rib_top_m)
+    if not 0.0 <= b < lay.pitch:
+        raise ParameterError(f"rib_top_m={b} must lie in [0, pitch={lay.pitch})")
+    ops = ss.out_of_plane_operators(lay)
+    terms = operator_terms(lay)
+    n_fmc = len(terms) - 3                 # the last three are the stringers' Hermite terms
+    ratio = (lay.pitch - b) / lay.pitch
+    tension = ss.fmc_tension_n_per_m(lay.skin, lay.strain)
+    k = None
+    for e, t in enumerate(terms):
+        s = (ratio ** t.exponent if e < n_fmc else 1.0) * (tension if t.tension else 1.0)
+        k = s * t.matrix if k is None else k + s * t.matrix
+    pos = lay.vertex_positions()
+    f = skin_plate.pressure_vertex_forces(pos, skin_plate.grid_triangles(lay.nx, lay.ny), pressure_pa)[:, 2]
+    u = spl.spsolve((k + ops.k_chain).tocsc(), ops.p_grid.T @ f)
+    w = -(ops.p_grid @ u)
+    ribs = np.zeros(lay.n_ribs)
+    nf = len(ops.free_vertices)
+    ribs[ops.interior_ribs] = -u[nf:nf + len(ops.interior_ribs)]
+    return w, ribs
