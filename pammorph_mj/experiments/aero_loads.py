@@ -53,7 +53,7 @@ class Params:
     pullup_load_factor: float = 3.0
     gust_velocity_m_s: float = 4.0
     field_update_s: float = 0.001
-    scene_exaggeration: float = 20.0
+    scene_exaggeration: float = 1.0
 
     def __post_init__(self):
         check_range("supply_kpa", self.supply_kpa, 0.0, 700.0)
