@@ -167,6 +167,122 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     _, r0, w0, pr0, pos0, _ = _hold(prm, supply, lambda s, y: None, p)
     strain0 = float(r0["strain"])
 
+    rows, scene_frames, pressure_cols = _conditions_on_skin(wing, conds, prm, supply, strain0, p)
+
+    # the thesis's uniform test load through the same per-triangle input
+    uni = UniformPressure(1e3 * p.uniform_kpa)
+
+    def make_uniform(sim, y_root):
+        tri = sim.skin_forces.triangles
+
+        class _Set:
+            k = 0
+
+            def __call__(self, s):
+                if self.k == 0:
+                    s.skin_forces.set_pressure(s.data, uni.triangle_pressure_pa(s.data.flexvert_xpos, tri))
+                self.k += 1
+        return _Set()
+
+    sim_u, r_u, w_u, pr_u, pos_u, _ = _hold(prm, supply, make_uniform, p)
+    mu = _measures(sim_u, r_u, w_u, pr_u, pos_u)
+    uniform = {"name": "uniform_200psf", "pressure_kpa": p.uniform_kpa, **mu,
+               "within_limit": bool(mu["max_deflection_mm"] <= p.deflection_limit_mm)}
+    scene_frames.append(SceneFrame(float(len(conds)), meshes={"skin/fmc": (
+        np.column_stack([pos_u[:, :2], pos_u[:, 2] - (p.scene_exaggeration - 1.0) * w_u]), sim_u.skin_forces.triangles)}))
+
+    match, closest = _thesis_match(rows, wing)
+    summary = {
+        "conditions": [{k: r_[k] for k in ("name", "altitude_m", "airspeed_m_s", "load_factor", "peak_dp_kpa",
+                                           "mean_dp_kpa", "strain_at_620kpa", "max_deflection_mm")} for r_ in rows],
+        "conditions_detail": rows,
+        "uniform_reference": uniform,
+        "unloaded": {"strain_at_620kpa": strain0, "max_deflection_mm": float(np.max(np.abs(w0)) * 1e3)},
+        "thesis_200psf": match,
+        "condition_matching_200psf": "none" if not match["any_condition_within_factor_2"] else closest["name"],
+        "gust": {"velocity_m_s": p.gust_velocity_m_s, **gust},
+        "deflection_limit_mm": p.deflection_limit_mm,
+    }
+    table, chord, figs = _present(rows, uniform, strain0, pressure_cols, p)
+    notes = [
+        f"Conditions (chosen, data/aero.toml UAV, {base.aircraft.mass_kg:g} kg): cruise "
+        f"{base.cruise.airspeed_m_s:g} m/s; climb {p.climb_airspeed_m_s:g} m/s at {p.climb_angle_deg:g} deg "
+        f"(n = cos gamma); pull-up n = {p.pullup_load_factor:g} at {p.pullup_airspeed_m_s:g} m/s; sharp-edged "
+        f"vertical gust {p.gust_velocity_m_s:g} m/s at cruise with Pratt's K_g = {gust['alleviation_factor']:.2f} "
+        f"(dn = {gust['load_factor_increment']:.2f}); all at {base.cruise.altitude_m:g} m.",
+        "Field: the 'net' surface (one sheet carrying the whole section pressure difference, lift pushes the "
+        "skin up), on the full-skin cell's FMC mesh (active region between the bonded ends), re-evaluated each "
+        f"{1e3 * p.field_update_s:g} ms from the mesh's current positions; the wing trimmed at both cells' "
+        f"unloaded 620 kPa strain ({strain0:.3f}). Deflection: magnitude (the air load lifts the skin, the lead "
+        "shot pushed it down).",
+        f"200 psf is {match['thesis_load_over_wing_loading']:.0f} x this UAV's wing loading; the closest condition "
+        f"({closest['name']}) peaks at {match['closest_peak_over_200psf']:.3f}"
+        " of it. None of the UAV's conditions corresponds to 200 psf: it is a manoeuvring load of a much heavier, "
+        "faster flight surface.",
+        f"Scene: one frame per condition (then the uniform case), deflection exaggerated x{p.scene_exaggeration:g}.",
+        "The full skin's loaded strain: the follower pressure pushes the cap out (mjcf/cell/README.md); at these "
+        "air loads (~1/30 of 200 psf) it moves the strain by < 1e-3.",
+    ]
+    return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes)
+
+
+def _thesis_match(rows: list[dict], wing) -> tuple[dict, dict]:
+    """Which condition is nearest the thesis's 200 psf test load, and how far (summary figures)."""
+    thesis_pa = THESIS_PSF * PSF_PA
+    closest = min(rows, key=lambda r_: abs(math.log(r_["peak_dp_kpa"] * 1e3 / thesis_pa)))
+    pull = next(r_ for r_ in rows if r_["name"] == "pullup_3g")
+    ws = wing.weight_n / wing.reference_area_m2
+    match = {
+        "closest_condition": closest["name"],
+        "closest_peak_over_200psf": closest["peak_dp_kpa"] * 1e3 / thesis_pa,
+        "any_condition_within_factor_2": bool(any(0.5 <= r_["peak_dp_kpa"] * 1e3 / thesis_pa <= 2.0 for r_ in rows)),
+        # mean pressure scales with the load factor at a given speed: the load factor whose mean
+        # pressure on the cell would be 200 psf (far beyond the airframe and the section's stall)
+        "load_factor_for_200psf_mean": pull["load_factor"] * thesis_pa / (1e3 * pull["mean_dp_kpa"]),
+        "wing_loading_pa": ws,
+        "thesis_load_over_wing_loading": thesis_pa / ws,
+    }
+    return match, closest
+
+
+def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dict, p):
+    """The conditions and chordwise tables and their figures."""
+    names = [r_["name"] for r_ in rows] + ["uniform_200psf"]
+    allr = rows + [uniform]
+    table = Table("conditions", {
+        "condition": np.arange(len(allr)),
+        "load_factor": np.array([r_.get("load_factor", math.nan) for r_ in allr]),
+        "airspeed_m_s": np.array([r_.get("airspeed_m_s", math.nan) for r_ in allr]),
+        "peak_dp_kpa": np.array([r_["peak_dp_kpa"] for r_ in allr]),
+        "mean_dp_kpa": np.array([r_["mean_dp_kpa"] for r_ in allr]),
+        "strain_at_620kpa": np.array([r_["strain_at_620kpa"] for r_ in allr]),
+        "strain_change_1e3": 1e3 * (np.array([r_["strain_at_620kpa"] for r_ in allr]) - strain0),
+        "max_deflection_mm": np.array([r_["max_deflection_mm"] for r_ in allr]),
+        "centre_deflection_mm": np.array([r_["centre_deflection_mm"] for r_ in allr]),
+        "limit_mm": np.full(len(allr), p.deflection_limit_mm)})
+    chord = Table("chordwise", pressure_cols)
+    figs = [
+        Figure("conditions", "Air loads on the wingtip cell vs the thesis's 200 psf test load (620 kPa)", (
+            Panel("peak pressure difference on the cell", "condition (" + ", ".join(
+                f"{i} {n}" for i, n in enumerate(names)) + ")", "kPa", (
+                Line("conditions", "condition", "peak_dp_kpa", "peak", "o-"),
+                Line("conditions", "condition", "mean_dp_kpa", "mean", "s--"))),
+            Panel("deflection (max over the FMC)", "condition", "mm", (
+                Line("conditions", "condition", "max_deflection_mm", "max |w|", "o-"),
+                Line("conditions", "condition", "limit_mm", "2.5 mm limit", "--"))),
+            Panel(f"strain at 620 kPa - unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
+                Line("conditions", "condition", "strain_change_1e3", style="o-"),)),
+        ), ncols=3),
+        Figure("chordwise", "Pressure difference across the cell at mid-span (settled, net field)", (
+            Panel("p_lower - p_upper", "x/c", "Pa", tuple(
+                Line("chordwise", "x_over_c", f"dp_pa_{r_['name']}", r_["name"]) for r_ in rows)),)),
+    ]
+    return table, chord, figs
+
+
+def _conditions_on_skin(wing, conds: dict, prm, supply: float, strain0: float, p):
+    """Each flight condition's pressure field on the full-skin cell held at the supply: the
+    condition rows, one scene frame each and the chordwise pressure at mid-span."""
     rows, scene_frames = [], []
     pressure_cols = {}
     for k, (name, fl) in enumerate(conds.items()):
@@ -206,100 +322,4 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         verts = np.column_stack([pos[:, :2], pos[:, 2] - (p.scene_exaggeration - 1.0) * w])
         scene_frames.append(SceneFrame(float(k), meshes={"skin/fmc": (verts, tri)}))
 
-    # the thesis's uniform test load through the same per-triangle input
-    uni = UniformPressure(1e3 * p.uniform_kpa)
-
-    def make_uniform(sim, y_root):
-        tri = sim.skin_forces.triangles
-
-        class _Set:
-            k = 0
-
-            def __call__(self, s):
-                if self.k == 0:
-                    s.skin_forces.set_pressure(s.data, uni.triangle_pressure_pa(s.data.flexvert_xpos, tri))
-                self.k += 1
-        return _Set()
-
-    sim_u, r_u, w_u, pr_u, pos_u, _ = _hold(prm, supply, make_uniform, p)
-    mu = _measures(sim_u, r_u, w_u, pr_u, pos_u)
-    uniform = {"name": "uniform_200psf", "pressure_kpa": p.uniform_kpa, **mu,
-               "within_limit": bool(mu["max_deflection_mm"] <= p.deflection_limit_mm)}
-    scene_frames.append(SceneFrame(float(len(conds)), meshes={"skin/fmc": (
-        np.column_stack([pos_u[:, :2], pos_u[:, 2] - (p.scene_exaggeration - 1.0) * w_u]), sim_u.skin_forces.triangles)}))
-
-    thesis_pa = THESIS_PSF * PSF_PA
-    closest = min(rows, key=lambda r_: abs(math.log(r_["peak_dp_kpa"] * 1e3 / thesis_pa)))
-    pull = next(r_ for r_ in rows if r_["name"] == "pullup_3g")
-    ws = wing.weight_n / wing.reference_area_m2
-    match = {
-        "closest_condition": closest["name"],
-        "closest_peak_over_200psf": closest["peak_dp_kpa"] * 1e3 / thesis_pa,
-        "any_condition_within_factor_2": bool(any(0.5 <= r_["peak_dp_kpa"] * 1e3 / thesis_pa <= 2.0 for r_ in rows)),
-        # mean pressure scales with the load factor at a given speed: the load factor whose mean
-        # pressure on the cell would be 200 psf (far beyond the airframe and the section's stall)
-        "load_factor_for_200psf_mean": pull["load_factor"] * thesis_pa / (1e3 * pull["mean_dp_kpa"]),
-        "wing_loading_pa": ws,
-        "thesis_load_over_wing_loading": thesis_pa / ws,
-    }
-    summary = {
-        "conditions": [{k: r_[k] for k in ("name", "altitude_m", "airspeed_m_s", "load_factor", "peak_dp_kpa",
-                                           "mean_dp_kpa", "strain_at_620kpa", "max_deflection_mm")} for r_ in rows],
-        "conditions_detail": rows,
-        "uniform_reference": uniform,
-        "unloaded": {"strain_at_620kpa": strain0, "max_deflection_mm": float(np.max(np.abs(w0)) * 1e3)},
-        "thesis_200psf": match,
-        "condition_matching_200psf": "none" if not match["any_condition_within_factor_2"] else closest["name"],
-        "gust": {"velocity_m_s": p.gust_velocity_m_s, **gust},
-        "deflection_limit_mm": p.deflection_limit_mm,
-    }
-    names = [r_["name"] for r_ in rows] + ["uniform_200psf"]
-    allr = rows + [uniform]
-    table = Table("conditions", {
-        "condition": np.arange(len(allr)),
-        "load_factor": np.array([r_.get("load_factor", math.nan) for r_ in allr]),
-        "airspeed_m_s": np.array([r_.get("airspeed_m_s", math.nan) for r_ in allr]),
-        "peak_dp_kpa": np.array([r_["peak_dp_kpa"] for r_ in allr]),
-        "mean_dp_kpa": np.array([r_["mean_dp_kpa"] for r_ in allr]),
-        "strain_at_620kpa": np.array([r_["strain_at_620kpa"] for r_ in allr]),
-        "strain_change_1e3": 1e3 * (np.array([r_["strain_at_620kpa"] for r_ in allr]) - strain0),
-        "max_deflection_mm": np.array([r_["max_deflection_mm"] for r_ in allr]),
-        "centre_deflection_mm": np.array([r_["centre_deflection_mm"] for r_ in allr]),
-        "limit_mm": np.full(len(allr), p.deflection_limit_mm)})
-    chord = Table("chordwise", pressure_cols)
-    figs = [
-        Figure("conditions", "Air loads on the wingtip cell vs the thesis's 200 psf test load (620 kPa)", (
-            Panel("peak pressure difference on the cell", "condition (" + ", ".join(
-                f"{i} {n}" for i, n in enumerate(names)) + ")", "kPa", (
-                Line("conditions", "condition", "peak_dp_kpa", "peak", "o-"),
-                Line("conditions", "condition", "mean_dp_kpa", "mean", "s--"))),
-            Panel("deflection (max over the FMC)", "condition", "mm", (
-                Line("conditions", "condition", "max_deflection_mm", "max |w|", "o-"),
-                Line("conditions", "condition", "limit_mm", "2.5 mm limit", "--"))),
-            Panel(f"strain at 620 kPa - unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
-                Line("conditions", "condition", "strain_change_1e3", style="o-"),)),
-        ), ncols=3),
-        Figure("chordwise", "Pressure difference across the cell at mid-span (settled, net field)", (
-            Panel("p_lower - p_upper", "x/c", "Pa", tuple(
-                Line("chordwise", "x_over_c", f"dp_pa_{r_['name']}", r_["name"]) for r_ in rows)),)),
-    ]
-    notes = [
-        f"Conditions (chosen, data/aero.toml UAV, {base.aircraft.mass_kg:g} kg): cruise "
-        f"{base.cruise.airspeed_m_s:g} m/s; climb {p.climb_airspeed_m_s:g} m/s at {p.climb_angle_deg:g} deg "
-        f"(n = cos gamma); pull-up n = {p.pullup_load_factor:g} at {p.pullup_airspeed_m_s:g} m/s; sharp-edged "
-        f"vertical gust {p.gust_velocity_m_s:g} m/s at cruise with Pratt's K_g = {gust['alleviation_factor']:.2f} "
-        f"(dn = {gust['load_factor_increment']:.2f}); all at {base.cruise.altitude_m:g} m.",
-        "Field: the 'net' surface (one sheet carrying the whole section pressure difference, lift pushes the "
-        "skin up), on the full-skin cell's FMC mesh (active region between the bonded ends), re-evaluated each "
-        f"{1e3 * p.field_update_s:g} ms from the mesh's current positions; the wing trimmed at both cells' "
-        f"unloaded 620 kPa strain ({strain0:.3f}). Deflection: magnitude (the air load lifts the skin, the lead "
-        "shot pushed it down).",
-        f"200 psf is {match['thesis_load_over_wing_loading']:.0f} x this UAV's wing loading; the closest condition "
-        f"({closest['name']}) peaks at {match['closest_peak_over_200psf']:.3f}"
-        " of it. None of the UAV's conditions corresponds to 200 psf: it is a manoeuvring load of a much heavier, "
-        "faster flight surface.",
-        f"Scene: one frame per condition (then the uniform case), deflection exaggerated x{p.scene_exaggeration:g}.",
-        "The full skin's loaded strain physics (follower-pressure spanwise push) is being revised on another "
-        "branch; the aero loads are ~1/30 of 200 psf, where it moves the strain by < 1e-3.",
-    ]
-    return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes)
+    return rows, scene_frames, pressure_cols
