@@ -378,7 +378,7 @@ def cell_rtf(duration_s: float = 2.0):
     """The reduced cell (one skin tendon) cycled 1 Hz open loop from rest, recording at 100 Hz as
     cell-dynamic does, one simulation on one core: simulated time / wall time (best of 3)."""
     from pammorph_mj.sim import cell as cell_sim
-    sim = cell_sim.CellSimulation()
+    sim = cell_sim.CellSimulation(skin="reduced")   # this figure is the reduced cell's (bench/skin.py times the full)
     square = lambda t: 0.0 if (t % 1.0) < 0.5 else 10.0
     every = int(round(0.01 / sim.dt))
 

@@ -24,7 +24,9 @@ def table():
 
 @pytest.fixture(scope="module")
 def sweep(params):
-    return cell_static.sweep(params, np.array([70.0, 300.0, 585.0, 620.0]))
+    # the x-frame and line physics, unloaded: the one-tendon skin (it holds the full skin's
+    # unloaded strain to < 1e-7, tests/test_cell_skin.py) is ~10x faster
+    return cell_static.sweep(params, np.array([70.0, 300.0, 585.0, 620.0]), skin="reduced")
 
 
 def test_model_composed_and_steps_without_warnings(params):
@@ -44,7 +46,7 @@ def test_model_composed_and_steps_without_warnings(params):
 def test_skin_tendon_reproduces_budget(params):
     from pammorph_mj.physics.skin import budget, load_skin
     skin = load_skin(params.skin.name)
-    sim = cell_sim.CellSimulation(params)
+    sim = cell_sim.CellSimulation(params, skin="reduced")   # the one skin tendon is the budget
     m, d = sim.model, sim.data
     for x in (0.0, 0.03, 0.09):
         d.qpos[:] = 0.0
@@ -83,7 +85,7 @@ def test_calibration_recovers_efficiency(params, table):
 
 def test_halving_timestep_changes_strain_below_1pct(params, sweep):
     half = cell_static.sweep(params, np.array([70.0, 300.0, 585.0, 620.0]),
-                             physics_dt_s=0.5 * params.numerics.timestep_s)
+                             physics_dt_s=0.5 * params.numerics.timestep_s, skin="reduced")
     for p in (585.0, 620.0):
         a, b = cell_static.strain_at(sweep, p), cell_static.strain_at(half, p)
         assert abs(b / a - 1.0) < 0.01
@@ -128,7 +130,7 @@ def test_quick_cell_dynamic_physics(tmp_path):
 
 def _quick_tracking_rms(pid, sensor):
     from pammorph_mj.experiments import cell_dynamic
-    sim = cell_sim.CellSimulation(supply_pa=units.kpa_gauge_to_pa(650.0))
+    sim = cell_sim.CellSimulation(supply_pa=units.kpa_gauge_to_pa(650.0), skin="reduced")   # unloaded: fast skin
     ref = lambda t: 0.10 + 0.85 * 0.5 * (1.0 - np.cos(2.0 * np.pi * t))   # 1 Hz, 0.10 -> 0.95 strain
     _, rms, _, sat = cell_dynamic.tracking(sim, pid, sensor, ref, 2.0, 1.0, record_every=10)
     return rms, sat
@@ -145,7 +147,7 @@ def mid_stroke_u(params):
     """The mid-stroke ultimate gain, measured here with a coarse bisection (bracket 200-400 V/m,
     rtol 0.1: 5 simulations) instead of copied from a run."""
     from pammorph_mj.experiments import cell_dynamic
-    sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(650.0))
+    sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(650.0), skin="reduced")   # unloaded: fast skin
     prm = params.replace(control={"kp_lo_v_m": 200.0, "kp_hi_v_m": 400.0})
     return cell_dynamic.mid_stroke_ultimate_gain(sim, prm, rtol=0.1)
 
@@ -177,7 +179,7 @@ def test_zero_moving_mass_rejected(params):
 
 
 def test_scene_skin_stretches_with_cap(params):
-    sim = cell_sim.CellSimulation(params)
+    sim = cell_sim.CellSimulation(params, skin="reduced")   # the reduced skin's rectangle mesh
     mujoco.mj_forward(sim.model, sim.data)
     f0 = cell_sim.scene_frame(sim)
     v0, tris = f0.meshes["skin"]
@@ -199,7 +201,7 @@ def test_valve_flow_channel_is_net_inflow_and_balances_the_gas_mass():
     """mdot_valve_kg_s is the net flow into the line at the valve (+ filling, - exhausting), and
     its time integral equals the gas the line gained plus what is still in flight in the tube."""
     from pammorph_mj.sim import cell as cell_sim
-    sim = cell_sim.CellSimulation()
+    sim = cell_sim.CellSimulation(skin="reduced")   # the line's mass balance: any skin, the fast one
     sim.reset()
     m0 = sim.line.mass_kg(sim.data)
     valve = lambda t: 0.0 if t < 0.05 else 10.0

@@ -96,6 +96,11 @@ BAD_SETS = [
     ("cell-static", ["n_points=[5]"], "is not a number"),
     ("cell-static", ['p_max_kpa="620"'], "is not a number"),
     ("cell-static", ["scene_frame_s=-0.01"], "outside the allowed range"),
+    ("cell-static", ["skin=half"], "skin='half' is not a known choice"),
+    ("cell-static", ["skin=reduced"], "load_kpa=[0.0, 1.92, 4.79, 9.58]: skin='reduced' carries no out-of-plane load"),
+    ("cell-static", ["load_kpa=[9.58]"], "load_kpa=[9.58] must include 0.0"),
+    ("cell-static", ["load_kpa=[0.0, -1.0]"], "outside the allowed range"),
+    ("cell-dynamic", ["skin=reduced"], "skin='reduced' carries no out-of-plane load"),
     ("fmc-design", ["n_angles=7.9"], "n_angles=7.9"),
     ("fmc-design", ["n_angles="], "empty value"),
     ("fmc-design", ["n_angles=true"], "not a number"),
@@ -680,6 +685,8 @@ def test_schema_choices_match_the_modules():
     from pammorph_mj.physics.skin.laminate import TRANSVERSE_LAWS
     assert schemas.SHAPES == SHAPES and schemas.LOSS_MODELS == LOSS_MODELS
     assert schemas.ORIFICE_LAWS == LAWS and schemas.TRANSVERSE == TRANSVERSE_LAWS
+    from pammorph_mj.models.cell import SKIN_MODELS
+    assert schemas.SKIN_MODELS == SKIN_MODELS
     assert set(schemas.schemas()) == set(experiments.catalogue())
     for exp in experiments.catalogue().values():   # every parameter has an explicit spec
         assert set(exp.params) <= set(schemas.schema(exp.id).fields), exp.id

@@ -194,7 +194,7 @@ def test_measured_table_finite_difference_derivative(tables, tmp_path):
 def test_cell_tee_two_pams_equals_reference(tables):
     """The cell: one valve port, a tee, two PAMs (shared pressure, summed volume, eta F each):
     CellSimulation (plugin, one loop) against the former Python coupling (tests/reference_coupling)."""
-    sim = cell_sim.CellSimulation()
+    sim = cell_sim.CellSimulation(skin="reduced")   # the reference coupling has the one skin tendon
     sim.reset()
     valve = lambda t: 0.0 if t < 0.04 else (10.0 if t < 0.07 else 4.8)
     hist = sim.run(0.1, valve)

@@ -178,13 +178,13 @@ def bounds(space: DesignSpace) -> tuple[np.ndarray, np.ndarray]:
 # One candidate
 # --------------------------------------------------------------------------------------------
 
-def supply_for_full_strain_pa(prm: cell.CellParams, table, load_extension_m: float = 0.0) -> tuple[float, float]:
+def supply_for_full_strain_pa(prm: cell.CellParams, table) -> tuple[float, float]:
     """(least absolute pressure whose available force at 100 % strain meets the skin, shortfall):
     bisection on p over the table's pressures; the shortfall (N) at the top is > 0 when 100 % is
     out of reach (the pressure returned is then the table's top)."""
     law = cell.skin_law(prm)
     x = np.array([law.active_length_m])
-    need = float(law.force_n(x + load_extension_m)[0])
+    need = float(law.force_n(x)[0])
     p_hi = float(table.p_pa[-1])
     avail = lambda p: float(cell.available_force_n(prm, table, p, x)[0])
     if avail(p_hi) < need:
@@ -309,7 +309,7 @@ def ultimate_gain_batch(sim, prm: cell.CellParams, n_gains: int, refine: int) ->
 def air_and_tracking(space: DesignSpace, prm: cell.CellParams, supply_pa: float, reference: dict) -> dict:
     """The 1 Hz open-loop cycle (air drawn from the supply) and the closed-loop tracking error."""
     from pammorph_mj.sim.cell import CellSimulation
-    sim = CellSimulation(prm, supply_pa)
+    sim = CellSimulation(prm, supply_pa, skin="reduced")   # a design sweep: the fast one-tendon skin (unloaded)
     f = float(reference["freq_hz"])
     dur = space.cycles / f
     every = max(1, int(round(1.0 / (space.sample_hz * sim.dt))))
@@ -748,7 +748,10 @@ def _cell_static(space: DesignSpace, design: dict) -> ExperimentResult:
     from pammorph_mj import experiments
     from pammorph_mj.output import outcome
     exp = experiments.get("cell-static")
-    params = exp.resolve(True, design_overrides(space, design), option="cell-design best")
+    # the study reads the unloaded strains only (full and reduced skins agree to < 1e-7 unloaded,
+    # mjcf/cell/README.md): the fast one-tendon skin, no loaded curves
+    params = exp.resolve(True, {"skin": "reduced", "load_kpa": [0.0], **design_overrides(space, design)},
+                         option="cell-design best")
     try:
         return exp.call(params, True)
     except SimulationDiverged as exc:   # kept as a failed result of its own; the study stands

@@ -14,6 +14,28 @@ rest strain is not zero: 0.056 with the PAMs at atmosphere, 0.151 at the lowest 
 A 3-D scene (rerun ``/scene``) shows the cell stretching: x-frame legs and cap, the PAMs as lines
 between their end sites, the 34.3 x 14 cm skin as a mesh whose active region spans root bond
 edge to cap edge, a frame every ``scene_frame_s`` of simulated time through every pressure step.
+
+Skin (``skin``): "full" (default) is the skin sample's model on the cell's 12 ribs
+(:mod:`pammorph_mj.models.cell_skin`: FMC flex, plate operator, stringers, follower pressure);
+"reduced" the one-tendon spring of the skin budget (fast, unloaded only). With the full skin:
+
+* the sweep is run unloaded and under each out-of-plane load of ``load_kpa`` (§3.4.2: 40, 100,
+  200 psf = 1.92, 4.79, 9.58 kPa) as a follower pressure on the FMC; at each held pressure the
+  centre-rib deflection and the FMC's mid-cell deflection relative to its two ribs
+  (:meth:`CellSimulation.skin_deflections`, Fig. 76c's measures) are recorded. The unloaded
+  curve is also run with the reduced skin on the same pressures (their difference is the
+  full skin's in-plane fidelity). The loaded curves sit above the unloaded one at mid and high
+  strain: the model's physics (follower pressure p dV/dL, the operator's in-plane reaction),
+  measured term by term in ``mjcf/cell/README.md`` ("Full skin");
+* the Fig. 77 cases (``case_strains``, 0 / 25 / 66 / 100 %) come out of the cell: for each load
+  the cell is held at the pressure that gives the strain (interpolated on its rising branch,
+  refined by holding, searched between ``case_p_min_kpa`` and ``case_p_max_kpa``), and its
+  deflections are set beside the static solve of the same skin and layout
+  (:func:`pammorph_mj.models.skin_sample.static_deflection` on
+  :func:`pammorph_mj.models.cell_skin.cell_layout` at the held strain). A strain the cell does
+  not reach in that range is reported as null, never extrapolated;
+* the 3-D scene follows the sweep under the largest load and draws the deformed FMC flex
+  (``skin/fmc``, coloured by its out-of-plane deflection), the ribs and the stringers.
 """
 
 from __future__ import annotations
@@ -23,7 +45,8 @@ import time
 import mujoco
 import numpy as np
 
-from pammorph_mj.models import cell
+from pammorph_mj.models import cell, cell_skin
+from pammorph_mj.models import skin_sample as ss
 
 from pammorph_mj.sim import cell as cell_sim
 
@@ -44,11 +67,13 @@ def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarra
 
 
 def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
-          scene_frame_s: float | None = None) -> dict:
+          scene_frame_s: float | None = None, *, skin: str = "full", skin_pressure_pa: float = 0.0) -> dict:
     """Up and back down; returns columns (p_gauge_kpa, strain, pam_force_n, skin_force_n, eps,
-    max_speed, settle_s, up) and ``wall_s``, ``sim_s``, ``warnings``, ``scene`` (a
-    :class:`~pammorph_mj.scene.frames.Scene` with a frame every ``scene_frame_s``, or None)."""
-    sim = cell_sim.CellSimulation(params, physics_dt_s=physics_dt_s)
+    max_speed, settle_s, up; full skin also rib_deflection_m, fmc_rel_deflection_m) and
+    ``wall_s``, ``sim_s``, ``warnings``, ``scene`` (a :class:`~pammorph_mj.scene.frames.Scene`
+    with a frame every ``scene_frame_s``, or None) and ``sim`` (the simulation, at the last
+    held point)."""
+    sim = cell_sim.CellSimulation(params, physics_dt_s=physics_dt_s, skin=skin, skin_pressure_pa=skin_pressure_pa)
     order = list(p_up_kpa) + list(p_up_kpa[-2::-1])
     rec = cell_sim.SceneRecorder(scene_frame_s) if scene_frame_s else None
     t0 = time.perf_counter()
@@ -62,7 +87,8 @@ def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
         scene = Scene(static_meshes=cell_sim.scene_static(sim.model), frames=rec.frames)
     else:
         scene = None
-    return {**cols, "wall_s": wall, "sim_s": float(sim.data.time), "warnings": sim.warnings(), "scene": scene}
+    return {**cols, "wall_s": wall, "sim_s": float(sim.data.time), "warnings": sim.warnings(), "scene": scene,
+            "sim": sim}
 
 
 PRESSURE_TOLERANCE_KPA = 0.5   # a held PAM pressure sits within [numerics] equilibrium_pressure_pa of its supply
@@ -78,11 +104,126 @@ def strain_at(cols: dict, p_kpa: float) -> float | None:
     return float(np.interp(p_kpa, p, cols["strain"][up]))
 
 
+MM_PER_M = 1e3
+
+
+def equal_pressure_difference(a: dict, b: dict) -> float:
+    """max |strain_a - strain_b| over the held points of two sweeps on the same pressures, ``b``
+    moved to ``a``'s held pressure along ``a``'s local slope d strain / d p (each branch): the held
+    pressures differ within ``[numerics] equilibrium_pressure_pa``, and that part is the settle
+    criterion's, not the models'."""
+    out = 0.0
+    for branch in (a["up"] == 1, a["up"] == 0):
+        p, e = a["p_gauge_kpa"][branch], a["strain"][branch]
+        order = np.argsort(p)
+        slope = np.gradient(e[order], p[order])[np.argsort(order)]
+        moved = b["strain"][branch] + slope * (p - b["p_gauge_kpa"][branch])
+        out = max(out, float(np.max(np.abs(e - moved))))
+    return out
+
+
+def _summed_warnings(sweeps) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for w in sweeps:
+        for k, n in w["warnings"].items():
+            out[k] = out.get(k, 0) + n
+    return out
+
+
+def load_tag(load_kpa: float) -> str:
+    """Column / key suffix of a load: 9.58 kPa -> '9p58kpa'."""
+    return f"{load_kpa:g}".replace(".", "p") + "kpa"
+
+
+def hold_at_strain(sim: cell_sim.CellSimulation, known: list[tuple[float, float]], target: float,
+                   tol: float, max_holds: int) -> dict | None:
+    """Holds ``sim`` at the supply that gives ``target`` strain: the pressure interpolated on the
+    held (strain, p_gauge_kpa) points ``known`` (rising branch, monotone), held, added to ``known``,
+    until the held strain is within ``tol`` (or ``max_holds`` holds). None when ``target`` lies
+    outside the strains of ``known`` (the searched pressure range): never extrapolated.
+    Returns the last held point (:meth:`CellSimulation.hold_at_supply`)."""
+    pts = sorted(known)
+    if not pts[0][0] <= target <= pts[-1][0]:
+        return None
+    held = None
+    for _ in range(max_holds):
+        e, pk = zip(*pts)
+        held = sim.hold_at_supply(units.kpa_gauge_to_pa(float(np.interp(target, e, pk))))
+        pts = sorted(pts + [(held["strain"], held["p_gauge_kpa"])])
+        if abs(held["strain"] - target) < tol:
+            break
+    return held
+
+
+def sample_solve(params: cell.CellParams, strain: float, load_pa: float) -> tuple[float, float]:
+    """(centre-rib, FMC relative) deflection (m) of the skin sample's linear static solve of the
+    cell's skin and layout (skins.toml [skin.cell_skin], cell.toml [skin_full] stringers and mesh)."""
+    lay = cell_skin.cell_layout(params, strain)
+    w, ribs, _ = ss.static_deflection(lay, load_pa)
+    rib, rel = ss.measures(lay, w, ribs)
+    return float(rib), float(rel)
+
+
+def fig77_cases(prm: cell.CellParams, loads_kpa, strains, case_p_min_kpa: float, case_p_max_kpa: float,
+                tol: float, max_holds: int, branches: dict) -> list[dict]:
+    """Each (load > 0, strain) case out of the cell (held, :func:`hold_at_strain`) beside the
+    sample's static solve at the same strain and load. ``branches``: load -> (sim, rising-branch
+    points); the branch is extended by holds at ``case_p_min_kpa`` and ``case_p_max_kpa``."""
+    cases = []
+    for q in loads_kpa:
+        if q <= 0.0:
+            continue
+        sim, known = branches[q]
+        known = list(known)
+        for pk in (case_p_min_kpa, case_p_max_kpa):
+            h = sim.hold_at_supply(units.kpa_gauge_to_pa(pk))
+            known.append((h["strain"], h["p_gauge_kpa"]))
+        e_lo, e_hi = min(e for e, _ in known), max(e for e, _ in known)
+        for target in strains:
+            held = hold_at_strain(sim, known, float(target), tol, max_holds)
+            row = {"load_kpa": q, "strain_target": float(target), "reached": held is not None}
+            if held is None:
+                rib, rel = sample_solve(prm, float(target), q * 1e3)
+                row.update(p_gauge_kpa=None, cell_strain=None, cell_rib_deflection_mm=None,
+                           cell_fmc_rel_deflection_mm=None, solve_strain=float(target),
+                           note=(f"strain {target:g} not reached at {q:g} kPa: the cell holds {e_lo:.4f}-{e_hi:.4f} "
+                                 f"between {case_p_min_kpa:g} and {case_p_max_kpa:g} kPa gauge "
+                                 "(case_p_min_kpa, case_p_max_kpa); the cell's value is not extrapolated"))
+            else:
+                rib, rel = sample_solve(prm, held["strain"], q * 1e3)
+                row.update(p_gauge_kpa=held["p_gauge_kpa"], cell_strain=held["strain"],
+                           cell_rib_deflection_mm=MM_PER_M * held["rib_deflection_m"],
+                           cell_fmc_rel_deflection_mm=MM_PER_M * held["fmc_rel_deflection_m"],
+                           solve_strain=held["strain"], note="")
+            row.update(solve_rib_deflection_mm=MM_PER_M * rib, solve_fmc_rel_deflection_mm=MM_PER_M * rel)
+            cases.append(row)
+    return cases
+
+
 def run(params: dict, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
     table = cell.pam_table()
+    skin = str(params["skin"])
+    full = skin == "full"
+    loads = [float(q) for q in params["load_kpa"]]
+    top = max(loads)
     p_up = pressures_up(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["n_points"]))
-    s = sweep(prm, p_up, scene_frame_s=float(params["scene_frame_s"]))
+    frame_s = float(params["scene_frame_s"])
+    t_start = time.perf_counter()
+    sweeps = {q: sweep(prm, p_up, scene_frame_s=frame_s if q == top else None, skin=skin,
+                       skin_pressure_pa=1e3 * q) for q in loads}
+    s = sweeps[0.0]                            # the unloaded curve: the closed form's and the thesis's
+    red = sweep(prm, p_up, skin="reduced") if full else None
+    up = s["up"] == 1
+    # the Fig. 77 cases out of the cell (full skin, loads > 0)
+    cases = []
+    if full:
+        branches = {q: (w["sim"], [(e, pk) for e, pk, u in zip(w["strain"], w["p_gauge_kpa"], w["up"]) if u])
+                    for q, w in sweeps.items()}
+        cases = fig77_cases(prm, loads, params["case_strains"], float(params["case_p_min_kpa"]),
+                            float(params["case_p_max_kpa"]), float(params["case_strain_tol"]),
+                            int(params["case_max_holds"]), branches)
+    wall_total = time.perf_counter() - t_start
     # closed-form predictions on a fine grid
     grid = np.linspace(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["prediction_points"]))
     pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": []}
@@ -100,11 +241,23 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     th, _ = cell._kinematics(prm, strain_axis * law.active_length_m)
     required_pam = law.force_n(strain_axis * law.active_length_m) / (
         prm.xframe.pam.count * np.tan(th) * prm.xframe.geometry.attach_ratio)
-    up = s["up"] == 1
     static = Table("static", {k: s[k] for k in ("p_gauge_kpa", "strain", "pam_force_n", "skin_force_n", "eps",
                                                "max_speed", "settle_s", "up")})
+    nan = np.full(s["strain"].shape, np.nan)
+    loaded_cols = {"up": s["up"]}
+    for q, w in sweeps.items():
+        t = load_tag(q)
+        loaded_cols.update({
+            f"p_gauge_kpa_{t}": w["p_gauge_kpa"], f"strain_{t}": w["strain"], f"pam_force_n_{t}": w["pam_force_n"],
+            f"strain_minus_unloaded_{t}": w["strain"] - s["strain"],
+            f"rib_deflection_mm_{t}": MM_PER_M * w["rib_deflection_m"] if full else nan,
+            f"fmc_rel_deflection_mm_{t}": MM_PER_M * w["fmc_rel_deflection_m"] if full else nan})
+    if red is not None:
+        loaded_cols.update({"p_gauge_kpa_reduced": red["p_gauge_kpa"], "strain_reduced": red["strain"],
+                            "strain_full_minus_reduced": s["strain"] - red["strain"]})
     tables = [
         static,
+        Table("loaded", loaded_cols),
         Table("prediction", pred),
         Table("skin_demand", {"strain": strain_axis, "pam_force_required_n": required_pam,
                               "pam_force_required_calibrated_n": required_pam / prm.mechanism.efficiency}),
@@ -113,7 +266,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     ]
     figures = [Figure("fig79", "Morphing cell: strain vs PAM pressure and PAM force (cf. Fig. 79a/b)", (
         Panel("static performance (Fig. 79a)", "PAM pressure (kPa gauge)", "active-region strain", (
-            Line("static", "p_gauge_kpa", "strain", "MuJoCo cell, up and down (strain from skin rest length 9.1 cm)", "s-"),
+            Line("static", "p_gauge_kpa", "strain", f"MuJoCo cell ({skin} skin), up and down (strain from skin rest length 9.1 cm)", "s-"),
             Line("prediction", "p_gauge_kpa", "strain_calibrated", "closed form, calibrated eta"),
             Line("prediction", "p_gauge_kpa", "strain_lossless", "lossless prediction", "--"),
             Line("thesis", "p_gauge_kpa", "strain", "thesis §3.4.3", "o"))),
@@ -122,13 +275,74 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             Line("skin_demand", "strain", "pam_force_required_n", "skin budget / Eq. 1, lossless", "--"),
             Line("skin_demand", "strain", "pam_force_required_calibrated_n", "skin budget / Eq. 1 / eta"))),
     ), ncols=2)]
+    tags = [(q, load_tag(q)) for q in loads]
+    curve_lines = tuple(Line("loaded", f"p_gauge_kpa_{t}", f"strain_{t}", f"{skin} skin, {q:g} kPa", "s-") for q, t in tags)
+    if red is not None:
+        curve_lines += (Line("loaded", "p_gauge_kpa_reduced", "strain_reduced", "reduced skin, unloaded", "x--"),)
+    panels = [Panel("strain vs pressure, up and down, per out-of-plane load", "PAM pressure (kPa gauge)",
+                    "active-region strain", curve_lines),
+              Panel("loaded minus unloaded strain (+: the load stretches the cell)", "PAM pressure (kPa gauge)",
+                    "strain difference", tuple(Line("loaded", f"p_gauge_kpa_{t}", f"strain_minus_unloaded_{t}",
+                                                    f"{q:g} kPa", "s-") for q, t in tags if q > 0.0))]
+    if full:
+        panels += [Panel("centre-rib deflection (downward)", "active-region strain", "mm", tuple(
+                       Line("loaded", f"strain_{t}", f"rib_deflection_mm_{t}", f"{q:g} kPa", "s-") for q, t in tags)),
+                   Panel("FMC deflection mid-cell relative to its ribs", "active-region strain", "mm", tuple(
+                       Line("loaded", f"strain_{t}", f"fmc_rel_deflection_mm_{t}", f"{q:g} kPa", "s-") for q, t in tags))]
+    figures.append(Figure("loaded", f"Morphing cell under the §3.4.2 out-of-plane loads ({skin} skin)", tuple(panels),
+                          ncols=2))
+    if cases:
+        cols = {k: np.array([np.nan if c[k] is None else float(c[k]) for c in cases]) for k in (
+            "load_kpa", "strain_target", "p_gauge_kpa", "cell_strain", "cell_rib_deflection_mm",
+            "cell_fmc_rel_deflection_mm", "solve_strain", "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm")}
+        cols["reached"] = np.array([int(c["reached"]) for c in cases])
+        tables.append(Table("fig77_cases", cols))
+        wide = {"strain_target": np.array([float(e) for e in params["case_strains"]])}
+        for q, t in tags:
+            if q <= 0.0:
+                continue
+            rows = [c for c in cases if c["load_kpa"] == q]
+            for k in ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_mm", "solve_strain",
+                      "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm"):
+                wide[f"{k}_{t}"] = np.array([np.nan if c[k] is None else c[k] for c in rows])
+        tables.append(Table("fig77", wide))
+        cell_lbl, solve_lbl = "cell (MuJoCo, full skin on the x-frame)", "sample static solve (same skin and layout)"
+        figures.append(Figure("fig77", "Fig. 77 cases out of the cell: deflections vs strain per load", (
+            Panel("centre-rib deflection", "active-region strain", "mm", tuple(
+                ln for q, t in tags if q > 0.0 for ln in (
+                    Line("fig77", f"cell_strain_{t}", f"cell_rib_deflection_mm_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
+                    Line("fig77", f"solve_strain_{t}", f"solve_rib_deflection_mm_{t}", f"{solve_lbl}, {q:g} kPa", "x--")))),
+            Panel("FMC relative deflection", "active-region strain", "mm", tuple(
+                ln for q, t in tags if q > 0.0 for ln in (
+                    Line("fig77", f"cell_strain_{t}", f"cell_fmc_rel_deflection_mm_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
+                    Line("fig77", f"solve_strain_{t}", f"solve_fmc_rel_deflection_mm_{t}", f"{solve_lbl}, {q:g} kPa",
+                         "x--")))),
+        ), ncols=2))
     curve = [{"p_gauge_kpa": float(p), "strain": float(e), "pam_force_n": float(f)}
              for p, e, f in zip(s["p_gauge_kpa"], s["strain"], s["pam_force_n"])]
+
+    def mm(w, k, i):
+        return float(MM_PER_M * w[k][i]) if full else None
+
+    loaded_curves = {f"{q:g}": [{"p_gauge_kpa": float(w["p_gauge_kpa"][i]), "strain": float(w["strain"][i]),
+                                 "pam_force_n": float(w["pam_force_n"][i]),
+                                 "rib_deflection_mm": mm(w, "rib_deflection_m", i),
+                                 "fmc_rel_deflection_mm": mm(w, "fmc_rel_deflection_m", i), "up": bool(w["up"][i])}
+                                for i in range(len(w["strain"]))] for q, w in sweeps.items()}
+    at_620 = {f"{q:g}": strain_at(w, P_HI_KPA) for q, w in sweeps.items()}
+    diff_620 = {f"{q:g}": (None if at_620[f"{q:g}"] is None or at_620["0"] is None else at_620[f"{q:g}"] - at_620["0"])
+                for q in loads if q > 0.0}
+    at_plo = {f"{q:g}": strain_at(w, float(p_up[0])) for q, w in sweeps.items()}
+    diff_plo = {f"{q:g}": (None if at_plo[f"{q:g}"] is None else at_plo[f"{q:g}"] - at_plo["0"]) for q in loads if q > 0.0}
+    c958 = [c for c in cases if c["load_kpa"] == 9.58 and c["strain_target"] == 1.0]
     lossless_620 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_HI_KPA), 1.0)
     lossless_585 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_LO_KPA), 1.0)
     down = ~up
     at_lo, at_hi = strain_at(s, P_LO_KPA), strain_at(s, P_HI_KPA)
+    n_sim = sum(w["sim_s"] for w in sweeps.values())
     summary = {
+        "skin_model": skin,
+        "load_kpa": loads,
         "curve": curve,
         "strain_at_585kpa": at_lo,
         "strain_at_620kpa": at_hi,
@@ -144,8 +358,27 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             s["p_gauge_kpa"][up], pred["p_gauge_kpa"], pred["strain_calibrated"])))),
         "max_up_down_difference": float(np.max(np.abs(
             s["strain"][down] - np.interp(s["p_gauge_kpa"][down], s["p_gauge_kpa"][up], s["strain"][up])))),
-        "max_residual_speed": float(np.max(s["max_speed"])),
+        "max_residual_speed": float(max(np.max(w["max_speed"]) for w in sweeps.values())),
         "monotone": bool(np.all(np.diff(s["strain"][up]) > 0.0)),
+        "loaded_curves": loaded_curves,
+        "loaded_monotone": {k: bool(np.all(np.diff(w["strain"][w["up"] == 1]) > 0.0))
+                            for k, w in zip(loaded_curves, sweeps.values())},
+        "strain_at_620kpa_by_load": at_620,
+        "loaded_minus_unloaded_strain_at_620kpa": diff_620,
+        f"loaded_minus_unloaded_strain_at_{float(p_up[0]):g}kpa": diff_plo,
+        "strain_at_620kpa_loaded_958": at_620.get("9.58"),
+        "rib_deflection_mm_at_100pct_958": c958[0]["cell_rib_deflection_mm"] if c958 else None,
+        "fmc_rel_deflection_mm_at_100pct_958": c958[0]["cell_fmc_rel_deflection_mm"] if c958 else None,
+        "reduced_vs_full_max_strain_difference": (None if red is None else
+                                                  float(np.max(np.abs(s["strain"] - red["strain"])))),
+        "reduced_vs_full_max_strain_difference_at_equal_pressure": (
+            None if red is None else equal_pressure_difference(s, red)),
+        "fig77_cases": cases,
+        "fig77_columns": {"cell_*": "the MuJoCo cell, full skin (skins.toml [skin.cell_skin], cell.toml [skin_full] "
+                                    "stringers, 12 ribs on the x-frame), held at the case's strain and load",
+                          "solve_*": "skin_sample.static_deflection (the skin-out-of-plane model's linear static "
+                                     "solve) of the same skin and layout (cell_skin.cell_layout) at the cell's held "
+                                     "strain (the target strain where the cell does not reach it) and the same load"},
         "skin_stiffness_n_m": law.stiffness_n_m,
         "skin_preload_n": law.preload_n,
         "strain_definition": f"cap displacement from the home pose / {1e2 * law.active_length_m:.1f} cm skin rest active length",
@@ -153,7 +386,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "loss_below_lossless_strain_at_620kpa": None if at_hi is None else 1.0 - at_hi / lossless_620,
         "thesis_loss_below_lossless": THESIS_LOSS_BELOW_LOSSLESS,
         "real_time_factor": s["sim_s"] / s["wall_s"],
-        "mujoco_warnings": s["warnings"],
+        "real_time_factor_all_sweeps": n_sim / sum(w["wall_s"] for w in sweeps.values()),
+        "simulation_wall_s": wall_total,
+        "mujoco_warnings": _summed_warnings([*sweeps.values(), *([red] if red else [])]),
     }
     notes = [
         f"Strain = cap displacement / {1e2 * law.active_length_m:.1f} cm active length. The honeycomb's preload makes the skin push "
@@ -175,4 +410,29 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             f"({at_hi:.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
             f"({100 * (1 - prm.mechanism.efficiency):.1f} % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
             "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
-    return ExperimentResult("cell-static", tables, figures, summary, scene=s["scene"], notes=notes)
+    if full:
+        signs = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_620.items() if d is not None)
+        lows = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_plo.items() if d is not None)
+        notes.append(
+            f"Loaded vs unloaded (full skin, follower pressure on the FMC): strain at {P_HI_KPA:g} kPa "
+            f"{at_620['0'] if at_620['0'] is None else round(at_620['0'], 5)} unloaded; loaded minus unloaded {signs or 'n/a'}: "
+            f"the loaded curve lies ABOVE the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
+            "model's physics, not a tuning: the pressure's spanwise parts on the sagged FMC push the cap out "
+            "(p dV/dL) and the operator's in-plane reaction (FMC stretch pull, stringers' geometric push) nets "
+            "positive; the thesis's 'loaded below unloaded' is not reproduced (mjcf/cell/README.md, 'Full skin'; "
+            "tests/test_cell_skin.py keeps it a strict xfail).")
+        notes.append(
+            f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
+            f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
+            f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
+            f"{prm.numerics.equilibrium_pressure_pa:g} Pa) {summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
+            "the 11 cell tendons in series are the one-tendon law.")
+        for c in cases:
+            if not c["reached"]:
+                notes.append(f"fig77_cases: {c['note']}.")
+        if 0.0 in loads:
+            notes.append("fig77_cases: only loads > 0 (unloaded both deflect by gravity only, ~1e-3 mm).")
+    else:
+        notes.append("skin = 'reduced': the one-tendon skin carries no out-of-plane load; no loaded curves, no deflections, "
+                     "no Fig. 77 cases (skin = 'full' has them).")
+    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes)

@@ -173,7 +173,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     inertia = base.aircraft.roll_inertia_kg_m2
 
     prm = cell.load_params()
-    sim = CellSimulation(prm)
+    sim = CellSimulation(prm, skin="reduced")   # batched roll-step rollouts, unloaded: the fast one-tendon skin
     a_len = sim.law.active_length_m
     c = prm.control
     dt = prm.pneumatics.control_dt_s

@@ -27,6 +27,7 @@ SHAPES = ("sine", "triangle", "square")          # experiments/fixed_volume.py S
 LOSS_MODELS = ("none", "fv7", "fv13")            # pneumatics/tubing.py LOSS_MODELS
 ORIFICE_LAWS = ("continuous", "thesis", "iso6358")   # pneumatics/orifice.py LAWS
 TRANSVERSE = ("eq19", "eq27")                    # skin/laminate.py TRANSVERSE_LAWS
+SKIN_MODELS = ("full", "reduced")                # models/cell.py SKIN_MODELS
 
 
 @functools.lru_cache(maxsize=None)
@@ -62,6 +63,22 @@ def _cycles_cover_freqs(p):
                                      f"(cycles keys are frequencies as written by str(float(f)))")
 
 
+@rule("skin", "load_kpa")
+def _reduced_skin_unloaded(p):
+    loads = p.get("load_kpa")
+    if p.get("skin") == "reduced" and loads is not None and any(float(q) != 0.0 for q in
+                                                                 (loads if isinstance(loads, list) else [loads])):
+        raise ParameterError(f"load_kpa={loads!r}: skin='reduced' carries no out-of-plane load "
+                             "(use skin='full', or load_kpa=0)")
+
+
+@rule("load_kpa")
+def _loads_include_unloaded(p):
+    if "load_kpa" in p and 0.0 not in [float(q) for q in p["load_kpa"]]:
+        raise ParameterError(f"load_kpa={p['load_kpa']!r} must include 0.0 (the unloaded curve: the closed form's "
+                             "and the thesis points')")
+
+
 @functools.lru_cache(maxsize=None)
 def schemas() -> dict[str, Schema]:
     """Every experiment's schema, by id (read once: the PAM table tops come from the data files)."""
@@ -81,7 +98,15 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "n_points": Num(2, 200, integer=True),
         "prediction_points": Num(2, 10000, integer=True),
         "scene_frame_s": Num(0.0, 1.0, unit="s (0: no scene)"),
-    }, (less_than("p_min_kpa", "p_max_kpa"),)),
+        "skin": Str(SKIN_MODELS),
+        "load_kpa": ListOf(Num(0.0, 100.0, unit="kPa (out-of-plane, on the FMC)"), unique=True),
+        "case_strains": ListOf(Num(0.0, 1.5), unique=True),
+        "case_p_min_kpa": Num(**cell_supply),
+        "case_p_max_kpa": Num(**cell_supply, lo_open=True),
+        "case_strain_tol": Num(0.0, 0.1, lo_open=True),
+        "case_max_holds": Num(1, 20, integer=True),
+    }, (less_than("p_min_kpa", "p_max_kpa"), less_than("case_p_min_kpa", "case_p_max_kpa"),
+        _reduced_skin_unloaded, _loads_include_unloaded)),
     "cell-design": Schema({
         "pop_size": Num(2, 10000, integer=True),
         "n_gen": Num(1, 10000, integer=True),
@@ -103,7 +128,10 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "gain_scales": ListOf(Num(0.0, 10.0, lo_open=True)),
         "scene_frame_s": Num(0.0, 1.0, lo_open=True, unit="s"),
         "tuning_reference_candidates": Bool(),
-    }, (less_than("ref_min_strain", "ref_max_strain"),)),
+        "skin": Str(SKIN_MODELS),
+        "load_kpa": Num(0.0, 100.0, unit="kPa (out-of-plane, on the FMC; 0: no loaded runs)"),
+        "tune_skin": Str(SKIN_MODELS),
+    }, (less_than("ref_min_strain", "ref_max_strain"), _reduced_skin_unloaded)),
     "fixed-volume": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
         "supply_psig": Num(1.0, 145.0, unit="psig"),

@@ -266,13 +266,6 @@ def pam_table(xframe_path: Path | str | None = None) -> pam_mod.PamTable:
     return pam_mod.PamTable.from_model(geom, grid.p_pa(), grid.eps())
 
 
-def load_extension_m(params: CellParams, active_length_m: float | None = None) -> float:
-    """Extra stretch of the skin sagging under the out-of-plane load: pi^2 delta^2 / (4 l)."""
-    law_l = active_length_m if active_length_m is not None else 2.0 * load_skin(params.skin.name).active_length_m
-    delta = 1e-3 * params.load.deflection_mm
-    return math.pi ** 2 * delta ** 2 / (4.0 * law_l)
-
-
 # --------------------------------------------------------------------------------------------
 # Closed-form quasi-static equilibrium (the "prediction")
 # --------------------------------------------------------------------------------------------
@@ -341,7 +334,7 @@ def calibrate_efficiency(params: CellParams, table: pam_mod.PamTable, p_gauge_kp
 # MJCF through MjSpec
 # --------------------------------------------------------------------------------------------
 
-def build_spec(params: CellParams, *, skin: str = "reduced", skin_pressure_pa: float = 0.0, loaded: bool = False,
+def build_spec(params: CellParams, *, skin: str = "reduced", skin_pressure_pa: float = 0.0,
                scene: Path | str | None = None, directory: Path | str | None = None,
                info: list | None = None) -> mujoco.MjSpec:
     """The cell: ``mjcf/cell/scene.xml`` (including ``model.xml``) + the attached x-frame + the skin.
@@ -350,16 +343,12 @@ def build_spec(params: CellParams, *, skin: str = "reduced", skin_pressure_pa: f
       skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
         or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
       skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
-      loaded: reduced skin only, the old sag proxy (rest length shortened by
-        :func:`load_extension_m`); kept for comparison, not used by the experiments.
       info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
     if skin not in SKIN_MODELS:
         raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
     if skin == "reduced" and skin_pressure_pa:
         raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='full')")
-    if skin == "full" and loaded:
-        raise ParameterError("loaded=True (the sag proxy) applies to the reduced skin only")
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     xp = params.xframe
@@ -398,8 +387,6 @@ def build_spec(params: CellParams, *, skin: str = "reduced", skin_pressure_pa: f
         ten.wrap_site("skin_root_edge")
         ten.wrap_site(PREFIX + "skin_cap_edge")
         rest = law.active_length_m - law.preload_n / law.stiffness_n_m
-        if loaded:
-            rest -= load_extension_m(params)
         ten.stiffness = [law.stiffness_n_m, 0.0, 0.0]  # linear spring (higher coefficients zero)
         ten.springlength = [rest, rest]
         ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]

@@ -45,33 +45,31 @@ class CellSimulation:
     Args:
       params: cell parameters (default ``cell.toml``).
       supply_pa: regulator pressure, absolute.
-      skin: "full" (the skin sample's model on the cell's ribs: FMC flex, plate operator,
-        stringers, follower pressure; :mod:`pammorph_mj.models.cell_skin`) or "reduced" (one
-        tendon spring from the budget, fast, unloaded only).
+      skin: "full" (default: the skin sample's model on the cell's ribs: FMC flex, plate
+        operator, stringers, follower pressure; :mod:`pammorph_mj.models.cell_skin`) or
+        "reduced" (one tendon spring from the budget, unloaded only: for fast studies; unloaded
+        it holds the full skin's strain to < 1e-7, mjcf/cell/README.md).
       skin_pressure_pa: full skin: the distributed pressure on the FMC (uniform; a field can be
         set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
-      loaded: reduced skin: the old sag proxy (comparison only).
       physics_dt_s: overrides ``[numerics] timestep_s``.
       pneumatic_params: shared valve/orifice/chamber parameters (default ``pn.load_params()``).
       table: the PAM table (default the x-frame PAM's, :func:`pammorph_mj.models.cell.pam_table`).
     """
 
     def __init__(self, params: CellParams | None = None, supply_pa: float = units.kpa_gauge_to_pa(620.0), *,
-                 skin: str = "reduced", skin_pressure_pa: float = 0.0,
-                 loaded: bool = False, physics_dt_s: float | None = None,
+                 skin: str = "full", skin_pressure_pa: float = 0.0, physics_dt_s: float | None = None,
                  pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None):
         params = params if params is not None else load_params()
         if physics_dt_s is not None:
             params = params.replace(numerics={"timestep_s": float(physics_dt_s)})
         self.params = params
-        self.loaded = loaded
         self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
         self.table = table if table is not None else pam_table()
         check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
         self.skin = skin
         info: list = []
         self.model = pam_actuator.cell_spec(params, supply_pa=float(supply_pa), pneumatic_params=self.pneumatic_params,
-                                            table=self.table, loaded=loaded, skin=skin,
+                                            table=self.table, skin=skin,
                                             skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
         self.skin_info = info[0] if info else None
         self.skin_forces = skin_operator.SkinForces(self.model) if skin == "full" else None

@@ -52,7 +52,8 @@ class SpanTrackingEnv(dm_env.Environment):
         except ParameterError as exc:
             raise ParameterError(f"{where}: {exc}") from None
         seed = check_value("seed", seed, Num(0, 2**63 - 1, integer=True), where)
-        self._sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa))
+        # many short episodes: the fast one-tendon skin (no out-of-plane load in this task)
+        self._sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa), skin="reduced")
         self._sub = control_substeps(self._sim.dt, control_dt_s)
         valve = self._sim.pneumatic_params.valve   # the valve's input range, pneumatics.toml [valve]
         self._signal_v = (float(valve.signal_min_v), float(valve.signal_max_v))
