@@ -98,17 +98,7 @@ def _quick_summary(tmp_path, exp_id):
     return json.loads((tmp_path / "summary.json").read_text())
 
 
-def test_quick_cell_static_physics(tmp_path):
-    s = _quick_summary(tmp_path, "cell-static")
-    assert s["monotone"] is True
-    # the same 2e-3 strain bound as test_static_curve_monotone_and_matches_closed_form
-    assert s["max_closed_form_error"] < 2e-3
-    # no hysteresis is modelled: the down branch retraces the up branch to within the settle tolerance
-    assert s["max_up_down_difference"] < 1e-3
-    (p_lo, e_lo), _ = cell_static.THESIS_POINTS
-    assert p_lo == 585.0   # the summary key strain_at_585kpa is the first thesis point
-    assert abs(s["strain_at_585kpa"] - e_lo) < 0.05
-    assert s["mujoco_warnings"] == {}
+# the quick cell-static run's physics: tests/test_cell_static_full.py (full skin, loaded curves)
 
 
 def test_quick_cell_dynamic_physics(tmp_path):
@@ -124,6 +114,14 @@ def test_quick_cell_dynamic_physics(tmp_path):
     assert s["tracking_rms_strain"] < TRACKING_RMS_BOUND
     assert s["tracking_saturated_fraction"] < 0.05
     assert s["mujoco_warnings"] == {}
+    # the full skin (the default) under the §3.4.2 9.58 kPa as a real pressure on the FMC flex
+    assert s["skin_model"] == "full" and run_params["skin"] == "full"
+    assert s["loaded_skin_pressure_pa"] == pytest.approx(1e3 * run_params["load_kpa"], rel=1e-12)
+    assert s["loaded_skin_pressure_pa"] == pytest.approx(9580.0, rel=1e-12)
+    assert s["loaded_cycle_strain_min"] < lo and s["loaded_cycle_strain_max"] > hi
+    assert s["loaded_tracking_rms_strain"] < TRACKING_RMS_BOUND
+    assert 0.0 < s["loaded_cycle_rib_deflection_mm_max"] < 2.5     # sags, within the §3.4.2 2.5 mm limit
+    assert "load_extra_stretch_m" not in s                          # the sag proxy is gone
 
 
 # --- closed-loop span tracking and the ultimate gain (cell-dynamic) -------------------------

@@ -10,10 +10,15 @@
     tunings (ZN on the first version's large-signal Ku/Tu, a historical reference value kept in
     ``cell.toml [control]`` and not recomputed; Tyreus-Luyben; P-only at ``p_only_kp_v_m``; the
     chosen gains scaled) are tracked too: table ``tuning``.
-    A 3-D scene of the last closed-loop cycle goes to rerun ``/scene``.
-(c) The open-loop cycle of (a) with the skin under the ``cell.toml [load]`` out-of-plane load: the in-plane
-    model takes it as the extra stretch of the sagging skin (``cell.load_extension_m``), which is
-    tiny (the honeycomb reacts the pressure; not modelled in plane).
+(c) The open-loop cycle of (a) and the closed-loop tracking of (b), same gains, with the skin
+    under ``load_kpa`` (§3.4.2: 9.58 kPa = 200 psf) as a follower pressure on the full skin's FMC
+    flex (:mod:`pammorph_mj.models.cell_skin`, the ``pammorph.skin`` plugin): the sag, the
+    pressure's spanwise parts and the skin operator's in-plane reaction load the PAMs through
+    the model. A 3-D scene of the last loaded closed-loop cycle (the deformed FMC flex, ribs,
+    stringers; the unloaded one when ``load_kpa = 0``) goes to rerun ``/scene``.
+
+Skin (``skin``): "full" (default; the tuning runs on it too: the whole run costs about a minute
+of one core) or "reduced" (the one-tendon skin, fast, unloaded only: ``load_kpa = 0``).
 """
 
 from __future__ import annotations
@@ -131,10 +136,15 @@ def tracking(sim: cell_sim.CellSimulation, pid: ctl.PIDParams, sensor: ctl.Senso
 
 
 def _table(name: str, h: cell_sim.CellHistory) -> Table:
-    return Table(name, {"time_s": h.time_s, "strain": h.strain, "reference_strain": h.reference_strain,
-                        "span_error_strain": h.strain - h.reference_strain, "voltage_v": h.voltage_v,
-                        "p_gauge_kpa": units.pa_to_kpa_gauge(h.p_pa), "mdot_valve_g_s": 1e3 * h.mdot_valve_kg_s,
-                        "pam_force_n": h.pam_force_n, "skin_force_n": h.skin_force_n})
+    cols = {"time_s": h.time_s, "strain": h.strain, "reference_strain": h.reference_strain,
+            "span_error_strain": h.strain - h.reference_strain, "voltage_v": h.voltage_v,
+            "p_gauge_kpa": units.pa_to_kpa_gauge(h.p_pa), "mdot_valve_g_s": 1e3 * h.mdot_valve_kg_s,
+            "pam_force_n": h.pam_force_n, "skin_force_n": h.skin_force_n}
+    if "rib_deflection_m" in h.columns:     # full skin
+        cols.update({"rib_deflection_mm": 1e3 * h.rib_deflection_m,
+                     "fmc_rel_deflection_mm": 1e3 * h.fmc_rel_deflection_m,
+                     "skin_pressure_kpa": 1e-3 * h.skin_pressure_pa})
+    return Table(name, cols)
 
 
 def run(params: dict, quick: bool) -> ExperimentResult:
@@ -144,7 +154,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     cycles = int(params["cycles"])
     dur = cycles / f
     every = max(1, int(round(1.0 / (float(params["sample_hz"]) * prm.numerics.timestep_s))))
-    sim = cell_sim.CellSimulation(prm, supply)
+    skin = str(params["skin"])
+    load_kpa = float(params["load_kpa"])
+    sim = cell_sim.CellSimulation(prm, supply, skin=skin)
     wall = sim_s = 0.0
 
     def timed(fn):
@@ -188,30 +200,49 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         if float(s_.data.time) >= dur - 1.0 / f - 1e-9:
             scene_rec(s_)
 
-    closed_h, rms, max_err, sat = timed(lambda: tracking(sim, pid, sensor, ref, dur, dur - 1.0 / f,
-                                                         record_every=every, on_control=scene_last_cycle))
-    scene = Scene(static_meshes=cell_sim.scene_static(sim.model), frames=scene_rec.frames)
+    closed_h, rms, max_err, sat = timed(lambda: tracking(sim, pid, sensor, ref, dur, dur - 1.0 / f, record_every=every,
+                                                         on_control=None if load_kpa > 0.0 else scene_last_cycle))
     closed_last = closed_h.tail(dur - 1.0 / f)
     err = closed_last.strain - closed_last.reference_strain
-    warn = sim.warnings()
-    loaded = cell_sim.CellSimulation(prm, supply, loaded=True)
-    loaded_h = loaded.run(dur, square_valve(f), record_every=every)
-    loaded_last = loaded_h.tail(dur - 1.0 / f)
+    warn = dict(sim.warnings())
+    scene_sim = sim
+    loaded_h = loaded_closed_h = None
+    if load_kpa > 0.0:
+        # the same cycle and the same gains with the load on the full skin's FMC (a follower pressure)
+        loaded = cell_sim.CellSimulation(prm, supply, skin=skin, skin_pressure_pa=1e3 * load_kpa)
+        t0 = time.perf_counter()
+        loaded.reset()
+        loaded_h = loaded.run(dur, square_valve(f), record_every=every)
+        loaded_sim_s = float(loaded.data.time)
+        loaded_closed_h, rms_l, max_l, sat_l = tracking(loaded, pid, sensor, ref, dur, dur - 1.0 / f,
+                                                        record_every=every, on_control=scene_last_cycle)
+        loaded_sim_s += float(loaded.data.time)
+        loaded_wall = time.perf_counter() - t0
+        for k, n in loaded.warnings().items():
+            warn[k] = warn.get(k, 0) + n
+        scene_sim = loaded
+        loaded_last = loaded_h.tail(dur - 1.0 / f)
+        loaded_closed_last = loaded_closed_h.tail(dur - 1.0 / f)
+    scene = Scene(static_meshes=cell_sim.scene_static(scene_sim.model), frames=scene_rec.frames)
     tuning = Table("tuning", {"candidate": np.arange(len(rows)), "kp_v_m": np.array([r[1] for r in rows]),
                               "ki_v_m_s": np.array([r[2] for r in rows]), "kd_v_s_m": np.array([r[3] for r in rows]),
                               "rms_strain": np.array([r[4] for r in rows]),
                               "max_abs_strain": np.array([r[5] for r in rows]),
                               "saturated_fraction": np.array([r[6] for r in rows])})
-    tables = [_table("open_loop", open_h), _table("closed_loop", closed_h), _table("loaded", loaded_h), tuning]
-    load_kpa = prm.load.pressure_kpa
-    figs = [Figure("cycling", f"Morphing cell cycled at {f:g} Hz (open loop, closed loop, {load_kpa:g} kPa load)", (
-        Panel("strain", "time (s)", "active-region strain", (
-            Line("open_loop", "time_s", "strain", "open loop"),
-            Line("loaded", "time_s", "strain", f"open loop, {load_kpa:g} kPa", "--"),
-            Line("closed_loop", "time_s", "strain", "closed loop (ZN PID, variant)"),
-            Line("closed_loop", "time_s", "reference_strain", "reference", ":"))),
-        Panel("span error (closed loop)", "time (s)", "strain error", (
-            Line("closed_loop", "time_s", "span_error_strain"),)),
+    tables = [_table("open_loop", open_h), _table("closed_loop", closed_h), tuning]
+    strain_lines = [Line("open_loop", "time_s", "strain", "open loop"),
+                    Line("closed_loop", "time_s", "strain", "closed loop (ZN PID, variant)")]
+    error_lines = [Line("closed_loop", "time_s", "span_error_strain", "unloaded")]
+    if loaded_h is not None:
+        tables += [_table("loaded", loaded_h), _table("loaded_closed_loop", loaded_closed_h)]
+        strain_lines += [Line("loaded", "time_s", "strain", f"open loop, {load_kpa:g} kPa on the FMC", "--"),
+                         Line("loaded_closed_loop", "time_s", "strain", f"closed loop, {load_kpa:g} kPa", "--")]
+        error_lines.append(Line("loaded_closed_loop", "time_s", "span_error_strain", f"{load_kpa:g} kPa", "--"))
+    strain_lines.append(Line("closed_loop", "time_s", "reference_strain", "reference", ":"))
+    figs = [Figure("cycling", f"Morphing cell ({skin} skin) cycled at {f:g} Hz (open loop, closed loop"
+                   + (f", {load_kpa:g} kPa load)" if loaded_h is not None else ")"), (
+        Panel("strain", "time (s)", "active-region strain", tuple(strain_lines)),
+        Panel("span error (closed loop)", "time (s)", "strain error", tuple(error_lines)),
         Panel("PAM pressure", "time (s)", "kPa gauge", (
             Line("open_loop", "time_s", "p_gauge_kpa", "open loop"),
             Line("closed_loop", "time_s", "p_gauge_kpa", "closed loop"))),
@@ -219,15 +250,36 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             Line("open_loop", "time_s", "mdot_valve_g_s", "open loop"),
             Line("closed_loop", "time_s", "mdot_valve_g_s", "closed loop"))),
     ), ncols=2)]
+    if loaded_h is not None and "rib_deflection_m" in loaded_h.columns:
+        figs.append(Figure("skin", f"Full skin under {load_kpa:g} kPa cycled at {f:g} Hz", (
+            Panel("centre-rib deflection (downward)", "time (s)", "mm", (
+                Line("loaded", "time_s", "rib_deflection_mm", "open loop"),
+                Line("loaded_closed_loop", "time_s", "rib_deflection_mm", "closed loop", "--"))),
+            Panel("FMC deflection mid-cell relative to its ribs", "time (s)", "mm", (
+                Line("loaded", "time_s", "fmc_rel_deflection_mm", "open loop"),
+                Line("loaded_closed_loop", "time_s", "fmc_rel_deflection_mm", "closed loop", "--"))),
+        ), ncols=2))
     summary = {
+        "skin_model": skin,
+        "load_kpa": load_kpa,
+        "tuning_skin": f"{skin} skin, unloaded (the ultimate gain, the candidates and the unloaded runs: one simulation)",
         "cycle_strain_min": float(last.strain.min()),
         "cycle_strain_max": float(last.strain.max()),
         "tracking_rms_strain": rms,
         "tracking_max_abs_strain": float(np.max(np.abs(err))),
-        "loaded_cycle_strain_max": float(loaded_last.strain.max()),
-        "loaded_cycle_strain_min": float(loaded_last.strain.min()),
-        "load_extra_stretch_m": cell.load_extension_m(prm),
+        "loaded_cycle_strain_max": None if loaded_h is None else float(loaded_last.strain.max()),
+        "loaded_cycle_strain_min": None if loaded_h is None else float(loaded_last.strain.min()),
+        "loaded_tracking_rms_strain": None if loaded_h is None else rms_l,
+        "loaded_tracking_max_abs_strain": None if loaded_h is None else max_l,
+        "loaded_tracking_saturated_fraction": None if loaded_h is None else sat_l,
+        "loaded_skin_pressure_pa": (None if loaded_h is None or "skin_pressure_pa" not in loaded_h.columns
+                                    else float(np.mean(loaded_h.skin_pressure_pa))),
+        "loaded_cycle_rib_deflection_mm_max": (None if loaded_h is None or "rib_deflection_m" not in loaded_h.columns
+                                               else float(1e3 * loaded_last.rib_deflection_m.max())),
+        "loaded_cycle_fmc_rel_deflection_mm_max": (None if loaded_h is None or "rib_deflection_m" not in loaded_h.columns
+                                                   else float(1e3 * loaded_last.fmc_rel_deflection_m.max())),
         "real_time_factor": sim_s / wall,   # open-loop cycling + the final closed-loop run
+        "loaded_real_time_factor": None if loaded_h is None else loaded_sim_s / loaded_wall,
         "zn_ku_v_m": u["ku_v_m"], "zn_tu_s": u["tu_s"],
         "zn_method": "P-only about mid-stroke (PI hold to zn_mid_strain, zn_step_strain step), "
                      "onset of a sustained >= zn_sustained_p2p_strain swing",
@@ -247,10 +299,19 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "mujoco_warnings": warn,
     }
     law = sim.law
-    notes = [f"Out-of-plane load: modelled only as the extra in-plane stretch of a sine-shaped "
-             f"{prm.load.deflection_mm:g} mm sag (pi^2 delta^2 / 4 l = {1e3 * cell.load_extension_m(prm):.3g} mm); "
-             "the pressure resultant on the honeycomb and any friction it causes in the guides are not in "
-             "the in-plane model."]
+    notes = []
+    if loaded_h is not None:
+        notes.append(
+            f"Out-of-plane load: {load_kpa:g} kPa as a follower pressure on the full skin's FMC flex (pammorph.skin); "
+            f"last cycle strain {loaded_last.strain.min():.4f}-{loaded_last.strain.max():.4f} loaded vs "
+            f"{last.strain.min():.4f}-{last.strain.max():.4f} unloaded, tracking RMS {rms_l:.4f} vs {rms:.4f} "
+            f"(same gains): loaded minus unloaded {loaded_last.strain.max() - last.strain.max():+.4f} at the top, "
+            f"{loaded_last.strain.min() - last.strain.min():+.4f} at the bottom (the static loaded curve's sign "
+            "changes with strain: cell-static, mjcf/cell/README.md 'Full skin'). Friction of the loaded skin in the "
+            "guides is not modelled.")
+    else:
+        notes.append(f"load_kpa = 0: no loaded runs ({skin} skin).")
+    notes.append(f"Tuning ran on the {skin} skin, unloaded (real-time factor {sim_s / wall:.2f} for the timed runs).")
     rms_of = {r[0]: r[4] for r in rows}
     tuning_note = (f"Tuning: measured in this run about mid-stroke with a small step, Ku {u['ku_v_m']:.0f} V/m, "
                    f"Tu {1e3 * u['tu_s']:.1f} ms. Tracking RMS strain (last of {tc} cycles): "

@@ -130,7 +130,6 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "tuning_reference_candidates": Bool(),
         "skin": Str(SKIN_MODELS),
         "load_kpa": Num(0.0, 100.0, unit="kPa (out-of-plane, on the FMC; 0: no loaded runs)"),
-        "tune_skin": Str(SKIN_MODELS),
     }, (less_than("ref_min_strain", "ref_max_strain"), _reduced_skin_unloaded)),
     "fixed-volume": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),

@@ -1,0 +1,91 @@
+"""cell-static with the full skin (the default): loaded curves, deflections, the Fig. 77 cases out
+of the cell against the sample's static solve, and the reduced skin beside (one quick run)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pammorph_mj.experiments import cell_static
+from pammorph_mj.models import cell
+
+
+@pytest.fixture(scope="module")
+def summary(tmp_path_factory):
+    from pammorph_mj.cli import main
+    out = tmp_path_factory.mktemp("cell_static_full")
+    assert main(["run", "cell-static", "--quick", "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_unloaded_curve_physics(summary):
+    s = summary
+    assert s["monotone"] is True
+    # the same 2e-3 strain bound as tests/test_cell.py test_static_curve_monotone_and_matches_closed_form
+    assert s["max_closed_form_error"] < 2e-3
+    # no hysteresis is modelled: the down branch retraces the up branch to within the settle tolerance
+    assert s["max_up_down_difference"] < 1e-3
+    (p_lo, e_lo), _ = cell_static.THESIS_POINTS
+    assert p_lo == 585.0   # the summary key strain_at_585kpa is the first thesis point
+    assert abs(s["strain_at_585kpa"] - e_lo) < 0.05
+    assert s["mujoco_warnings"] == {}
+
+
+def test_loaded_curves_monotone_and_the_load_deflects_the_skin(summary):
+    s = summary
+    assert s["skin_model"] == "full"
+    curves = s["loaded_curves"]
+    assert set(curves) == {f"{q:g}" for q in s["load_kpa"]} and "0" in curves
+    for pts in curves.values():
+        for branch in (True, False):
+            b = sorted((p for p in pts if p["up"] is branch), key=lambda p: p["p_gauge_kpa"])
+            assert np.all(np.diff([p["strain"] for p in b]) > 0)      # strain rises with pressure
+            assert np.all(np.diff([p["pam_force_n"] for p in b]) > 0)
+    loads = sorted(q for q in s["load_kpa"])
+    for i in range(len(curves["0"])):
+        ribs = [curves[f"{q:g}"][i]["rib_deflection_mm"] for q in loads]
+        fmc = [curves[f"{q:g}"][i]["fmc_rel_deflection_mm"] for q in loads]
+        assert abs(ribs[0]) < 5e-3 and abs(fmc[0]) < 5e-3              # unloaded: gravity only (~1e-3 mm)
+        assert np.all(np.diff(ribs) > 0) and np.all(np.diff(fmc) > 0)  # more load, more sag
+    top = curves[f"{loads[-1]:g}"]
+    up = sorted((p for p in top if p["up"]), key=lambda p: p["strain"])
+    # the stretched skin's pitch grows faster than its tension: the rib sag grows with strain
+    assert np.all(np.diff([p["rib_deflection_mm"] for p in up]) > 0)
+
+
+def test_full_and_reduced_skins_agree_unloaded(summary):
+    # the 11 cell tendons in series are the one-tendon law; the held pressures differ within
+    # [numerics] equilibrium_pressure_pa (200 Pa), and the curve's steepest slope (~2e-3 /kPa at
+    # 70 kPa) turns that into < 4e-4 of strain; at equal pressure what is left is the settle
+    # speed bound (1e-4 m/s over a ~10 ms settle: ~1e-5 of strain)
+    prm = cell.load_params()
+    assert summary["reduced_vs_full_max_strain_difference"] < 2.5e-3 * 1e-3 * prm.numerics.equilibrium_pressure_pa
+    assert summary["reduced_vs_full_max_strain_difference_at_equal_pressure"] < 5e-5
+
+
+def test_loaded_curve_sign_is_the_models_physics(summary):
+    # mjcf/cell/README.md "Full skin": the follower pressure's p dV/dL and the operator's in-plane
+    # reaction push the cap out at mid and high strain (the thesis's "below" is a strict xfail in
+    # tests/test_cell_skin.py); the figure is recorded so the sign is visible
+    d = summary["loaded_minus_unloaded_strain_at_620kpa"]
+    assert d["9.58"] > 0
+    assert summary["strain_at_620kpa_loaded_958"] == pytest.approx(summary["strain_at_620kpa"] + d["9.58"], abs=1e-12)
+
+
+def test_fig77_cases_out_of_the_cell_match_the_sample_solve(summary):
+    cases = summary["fig77_cases"]
+    assert {c["strain_target"] for c in cases} == {0.0, 0.25, 0.66, 1.0}
+    for c in cases:
+        if c["strain_target"] == 0.0:
+            # the honeycomb preload holds the cell above strain 0 even at 0 kPa gauge: not reached, not extrapolated
+            assert c["reached"] is False and c["cell_rib_deflection_mm"] is None and "not reached" in c["note"]
+            continue
+        assert c["reached"] is True and abs(c["cell_strain"] - c["strain_target"]) < 0.002
+        assert c["solve_strain"] == c["cell_strain"]
+        # the same model solved statically (tests/test_cell_skin.py: 1.2 % rib at 300 kPa; the
+        # nonlinear membrane's stretch tension, absent from the linear solve, grows at low strain)
+        assert c["cell_rib_deflection_mm"] == pytest.approx(c["solve_rib_deflection_mm"], rel=0.02)
+        assert c["cell_fmc_rel_deflection_mm"] == pytest.approx(c["solve_fmc_rel_deflection_mm"], rel=0.02)
+    top = [c for c in cases if c["load_kpa"] == 9.58 and c["strain_target"] == 1.0][0]
+    assert summary["rib_deflection_mm_at_100pct_958"] == top["cell_rib_deflection_mm"]
+    assert 0.3 < top["cell_rib_deflection_mm"] < 2.5     # sags, within the §3.4.2 2.5 mm limit
