@@ -1,6 +1,9 @@
 """Golden regression curves: ``python -m pammorph_mj.golden`` rewrites ``tests/golden/*.csv``.
 
-* ``cell_static.csv``: the cell's strain vs PAM pressure (cell-static's rising branch, quick sizes);
+* ``cell_static.csv``: the cell's strain vs PAM pressure (cell-static's rising branch, quick sizes,
+  its default full skin, unloaded);
+* ``cell_static_loaded.csv``: the same under 9.58 kPa on the full skin's FMC (strain and
+  centre-rib deflection, mm);
 * ``xframe_free_extension.csv``: the x-frame's free extension against the linear design skin
   (``experiments.xframe.free_extension``) vs supply pressure, no mechanism loss.
 
@@ -17,14 +20,22 @@ import numpy as np
 
 CELL_PRESSURES_KPA = (70.0, 207.5, 345.0, 482.5, 585.0, 620.0)
 XFRAME_PRESSURES_PSIG = (30.0, 60.0, 90.0)
+LOAD_KPA = 9.58   # §3.4.2, 200 psf
 
 
-def cell_static_curve() -> dict[str, np.ndarray]:
+def cell_static_curve(load_kpa: float = 0.0) -> dict[str, np.ndarray]:
     from pammorph_mj.models import cell
     from pammorph_mj.experiments import cell_static
-    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA))
+    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA), skin="full", skin_pressure_pa=1e3 * load_kpa)
     up = s["up"] == 1
-    return {"p_gauge_kpa": np.array(CELL_PRESSURES_KPA), "strain": s["strain"][up]}
+    out = {"p_gauge_kpa": np.array(CELL_PRESSURES_KPA), "strain": s["strain"][up]}
+    if load_kpa > 0.0:
+        out["rib_deflection_mm"] = 1e3 * s["rib_deflection_m"][up]
+    return out
+
+
+def cell_static_loaded_curve() -> dict[str, np.ndarray]:
+    return cell_static_curve(LOAD_KPA)
 
 
 def xframe_free_extension_curve() -> dict[str, np.ndarray]:
@@ -43,7 +54,8 @@ def xframe_free_extension_curve() -> dict[str, np.ndarray]:
     return {"p_gauge_psi": np.array(XFRAME_PRESSURES_PSIG), "extension": np.array(ext)}
 
 
-CURVES = {"cell_static": cell_static_curve, "xframe_free_extension": xframe_free_extension_curve}
+CURVES = {"cell_static": cell_static_curve, "cell_static_loaded": cell_static_loaded_curve,
+          "xframe_free_extension": xframe_free_extension_curve}
 
 
 def golden_dir() -> Path:

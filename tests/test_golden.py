@@ -17,6 +17,8 @@ def _diff_table(name, x_key, y_key, gold, new):
 
 
 @pytest.mark.parametrize("name,x_key,y_key", [("cell_static", "p_gauge_kpa", "strain"),
+                                              ("cell_static_loaded", "p_gauge_kpa", "strain"),
+                                              ("cell_static_loaded", "p_gauge_kpa", "rib_deflection_mm"),
                                               ("xframe_free_extension", "p_gauge_psi", "extension")])
 def test_curve_matches_golden(name, x_key, y_key):
     gold = golden.read(name)

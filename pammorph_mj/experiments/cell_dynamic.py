@@ -171,6 +171,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     sim.reset()
     open_h = timed(lambda: sim.run(dur, square_valve(f), record_every=every))
     last = open_h.tail(dur - 1.0 / f)   # the final cycle
+    t_tune = time.perf_counter()
     u = mid_stroke_ultimate_gain(sim, prm, float(params["zn_rtol"]))
     lo, hi = float(params["ref_min_strain"]), float(params["ref_max_strain"])
     ref = lambda t: lo + (hi - lo) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f * t))
@@ -193,6 +194,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     for name, (p_c, s_c) in cands.items():
         _, rms_c, max_c, sat_c = tracking(sim, p_c, s_c, ref, tc / f, (tc - 1) / f, record_every=every)
         rows.append((name, p_c.kp, p_c.ki, p_c.kd, rms_c, max_c, sat_c))
+    tune_wall_s = time.perf_counter() - t_tune
     pid = chosen_pid
     scene_rec = cell_sim.SceneRecorder(float(params["scene_frame_s"]))
 
@@ -263,6 +265,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "skin_model": skin,
         "load_kpa": load_kpa,
         "tuning_skin": f"{skin} skin, unloaded (the ultimate gain, the candidates and the unloaded runs: one simulation)",
+        "tuning_wall_s": tune_wall_s,
         "cycle_strain_min": float(last.strain.min()),
         "cycle_strain_max": float(last.strain.max()),
         "tracking_rms_strain": rms,
@@ -311,7 +314,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             "guides is not modelled.")
     else:
         notes.append(f"load_kpa = 0: no loaded runs ({skin} skin).")
-    notes.append(f"Tuning ran on the {skin} skin, unloaded (real-time factor {sim_s / wall:.2f} for the timed runs).")
+    notes.append(f"Tuning (ultimate gain and {len(rows)} candidate tunings) ran on the {skin} skin, unloaded: "
+                 f"{tune_wall_s:.1f} s of wall time (real-time factor {sim_s / wall:.2f} for the timed runs), affordable, "
+                 "so the gains are the full model's; the loaded tracking uses them unchanged.")
     rms_of = {r[0]: r[4] for r in rows}
     tuning_note = (f"Tuning: measured in this run about mid-stroke with a small step, Ku {u['ku_v_m']:.0f} V/m, "
                    f"Tu {1e3 * u['tu_s']:.1f} ms. Tracking RMS strain (last of {tc} cycles): "
