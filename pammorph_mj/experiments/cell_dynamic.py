@@ -314,9 +314,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             "guides is not modelled.")
     else:
         notes.append(f"load_kpa = 0: no loaded runs ({skin} skin).")
-    notes.append(f"Tuning (ultimate gain and {len(rows)} candidate tunings) ran on the {skin} skin, unloaded: "
-                 f"{tune_wall_s:.1f} s of wall time (real-time factor {sim_s / wall:.2f} for the timed runs), affordable, "
-                 "so the gains are the full model's; the loaded tracking uses them unchanged.")
+    notes.append(f"Tuning (ultimate gain and {len(rows)} candidate tunings) ran on the {skin} skin, unloaded "
+                 "(its wall time: summary tuning_wall_s): affordable, so the "
+                 "gains are the model's own; the loaded tracking uses them unchanged.")
     rms_of = {r[0]: r[4] for r in rows}
     tuning_note = (f"Tuning: measured in this run about mid-stroke with a small step, Ku {u['ku_v_m']:.0f} V/m, "
                    f"Tu {1e3 * u['tu_s']:.1f} ms. Tracking RMS strain (last of {tc} cycles): "

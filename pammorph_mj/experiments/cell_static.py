@@ -209,7 +209,6 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     top = max(loads)
     p_up = pressures_up(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["n_points"]))
     frame_s = float(params["scene_frame_s"])
-    t_start = time.perf_counter()
     sweeps = {q: sweep(prm, p_up, scene_frame_s=frame_s if q == top else None, skin=skin,
                        skin_pressure_pa=1e3 * q) for q in loads}
     s = sweeps[0.0]                            # the unloaded curve: the closed form's and the thesis's
@@ -223,7 +222,6 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         cases = fig77_cases(prm, loads, params["case_strains"], float(params["case_p_min_kpa"]),
                             float(params["case_p_max_kpa"]), float(params["case_strain_tol"]),
                             int(params["case_max_holds"]), branches)
-    wall_total = time.perf_counter() - t_start
     # closed-form predictions on a fine grid
     grid = np.linspace(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["prediction_points"]))
     pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": []}
@@ -385,9 +383,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "rest_strain_at_atmosphere": -law.preload_n / law.stiffness_n_m / law.active_length_m,
         "loss_below_lossless_strain_at_620kpa": None if at_hi is None else 1.0 - at_hi / lossless_620,
         "thesis_loss_below_lossless": THESIS_LOSS_BELOW_LOSSLESS,
-        "real_time_factor": s["sim_s"] / s["wall_s"],
-        "real_time_factor_all_sweeps": n_sim / sum(w["wall_s"] for w in sweeps.values()),
-        "simulation_wall_s": wall_total,
+        "real_time_factor": n_sim / sum(w["wall_s"] for w in sweeps.values()),   # every sweep of the chosen skin
         "mujoco_warnings": _summed_warnings([*sweeps.values(), *([red] if red else [])]),
     }
     notes = [
