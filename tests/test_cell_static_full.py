@@ -83,7 +83,8 @@ def test_fig77_cases_out_of_the_cell_match_the_sample_solve(summary):
         assert c["reached"] is True and abs(c["cell_strain"] - c["strain_target"]) < 0.002
         assert c["solve_strain"] == c["cell_strain"]
         # the same model solved statically (tests/test_cell_skin.py: 1.2 % rib at 300 kPa; the
-        # nonlinear membrane's stretch tension, absent from the linear solve, grows at low strain)
+        # nonlinear membrane's stretch tension, absent from the linear solve, grows at low strain;
+        # quick runs 9.58 kPa only: at 1.92 kPa the skin's weight, absent from the solve, adds 2.6 %)
         assert c["cell_rib_deflection_mm"] == pytest.approx(c["solve_rib_deflection_mm"], rel=0.02)
         assert c["cell_fmc_rel_deflection_mm"] == pytest.approx(c["solve_fmc_rel_deflection_mm"], rel=0.02)
     top = [c for c in cases if c["load_kpa"] == 9.58 and c["strain_target"] == 1.0][0]
