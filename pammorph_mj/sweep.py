@@ -74,7 +74,7 @@ CONNECT_TIMEOUT_S = 10.0       # a Dask scheduler must answer within this
 WORKER_TIMEOUT_S = 60.0        # a Dask scheduler without any worker for this long ends the sweep
 # Rough wall time of one point (s) on one core of the 2-core development machine, for the
 # --yes estimate only: (quick, full).
-TYPICAL_POINT_S = {"cell-dynamic": (20.0, 120.0), "cell-static": (3.0, 15.0), "fixed-volume": (6.0, 60.0),
+TYPICAL_POINT_S = {"cell-dynamic": (20.0, 120.0), "cell-static": (10.0, 30.0), "fixed-volume": (6.0, 60.0),
                    "fmc-design": (0.2, 0.5), "honeycomb-design": (0.2, 0.5), "skin-in-plane": (2.0, 10.0),
                    "skin-out-of-plane": (5.0, 60.0), "spta-closed-loop": (30.0, 300.0),
                    "spta-open-loop": (3.0, 30.0), "valve-char": (2.0, 10.0), "xframe": (5.0, 30.0)}
