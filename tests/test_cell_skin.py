@@ -74,15 +74,20 @@ def test_loaded_curve_lies_below_unloaded(held):
 
 
 def test_cell_skin_equals_skin_sample_static_solution(held):
-    # the same model at the held strain and load, solved statically by the skin sample's code
+    # the same model at the held strain and load, solved statically by the skin sample's code;
+    # the sample's static solve has no gravity, so neither has this cell (gravity on the ribs and
+    # the FMC adds 0.4 % to the cell's rib deflection: 1.20 % above the solve with it, mjcf/cell/README.md)
     prm, out = held
-    r = out["loaded"][1]
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim.model.opt.gravity[:] = 0.0
+    r = sim.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
     lay = cell_skin.cell_layout(prm, r["strain"])
     w, ribs, _ = ss.static_deflection(lay, 9580.0)
     rib, rel = ss.measures(lay, w, ribs)
-    assert r["fmc_rel_deflection_m"] == pytest.approx(rel, rel=0.01)
-    # measured 1.2 % (issue target 1 %): see mjcf/cell/README.md
-    assert r["rib_deflection_m"] == pytest.approx(rib, rel=0.02)
+    assert r["fmc_rel_deflection_m"] == pytest.approx(rel, rel=0.01)    # measured -0.22 %
+    assert r["rib_deflection_m"] == pytest.approx(rib, rel=0.01)        # measured +0.81 %
+    # with gravity: the rib deflection above the solve by 1.2 %
+    assert out["loaded"][1]["rib_deflection_m"] / rib - 1 == pytest.approx(0.012, abs=0.002)
 
 
 def test_reduced_skin_refuses_a_pressure():
@@ -120,9 +125,6 @@ def test_full_skin_scene_frame_carries_the_deformed_flex(held):
     assert len(frame.lines["skin/ribs"]) == lay.n_ribs and "pams" in frame.lines
 
 
-@pytest.mark.xfail(strict=True, reason="open (mjcf/cell/README.md, stiff modes): mass-scaled ribs (lowest mode 4.2 Hz) "
-                   "lag the quasi-static sag in 1 Hz square-wave cycling by up to 0.36 mm of 0.46 mm; a quasi-static "
-                   "solve of the out-of-plane dofs per control period is not built")
 def test_rib_deflection_tracks_the_quasi_static_solution_in_1hz_cycling():
     # the physical lowest skin mode is 135 Hz: at 1 Hz the real skin is quasi-static to 5e-5, so
     # the cell's rib deflection must follow the static solve at its instantaneous strain
@@ -138,4 +140,101 @@ def test_rib_deflection_tracks_the_quasi_static_solution_in_1hz_cycling():
         w, ribs, _ = ss.static_deflection(lay, 9580.0)
         qs.append(ss.measures(lay, w, ribs)[0])
     qs = np.array(qs)
-    assert np.max(np.abs(h.rib_deflection_m - qs)) < 0.05 * np.max(qs)
+    err = np.abs(h.rib_deflection_m - qs)
+    print(f"rib deflection vs quasi-static: max {err.max():.3e} m of {qs.max():.3e} m, rms {np.sqrt(np.mean(err**2)):.3e}")
+    assert np.max(err) < 0.03 * np.max(qs)   # measured 1.5 % (the static solves differ by 0.9 % at a held strain)
+
+
+def _square_wave_cycle(prm, duration_s=1.0, every=20):
+    import numpy as np
+
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim.reset()
+    return sim, sim.run(duration_s, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=every)
+
+
+def test_quasi_static_projection_reaches_the_settled_equilibrium(held):
+    # the projection's equilibrium is the one the dynamic (mass-scaled) skin settles to: the
+    # held loaded cell (quasi-static) against the same hold with stiff_modes = implicit_diagonal
+    import numpy as np
+
+    prm, out = held
+    dyn = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": "implicit_diagonal"}), skin="full",
+                                  skin_pressure_pa=9580.0)
+    r_dyn = dyn.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
+    # the mass-scaled sag creeps (tau ~ 1 s) below the settle criterion's speed: 3 s more
+    dyn.run(3.0, lambda t: 0.0, record_every=1000)
+    qs = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    r_qs = qs.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
+    qs.run(1.0, lambda t: 0.0, record_every=1000)
+    assert dyn.strain() == pytest.approx(qs.strain(), abs=1e-6)
+    d, d_qs = dyn.skin_deflections(), qs.skin_deflections()
+    assert d["rib_deflection_m"] == pytest.approx(d_qs["rib_deflection_m"], rel=1e-4)
+    assert d["fmc_rel_deflection_m"] == pytest.approx(d_qs["fmc_rel_deflection_m"], rel=1e-4)
+    assert qs.quasi_static is not None and dyn.quasi_static is None
+    # the projection settles the skin at once: the quasi-static hold needs less simulated time
+    assert r_qs["settle_s"] <= r_dyn["settle_s"]
+
+
+def test_mass_scaling_lags_where_the_quasi_static_skin_does_not():
+    # the stiff-mode treatment against the other on one case (mjcf/cell/README.md): 1 Hz square
+    # wave, 9.58 kPa; the reference is the cell's own static equilibrium at each recorded state
+    import numpy as np
+
+    prm = cell.load_params()
+    errs = {}
+    for mode in ("quasi_static", "implicit_diagonal"):
+        errs[mode] = _square_wave_cycle(prm.replace(skin_full={"stiff_modes": mode}), 1.0, 40)[1]
+    # evaluated against the skin sample's static solve at each strain (the same model, statics only)
+    out = {}
+    for mode, h in errs.items():
+        qs = []
+        for e in h.strain:
+            lay = cell_skin.cell_layout(prm, float(e))
+            wv, ribs, _ = ss.static_deflection(lay, 9580.0)
+            qs.append(ss.measures(lay, wv, ribs)[0])
+        qs = np.array(qs)
+        out[mode] = float(np.max(np.abs(h.rib_deflection_m - qs)) / np.max(qs))
+    print(out)
+    assert out["quasi_static"] < 0.03
+    assert out["implicit_diagonal"] > 0.3
+
+
+def test_halving_the_time_step_and_the_tolerance_changes_little():
+    # 1 Hz square wave under 9.58 kPa. The cycle's extremes of strain and of the rib/FMC
+    # deflections move < 1 % when the 0.5 ms step is halved; pointwise, 0.25 vs 0.125 ms and
+    # quasi_static_tol_m vs half of it stay within 1 % of each channel's range. (Pointwise,
+    # 0.5 vs 0.25 ms differ by 1.35 % in strain, 0.81 % rib, 2.4 % FMC relative: a timing shift
+    # on the steep edges that the reduced cell shows as well, 1.40 % in strain: not the skin.)
+    import numpy as np
+
+    prm = cell.load_params()
+    dt = prm.numerics.timestep_s
+    runs = {key: _square_wave_cycle(p, 1.0, every)[1] for key, p, every in (
+        ("base", prm, 20),
+        ("half", prm.replace(numerics={"timestep_s": dt / 2}), 40),
+        ("quarter", prm.replace(numerics={"timestep_s": dt / 4}), 80),
+        ("half_tol", prm.replace(skin_full={"quasi_static_tol_m": prm.skin_full.quasi_static_tol_m / 2}), 20))}
+    chans = ("strain", "rib_deflection_m", "fmc_rel_deflection_m")
+    for ch in chans:
+        a, b = runs["base"][ch], runs["half"][ch]
+        for f in (np.max, np.min):
+            assert abs(f(a) - f(b)) < 0.01 * np.ptp(a), (ch, f.__name__)
+    for x, y in (("half", "quarter"), ("base", "half_tol")):
+        assert len(runs[x]) == len(runs[y])
+        for ch in chans:
+            a, b = runs[x][ch], runs[y][ch]
+            assert np.max(np.abs(a - b)) < 0.01 * np.ptp(a), (x, y, ch, np.max(np.abs(a - b)) / np.ptp(a))
+
+
+def test_full_skin_cell_has_no_warnings_under_noisy_valve_input():
+    import numpy as np
+
+    prm = cell.load_params()
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    rng = np.random.default_rng(3)
+    volts = rng.uniform(0.0, 10.0, 400)
+    sim.reset()
+    h = sim.run(0.8, lambda t: float(volts[int(t / 0.002) % len(volts)]), record_every=20)
+    assert all(v == 0 for v in sim.warnings().values())
+    assert np.isfinite(h.rib_deflection_m).all() and np.ptp(h.strain) > 0.01

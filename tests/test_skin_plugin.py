@@ -160,7 +160,7 @@ def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
     first, last = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"rib_{k}") for k in (0, n_cells))
     pitch = abs(d.xpos[last, 1] - d.xpos[first, 1]) / n_cells
     terms = so.operator_terms(lay0)
-    if prm.skin_full.stiff_modes == "implicit_diagonal":
+    if prm.skin_full.stiff_modes in ("implicit_diagonal", "quasi_static"):
         terms = terms + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(np.array(info.implicit_stiffness))))]
     tension = so.tension_law(lay0.skin)
     u = d.qpos[qadr] - m.qpos0[qadr]

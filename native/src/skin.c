@@ -66,6 +66,7 @@ typedef struct {
   int flex, ntri;
   double p_default;
   double* cfrc;  // [nbody x 6] scratch
+  double* vx;    // [nvert x 3] scratch: the flex's vertex positions from its bodies' poses
   int nbody;
 } pmSkin;
 
@@ -82,6 +83,7 @@ static void skin_free(pmSkin* S) {
   free(S->f);
   free(S->ft);
   free(S->cfrc);
+  free(S->vx);
   free(S);
 }
 
@@ -266,6 +268,10 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
   }
   if (!c.err[0] && !op && S->flex < 0) pm_fail(&c, "neither an operator nor a flex: nothing to do");
   S->cfrc = (double*)calloc(6 * (size_t)m->nbody, sizeof(double));
+  if (!c.err[0] && S->flex >= 0) {
+    if (m->flex_interp[S->flex]) pm_fail(&c, "flex '%s': interpolated flexes are not supported", fl);
+    S->vx = (double*)calloc(3 * (size_t)m->flex_vertnum[S->flex], sizeof(double));
+  }
   if (c.err[0]) {
     snprintf(err, PM_ERRLEN, "%s", c.err);
     skin_free(S);
@@ -394,20 +400,29 @@ static int apply_pressure(const mjModel* m, mjData* d, int instance, pmSkin* S, 
   int vadr = m->flex_vertadr[f];
   int eadr = m->flex_elemdataadr[f];
   const int* elem = m->flex_elem + eadr;
-  const mjtNum* x = d->flexvert_xpos;  // global vertex index
+  // vertex positions from the vertex bodies' poses (as mj_flex computes flexvert_xpos), so the
+  // forces need only mj_kinematics (pammorph_mj.models.cell_skin.QuasiStaticSkin evaluates
+  // them without mj_flex)
+  double* x = S->vx;
+  for (int v = 0; v < m->flex_vertnum[f]; v++) {
+    int b = m->flex_vertbodyid[vadr + v];
+    const mjtNum* lv = m->flex_vert + 3 * (vadr + v);
+    mju_mulMatVec3(x + 3 * v, d->xmat + 9 * b, lv);
+    mju_addTo3(x + 3 * v, d->xpos + 3 * b);
+  }
   int any = 0;
   for (int t = 0; t < S->ntri; t++) {
     double p = pr[t];
     if (p == 0.0) continue;
     any = 1;
-    int iv[3] = {vadr + elem[3 * t], vadr + elem[3 * t + 1], vadr + elem[3 * t + 2]};
+    int iv[3] = {elem[3 * t], elem[3 * t + 1], elem[3 * t + 2]};   // flex-local vertex indices
     const mjtNum *a = x + 3 * iv[0], *b = x + 3 * iv[1], *c = x + 3 * iv[2];
     double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
     double e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
     double area[3] = {0.5 * (e1[1] * e2[2] - e1[2] * e2[1]), 0.5 * (e1[2] * e2[0] - e1[0] * e2[2]),
                       0.5 * (e1[0] * e2[1] - e1[1] * e2[0])};
     double fv[3] = {-p * area[0] / 3.0, -p * area[1] / 3.0, -p * area[2] / 3.0};
-    for (int k = 0; k < 3; k++) add_point_force(m, d, cf, m->flex_vertbodyid[iv[k]], x + 3 * iv[k], fv);
+    for (int k = 0; k < 3; k++) add_point_force(m, d, cf, m->flex_vertbodyid[vadr + iv[k]], x + 3 * iv[k], fv);
   }
   return any;
 }

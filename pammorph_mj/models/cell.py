@@ -164,13 +164,19 @@ class CellSkinFull:
     courant: float
     damping_ratio_lowest_mode: float
     z_m: float
-    stiff_modes: str = "implicit_diagonal"
+    stiff_modes: str = "quasi_static"
     pitch_reaction: bool = True
+    quasi_static_tol_m: float = 1.0e-9
+    quasi_static_max_iterations: int = 30
+    tangent_pitch_step: float = 0.02
 
     def __post_init__(self):
         if not isinstance(self.pitch_reaction, bool):
             raise ParameterError(f"pitch_reaction={self.pitch_reaction!r} must be true or false")
-        check_choice("stiff_modes", self.stiff_modes, {"implicit_diagonal", "mass_scaling"})
+        check_choice("stiff_modes", self.stiff_modes, {"quasi_static", "implicit_diagonal", "mass_scaling"})
+        check_range("quasi_static_tol_m", self.quasi_static_tol_m, 0.0, 1.0e-4, lo_open=True)
+        check_range("quasi_static_max_iterations", self.quasi_static_max_iterations, 1, 1000)
+        check_range("tangent_pitch_step", self.tangent_pitch_step, 0.0, 0.5, lo_open=True)
         check_range("chord_vertices", self.chord_vertices, 3, 101)
         if self.chord_vertices % 2 == 0:
             raise ParameterError(f"chord_vertices={self.chord_vertices} must be odd (a column on the chord centre)")

@@ -22,7 +22,7 @@ from pammorph_mj import control as ctl
 from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
 from pammorph_mj.core.validation import check_range
-from pammorph_mj.models import pam_actuator, skin_operator, xframe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, xframe
 from pammorph_mj.models.cell import SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
@@ -75,6 +75,12 @@ class CellSimulation:
                                             skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
         self.skin_info = info[0] if info else None
         self.skin_forces = skin_operator.SkinForces(self.model) if skin == "full" else None
+        #: the loop's quasi-static projection of the skin's out-of-plane dofs (full skin,
+        #: ``[skin_full] stiff_modes = "quasi_static"``), else absent
+        self.quasi_static = (cell_skin.QuasiStaticSkin(self.model, self.skin_info, params)
+                             if skin == "full" and params.skin_full.stiff_modes == "quasi_static" else None)
+        if self.quasi_static is not None:
+            self.project = self.quasi_static.project
         self._skin_pressure = skin_pressure_pa
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
