@@ -45,16 +45,29 @@ def skin_step_costs():
 
 
 def cell_skin_rtf(duration_s: float = 2.0):
-    """Full-skin cell under 9.58 kPa, 1 Hz open-loop valve cycling, one core: simulated / wall time."""
+    """Full-skin cell under 9.58 kPa, 1 Hz open-loop valve cycling, one core: simulated / wall time.
+
+    ``cell_skin_rtf`` is the product's default (``stiff_modes = "quasi_static"``: the skin's
+    out-of-plane dofs projected to equilibrium every control period); the same run with the
+    dynamic, mass-scaled skin (``"implicit_diagonal"``, whose rib sag lags the static solution in
+    this case, mjcf/cell/README.md) is reported beside it as ``cell_skin_rtf_dynamic_skin``.
+    """
+    from pammorph_mj.models import cell
     from pammorph_mj.sim import cell as cell_sim
-    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
-    sim.reset()
-    t0 = time.perf_counter()
-    sim.run(duration_s, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=100)
-    wall = time.perf_counter() - t0
-    rtf = duration_s / wall
-    return [{"section": "skin", "what": "full-skin cell, 9.58 kPa, 1 Hz open-loop cycling", "sim_s": duration_s,
-             "wall_s": wall, "rtf": rtf, "target": TARGET_CELL_SKIN_RTF, "met": rtf >= TARGET_CELL_SKIN_RTF,
-             "key": "cell_skin_rtf", "ratio": rtf, "goal_op": ">=",
+    prm = cell.load_params()
+    out = {}
+    for mode in ("quasi_static", "implicit_diagonal"):
+        sim = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": mode}), skin="full", skin_pressure_pa=9580.0)
+        sim.reset()
+        t0 = time.perf_counter()
+        sim.run(duration_s, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=100)
+        out[mode] = (duration_s / (time.perf_counter() - t0), sim)
+    rtf, sim = out["quasi_static"]
+    qs = sim.quasi_static
+    return [{"section": "skin", "what": "full-skin cell, 9.58 kPa, 1 Hz open-loop cycling (quasi-static skin)",
+             "sim_s": duration_s, "wall_s": duration_s / rtf, "rtf": rtf, "target": TARGET_CELL_SKIN_RTF,
+             "met": rtf >= TARGET_CELL_SKIN_RTF, "key": "cell_skin_rtf", "ratio": rtf, "goal_op": ">=",
              "physics_dt_s": float(sim.model.opt.timestep), "flex_vertices": int(sim.model.nflexvert),
-             "figures": {"cell_skin_rtf": rtf}}]
+             "newton_iterations_per_projection": qs.iterations / qs.projections,
+             "factorizations_per_projection": qs.factorizations / qs.projections,
+             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_dynamic_skin": out["implicit_diagonal"][0]}}]
