@@ -118,25 +118,40 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
       timestep_s: the physics step (mass scaling: the cap of the skin's frequencies).
       pressure_pa: the pressure at reset (uniform over the flex).
     """
-    fs = params.skin_full
-    data = ss.load_model_data()
     lay = cell_layout(params, 0.0)
-    skin = lay.skin
-    if abs(skin.active_length_m - law.active_length_m) > 1e-12:
+    if abs(lay.skin.active_length_m - law.active_length_m) > 1e-12:
         raise ParameterError("the cell skin's active length differs from the cell law's")
-    nx, ny, m, n = lay.nx, lay.ny, lay.m, lay.n_ribs - 1
-    z, p0, hy = fs.z_m, lay.pitch, lay.hy
-    hc = skin.honeycomb
-    rib_mass = ss._rib_mass(skin, data.mass, hy)
-    v_mass = ss.fmc_areal_mass(skin, data.mass) * lay.hx * hy
-    world = spec.worldbody
+    _add_ribs(spec, params, lay, root_y_m, cap_body)
+    _add_cell_tendons(spec, params, lay, law)
+    ntri = _add_fmc(spec, params, lay, root_y_m, cap_joint)
+    ops = ss.out_of_plane_operators(lay)
+    joints = so.unknown_joint_names(lay, ops)
+    terms = so.operator_terms(lay)
+    tension = so.tension_law(lay.skin)
+    k_plugin, k_all = _stiffness_over_strain(params, lay, law, ops, terms, tension)
+    diag = _implicit_diagonal(params, k_plugin, len(ops.free_vertices), len(joints))
+    if diag.any():
+        terms = list(terms) + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(diag)))]
+    n = lay.n_ribs - 1
+    so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=lay.pitch, pitch_rest_m=lay.skin.rest_pitch_m,
+                       n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
+                       ntriangle=ntri, pressure_pa=pressure_pa, pitch_reaction=params.skin_full.pitch_reaction,
+                       fmc_width_m=lay.skin.width_m, directory=directory)
+    return _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s)
+
+
+def _add_ribs(spec, params, lay, root_y_m: float, cap_body: str) -> None:
+    """rib_0 on the fixture, rib_n on the cap, the interior ribs with spanwise, out-of-plane and
+    slope joints; a site on each rib's top (the tendons' and the stringers' line)."""
+    skin, hc = lay.skin, lay.skin.honeycomb
+    rib_mass = ss._rib_mass(skin, ss.load_model_data().mass, lay.hy)
     depth = hc.depth_m + hc.rib_raise_m
-    ribs = []
+    n = lay.n_ribs - 1
     for k in range(n + 1):
         if k == n:
-            b = spec.body(cap_body).add_body(name=f"rib_{k}", pos=[0.0, 0.0, z])
+            b = spec.body(cap_body).add_body(name=f"rib_{k}", pos=[0.0, 0.0, params.skin_full.z_m])
         else:
-            b = world.add_body(name=f"rib_{k}", pos=[0.0, root_y_m + k * p0, z])
+            b = spec.worldbody.add_body(name=f"rib_{k}", pos=[0.0, root_y_m + k * lay.pitch, params.skin_full.z_m])
         if 0 < k < n:
             b.add_joint(name=f"rib_{k}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
             b.add_joint(name=f"rib_{k}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
@@ -145,16 +160,28 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
                    size=[skin.width_m / 2, hc.rib_thickness_m / 2, depth / 2], pos=[0, 0, -depth / 2],
                    rgba=ss.RIB_RGBA, contype=0, conaffinity=0, mass=rib_mass, group=2)
         b.add_site(name=f"rib_{k}_site", pos=[0, 0, 0], group=3)
-        ribs.append(b)
-    # in-plane law: n cells in series reproduce F(x) = preload + k x of the whole active region
+
+
+def _add_cell_tendons(spec, params, lay, law) -> None:
+    """The in-plane law: n cells in series reproduce F(x) = preload + k x of the whole active
+    region (stiffness n k, damping n c, rest length from the preload), one spatial tendon a cell."""
+    n = lay.n_ribs - 1
     k_t = n * law.stiffness_n_m
-    l0 = p0 - law.preload_n / k_t
+    l0 = lay.pitch - law.preload_n / k_t
     c_t = n * params.skin.damping_ns_m
     for k in range(n):
         t = spec.add_tendon(name=f"skin_cell_{k}", stiffness=[k_t, 0.0, 0.0], springlength=[l0, l0],
                             damping=[c_t, 0.0, 0.0], rgba=[0.2, 0.8, 0.3, 1], width=0.001)
         t.wrap_site(f"rib_{k}_site")
         t.wrap_site(f"rib_{k + 1}_site")
+
+
+def _add_fmc(spec, params, lay, root_y_m: float, cap_joint: str) -> int:
+    """The FMC flex: rib rows bonded to the ribs, the rows between on row bodies kept at their
+    fraction of the cell (tendon equalities), each vertex an out-of-plane slide. Returns the
+    number of triangles."""
+    nx, ny, m, n = lay.nx, lay.ny, lay.m, lay.n_ribs - 1
+    v_mass = ss.fmc_areal_mass(lay.skin, ss.load_model_data().mass) * lay.hx * lay.hy
     xs = lay.xs
     vertbody, vert = [], []
     for j in range(ny):
@@ -164,7 +191,7 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
                 vertbody.append(f"rib_{k}")
                 vert += [xs[i], 0.0, 0.0]
             continue
-        row = world.add_body(name=f"row_{j}", pos=[0.0, root_y_m + j * hy, z])
+        row = spec.worldbody.add_body(name=f"row_{j}", pos=[0.0, root_y_m + j * lay.hy, params.skin_full.z_m])
         row.add_joint(name=f"row_{j}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
         # MuJoCo needs mass on every moving body; the row's inertia is its vertices' (children):
         # a nominal 1e-3 of it here
@@ -201,45 +228,48 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
     # the sample's negligible edge damping is refused by the discrete integrator, a negligible
     # elasticity damping is not
     flex.damping = 1e-12
+    return len(tris)
 
-    ops = ss.out_of_plane_operators(lay)
-    joints = so.unknown_joint_names(lay, ops)
-    terms = so.operator_terms(lay)
-    tension = so.tension_law(skin)
-    # the skin's stiffness over the strain range (plugin operator + the rib chain's string
-    # stiffness of the tendons' tension, which MuJoCo applies explicitly too)
+
+def _stiffness_over_strain(params, lay, law, ops, terms, tension):
+    """The skin's stiffness at strains 0 and 1: the plugin operator, and with the rib chain's
+    string stiffness of the tendons' tension (which MuJoCo applies explicitly too)."""
     k_plugin, k_all = [], []
     for strain in (0.0, 1.0):
         lay_e = cell_layout(params, strain)
-        k_e = so.evaluate_terms(terms, lay_e.pitch / p0, tension.at(strain))
+        k_e = so.evaluate_terms(terms, lay_e.pitch / lay.pitch, tension.at(strain))
         f_chain = float(law.force_n(strain * law.active_length_m))
         k_plugin.append(k_e)
         k_all.append((k_e + _chain_stiffness(lay_e, ops, f_chain)).tocsc())
-    # implicit diagonal: D = max over strains of diag K as joint stiffness (MuJoCo's discrete
-    # integrator treats joint stiffness implicitly); the plugin applies K(p) - D explicitly
-    if fs.stiff_modes in ("implicit_diagonal", "quasi_static"):
-        # on the FMC vertices only: the implicit/explicit split damps a dof by h D, which the
-        # light FMC vertices (local modes, ~1e4 rad/s) take as fast quasi-static relaxation but
-        # which made the rib chain's slow sag mode creep (tau ~ 1 s): the ribs stay explicit
-        diag = np.max([k.diagonal() for k in k_plugin], axis=0)
-        diag[len(ops.free_vertices):] = 0.0
-        terms = list(terms) + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(diag)))]
-    else:   # "mass_scaling": everything explicit, armature only
-        diag = np.zeros(len(joints))
-    so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=p0, pitch_rest_m=skin.rest_pitch_m,
-                       n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
-                       ntriangle=len(tris), pressure_pa=pressure_pa, pitch_reaction=fs.pitch_reaction,
-                       fmc_width_m=skin.width_m,
-                       directory=directory)
+    return k_plugin, k_all
 
-    # stiff modes: M (v+ - v) / h = -D u+ - (K - D) u is stable for K <= 4 M / h^2 + 2 D; mass
-    # scaling adds armature where the Gershgorin bound g of K needs it, with margin courant^2:
-    # m + a >= h^2 (g - 2 D) / (4 courant^2)
+
+def _implicit_diagonal(params, k_plugin, n_free: int, n_joints: int) -> np.ndarray:
+    """D = max over strains of diag K on the FMC vertices (joint stiffness, implicit under
+    MuJoCo's discrete integrator; the plugin applies K(p) - D), zero elsewhere."""
+    if params.skin_full.stiff_modes not in ("implicit_diagonal", "quasi_static"):
+        return np.zeros(n_joints)     # "mass_scaling": everything explicit, armature only
+    # on the FMC vertices only: the implicit/explicit split damps a dof by h D, which the light
+    # FMC vertices (local modes, ~1e4 rad/s) take as fast quasi-static relaxation but which made
+    # the rib chain's slow sag mode creep (tau ~ 1 s): the ribs stay explicit
+    diag = np.max([k.diagonal() for k in k_plugin], axis=0)
+    diag[n_free:] = 0.0
+    return diag
+
+
+def _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s: float) -> FullSkinInfo:
+    """Armature, damping and joint stiffness of the skin's out-of-plane dofs.
+
+    M (v+ - v) / h = -D u+ - (K - D) u is stable for K <= 4 M / h^2 + 2 D; mass scaling adds
+    armature where the Gershgorin bound g of K needs it, with margin courant^2:
+    m + a >= h^2 (g - 2 D) / (4 courant^2).
+    """
+    fs = params.skin_full
     mass = np.diag(ss._joint_mass_matrix(spec.compile(), joints))
     gersh = np.max([abs(k).sum(axis=1).A1 for k in k_all], axis=0)
     h = timestep_s
     arm = np.maximum(0.0, h * h * (gersh - 2.0 * diag) / (4.0 * fs.courant ** 2) - mass)
-    if fs.stiff_modes in ("implicit_diagonal", "quasi_static"):
+    if diag.any():
         # Gershgorin is loose for the FD stencils (biharmonic: g = 16/6 of the diagonal, the
         # exact bound 2 D): try the FMC vertices without armature, keep it if eigsh agrees
         trial = arm.copy()
