@@ -261,6 +261,16 @@ def _applier(plant: Plant, batch: bool):
     return to_ctrl
 
 
+def _row_failure(data: mujoco.MjData) -> str | None:
+    """What is wrong with a state about to be recorded: MuJoCo's warnings, a non-finite act."""
+    bad = _warnings(data)
+    if bad:
+        return "MuJoCo reported a bad state (" + ", ".join(bad) + ")"
+    if data.act.size and not np.isfinite(data.act).all():
+        return "non-finite act"
+    return None
+
+
 def _warnings(data: mujoco.MjData) -> list[str]:
     return [mujoco.mjtWarning(w).name for w in BAD_WARNINGS if data.warning[w].number]
 
@@ -329,17 +339,12 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
             k += n
             if data.time < t_before + (n - 0.5) * dt:     # MuJoCo reset the data: a bad state
                 fail("MuJoCo reported a bad state (" + (", ".join(_warnings(data)) or "reset") + ")")
-            if project is not None and k % tm.sub == 0 and (message := project(data, tm.sub * dt)):
-                fail(message)      # projected at the control instant, before it is recorded
-            message = plant.check(data)
+            # projected at the control instant, before it is recorded
+            message = ((project(data, tm.sub * dt) if project is not None and k % tm.sub == 0 else None)
+                       or plant.check(data) or (_row_failure(data) if k % tm.record_every == 0 else None))
             if message:
                 fail(message)
             if k % tm.record_every == 0:
-                bad = _warnings(data)
-                if bad:
-                    fail("MuJoCo reported a bad state (" + ", ".join(bad) + ")")
-                if data.act.size and not np.isfinite(data.act).all():
-                    fail("non-finite act")
                 rec.sample(data, voltage[0], ref[0])
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
         if isinstance(exc, RunInterrupted):
