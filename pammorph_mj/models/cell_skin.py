@@ -20,11 +20,14 @@ same pieces as :mod:`pammorph_mj.models.skin_sample` (one model, reused, not a c
   (:func:`pammorph_mj.models.skin_operator.operator_terms`) scaled by the current rib pitch,
   and the follower pressure (the plugin's per-triangle input).
 
-Stiff modes: the plugin's forces are explicit. Armature is added to the skin dofs whose
-Gershgorin frequency exceeds ``courant x 2 / timestep`` (mass scaling); statics are unchanged,
-and the dynamic effect is bounded by the lowest skin mode with the armature
-(:class:`FullSkinInfo`). The tendon springs and the row equalities are implicit under the
-cell's ``discrete`` integrator.
+Stiff modes (``cell.toml [skin_full] stiff_modes``): the plugin's forces are explicit, so the
+skin's out-of-plane dofs are made stable at the physics step (the diagonal implicit on the FMC
+vertices, armature on the ribs where their Gershgorin frequency exceeds ``courant x 2 /
+timestep``; :class:`FullSkinInfo`), and with ``"quasi_static"`` (the default)
+:class:`QuasiStaticSkin` sets them to their static equilibrium at every control instant: the
+real skin's lowest out-of-plane mode (135 Hz) is far above the 1 Hz driving, and the
+mass-scaled ribs alone lag it (mjcf/cell/README.md). The tendon springs and the row equalities
+are implicit under the cell's ``discrete`` integrator.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import math
 
 import mujoco
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
@@ -114,25 +118,40 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
       timestep_s: the physics step (mass scaling: the cap of the skin's frequencies).
       pressure_pa: the pressure at reset (uniform over the flex).
     """
-    fs = params.skin_full
-    data = ss.load_model_data()
     lay = cell_layout(params, 0.0)
-    skin = lay.skin
-    if abs(skin.active_length_m - law.active_length_m) > 1e-12:
+    if abs(lay.skin.active_length_m - law.active_length_m) > 1e-12:
         raise ParameterError("the cell skin's active length differs from the cell law's")
-    nx, ny, m, n = lay.nx, lay.ny, lay.m, lay.n_ribs - 1
-    z, p0, hy = fs.z_m, lay.pitch, lay.hy
-    hc = skin.honeycomb
-    rib_mass = ss._rib_mass(skin, data.mass, hy)
-    v_mass = ss.fmc_areal_mass(skin, data.mass) * lay.hx * hy
-    world = spec.worldbody
+    _add_ribs(spec, params, lay, root_y_m, cap_body)
+    _add_cell_tendons(spec, params, lay, law)
+    ntri = _add_fmc(spec, params, lay, root_y_m, cap_joint)
+    ops = ss.out_of_plane_operators(lay)
+    joints = so.unknown_joint_names(lay, ops)
+    terms = so.operator_terms(lay)
+    tension = so.tension_law(lay.skin)
+    k_plugin, k_all = _stiffness_over_strain(params, lay, law, ops, terms, tension)
+    diag = _implicit_diagonal(params, k_plugin, len(ops.free_vertices), len(joints))
+    if diag.any():
+        terms = list(terms) + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(diag)))]
+    n = lay.n_ribs - 1
+    so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=lay.pitch, pitch_rest_m=lay.skin.rest_pitch_m,
+                       n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
+                       ntriangle=ntri, pressure_pa=pressure_pa, pitch_reaction=params.skin_full.pitch_reaction,
+                       fmc_width_m=lay.skin.width_m, directory=directory)
+    return _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s)
+
+
+def _add_ribs(spec, params, lay, root_y_m: float, cap_body: str) -> None:
+    """rib_0 on the fixture, rib_n on the cap, the interior ribs with spanwise, out-of-plane and
+    slope joints; a site on each rib's top (the tendons' and the stringers' line)."""
+    skin, hc = lay.skin, lay.skin.honeycomb
+    rib_mass = ss._rib_mass(skin, ss.load_model_data().mass, lay.hy)
     depth = hc.depth_m + hc.rib_raise_m
-    ribs = []
+    n = lay.n_ribs - 1
     for k in range(n + 1):
         if k == n:
-            b = spec.body(cap_body).add_body(name=f"rib_{k}", pos=[0.0, 0.0, z])
+            b = spec.body(cap_body).add_body(name=f"rib_{k}", pos=[0.0, 0.0, params.skin_full.z_m])
         else:
-            b = world.add_body(name=f"rib_{k}", pos=[0.0, root_y_m + k * p0, z])
+            b = spec.worldbody.add_body(name=f"rib_{k}", pos=[0.0, root_y_m + k * lay.pitch, params.skin_full.z_m])
         if 0 < k < n:
             b.add_joint(name=f"rib_{k}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
             b.add_joint(name=f"rib_{k}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
@@ -141,16 +160,28 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
                    size=[skin.width_m / 2, hc.rib_thickness_m / 2, depth / 2], pos=[0, 0, -depth / 2],
                    rgba=ss.RIB_RGBA, contype=0, conaffinity=0, mass=rib_mass, group=2)
         b.add_site(name=f"rib_{k}_site", pos=[0, 0, 0], group=3)
-        ribs.append(b)
-    # in-plane law: n cells in series reproduce F(x) = preload + k x of the whole active region
+
+
+def _add_cell_tendons(spec, params, lay, law) -> None:
+    """The in-plane law: n cells in series reproduce F(x) = preload + k x of the whole active
+    region (stiffness n k, damping n c, rest length from the preload), one spatial tendon a cell."""
+    n = lay.n_ribs - 1
     k_t = n * law.stiffness_n_m
-    l0 = p0 - law.preload_n / k_t
+    l0 = lay.pitch - law.preload_n / k_t
     c_t = n * params.skin.damping_ns_m
     for k in range(n):
         t = spec.add_tendon(name=f"skin_cell_{k}", stiffness=[k_t, 0.0, 0.0], springlength=[l0, l0],
                             damping=[c_t, 0.0, 0.0], rgba=[0.2, 0.8, 0.3, 1], width=0.001)
         t.wrap_site(f"rib_{k}_site")
         t.wrap_site(f"rib_{k + 1}_site")
+
+
+def _add_fmc(spec, params, lay, root_y_m: float, cap_joint: str) -> int:
+    """The FMC flex: rib rows bonded to the ribs, the rows between on row bodies kept at their
+    fraction of the cell (tendon equalities), each vertex an out-of-plane slide. Returns the
+    number of triangles."""
+    nx, ny, m, n = lay.nx, lay.ny, lay.m, lay.n_ribs - 1
+    v_mass = ss.fmc_areal_mass(lay.skin, ss.load_model_data().mass) * lay.hx * lay.hy
     xs = lay.xs
     vertbody, vert = [], []
     for j in range(ny):
@@ -160,7 +191,7 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
                 vertbody.append(f"rib_{k}")
                 vert += [xs[i], 0.0, 0.0]
             continue
-        row = world.add_body(name=f"row_{j}", pos=[0.0, root_y_m + j * hy, z])
+        row = spec.worldbody.add_body(name=f"row_{j}", pos=[0.0, root_y_m + j * lay.hy, params.skin_full.z_m])
         row.add_joint(name=f"row_{j}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
         # MuJoCo needs mass on every moving body; the row's inertia is its vertices' (children):
         # a nominal 1e-3 of it here
@@ -197,45 +228,48 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
     # the sample's negligible edge damping is refused by the discrete integrator, a negligible
     # elasticity damping is not
     flex.damping = 1e-12
+    return len(tris)
 
-    ops = ss.out_of_plane_operators(lay)
-    joints = so.unknown_joint_names(lay, ops)
-    terms = so.operator_terms(lay)
-    tension = so.tension_law(skin)
-    # the skin's stiffness over the strain range (plugin operator + the rib chain's string
-    # stiffness of the tendons' tension, which MuJoCo applies explicitly too)
+
+def _stiffness_over_strain(params, lay, law, ops, terms, tension):
+    """The skin's stiffness at strains 0 and 1: the plugin operator, and with the rib chain's
+    string stiffness of the tendons' tension (which MuJoCo applies explicitly too)."""
     k_plugin, k_all = [], []
     for strain in (0.0, 1.0):
         lay_e = cell_layout(params, strain)
-        k_e = so.evaluate_terms(terms, lay_e.pitch / p0, tension.at(strain))
+        k_e = so.evaluate_terms(terms, lay_e.pitch / lay.pitch, tension.at(strain))
         f_chain = float(law.force_n(strain * law.active_length_m))
         k_plugin.append(k_e)
         k_all.append((k_e + _chain_stiffness(lay_e, ops, f_chain)).tocsc())
-    # implicit diagonal: D = max over strains of diag K as joint stiffness (MuJoCo's discrete
-    # integrator treats joint stiffness implicitly); the plugin applies K(p) - D explicitly
-    if fs.stiff_modes == "implicit_diagonal":
-        # on the FMC vertices only: the implicit/explicit split damps a dof by h D, which the
-        # light FMC vertices (local modes, ~1e4 rad/s) take as fast quasi-static relaxation but
-        # which made the rib chain's slow sag mode creep (tau ~ 1 s): the ribs stay explicit
-        diag = np.max([k.diagonal() for k in k_plugin], axis=0)
-        diag[len(ops.free_vertices):] = 0.0
-        terms = list(terms) + [so.OperatorTerm(0.0, False, sp.csr_matrix(-sp.diags(diag)))]
-    else:   # "mass_scaling": everything explicit, armature only
-        diag = np.zeros(len(joints))
-    so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=p0, pitch_rest_m=skin.rest_pitch_m,
-                       n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
-                       ntriangle=len(tris), pressure_pa=pressure_pa, pitch_reaction=fs.pitch_reaction,
-                       fmc_width_m=skin.width_m,
-                       directory=directory)
+    return k_plugin, k_all
 
-    # stiff modes: M (v+ - v) / h = -D u+ - (K - D) u is stable for K <= 4 M / h^2 + 2 D; mass
-    # scaling adds armature where the Gershgorin bound g of K needs it, with margin courant^2:
-    # m + a >= h^2 (g - 2 D) / (4 courant^2)
+
+def _implicit_diagonal(params, k_plugin, n_free: int, n_joints: int) -> np.ndarray:
+    """D = max over strains of diag K on the FMC vertices (joint stiffness, implicit under
+    MuJoCo's discrete integrator; the plugin applies K(p) - D), zero elsewhere."""
+    if params.skin_full.stiff_modes not in ("implicit_diagonal", "quasi_static"):
+        return np.zeros(n_joints)     # "mass_scaling": everything explicit, armature only
+    # on the FMC vertices only: the implicit/explicit split damps a dof by h D, which the light
+    # FMC vertices (local modes, ~1e4 rad/s) take as fast quasi-static relaxation but which made
+    # the rib chain's slow sag mode creep (tau ~ 1 s): the ribs stay explicit
+    diag = np.max([k.diagonal() for k in k_plugin], axis=0)
+    diag[n_free:] = 0.0
+    return diag
+
+
+def _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s: float) -> FullSkinInfo:
+    """Armature, damping and joint stiffness of the skin's out-of-plane dofs.
+
+    M (v+ - v) / h = -D u+ - (K - D) u is stable for K <= 4 M / h^2 + 2 D; mass scaling adds
+    armature where the Gershgorin bound g of K needs it, with margin courant^2:
+    m + a >= h^2 (g - 2 D) / (4 courant^2).
+    """
+    fs = params.skin_full
     mass = np.diag(ss._joint_mass_matrix(spec.compile(), joints))
     gersh = np.max([abs(k).sum(axis=1).A1 for k in k_all], axis=0)
     h = timestep_s
     arm = np.maximum(0.0, h * h * (gersh - 2.0 * diag) / (4.0 * fs.courant ** 2) - mass)
-    if fs.stiff_modes == "implicit_diagonal":
+    if diag.any():
         # Gershgorin is loose for the FD stencils (biharmonic: g = 16/6 of the diagonal, the
         # exact bound 2 D): try the FMC vertices without armature, keep it if eigsh agrees
         trial = arm.copy()
@@ -277,3 +311,138 @@ def stability_ratio(model: mujoco.MjModel, info: FullSkinInfo, params, strain: f
     return h * h * float(lam[0]) / 4.0
 
 
+
+
+#: below this update (m) the Newton iteration keeps its Hessian (chord Newton, converging linearly
+#: at the Hessian's change over the last step; the skin's sags are ~1e-4 m)
+CHORD_NEWTON_BELOW_M = 2.0e-5
+#: an update larger than this fraction of the one before refactors the Hessian
+CHORD_CONTRACTION = 0.3
+
+
+class QuasiStaticSkin:
+    """The skin's out-of-plane dofs at their static equilibrium (``stiff_modes = "quasi_static"``).
+
+    :meth:`project` solves r(z) = 0 for the out-of-plane coordinates z (the plugin's unknowns:
+    free FMC vertices' z, interior ribs' z and slopes) at the current in-plane state, with
+    r = qfrc_passive - qfrc_bias on those dofs (the plugin's operator and follower pressure,
+    the joint stiffness, the rib tendons, gravity): MuJoCo's own forces, so the equilibrium is
+    the model's, whatever the tangent. Newton with the numpy operator's tangent: the nonlinear
+    membrane's Hessian (:func:`pammorph_mj.models.skin_operator.nonlinear_membrane`)
+    H = K_0(p) + (N(p) + c Q) K_t(p) + c (K_t u)(K_t u)^T plus the rib chain's string stiffness,
+    with K_0, K_t (the untensioned and per-unit-tension terms) and the chain evaluated at the
+    pitch bucket (``tangent_pitch_step``, relative) and cached; the Hessian is kept from one
+    projection to the next within a bucket (chord Newton) and refactored when the iteration
+    slows. The tangent sets the iteration count, not the answer (the residual is MuJoCo's):
+    results agree within the tolerance whatever the cache holds.
+    """
+
+    def __init__(self, model: mujoco.MjModel, info: FullSkinInfo, params):
+        from pammorph_mj.models.cell import skin_law
+        fs = params.skin_full
+        self.model, self.info = model, info
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in info.joints]
+        self.qadr = np.array([model.jnt_qposadr[i] for i in ids])
+        self.dadr = np.array([model.jnt_dofadr[i] for i in ids])
+        self.qpos0 = model.qpos0[self.qadr].copy()
+        lay = info.layout
+        skin = lay.skin
+        self.n_cells = lay.n_ribs - 1
+        self.pitch0 = lay.pitch
+        self.pitch_rest = skin.rest_pitch_m
+        self._bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"rib_{k}") for k in (0, self.n_cells)]
+        self._terms = so.operator_terms(lay)
+        self._tension = so.tension_law(skin)
+        self._c = (so.stretch_constant(self._tension, skin.width_m, self.n_cells, skin.rest_pitch_m)
+                   if fs.pitch_reaction else 0.0)
+        self._ops = ss.out_of_plane_operators(lay)
+        self._law = skin_law(params)
+        self.tol_m = float(fs.quasi_static_tol_m)
+        self.max_iterations = int(fs.quasi_static_max_iterations)
+        self._log_step = math.log1p(float(fs.tangent_pitch_step))
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._last = (None, None)    # (bucket, Hessian factor) of the last projection
+        self.iterations = 0     # total Newton iterations, Hessian factorizations, projections (diagnostics)
+        self.factorizations = 0
+        self.projections = 0
+
+    def pitch_m(self, data) -> float:
+        b0, bn = self._bodies
+        return abs(float(data.xpos[bn, 1] - data.xpos[b0, 1])) / self.n_cells
+
+    def parts(self, pitch_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(K_0 + the chain's string stiffness, K_t) at ``pitch_m``, dense: the untensioned
+        terms and the rib chain under the in-plane law's tension at the matching stretch, and
+        the per-unit-tension (membrane) terms."""
+        ratio = pitch_m / self.pitch0
+        k0 = sum(ratio ** t.exponent * t.matrix for t in self._terms if not t.tension)
+        kt = sum(ratio ** t.exponent * t.matrix for t in self._terms if t.tension)
+        x = self.n_cells * (pitch_m - self.pitch0)       # the active region's stretch
+        lay_e = dataclasses.replace(self.info.layout, pitch=pitch_m)
+        k0 = k0 + _chain_stiffness(lay_e, self._ops, float(self._law.force_n(x)))
+        return np.asarray(k0.todense()), np.asarray(sp.csr_matrix(kt).todense())
+
+    def _bucket(self, pitch_m: float) -> tuple[int, np.ndarray, np.ndarray]:
+        b = int(round(math.log(pitch_m / self.pitch0) / self._log_step))
+        out = self._cache.get(b)
+        if out is None:
+            out = self._cache[b] = self.parts(self.pitch0 * math.exp(b * self._log_step))
+        return (b, *out)
+
+    def residual(self, data) -> np.ndarray:
+        """Generalised force on the out-of-plane dofs at the current positions (N, N m)."""
+        m = self.model
+        mujoco.mj_kinematics(m, data)
+        mujoco.mj_comPos(m, data)
+        mujoco.mj_tendon(m, data)
+        mujoco.mj_fwdVelocity(m, data)   # qfrc_passive (the plugin reads the vertex bodies' poses) and qfrc_bias
+        return data.qfrc_passive[self.dadr] - data.qfrc_bias[self.dadr]
+
+    def project(self, data, period_s: float) -> str | None:
+        """Moves the out-of-plane dofs to equilibrium; a message if Newton does not converge.
+
+        Their velocity becomes the quasi-static one, qvel + dz / ``period_s`` (dz this
+        projection's correction, ``period_s`` the time to the next projection): MuJoCo then
+        carries them along the moving equilibrium between projections (a predictor held in
+        the state, so the next solve starts close), and at rest it is zero.
+        """
+        qadr, dadr = self.qadr, self.dadr
+        mujoco.mj_kinematics(self.model, data)
+        pitch = self.pitch_m(data)
+        b, k0, kt = self._bucket(pitch)
+        n_p = self._tension.at(pitch / self.pitch_rest - 1.0)
+        z_before = data.qpos[qadr].copy()
+        v_before = data.qvel[dadr].copy()
+        data.qvel[dadr] = 0.0
+        self.projections += 1
+        # the last projection's Hessian while in its pitch bucket (chord Newton), refactored
+        # when an update does not shrink by CHORD_CONTRACTION or exceeds CHORD_NEWTON_BELOW_M
+        factor = self._last[1] if self._last[0] == b else None
+        step, it, prev = math.inf, 0, math.inf
+        for it in range(1, self.max_iterations + 1):
+            r = self.residual(data)
+            if not np.isfinite(r).all():
+                break
+            if factor is None or (it > 1 and (step > CHORD_NEWTON_BELOW_M or step > CHORD_CONTRACTION * prev)):
+                u = data.qpos[qadr] - self.qpos0
+                g = kt @ u
+                h = k0 + (n_p + self._c * 0.5 * float(u @ g)) * kt + self._c * np.outer(g, g)
+                try:
+                    factor = sla.cho_factor(h)
+                except np.linalg.LinAlgError:       # not positive definite (a compressed membrane)
+                    factor = sla.lu_factor(h)
+                self.factorizations += 1
+                step = math.inf     # a fresh Hessian: its first update is not judged against the old one
+            dz = sla.cho_solve(factor, r) if isinstance(factor[1], bool) else sla.lu_solve(factor, r)
+            data.qpos[qadr] += dz
+            prev, step = step, float(np.abs(dz).max())
+            self.iterations += 1
+            if not math.isfinite(step):
+                break
+            if step < self.tol_m:
+                self._last = (b, factor)
+                data.qvel[dadr] = v_before + (data.qpos[qadr] - z_before) / period_s
+                return None
+        self._last = (None, None)
+        return (f"the skin's quasi-static solve did not converge: update {step:.3g} m after "
+                f"{it} iterations (quasi_static_tol_m = {self.tol_m:g})")
