@@ -101,7 +101,7 @@ class ReferenceCell:
         self.params = cell_params if cell_params is not None else cell.load_params()
         self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
         self.table = table if table is not None else cell.pam_table()
-        self.model = cell.build_model(self.params)
+        self.model = cell.build_model(self.params, skin="reduced")   # the reduced cell's reference
         self.dt = float(self.model.opt.timestep)
         self.data = mujoco.MjData(self.model)
         self.line = pn.PneumaticLine(self.pneumatic_params, self.params.pneumatics.tube(),

@@ -30,7 +30,7 @@ def sweep(params):
 
 
 def test_model_composed_and_steps_without_warnings(params):
-    m = cell.build_model(params)
+    m = cell.build_model(params, skin="reduced")
     names = [m.tendon(i).name for i in range(m.ntendon)]
     assert names == ["xf_pam_inboard", "xf_pam_outboard", "skin"]
     assert m.nu == 2  # the x-frame's crosshead servo is removed

@@ -226,6 +226,9 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
 SKIN_MODELS = ("full", "reduced")
+#: the skin every cell builder and CellSimulation use unless told: the full skin (issue 12);
+#: fast studies pass "reduced"
+DEFAULT_SKIN = "full"
 
 
 # --------------------------------------------------------------------------------------------
@@ -340,7 +343,7 @@ def calibrate_efficiency(params: CellParams, table: pam_mod.PamTable, p_gauge_kp
 # MJCF through MjSpec
 # --------------------------------------------------------------------------------------------
 
-def build_spec(params: CellParams, *, skin: str = "reduced", skin_pressure_pa: float = 0.0,
+def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa: float = 0.0,
                scene: Path | str | None = None, directory: Path | str | None = None,
                info: list | None = None) -> mujoco.MjSpec:
     """The cell: ``mjcf/cell/scene.xml`` (including ``model.xml``) + the attached x-frame + the skin.

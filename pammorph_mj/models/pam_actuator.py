@@ -454,7 +454,7 @@ def _home_act(spec: mujoco.MjSpec, key, qpos_home, p_pa: float, lines: Sequence[
 def cell_spec(cell_params=None, *, supply_pa: float | None = None,
               pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None,
               timestep_s: float | None = None,
-              directory: Path | str | None = None, skin: str = "reduced", skin_pressure_pa: float = 0.0,
+              directory: Path | str | None = None, skin: str | None = None, skin_pressure_pa: float = 0.0,
               info: list | None = None) -> mujoco.MjSpec:
     """:func:`pammorph_mj.models.cell.build_spec` with the two PAM motors replaced by one
     ``pammorph.pam`` line (instance ``pam_line``, the tee: shared pressure, summed volume),
@@ -473,7 +473,7 @@ def cell_spec(cell_params=None, *, supply_pa: float | None = None,
     pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
     table = table if table is not None else cell.pam_table()
     supply_pa = supply_pa if supply_pa is not None else units.kpa_gauge_to_pa(620.0)
-    spec = cell.build_spec(params, skin=skin, skin_pressure_pa=skin_pressure_pa,
+    spec = cell.build_spec(params, skin=skin if skin is not None else cell.DEFAULT_SKIN, skin_pressure_pa=skin_pressure_pa,
                            directory=directory, info=info)
     key = spec.key("home")
     qpos_home = list(key.qpos)    # read before the actuators change (deleting one clears the key)

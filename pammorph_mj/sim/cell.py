@@ -23,7 +23,7 @@ from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
 from pammorph_mj.core.validation import check_range
 from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, xframe
-from pammorph_mj.models.cell import SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
+from pammorph_mj.models.cell import DEFAULT_SKIN, SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.scene.frames import SceneFrame
@@ -57,7 +57,7 @@ class CellSimulation:
     """
 
     def __init__(self, params: CellParams | None = None, supply_pa: float = units.kpa_gauge_to_pa(620.0), *,
-                 skin: str = "full", skin_pressure_pa: float = 0.0, physics_dt_s: float | None = None,
+                 skin: str = DEFAULT_SKIN, skin_pressure_pa: float = 0.0, physics_dt_s: float | None = None,
                  pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None):
         params = params if params is not None else load_params()
         if physics_dt_s is not None:
