@@ -211,18 +211,31 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     frame_s = float(params["scene_frame_s"])
     sweeps = {q: sweep(prm, p_up, scene_frame_s=frame_s if q == top else None, skin=skin,
                        skin_pressure_pa=1e3 * q) for q in loads}
-    s = sweeps[0.0]                            # the unloaded curve: the closed form's and the thesis's
     red = sweep(prm, p_up, skin="reduced") if full else None
-    up = s["up"] == 1
-    # the Fig. 77 cases out of the cell (full skin, loads > 0)
     cases = []
-    if full:
+    if full:     # the Fig. 77 cases out of the cell (loads > 0)
         branches = {q: (w["sim"], [(e, pk) for e, pk, u in zip(w["strain"], w["p_gauge_kpa"], w["up"]) if u])
                     for q, w in sweeps.items()}
         cases = fig77_cases(prm, loads, params["case_strains"], float(params["case_p_min_kpa"]),
                             float(params["case_p_max_kpa"]), float(params["case_strain_tol"]),
                             int(params["case_max_holds"]), branches)
-    # closed-form predictions on a fine grid
+    pred, demand = _predictions(prm, table, params)
+    tables, figures = _fig79_outputs(sweeps[0.0], pred, demand, skin)
+    loaded_table, loaded_figure = _loaded_outputs(sweeps, red, loads, skin)
+    tables.insert(1, loaded_table)
+    figures.append(loaded_figure)
+    if cases:
+        case_tables, case_figure = _fig77_outputs(cases, loads, params["case_strains"])
+        tables += case_tables
+        figures.append(case_figure)
+    summary = _summary(prm, table, skin, loads, p_up, sweeps, red, cases, pred)
+    notes = _notes(prm, summary, sweeps, loads, p_up, cases)
+    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes)
+
+
+def _predictions(prm, table, params) -> tuple[dict, dict]:
+    """The closed form on a fine pressure grid (calibrated eta and lossless), and Fig. 79b's PAM
+    force the skin asks for at each strain (skin force / Eq. 1 / n)."""
     grid = np.linspace(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["prediction_points"]))
     pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": []}
     law = cell.skin_law(prm)
@@ -234,31 +247,23 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         _, eps = cell._kinematics(prm, np.array([e1 * law.active_length_m]))
         pred["pam_force_lossless_n"].append(float(table.force(np.array([pa]), eps)[0]))
     pred = {k: np.asarray(v) for k, v in pred.items()}
-    # Fig. 79b: PAM force the skin asks for at each strain (skin force / Eq. 1 / n), lossless
     strain_axis = np.linspace(0.0, 1.0, 41)
     th, _ = cell._kinematics(prm, strain_axis * law.active_length_m)
     required_pam = law.force_n(strain_axis * law.active_length_m) / (
         prm.xframe.pam.count * np.tan(th) * prm.xframe.geometry.attach_ratio)
+    demand = {"strain": strain_axis, "pam_force_required_n": required_pam,
+              "pam_force_required_calibrated_n": required_pam / prm.mechanism.efficiency}
+    return pred, demand
+
+
+def _fig79_outputs(s: dict, pred: dict, demand: dict, skin: str) -> tuple[list, list]:
+    """The unloaded sweep against the closed form and the thesis (Fig. 79a/b)."""
     static = Table("static", {k: s[k] for k in ("p_gauge_kpa", "strain", "pam_force_n", "skin_force_n", "eps",
                                                "max_speed", "settle_s", "up")})
-    nan = np.full(s["strain"].shape, np.nan)
-    loaded_cols = {"up": s["up"]}
-    for q, w in sweeps.items():
-        t = load_tag(q)
-        loaded_cols.update({
-            f"p_gauge_kpa_{t}": w["p_gauge_kpa"], f"strain_{t}": w["strain"], f"pam_force_n_{t}": w["pam_force_n"],
-            f"strain_minus_unloaded_{t}": w["strain"] - s["strain"],
-            f"rib_deflection_mm_{t}": MM_PER_M * w["rib_deflection_m"] if full else nan,
-            f"fmc_rel_deflection_mm_{t}": MM_PER_M * w["fmc_rel_deflection_m"] if full else nan})
-    if red is not None:
-        loaded_cols.update({"p_gauge_kpa_reduced": red["p_gauge_kpa"], "strain_reduced": red["strain"],
-                            "strain_full_minus_reduced": s["strain"] - red["strain"]})
     tables = [
         static,
-        Table("loaded", loaded_cols),
         Table("prediction", pred),
-        Table("skin_demand", {"strain": strain_axis, "pam_force_required_n": required_pam,
-                              "pam_force_required_calibrated_n": required_pam / prm.mechanism.efficiency}),
+        Table("skin_demand", demand),
         Table("thesis", {"p_gauge_kpa": np.array([p for p, _ in THESIS_POINTS]),
                          "strain": np.array([e for _, e in THESIS_POINTS])}),
     ]
@@ -273,6 +278,25 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             Line("skin_demand", "strain", "pam_force_required_n", "skin budget / Eq. 1, lossless", "--"),
             Line("skin_demand", "strain", "pam_force_required_calibrated_n", "skin budget / Eq. 1 / eta"))),
     ), ncols=2)]
+    return tables, figures
+
+
+def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[Table, Figure]:
+    """Every load's curve (and the reduced skin's unloaded one), with the deflections."""
+    full = skin == "full"
+    s = sweeps[0.0]
+    nan = np.full(s["strain"].shape, np.nan)
+    cols = {"up": s["up"]}
+    for q, w in sweeps.items():
+        t = load_tag(q)
+        cols.update({
+            f"p_gauge_kpa_{t}": w["p_gauge_kpa"], f"strain_{t}": w["strain"], f"pam_force_n_{t}": w["pam_force_n"],
+            f"strain_minus_unloaded_{t}": w["strain"] - s["strain"],
+            f"rib_deflection_mm_{t}": MM_PER_M * w["rib_deflection_m"] if full else nan,
+            f"fmc_rel_deflection_mm_{t}": MM_PER_M * w["fmc_rel_deflection_m"] if full else nan})
+    if red is not None:
+        cols.update({"p_gauge_kpa_reduced": red["p_gauge_kpa"], "strain_reduced": red["strain"],
+                     "strain_full_minus_reduced": s["strain"] - red["strain"]})
     tags = [(q, load_tag(q)) for q in loads]
     curve_lines = tuple(Line("loaded", f"p_gauge_kpa_{t}", f"strain_{t}", f"{skin} skin, {q:g} kPa", "s-") for q, t in tags)
     if red is not None:
@@ -287,35 +311,45 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                        Line("loaded", f"strain_{t}", f"rib_deflection_mm_{t}", f"{q:g} kPa", "s-") for q, t in tags)),
                    Panel("FMC deflection mid-cell relative to its ribs", "active-region strain", "mm", tuple(
                        Line("loaded", f"strain_{t}", f"fmc_rel_deflection_mm_{t}", f"{q:g} kPa", "s-") for q, t in tags))]
-    figures.append(Figure("loaded", f"Morphing cell under the §3.4.2 out-of-plane loads ({skin} skin)", tuple(panels),
-                          ncols=2))
-    if cases:
-        cols = {k: np.array([np.nan if c[k] is None else float(c[k]) for c in cases]) for k in (
-            "load_kpa", "strain_target", "p_gauge_kpa", "cell_strain", "cell_rib_deflection_mm",
-            "cell_fmc_rel_deflection_mm", "solve_strain", "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm")}
-        cols["reached"] = np.array([int(c["reached"]) for c in cases])
-        tables.append(Table("fig77_cases", cols))
-        wide = {"strain_target": np.array([float(e) for e in params["case_strains"]])}
-        for q, t in tags:
-            if q <= 0.0:
-                continue
-            rows = [c for c in cases if c["load_kpa"] == q]
-            for k in ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_mm", "solve_strain",
-                      "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm"):
-                wide[f"{k}_{t}"] = np.array([np.nan if c[k] is None else c[k] for c in rows])
-        tables.append(Table("fig77", wide))
-        cell_lbl, solve_lbl = "cell (MuJoCo, full skin on the x-frame)", "sample static solve (same skin and layout)"
-        figures.append(Figure("fig77", "Fig. 77 cases out of the cell: deflections vs strain per load", (
-            Panel("centre-rib deflection", "active-region strain", "mm", tuple(
-                ln for q, t in tags if q > 0.0 for ln in (
-                    Line("fig77", f"cell_strain_{t}", f"cell_rib_deflection_mm_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
-                    Line("fig77", f"solve_strain_{t}", f"solve_rib_deflection_mm_{t}", f"{solve_lbl}, {q:g} kPa", "x--")))),
-            Panel("FMC relative deflection", "active-region strain", "mm", tuple(
-                ln for q, t in tags if q > 0.0 for ln in (
-                    Line("fig77", f"cell_strain_{t}", f"cell_fmc_rel_deflection_mm_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
-                    Line("fig77", f"solve_strain_{t}", f"solve_fmc_rel_deflection_mm_{t}", f"{solve_lbl}, {q:g} kPa",
-                         "x--")))),
-        ), ncols=2))
+    figure = Figure("loaded", f"Morphing cell under the §3.4.2 out-of-plane loads ({skin} skin)", tuple(panels), ncols=2)
+    return Table("loaded", cols), figure
+
+
+_CASE_KEYS = ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_mm", "solve_strain",
+              "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm")
+
+
+def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure]:
+    """The Fig. 77 cases: a long table, a wide one per load, and the cell-vs-solve figure."""
+    cols = {k: np.array([np.nan if c[k] is None else float(c[k]) for c in cases])
+            for k in ("load_kpa", "strain_target", "p_gauge_kpa", *_CASE_KEYS)}
+    cols["reached"] = np.array([int(c["reached"]) for c in cases])
+    wide = {"strain_target": np.array([float(e) for e in case_strains])}
+    tags = [(q, load_tag(q)) for q in loads if q > 0.0]
+    for q, t in tags:
+        rows = [c for c in cases if c["load_kpa"] == q]
+        for k in _CASE_KEYS:
+            wide[f"{k}_{t}"] = np.array([np.nan if c[k] is None else c[k] for c in rows])
+    cell_lbl, solve_lbl = "cell (MuJoCo, full skin on the x-frame)", "sample static solve (same skin and layout)"
+
+    def lines(what: str, last_dash: str):
+        return tuple(ln for q, t in tags for ln in (
+            Line("fig77", f"cell_strain_{t}", f"cell_{what}_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
+            Line("fig77", f"solve_strain_{t}", f"solve_{what}_{t}", f"{solve_lbl}, {q:g} kPa", last_dash)))
+
+    figure = Figure("fig77", "Fig. 77 cases out of the cell: deflections vs strain per load", (
+        Panel("centre-rib deflection", "active-region strain", "mm", lines("rib_deflection_mm", "x--")),
+        Panel("FMC relative deflection", "active-region strain", "mm", lines("fmc_rel_deflection_mm", "x--")),
+    ), ncols=2)
+    return [Table("fig77_cases", cols), Table("fig77", wide)], figure
+
+
+def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None, cases: list, pred: dict) -> dict:
+    full = skin == "full"
+    s = sweeps[0.0]
+    up = s["up"] == 1
+    down = ~up
+    law = cell.skin_law(prm)
     curve = [{"p_gauge_kpa": float(p), "strain": float(e), "pam_force_n": float(f)}
              for p, e, f in zip(s["p_gauge_kpa"], s["strain"], s["pam_force_n"])]
 
@@ -335,10 +369,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     c958 = [c for c in cases if c["load_kpa"] == 9.58 and c["strain_target"] == 1.0]
     lossless_620 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_HI_KPA), 1.0)
     lossless_585 = cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(P_LO_KPA), 1.0)
-    down = ~up
     at_lo, at_hi = strain_at(s, P_LO_KPA), strain_at(s, P_HI_KPA)
     n_sim = sum(w["sim_s"] for w in sweeps.values())
-    summary = {
+    return {
         "skin_model": skin,
         "load_kpa": loads,
         "curve": curve,
@@ -386,6 +419,14 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "real_time_factor": n_sim / sum(w["wall_s"] for w in sweeps.values()),   # every sweep of the chosen skin
         "mujoco_warnings": _summed_warnings([*sweeps.values(), *([red] if red else [])]),
     }
+
+
+def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[str]:
+    law = cell.skin_law(prm)
+    s = sweeps[0.0]
+    up = s["up"] == 1
+    at_lo, at_hi = summary["strain_at_585kpa"], summary["strain_at_620kpa"]
+    lossless_620 = summary["lossless_strain_at_620kpa"]
     notes = [
         f"Strain = cap displacement / {1e2 * law.active_length_m:.1f} cm active length. The honeycomb's preload makes the skin push "
         f"at rest ({law.preload_n:.1f} N), so the cell rests at strain {-law.preload_n / law.stiffness_n_m / law.active_length_m:.3f} "
@@ -406,29 +447,33 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             f"({at_hi:.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
             f"({100 * (1 - prm.mechanism.efficiency):.1f} % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
             "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
-    if full:
-        signs = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_620.items() if d is not None)
-        lows = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_plo.items() if d is not None)
-        notes.append(
-            f"Loaded vs unloaded (full skin, follower pressure on the FMC): strain at {P_HI_KPA:g} kPa "
-            f"{at_620['0'] if at_620['0'] is None else round(at_620['0'], 5)} unloaded; loaded minus unloaded {signs or 'n/a'}: "
-            f"the loaded curve lies ABOVE the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
-            "model's physics, not a tuning: the pressure's spanwise parts on the sagged FMC push the cap out "
-            "(p dV/dL) and the operator's in-plane reaction (FMC stretch pull, stringers' geometric push) nets "
-            "positive; the thesis's 'loaded below unloaded' is not reproduced (mjcf/cell/README.md, 'Full skin'; "
-            "tests/test_cell_skin.py keeps it a strict xfail).")
-        notes.append(
-            f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
-            f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
-            f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
-            f"{prm.numerics.equilibrium_pressure_pa:g} Pa) {summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
-            "the 11 cell tendons in series are the one-tendon law.")
-        for c in cases:
-            if not c["reached"]:
-                notes.append(f"fig77_cases: {c['note']}.")
-        if 0.0 in loads:
-            notes.append("fig77_cases: only loads > 0 (unloaded both deflect by gravity only, ~1e-3 mm).")
-    else:
+    if summary["skin_model"] != "full":
         notes.append("skin = 'reduced': the one-tendon skin carries no out-of-plane load; no loaded curves, no deflections, "
                      "no Fig. 77 cases (skin = 'full' has them).")
-    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes)
+        return notes
+    at_620 = summary["strain_at_620kpa_by_load"]
+    diff_620 = summary["loaded_minus_unloaded_strain_at_620kpa"]
+    diff_plo = summary[f"loaded_minus_unloaded_strain_at_{float(p_up[0]):g}kpa"]
+    signs = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_620.items() if d is not None)
+    lows = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_plo.items() if d is not None)
+    notes.append(
+        f"Loaded vs unloaded (full skin, follower pressure on the FMC): strain at {P_HI_KPA:g} kPa "
+        f"{at_620['0'] if at_620['0'] is None else round(at_620['0'], 5)} unloaded; loaded minus unloaded {signs or 'n/a'}: "
+        f"the loaded curve lies ABOVE the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
+        "model's physics, not a tuning: the pressure's spanwise parts on the sagged FMC push the cap out "
+        "(p dV/dL) and the operator's in-plane reaction (FMC stretch pull, stringers' geometric push) nets "
+        "positive above strain ~0.3; below it the FMC's stretch pull wins and the loaded curve lies below. "
+        "The expectation that the loaded curve lies below the unloaded one everywhere is not reproduced "
+        "(mjcf/cell/README.md, 'Full skin'; tests/test_cell_skin.py keeps it a strict xfail).")
+    notes.append(
+        f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
+        f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
+        f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
+        f"{prm.numerics.equilibrium_pressure_pa:g} Pa) {summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
+        "the 11 cell tendons in series are the one-tendon law.")
+    for c in cases:
+        if not c["reached"]:
+            notes.append(f"fig77_cases: {c['note']}.")
+    if 0.0 in loads:
+        notes.append("fig77_cases: only loads > 0 (unloaded both deflect by gravity only, ~1e-3 mm).")
+    return notes
