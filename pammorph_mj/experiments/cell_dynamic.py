@@ -147,35 +147,64 @@ def _table(name: str, h: cell_sim.CellHistory) -> Table:
     return Table(name, cols)
 
 
+class _Clock:
+    """Simulated and wall time of the runs it times (a run may reset the simulation's clock)."""
+
+    def __init__(self, sim):
+        self.sim, self.wall_s, self.sim_s = sim, 0.0, 0.0
+
+    def __call__(self, fn):
+        t0 = time.perf_counter()
+        out = fn()
+        self.wall_s += time.perf_counter() - t0
+        self.sim_s += float(self.sim.data.time)
+        return out
+
+
 def run(params: dict, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
     supply = units.kpa_gauge_to_pa(float(params["supply_kpa"]))
     f = float(params["freq_hz"])
-    cycles = int(params["cycles"])
-    dur = cycles / f
+    dur = int(params["cycles"]) / f
     every = max(1, int(round(1.0 / (float(params["sample_hz"]) * prm.numerics.timestep_s))))
     skin = str(params["skin"])
     load_kpa = float(params["load_kpa"])
     sim = cell_sim.CellSimulation(prm, supply, skin=skin)
-    wall = sim_s = 0.0
-
-    def timed(fn):
-        """Runs fn (which may reset the clock) and adds its simulated and wall time."""
-        nonlocal wall, sim_s
-        t0 = time.perf_counter()
-        out = fn()
-        wall += time.perf_counter() - t0
-        sim_s += float(sim.data.time)
-        return out
-
+    clock = _Clock(sim)
     sim.reset()
-    open_h = timed(lambda: sim.run(dur, square_valve(f), record_every=every))
-    last = open_h.tail(dur - 1.0 / f)   # the final cycle
-    t_tune = time.perf_counter()
-    u = mid_stroke_ultimate_gain(sim, prm, float(params["zn_rtol"]))
+    open_h = clock(lambda: sim.run(dur, square_valve(f), record_every=every))
     lo, hi = float(params["ref_min_strain"]), float(params["ref_max_strain"])
     ref = lambda t: lo + (hi - lo) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f * t))
-    # candidate tunings, each tracked for tuning_cycles (the last one evaluated)
+    tune = _tune(sim, prm, params, ref, every)
+    pid, sensor = tune["pid"], tune["sensor"]
+    scene_rec = cell_sim.SceneRecorder(float(params["scene_frame_s"]))
+
+    def scene_last_cycle(s_):
+        if float(s_.data.time) >= dur - 1.0 / f - 1e-9:
+            scene_rec(s_)
+
+    closed_h, rms, _, sat = clock(lambda: tracking(sim, pid, sensor, ref, dur, dur - 1.0 / f, record_every=every,
+                                                   on_control=None if load_kpa > 0.0 else scene_last_cycle))
+    runs = {"open": open_h, "closed": closed_h, "rms": rms, "sat": sat, "warnings": dict(sim.warnings()),
+            "real_time_factor": clock.sim_s / clock.wall_s, "loaded": None, "scene_sim": sim}
+    if load_kpa > 0.0:
+        runs["loaded"] = _loaded_runs(prm, supply, skin, load_kpa, dur, f, every, pid, sensor, ref, scene_last_cycle)
+        for k, n in runs["loaded"]["warnings"].items():
+            runs["warnings"][k] = runs["warnings"].get(k, 0) + n
+        runs["scene_sim"] = runs["loaded"]["sim"]
+    scene = Scene(static_meshes=cell_sim.scene_static(runs["scene_sim"].model), frames=scene_rec.frames)
+    tables, figs = _outputs(runs, tune, skin, load_kpa, f)
+    summary = _summary(prm, runs, tune, skin, load_kpa, dur - 1.0 / f)
+    notes = _notes(sim.law, runs, tune, prm, skin, load_kpa, dur - 1.0 / f, int(params["tuning_cycles"]))
+    return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes)
+
+
+def _tune(sim, prm, params, ref, every: int) -> dict:
+    """The mid-stroke ultimate gain and the candidate tunings, each tracked for tuning_cycles
+    (the last one evaluated); the chosen one is ZN on the measured Ku, Tu."""
+    f = float(params["freq_hz"])
+    t0 = time.perf_counter()
+    u = mid_stroke_ultimate_gain(sim, prm, float(params["zn_rtol"]))
     tc = int(params["tuning_cycles"])
     chosen_pid, sensor = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "ZN", prm)
     cands = {}
@@ -187,62 +216,50 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     for scale in params["gain_scales"]:
         g = chosen_pid.replace(kp=scale * chosen_pid.kp, ki=scale * chosen_pid.ki, kd=scale * chosen_pid.kd)
         cands[f"zn_mid_x{scale:g}"] = (g, sensor)
-    rows = []
     if params.get("tuning_reference_candidates", True):
         kp0 = prm.control.p_only_kp_v_m
         cands[f"p_only_{kp0:g}"] = (ctl.PIDParams(kp=kp0, ki=0.0, kd=0.0, dt_s=prm.pneumatics.control_dt_s), sensor)
+    rows = []
     for name, (p_c, s_c) in cands.items():
         _, rms_c, max_c, sat_c = tracking(sim, p_c, s_c, ref, tc / f, (tc - 1) / f, record_every=every)
         rows.append((name, p_c.kp, p_c.ki, p_c.kd, rms_c, max_c, sat_c))
-    tune_wall_s = time.perf_counter() - t_tune
-    pid = chosen_pid
-    scene_rec = cell_sim.SceneRecorder(float(params["scene_frame_s"]))
+    return {"u": u, "pid": chosen_pid, "sensor": sensor, "rows": rows, "wall_s": time.perf_counter() - t0}
 
-    def scene_last_cycle(s_):
-        if float(s_.data.time) >= dur - 1.0 / f - 1e-9:
-            scene_rec(s_)
 
-    closed_h, rms, max_err, sat = timed(lambda: tracking(sim, pid, sensor, ref, dur, dur - 1.0 / f, record_every=every,
-                                                         on_control=None if load_kpa > 0.0 else scene_last_cycle))
-    closed_last = closed_h.tail(dur - 1.0 / f)
-    err = closed_last.strain - closed_last.reference_strain
-    warn = dict(sim.warnings())
-    scene_sim = sim
-    loaded_h = loaded_closed_h = None
-    if load_kpa > 0.0:
-        # the same cycle and the same gains with the load on the full skin's FMC (a follower pressure)
-        loaded = cell_sim.CellSimulation(prm, supply, skin=skin, skin_pressure_pa=1e3 * load_kpa)
-        t0 = time.perf_counter()
-        loaded.reset()
-        loaded_h = loaded.run(dur, square_valve(f), record_every=every)
-        loaded_sim_s = float(loaded.data.time)
-        loaded_closed_h, rms_l, max_l, sat_l = tracking(loaded, pid, sensor, ref, dur, dur - 1.0 / f,
-                                                        record_every=every, on_control=scene_last_cycle)
-        loaded_sim_s += float(loaded.data.time)
-        loaded_wall = time.perf_counter() - t0
-        for k, n in loaded.warnings().items():
-            warn[k] = warn.get(k, 0) + n
-        scene_sim = loaded
-        loaded_last = loaded_h.tail(dur - 1.0 / f)
-        loaded_closed_last = loaded_closed_h.tail(dur - 1.0 / f)
-    scene = Scene(static_meshes=cell_sim.scene_static(scene_sim.model), frames=scene_rec.frames)
+def _loaded_runs(prm, supply, skin, load_kpa, dur, f, every, pid, sensor, ref, on_control) -> dict:
+    """The same cycle and the same gains with the load on the full skin's FMC (a follower pressure)."""
+    loaded = cell_sim.CellSimulation(prm, supply, skin=skin, skin_pressure_pa=1e3 * load_kpa)
+    t0 = time.perf_counter()
+    loaded.reset()
+    open_h = loaded.run(dur, square_valve(f), record_every=every)
+    sim_s = float(loaded.data.time)
+    closed_h, rms, max_err, sat = tracking(loaded, pid, sensor, ref, dur, dur - 1.0 / f,
+                                           record_every=every, on_control=on_control)
+    sim_s += float(loaded.data.time)
+    return {"sim": loaded, "open": open_h, "closed": closed_h, "rms": rms, "max": max_err, "sat": sat,
+            "warnings": loaded.warnings(), "real_time_factor": sim_s / (time.perf_counter() - t0)}
+
+
+def _outputs(runs: dict, tune: dict, skin: str, load_kpa: float, f: float) -> tuple[list, list]:
+    rows = tune["rows"]
+    loaded = runs["loaded"]
     tuning = Table("tuning", {"candidate": np.arange(len(rows)), "kp_v_m": np.array([r[1] for r in rows]),
                               "ki_v_m_s": np.array([r[2] for r in rows]), "kd_v_s_m": np.array([r[3] for r in rows]),
                               "rms_strain": np.array([r[4] for r in rows]),
                               "max_abs_strain": np.array([r[5] for r in rows]),
                               "saturated_fraction": np.array([r[6] for r in rows])})
-    tables = [_table("open_loop", open_h), _table("closed_loop", closed_h), tuning]
+    tables = [_table("open_loop", runs["open"]), _table("closed_loop", runs["closed"]), tuning]
     strain_lines = [Line("open_loop", "time_s", "strain", "open loop"),
                     Line("closed_loop", "time_s", "strain", "closed loop (ZN PID, variant)")]
     error_lines = [Line("closed_loop", "time_s", "span_error_strain", "unloaded")]
-    if loaded_h is not None:
-        tables += [_table("loaded", loaded_h), _table("loaded_closed_loop", loaded_closed_h)]
+    if loaded is not None:
+        tables += [_table("loaded", loaded["open"]), _table("loaded_closed_loop", loaded["closed"])]
         strain_lines += [Line("loaded", "time_s", "strain", f"open loop, {load_kpa:g} kPa on the FMC", "--"),
                          Line("loaded_closed_loop", "time_s", "strain", f"closed loop, {load_kpa:g} kPa", "--")]
         error_lines.append(Line("loaded_closed_loop", "time_s", "span_error_strain", f"{load_kpa:g} kPa", "--"))
     strain_lines.append(Line("closed_loop", "time_s", "reference_strain", "reference", ":"))
     figs = [Figure("cycling", f"Morphing cell ({skin} skin) cycled at {f:g} Hz (open loop, closed loop"
-                   + (f", {load_kpa:g} kPa load)" if loaded_h is not None else ")"), (
+                   + (f", {load_kpa:g} kPa load)" if loaded is not None else ")"), (
         Panel("strain", "time (s)", "active-region strain", tuple(strain_lines)),
         Panel("span error (closed loop)", "time (s)", "strain error", tuple(error_lines)),
         Panel("PAM pressure", "time (s)", "kPa gauge", (
@@ -252,7 +269,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             Line("open_loop", "time_s", "mdot_valve_g_s", "open loop"),
             Line("closed_loop", "time_s", "mdot_valve_g_s", "closed loop"))),
     ), ncols=2)]
-    if loaded_h is not None and "rib_deflection_m" in loaded_h.columns:
+    if loaded is not None and "rib_deflection_m" in loaded["open"].columns:
         figs.append(Figure("skin", f"Full skin under {load_kpa:g} kPa cycled at {f:g} Hz", (
             Panel("centre-rib deflection (downward)", "time (s)", "mm", (
                 Line("loaded", "time_s", "rib_deflection_mm", "open loop"),
@@ -261,33 +278,42 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                 Line("loaded", "time_s", "fmc_rel_deflection_mm", "open loop"),
                 Line("loaded_closed_loop", "time_s", "fmc_rel_deflection_mm", "closed loop", "--"))),
         ), ncols=2))
-    summary = {
+    return tables, figs
+
+
+def _summary(prm, runs: dict, tune: dict, skin: str, load_kpa: float, last_start_s: float) -> dict:
+    last = runs["open"].tail(last_start_s)   # the final cycle
+    closed_last = runs["closed"].tail(last_start_s)
+    err = closed_last.strain - closed_last.reference_strain
+    ld = runs["loaded"]
+    ll = None if ld is None else ld["open"].tail(last_start_s)
+    skin_ch = ld is not None and "rib_deflection_m" in ld["open"].columns
+    u, rows, pid, sensor = tune["u"], tune["rows"], tune["pid"], tune["sensor"]
+    return {
         "skin_model": skin,
         "load_kpa": load_kpa,
         "tuning_skin": f"{skin} skin, unloaded (the ultimate gain, the candidates and the unloaded runs: one simulation)",
-        "tuning_wall_s": tune_wall_s,
+        "tuning_wall_s": tune["wall_s"],
         "cycle_strain_min": float(last.strain.min()),
         "cycle_strain_max": float(last.strain.max()),
-        "tracking_rms_strain": rms,
+        "tracking_rms_strain": runs["rms"],
         "tracking_max_abs_strain": float(np.max(np.abs(err))),
-        "loaded_cycle_strain_max": None if loaded_h is None else float(loaded_last.strain.max()),
-        "loaded_cycle_strain_min": None if loaded_h is None else float(loaded_last.strain.min()),
-        "loaded_tracking_rms_strain": None if loaded_h is None else rms_l,
-        "loaded_tracking_max_abs_strain": None if loaded_h is None else max_l,
-        "loaded_tracking_saturated_fraction": None if loaded_h is None else sat_l,
-        "loaded_skin_pressure_pa": (None if loaded_h is None or "skin_pressure_pa" not in loaded_h.columns
-                                    else float(np.mean(loaded_h.skin_pressure_pa))),
-        "loaded_cycle_rib_deflection_mm_max": (None if loaded_h is None or "rib_deflection_m" not in loaded_h.columns
-                                               else float(1e3 * loaded_last.rib_deflection_m.max())),
-        "loaded_cycle_fmc_rel_deflection_mm_max": (None if loaded_h is None or "rib_deflection_m" not in loaded_h.columns
-                                                   else float(1e3 * loaded_last.fmc_rel_deflection_m.max())),
-        "real_time_factor": sim_s / wall,   # open-loop cycling + the final closed-loop run
-        "loaded_real_time_factor": None if loaded_h is None else loaded_sim_s / loaded_wall,
+        "loaded_cycle_strain_max": None if ld is None else float(ll.strain.max()),
+        "loaded_cycle_strain_min": None if ld is None else float(ll.strain.min()),
+        "loaded_tracking_rms_strain": None if ld is None else ld["rms"],
+        "loaded_tracking_max_abs_strain": None if ld is None else ld["max"],
+        "loaded_tracking_saturated_fraction": None if ld is None else ld["sat"],
+        "loaded_skin_pressure_pa": (None if ld is None or "skin_pressure_pa" not in ld["open"].columns
+                                    else float(np.mean(ld["open"].skin_pressure_pa))),
+        "loaded_cycle_rib_deflection_mm_max": float(1e3 * ll.rib_deflection_m.max()) if skin_ch else None,
+        "loaded_cycle_fmc_rel_deflection_mm_max": float(1e3 * ll.fmc_rel_deflection_m.max()) if skin_ch else None,
+        "real_time_factor": runs["real_time_factor"],   # open-loop cycling + the final closed-loop run
+        "loaded_real_time_factor": None if ld is None else ld["real_time_factor"],
         "zn_ku_v_m": u["ku_v_m"], "zn_tu_s": u["tu_s"],
         "zn_method": "P-only about mid-stroke (PI hold to zn_mid_strain, zn_step_strain step), "
                      "onset of a sustained >= zn_sustained_p2p_strain swing",
         "zn_swing_below_above_strain": [u["p2p_below_strain"], u["p2p_above_strain"]],
-        "tracking_saturated_fraction": sat,
+        "tracking_saturated_fraction": runs["sat"],
         "tuning_candidates": {r[0]: {"kp_v_m": r[1], "ki_v_m_s": r[2], "kd_v_s_m": r[3], "rms_strain": r[4],
                                      "max_abs_strain": r[5], "saturated_fraction": r[6]} for r in rows},
         "chosen_tuning": (f"zn_mid_x1: ZN {prm.control.zn_kind} on the mid-stroke ultimate gain, integral x "
@@ -299,17 +325,23 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                                                "cell.toml [control]; not recomputed by this run"},
         "pid": {"kp_v_m": pid.kp, "ki_v_m_s": pid.ki, "kd_v_s_m": pid.kd, "filter_hz": sensor.filter_cutoff_hz},
         "open_loop_peak_pressure_kpa": float(units.pa_to_kpa_gauge(last.p_pa.max())),
-        "mujoco_warnings": warn,
+        "mujoco_warnings": runs["warnings"],
     }
-    law = sim.law
+
+
+def _notes(law, runs: dict, tune: dict, prm, skin: str, load_kpa: float, last_start_s: float, tc: int) -> list[str]:
+    last = runs["open"].tail(last_start_s)
+    rows, u, rms = tune["rows"], tune["u"], runs["rms"]
+    ld = runs["loaded"]
     notes = []
-    if loaded_h is not None:
+    if ld is not None:
+        ll = ld["open"].tail(last_start_s)
         notes.append(
             f"Out-of-plane load: {load_kpa:g} kPa as a follower pressure on the full skin's FMC flex (pammorph.skin); "
-            f"last cycle strain {loaded_last.strain.min():.4f}-{loaded_last.strain.max():.4f} loaded vs "
-            f"{last.strain.min():.4f}-{last.strain.max():.4f} unloaded, tracking RMS {rms_l:.4f} vs {rms:.4f} "
-            f"(same gains): loaded minus unloaded {loaded_last.strain.max() - last.strain.max():+.4f} at the top, "
-            f"{loaded_last.strain.min() - last.strain.min():+.4f} at the bottom (the static loaded curve's sign "
+            f"last cycle strain {ll.strain.min():.4f}-{ll.strain.max():.4f} loaded vs "
+            f"{last.strain.min():.4f}-{last.strain.max():.4f} unloaded, tracking RMS {ld['rms']:.4f} vs {rms:.4f} "
+            f"(same gains): loaded minus unloaded {ll.strain.max() - last.strain.max():+.4f} at the top, "
+            f"{ll.strain.min() - last.strain.min():+.4f} at the bottom (the static loaded curve's sign "
             "changes with strain: cell-static, mjcf/cell/README.md 'Full skin'). Friction of the loaded skin in the "
             "guides is not modelled.")
     else:
@@ -326,10 +358,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                         f"{prm.control.large_signal_ku_v_m:g} V/m, Tu {1e3 * prm.control.large_signal_tu_s:g} ms: a "
                         "historical reference value from cell.toml [control], not measured in this run.")
     tuning_note += " Table 'tuning': candidate index = order of summary tuning_candidates."
-    notes += [
+    return notes + [
         tuning_note,
         f"strain: cap displacement from the home pose / {1e2 * law.active_length_m:.1f} cm skin rest active length "
         f"(rest with PAMs at atmosphere: {-law.preload_n / law.stiffness_n_m / law.active_length_m:.3f}, the "
         "honeycomb preload).",
     ]
-    return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes)
