@@ -65,7 +65,7 @@ def test_full_and_reduced_skins_agree_unloaded(summary):
 
 def test_loaded_curve_sign_is_the_models_physics(summary):
     # mjcf/cell/README.md "Full skin": the follower pressure's p dV/dL and the operator's in-plane
-    # reaction push the cap out at mid and high strain (the thesis's "below" is a strict xfail in
+    # reaction push the cap out at mid and high strain (the expected "below" is a strict xfail in
     # tests/test_cell_skin.py); the figure is recorded so the sign is visible
     d = summary["loaded_minus_unloaded_strain_at_620kpa"]
     assert d["9.58"] > 0
