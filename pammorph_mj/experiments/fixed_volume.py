@@ -82,30 +82,30 @@ def _check(params):
             raise ParameterError(f"cycles has no entry for frequency {f} (keys: {sorted(params['cycles'])})")
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
-    _check(params)
-    prm = pn.load_params(law=params["orifice_law"])
-    supply = pn.Supply(psig_to_pa(params["supply_psig"]))
-    volume = in3_to_m3(params["vessel_volume_in3"])
-    dt = float(params["dt_s"])
-    record_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+def _batch_signal(prm, combos, flows, freq):
+    """The valve signals of one frequency's batch: each case's shape and flow amplitude."""
+    shapes = [s for (_, _, s, _) in combos]
+    amps = np.array([flows[f] for (_, _, _, f) in combos])
+    shape_ids = {s: np.array([sh == s for sh in shapes]) for s in set(shapes)}
+
+    def sig(t):
+        phase = 2 * np.pi * freq * t
+        w = np.zeros(len(combos))
+        for s, mask in shape_ids.items():
+            w = np.where(mask, waveform(s, phase), w)
+        return prm.valve.neutral_v - amps * w   # amplitudes checked against the 0-10 V range above
+
+    return sig
+
+
+def _simulate(params, prm, supply, volume, dt, record_every):
+    """Every case, one numpy batch per frequency: (per-case figures, time series by case)."""
     flows = params["flow_amplitudes_v"]
-    cases, tables = [], []
-    series = {}
+    cases, series = [], {}
     for freq in params["freqs_hz"]:
         combos = list(itertools.product(params["tube_lengths_in"], params["loss_models"], params["signals"], flows))
         tubes = [pn.default_tube(in_to_m(L), model) for (L, model, _, _) in combos]
-        shapes = [s for (_, _, s, _) in combos]
-        amps = np.array([flows[f] for (_, _, _, f) in combos])
-        shape_ids = {s: np.array([sh == s for sh in shapes]) for s in set(shapes)}
-
-        def sig(t, freq=freq):
-            phase = 2 * np.pi * freq * t
-            w = np.zeros(len(combos))
-            for s, mask in shape_ids.items():
-                w = np.where(mask, waveform(s, phase), w)
-            return prm.valve.neutral_v - amps * w   # amplitudes checked against the 0-10 V range above
-
+        sig = _batch_signal(prm, combos, flows, freq)
         n_cycles = int(params["cycles"][str(float(freq))])
         duration = n_cycles / freq
         hist = simulate_vessel(prm, tubes, supply, volume, sig, duration, dt, len(combos), record_every)
@@ -126,9 +126,12 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             }
             cases.append(case)
             series[(L, model, shape, freq, flow)] = (t, hist.voltage_v[:, j], p, hist.mdot_valve_kg_s[:, j])
+    return cases, series
 
-    # one time-series table per (tube, signal, frequency, flow), both loss models side by side
-    figures = []
+
+def _series_tables(params, series) -> list[Table]:
+    """One time-series table per (tube, signal, frequency, flow), both loss models side by side."""
+    tables = []
     keys = sorted({(L, s, f, fl) for (L, _, s, f, fl) in series}, key=lambda k: (k[1], k[0], k[2], k[3]))
     for (L, shape, freq, flow) in keys:
         name = f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"
@@ -140,6 +143,13 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             cols[f"p_gauge_kpa_{model}"] = pa_to_kpa_gauge(p)
             cols[f"mdot_valve_g_s_{model}"] = q * 1e3
         tables.append(Table(name, cols))
+    return tables
+
+
+def _pressure_figures(params) -> list[Figure]:
+    """One figure per signal shape: the vessel pressure of every tube, frequency and flow, fv7 vs fv13."""
+    flows = params["flow_amplitudes_v"]
+    figures = []
     for shape in params["signals"]:
         panels = []
         for L in params["tube_lengths_in"]:
@@ -153,35 +163,56 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         figures.append(Figure(f"pressure_{shape}", f"Fixed 15 in^3 vessel, {shape} valve signal, "
                               f"{params['supply_psig']:g} psig supply: fv7 vs fv13 (thesis Fig. 22-27)",
                               tuple(panels), ncols=len(params["freqs_hz"]) * len(flows)))
+    return figures
 
+
+def _cases_table(cases) -> Table:
+    """The per-case figures as numbers (a missing rise time is nan; loss model, flow, signal coded)."""
     case_cols = {k: np.array([c[k] if c[k] is not None else np.nan for c in cases], dtype=float)
                  for k in ("tube_length_in", "freq_hz", "p_min_pa", "p_max_pa", "rise_time_10_90_s",
                            "mass_balance_rel_error", "eq4_pv_mass_drift_rel")}
     case_cols["loss_model_fv13"] = np.array([c["loss_model"] == "fv13" for c in cases], dtype=float)
     case_cols["flow_high"] = np.array([c["flow"] == "high" for c in cases], dtype=float)
     case_cols["signal_index"] = np.array([SHAPES.index(c["signal"]) for c in cases], dtype=float)
-    tables.append(Table("cases", case_cols))
+    return Table("cases", case_cols)
 
-    # fv7 attenuation of Eq. 14 in SI units across the range of end pressures seen
+
+def _fv7_factors(params, prm, supply) -> dict:
+    """fv7 attenuation of Eq. 14 in SI units across the range of end pressures seen, per tube."""
     air = prm.air
-    phi = {f"{L:g}in": {"p_d_200kpa_abs": float(pn.fv7_factor(2e5, in_to_m(L), pn.default_tube(0.0).bore_m, air)),
-                        "p_d_supply": float(pn.fv7_factor(supply.pressure_pa, in_to_m(L), pn.default_tube(0.0).bore_m, air))}
-           for L in params["tube_lengths_in"]}
+    return {f"{L:g}in": {"p_d_200kpa_abs": float(pn.fv7_factor(2e5, in_to_m(L), pn.default_tube(0.0).bore_m, air)),
+                         "p_d_supply": float(pn.fv7_factor(supply.pressure_pa, in_to_m(L),
+                                                           pn.default_tube(0.0).bore_m, air))}
+            for L in params["tube_lengths_in"]}
+
+
+_NOTES = (
+    "fv7 (Eq. 14) evaluated in SI units attenuates the flow by the factor in 'fv7_factor' (>= 0.99 "
+    "for 24 in of 1/4 in bore tube), so fv7 behaves almost like a lossless tube; it does not reproduce "
+    "the thesis's 'fills far too slowly' with 24 in of tubing. See docs/pneumatics.md.",
+    "Eq. 4 with alpha_in = 1.4 and alpha_out = 1.0 has no temperature state: each fill/exhaust cycle "
+    "leaves P V / (R T) above the air mass actually delivered (eq4_pv_mass_drift_rel). The air mass is "
+    "integrated separately and conserved to rounding (mass_balance_rel_error).",
+)
+
+
+def run(params: dict, quick: bool = False) -> ExperimentResult:
+    """Every case in batches per frequency, then the time series, pressure figures and case table."""
+    _check(params)
+    prm = pn.load_params(law=params["orifice_law"])
+    supply = pn.Supply(psig_to_pa(params["supply_psig"]))
+    volume = in3_to_m3(params["vessel_volume_in3"])
+    dt = float(params["dt_s"])
+    record_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+    cases, series = _simulate(params, prm, supply, volume, dt, record_every)
+    tables = _series_tables(params, series) + [_cases_table(cases)]
     summary = {
         "cases": cases,
-        "fv7_factor": phi,
+        "fv7_factor": _fv7_factors(params, prm, supply),
         "max_mass_balance_rel_error": float(max(c["mass_balance_rel_error"] for c in cases)),
         "max_eq4_pv_mass_drift_rel": float(max(abs(c["eq4_pv_mass_drift_rel"]) for c in cases)),
         "valve_full_area_m2": float(prm.areas.in2[0]),
         "dt_s": dt,
         "quick": quick,
     }
-    notes = [
-        "fv7 (Eq. 14) evaluated in SI units attenuates the flow by the factor in 'fv7_factor' (>= 0.99 "
-        "for 24 in of 1/4 in bore tube), so fv7 behaves almost like a lossless tube; it does not reproduce "
-        "the thesis's 'fills far too slowly' with 24 in of tubing. See docs/pneumatics.md.",
-        "Eq. 4 with alpha_in = 1.4 and alpha_out = 1.0 has no temperature state: each fill/exhaust cycle "
-        "leaves P V / (R T) above the air mass actually delivered (eq4_pv_mass_drift_rel). The air mass is "
-        "integrated separately and conserved to rounding (mass_balance_rel_error).",
-    ]
-    return ExperimentResult("fixed-volume", tables, figures, summary, notes=notes)
+    return ExperimentResult("fixed-volume", tables, _pressure_figures(params), summary, notes=list(_NOTES))

@@ -34,13 +34,12 @@ class Params:
         check_range("n_strains", self.n_strains, 3, 10001)
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    p = build(Params, params, "honeycomb-design [params]")
-    cell = load_honeycomb(p.cell)
-    sweep = load_honeycomb_sweep()
+def _fig62(cell, sweep, p: Params) -> tuple[Table, float]:
+    """Fig. 62: E1/E0 over the geometrically valid angles at the cell's t, h, c: (table, smallest
+    non-intersecting angle in deg)."""
     t, h, c = cell.member_thickness_m, cell.cell_height_m, cell.cell_width_m
     theta_min = math.degrees(hcm.min_valid_angle(t, h, c))
-    # Fig. 62: only geometrically valid cells; start just inside the non-intersection limit
+    # only geometrically valid cells; start just inside the non-intersection limit
     start = math.ceil(theta_min * 100.0) / 100.0
     angles = np.linspace(start, sweep.angle_max_deg, p.n_angles)
     valid = []
@@ -53,8 +52,40 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     rad = np.radians(angles)
     e1 = hcm.e1_over_e0_fixed_height(t, h, c, rad)
     corr = hcm.axial_correction(t, hcm.leg_length(h, rad), rad)
-    fig62 = Table("fig62", {"angle_deg": angles, "e1_over_e0": e1, "e1_over_e0_axial": e1 * corr,
-                            "leg_length_mm": hcm.leg_length(h, rad) * 1e3})
+    return Table("fig62", {"angle_deg": angles, "e1_over_e0": e1, "e1_over_e0_axial": e1 * corr,
+                           "leg_length_mm": hcm.leg_length(h, rad) * 1e3}), theta_min
+
+
+def _figures(cell) -> list[Figure]:
+    """Fig. 62, Fig. 65 and Fig. 67 (local strain against the thesis FEM)."""
+    return [
+        Figure("fig62", "Fig. 62: E1/E0 vs bending-member angle at fixed t, h, c, b (Eq. 32)", (
+            Panel("modified Gibson-Ashby", "angle theta [deg]", "E1 / E0", (
+                Line("fig62", "angle_deg", "e1_over_e0", "Eq. 32"),
+                Line("fig62", "angle_deg", "e1_over_e0_axial", "Eq. 32 with leg stretching", "--"),
+            )),
+        )),
+        Figure("fig65", "Fig. 65: E1 at the tested angles (Eq. 32; measured values are not in the text)", (
+            Panel("in-plane substructure stiffness", "angle theta [deg]", "E1 [kPa]", (
+                Line("fig65", "angle_deg", "e1_kpa", "Eq. 32", "s-"),
+            )),
+        )),
+        Figure("local_strain", "Fig. 67: peak local strain of a bending member vs global strain", (
+            Panel(f"{cell.name}", "global strain", "max |local strain|", (
+                Line("local_strain", "global_strain", "max_abs_local_strain", "beam model (bending + axial)"),
+                Line("fem_point", "global_strain", "max_abs_local_strain", "thesis FEM (Fig. 67)", "o"),
+            )),
+        )),
+    ]
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    """E1/E0 over the valid and the tested angles, and the local strain of a bending member."""
+    p = build(Params, params, "honeycomb-design [params]")
+    cell = load_honeycomb(p.cell)
+    sweep = load_honeycomb_sweep()
+    t, h, c = cell.member_thickness_m, cell.cell_height_m, cell.cell_width_m
+    fig62, theta_min = _fig62(cell, sweep, p)
 
     tested = np.array(sweep.tested_angles_deg)
     tested_cells = [cell.with_angle(a) for a in tested]
@@ -87,25 +118,6 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         },
         "local_over_global_strain": at_fem / abs(sweep.fem_global_strain),
     }
-    figs = [
-        Figure("fig62", "Fig. 62: E1/E0 vs bending-member angle at fixed t, h, c, b (Eq. 32)", (
-            Panel("modified Gibson-Ashby", "angle theta [deg]", "E1 / E0", (
-                Line("fig62", "angle_deg", "e1_over_e0", "Eq. 32"),
-                Line("fig62", "angle_deg", "e1_over_e0_axial", "Eq. 32 with leg stretching", "--"),
-            )),
-        )),
-        Figure("fig65", "Fig. 65: E1 at the tested angles (Eq. 32; measured values are not in the text)", (
-            Panel("in-plane substructure stiffness", "angle theta [deg]", "E1 [kPa]", (
-                Line("fig65", "angle_deg", "e1_kpa", "Eq. 32", "s-"),
-            )),
-        )),
-        Figure("local_strain", "Fig. 67: peak local strain of a bending member vs global strain", (
-            Panel(f"{cell.name}", "global strain", "max |local strain|", (
-                Line("local_strain", "global_strain", "max_abs_local_strain", "beam model (bending + axial)"),
-                Line("fem_point", "global_strain", "max_abs_local_strain", "thesis FEM (Fig. 67)", "o"),
-            )),
-        )),
-    ]
     notes = [
         "Eq. 32 follows from Eq. 28-31 only with h = 2 l sin(theta); l is derived from h and theta.",
         f"Cell t, h, c, b are not in the thesis (skin/honeycomb.toml gives the reasons); with them the "
@@ -115,4 +127,5 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         f"{sweep.fem_max_local_strain:.1%} (the FEM's fillets, clamped roots and geometric "
         "nonlinearity are not in the beam model).",
     ]
-    return ExperimentResult("honeycomb-design", [fig62, fig65, strain_table, fem], figs, summary, notes=notes)
+    return ExperimentResult("honeycomb-design", [fig62, fig65, strain_table, fem], _figures(cell), summary,
+                            notes=notes)

@@ -161,70 +161,59 @@ def _batch(sim: CellSimulation, n: int):
     return b
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "roll-control [params]")
-    base = load_params()
-    wing = UavWing(base)
-    flight = base.cruise.flight
-    if p.airspeed_m_s > 0.0:
-        flight = dataclasses.replace(flight, airspeed_m_s=p.airspeed_m_s)
-    table = RollTable.build(wing, flight, p.table_grid, p.mean_strain)
-    slope = table.differential_slope(p.mean_strain)
-    inertia = base.aircraft.roll_inertia_kg_m2
+class _Schedule:
+    """The run's aircraft and their commands: [0] the step manoeuvre (in at ``pre_hold_s``, back
+    out after ``step_hold_s``), [1:] one sine per sweep frequency (a 0.25 s ramp into each)."""
 
-    prm = cell.load_params()
-    sim = CellSimulation(prm)
-    a_len = sim.law.active_length_m
-    c = prm.control
-    dt = prm.pneumatics.control_dt_s
-    gains = ctl.ziegler_nichols(p.cell_ku_v_m, p.cell_tu_s, c.zn_kind)
-    pid, sensor = ctl.experimental_variant(ctl.PIDParams.from_gains(gains, dt), c.filter_cutoff_hz, c.filter_order,
-                                           c.integral_factor)
+    def __init__(self, p: Params, slope: float, active_length_m: float):
+        self.p, self.slope, self.a_len = p, slope, active_length_m
+        self.freqs = np.asarray(p.sine_freqs_hz, dtype=float)
+        self.n_air = 1 + self.freqs.size
+        self.t0 = p.pre_hold_s
+        self.step_end = self.t0 + 2.0 * p.step_hold_s
+        self.durations = [self.step_end] + [self.t0 + 0.25 + p.sine_cycles / f for f in self.freqs]
+        self.cl_step = slope * p.step_differential
+        self.cl_amp = slope * p.sine_differential
 
-    freqs = np.asarray(p.sine_freqs_hz, dtype=float)
-    n_air = 1 + freqs.size
-    t0 = p.pre_hold_s
-    step_end = t0 + 2.0 * p.step_hold_s
-    durations = [step_end] + [t0 + 0.25 + p.sine_cycles / f for f in freqs]   # 0.25 s ramp into each sine
-    cl_step = slope * p.step_differential
-    cl_amp = slope * p.sine_differential
-
-    def command_cl(t):
+    def command_cl(self, t):
         """Cl command of every aircraft at t: [0] the step manoeuvre, [1:] the sines."""
-        out = np.zeros(n_air)
+        p, t0 = self.p, self.t0
+        out = np.zeros(self.n_air)
         if t >= t0:
-            out[0] = cl_step if t < t0 + p.step_hold_s else 0.0
+            out[0] = self.cl_step if t < t0 + p.step_hold_s else 0.0
             ramp = min(1.0, (t - t0) / 0.25)
-            out[1:] = ramp * cl_amp * np.sin(2.0 * np.pi * freqs * (t - t0))
+            out[1:] = ramp * self.cl_amp * np.sin(2.0 * np.pi * self.freqs * (t - t0))
         return out
 
-    def reference(t):
-        d = command_cl(t) / slope
-        ref = np.empty(2 * n_air)
-        ref[0::2] = p.mean_strain - d / 2
-        ref[1::2] = p.mean_strain + d / 2
-        return ref * a_len
+    def reference(self, t):
+        """Strain references of the 2 n_air cells (left, right per aircraft) at t, as extensions."""
+        d = self.command_cl(t) / self.slope
+        ref = np.empty(2 * self.n_air)
+        ref[0::2] = self.p.mean_strain - d / 2
+        ref[1::2] = self.p.mean_strain + d / 2
+        return ref * self.a_len
 
-    batch = _batch(sim, 2 * n_air)
-    fc = FlightComputer(ctl.DisplacementController(pid, sensor, n=2 * n_air), table, inertia, a_len, t0)
-    hs = loop.run_batch(LinePlant(sim), batch, np.repeat(durations, 2), controller=fc, reference=reference,
-                        record_every=1)
-    fa = fc.arrays()
-    tc = fa["time_s"]
-    cmd = np.array([command_cl(t) for t in tc])
 
-    # --- step manoeuvre (aircraft 0)
-    rise = _rise_time(tc, fa["cl0"][:, 0], cl_step, t0)
-    p_deg = np.degrees(fa["roll_rate_rad_s"][:, 0])
-    peak_rate = float(np.max(np.abs(p_deg[tc <= step_end])))
-    sel_step = tc <= step_end
-    hl, hr = hs[0], hs[1]
-    dt_phys = sim.dt
-    man = hl.time_s > t0 + 1e-9
-    # supply air drawn by both cells over the manoeuvre (each history row: the flow of the step
-    # that ended there, held over that step)
-    air_g = 1e3 * dt_phys * sum(float(np.sum(h.mdot_supply_kg_s[man])) for h in (hl, hr))
-    # mass balance of every line over its own history (Euler steps of the plugin: exact sums)
+def _cell_pid(p: Params, prm):
+    """The cells' PID: ZN on the measured ultimate gain, in the thesis's experimental variant."""
+    c = prm.control
+    gains = ctl.ziegler_nichols(p.cell_ku_v_m, p.cell_tu_s, c.zn_kind)
+    return ctl.experimental_variant(ctl.PIDParams.from_gains(gains, prm.pneumatics.control_dt_s),
+                                    c.filter_cutoff_hz, c.filter_order, c.integral_factor)
+
+
+def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch: _Schedule):
+    """Every aircraft of the run in one batch: (cell histories, flight computer's columns)."""
+    n = 2 * sch.n_air
+    fc = FlightComputer(ctl.DisplacementController(pid, sensor, n=n), table, inertia, sch.a_len, sch.t0)
+    hs = loop.run_batch(LinePlant(sim), _batch(sim, n), np.repeat(sch.durations, 2), controller=fc,
+                        reference=sch.reference, record_every=1)
+    return hs, fc.arrays()
+
+
+def _mass_balance(hs, dt_phys: float) -> dict:
+    """Supply - exhaust flow integrated against the change of line and tube mass, for the worst
+    line (Euler steps of the plugin: exact sums)."""
     balances = []
     for h in hs:
         inflow = dt_phys * float(np.sum(h.mdot_supply_kg_s[1:]))
@@ -233,62 +222,93 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         balances.append((inflow, exhaust, dm))
     worst = max(range(len(hs)), key=lambda j: abs(balances[j][0] - balances[j][1] - balances[j][2]))
     inflow, exhaust, dm = balances[worst]
-    balance = {"worst_simulation": worst, "supply_inflow_g": 1e3 * inflow, "exhausted_g": 1e3 * exhaust,
-               "line_and_tube_mass_change_g": 1e3 * dm,
-               "max_abs_error_g": 1e3 * abs(inflow - exhaust - dm),
-               "relative_error": float((inflow - exhaust - dm) / max(inflow, 1e-12))}
+    return {"worst_simulation": worst, "supply_inflow_g": 1e3 * inflow, "exhausted_g": 1e3 * exhaust,
+            "line_and_tube_mass_change_g": 1e3 * dm,
+            "max_abs_error_g": 1e3 * abs(inflow - exhaust - dm),
+            "relative_error": float((inflow - exhaust - dm) / max(inflow, 1e-12))}
 
-    # --- sweep (aircraft 1..)
+
+def _sweep_response(sch: _Schedule, tc, cmd, cl0):
+    """Gain (dB) and phase (deg) of the achieved Cl0 against the command at each sweep frequency."""
     gain_db, phase_deg = [], []
-    for k, f in enumerate(freqs, start=1):
-        sel = tc <= durations[k] + 1e-9
-        g, ph = ctl.bode_point(tc[sel], cmd[sel, k], fa["cl0"][sel, k], float(f),
-                               discard_s=t0 + 0.25 + 1.0 / f)
+    for k, f in enumerate(sch.freqs, start=1):
+        sel = tc <= sch.durations[k] + 1e-9
+        g, ph = ctl.bode_point(tc[sel], cmd[sel, k], cl0[sel, k], float(f),
+                               discard_s=sch.t0 + 0.25 + 1.0 / f)
         gain_db.append(g)
         phase_deg.append(ph)
-    gain_db, phase_deg = np.array(gain_db), np.array(phase_deg)
-    bw = ctl.f_gain3db_hz(freqs, gain_db)
-    bw_above = bool(math.isnan(bw) and abs(gain_db[0]) <= 3.0)
-    f45 = ctl.f_phase45_hz(freqs, phase_deg, 45.0)
-    f90 = ctl.f_phase45_hz(freqs, phase_deg, 90.0)
+    return np.array(gain_db), np.array(phase_deg)
 
+
+def _air_load(p: Params, fa: dict, wing: UavWing, cp, hl, t0: float) -> dict:
+    """The cells' lift range, the bound on its component along the stroke, and the skin's tension."""
     lifts = np.concatenate([fa["lift_left_n"].ravel(), fa["lift_right_n"].ravel()])
-    cp = base.cell
     cell_area = wing.chord_m * (cp.span_rest_m + cp.active_rest_m * p.mean_strain)
     peak_over_mean = 3.0      # aero-loads: the net field's peak / mean on the cell is 1.8-2.8
     stroke_bound = float(lifts.max() / cell_area * peak_over_mean * wing.chord_m * 2.0 * p.deflection_limit_mm * 1e-3)
     skin_force = float(np.mean(np.abs(hl.skin_force_n[hl.time_s > t0])))
+    return {"cell_lift_max_n": float(lifts.max()), "cell_lift_min_n": float(lifts.min()),
+            "air_load_stroke_bound_n": stroke_bound, "skin_force_mean_n": skin_force,
+            "bound_over_skin_force": stroke_bound / skin_force}
 
-    tau = roll_mode_time_constant_s(table, inertia, p.mean_strain)
+
+def _analyse(sch: _Schedule, fa: dict, hs, dt_phys: float) -> dict:
+    """Step manoeuvre (aircraft 0), supply air and mass balance, and the sweep (aircraft 1..)."""
+    tc = fa["time_s"]
+    cmd = np.array([sch.command_cl(t) for t in tc])
+    p_deg = np.degrees(fa["roll_rate_rad_s"][:, 0])
+    hl, hr = hs[0], hs[1]
+    man = hl.time_s > sch.t0 + 1e-9
+    gain_db, phase_deg = _sweep_response(sch, tc, cmd, fa["cl0"])
+    bw = ctl.f_gain3db_hz(sch.freqs, gain_db)
+    return {"tc": tc, "cmd": cmd, "p_deg": p_deg, "sel_step": tc <= sch.step_end,
+            "rise": _rise_time(tc, fa["cl0"][:, 0], sch.cl_step, sch.t0),
+            "peak_rate": float(np.max(np.abs(p_deg[tc <= sch.step_end]))),
+            # supply air drawn by both cells over the manoeuvre (each history row: the flow of the
+            # step that ended there, held over that step)
+            "air_g": 1e3 * dt_phys * sum(float(np.sum(h.mdot_supply_kg_s[man])) for h in (hl, hr)),
+            "balance": _mass_balance(hs, dt_phys), "gain_db": gain_db, "phase_deg": phase_deg, "bw": bw,
+            "bw_above": bool(math.isnan(bw) and abs(gain_db[0]) <= 3.0),
+            "f45": ctl.f_phase45_hz(sch.freqs, phase_deg, 45.0), "f90": ctl.f_phase45_hz(sch.freqs, phase_deg, 90.0)}
+
+
+def _summary(p: Params, sch: _Schedule, r: dict, fa: dict, air: dict, table: RollTable, flight,
+             inertia: float, tau: float, pid, sensor) -> dict:
+    """The headline figures: bandwidth, rise time, roll rate, air per manoeuvre, and their context."""
     p_ss = math.degrees(steady_roll_rate_rad_s(table, p.mean_strain - p.step_differential / 2,
                                                p.mean_strain + p.step_differential / 2))
-    summary = {
+    return {
         # -3 dB of the achieved (p = 0) roll moment against its command; the highest sweep
         # frequency (flagged) if the gain stays within +/- 3 dB over the whole sweep
-        "roll_moment_bandwidth_hz": bw if not bw_above else float(freqs[-1]),
-        "roll_moment_bandwidth_above_sweep": bw_above,
-        "step_rise_time_s": rise,
-        "peak_roll_rate_deg_s": peak_rate,
-        "air_mass_per_manoeuvre_g": air_g,
-        "phase_lag_45_deg_hz": f45,
-        "phase_lag_90_deg_hz": f90,
-        "sweep": {"freq_hz": freqs.tolist(), "gain_db": gain_db.tolist(), "phase_deg": phase_deg.tolist()},
-        "step": {"roll_moment_coefficient_command": cl_step, "differential_strain": p.step_differential,
-                 "steady_roll_rate_deg_s": p_ss, "roll_moment_n_m": float(table.roll_moment_n_m(cl_step)),
-                 "final_roll_moment_coefficient": float(fa["cl0"][sel_step, 0][-1])},
-        "mass_balance": balance,
+        "roll_moment_bandwidth_hz": r["bw"] if not r["bw_above"] else float(sch.freqs[-1]),
+        "roll_moment_bandwidth_above_sweep": r["bw_above"],
+        "step_rise_time_s": r["rise"],
+        "peak_roll_rate_deg_s": r["peak_rate"],
+        "air_mass_per_manoeuvre_g": r["air_g"],
+        "phase_lag_45_deg_hz": r["f45"],
+        "phase_lag_90_deg_hz": r["f90"],
+        "sweep": {"freq_hz": sch.freqs.tolist(), "gain_db": r["gain_db"].tolist(),
+                  "phase_deg": r["phase_deg"].tolist()},
+        "step": {"roll_moment_coefficient_command": sch.cl_step, "differential_strain": p.step_differential,
+                 "steady_roll_rate_deg_s": p_ss, "roll_moment_n_m": float(table.roll_moment_n_m(sch.cl_step)),
+                 "final_roll_moment_coefficient": float(fa["cl0"][r["sel_step"], 0][-1])},
+        "mass_balance": r["balance"],
         "airframe": {"roll_inertia_kg_m2": inertia, "roll_mode_time_constant_s": tau,
                      "roll_damping_coefficient": float(table.coefficients(p.mean_strain, p.mean_strain)[1]),
-                     "roll_moment_coefficient_per_differential_strain": slope, "alpha_deg": table.alpha_deg,
+                     "roll_moment_coefficient_per_differential_strain": sch.slope, "alpha_deg": table.alpha_deg,
                      "airspeed_m_s": flight.airspeed_m_s, "dynamic_pressure_pa": flight.dynamic_pressure_pa},
         "pid": {"kp_v_m": float(pid.kp), "ki_v_m_s": float(pid.ki), "kd_v_s_m": float(pid.kd),
                 "filter_hz": sensor.filter_cutoff_hz, "ku_v_m": p.cell_ku_v_m, "tu_s": p.cell_tu_s},
-        "air_load": {"cell_lift_max_n": float(lifts.max()), "cell_lift_min_n": float(lifts.min()),
-                     "air_load_stroke_bound_n": stroke_bound, "skin_force_mean_n": skin_force,
-                     "bound_over_skin_force": stroke_bound / skin_force},
+        "air_load": air,
     }
 
+
+def _tables(sch: _Schedule, r: dict, fa: dict, hs) -> list[Table]:
+    """The step (every 5th control period), both cells (every 10th step), the fastest sine, the sweep."""
     every = 5
+    tc, cmd, sel_step, p_deg = r["tc"], r["cmd"], r["sel_step"], r["p_deg"]
+    hl, hr = hs[0], hs[1]
+    a_len = sch.a_len
     step_tab = Table("step", {
         "time_s": tc[sel_step][::every], "cl_command": cmd[sel_step, 0][::every],
         "cl_achieved": fa["cl0"][sel_step, 0][::every], "cl_total": fa["cl"][sel_step, 0][::every],
@@ -300,12 +320,17 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "voltage_left_v": hl.voltage_v[::10], "voltage_right_v": hr.voltage_v[::10],
         "mdot_left_g_s": 1e3 * (hl.mdot_supply_kg_s - hl.mdot_exhaust_kg_s)[::10],
         "mdot_right_g_s": 1e3 * (hr.mdot_supply_kg_s - hr.mdot_exhaust_kg_s)[::10]})
-    k_last = freqs.size
-    sel_last = tc <= durations[k_last]
+    k_last = sch.freqs.size
+    sel_last = tc <= sch.durations[k_last]
     sine_tab = Table("sine_fastest", {"time_s": tc[sel_last][::every], "cl_command": cmd[sel_last, k_last][::every],
                                       "cl_achieved": fa["cl0"][sel_last, k_last][::every]})
-    bode_tab = Table("sweep", {"freq_hz": freqs, "gain_db": gain_db, "phase_deg": phase_deg})
-    figs = [
+    bode_tab = Table("sweep", {"freq_hz": sch.freqs, "gain_db": r["gain_db"], "phase_deg": r["phase_deg"]})
+    return [step_tab, cells_tab, sine_tab, bode_tab]
+
+
+def _figures(fastest_hz: float) -> list[Figure]:
+    """The step manoeuvre (Cl, strains, roll rate, valve flow) and the sweep."""
+    return [
         Figure("step", "Roll-moment step: differential extension of the two wingtip cells", (
             Panel("roll-moment coefficient", "time (s)", "Cl", (
                 Line("step", "time_s", "cl_command", "command", ":"),
@@ -324,12 +349,16 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         Figure("sweep", "Achieved roll moment / command, 1-5 Hz", (
             Panel("gain", "frequency (Hz)", "dB", (Line("sweep", "freq_hz", "gain_db", style="o-"),)),
             Panel("phase", "frequency (Hz)", "deg", (Line("sweep", "freq_hz", "phase_deg", style="o-"),)),
-            Panel(f"{freqs[-1]:g} Hz", "time (s)", "Cl", (
+            Panel(f"{fastest_hz:g} Hz", "time (s)", "Cl", (
                 Line("sine_fastest", "time_s", "cl_command", "command", ":"),
                 Line("sine_fastest", "time_s", "cl_achieved", "achieved"))),
         ), ncols=3),
     ]
-    notes = [
+
+
+def _notes(p: Params, base, flight, c, inertia: float, tau: float, slope: float, air: dict) -> list[str]:
+    """The airframe, the command mapping, the PID, the air loads, and the definitions used."""
+    return [
         f"Airframe (data/aero.toml, chosen): {base.aircraft.mass_kg:g} kg, I_xx {inertia:g} kg m^2, "
         f"{flight.airspeed_m_s:g} m/s at {flight.altitude_m:g} m; roll damping Cl_p from the lifting line; "
         f"roll-mode time constant {tau:.3f} s. Wing and fuselage only (no tail, no aeroelasticity).",
@@ -338,13 +367,38 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         f"sines of {p.sine_differential:g} differential amplitude.",
         f"PID per cell: ZN {c.zn_kind} on Ku {p.cell_ku_v_m:g} V/m, Tu {1e3 * p.cell_tu_s:g} ms (cell-dynamic's "
         f"mid-stroke measurement), integral x {c.integral_factor:g}, {c.filter_cutoff_hz:g} Hz Butterworth.",
-        f"Air loads: each cell's lift {lifts.min():.2f}-{lifts.max():.2f} N, normal to its stroke; its component "
-        f"along the stroke is at most {stroke_bound:.3f} N (peak pressure x chord x 2 x the 2.5 mm deflection "
-        f"limit) against a skin tension of ~{skin_force:.0f} N, so the reduced cell carries no aero force.",
+        f"Air loads: each cell's lift {air['cell_lift_min_n']:.2f}-{air['cell_lift_max_n']:.2f} N, normal to its "
+        f"stroke; its component along the stroke is at most {air['air_load_stroke_bound_n']:.3f} N (peak pressure "
+        f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N, "
+        "so the reduced cell carries no aero force.",
         "Bandwidth: the first sweep frequency where |Cl0 / Cl_cmd| leaves +/- 3 dB (python-control's and the "
         "spta-closed-loop convention); the PID's closed-loop peak (ZN, Tu ~ 30 ms) lifts the gain by ~2 dB "
         "before it falls, so the 45 and 90 deg phase-lag frequencies are reported beside it.",
         "Air mass per manoeuvre: supply air into both cells (positive valve flow) from the step's start to its "
         "end; mass balance: supply - exhaust flow integrated = the change of gas in the PAMs, tube and delay line.",
     ]
-    return ExperimentResult("roll-control", [step_tab, cells_tab, sine_tab, bode_tab], figs, summary, notes=notes)
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    """Both wingtip cells of every aircraft of the run in one batch, then the roll figures."""
+    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "roll-control [params]")
+    base = load_params()
+    wing = UavWing(base)
+    flight = base.cruise.flight
+    if p.airspeed_m_s > 0.0:
+        flight = dataclasses.replace(flight, airspeed_m_s=p.airspeed_m_s)
+    table = RollTable.build(wing, flight, p.table_grid, p.mean_strain)
+    slope = table.differential_slope(p.mean_strain)
+    inertia = base.aircraft.roll_inertia_kg_m2
+
+    prm = cell.load_params()
+    sim = CellSimulation(prm)
+    pid, sensor = _cell_pid(p, prm)
+    sch = _Schedule(p, slope, sim.law.active_length_m)
+    hs, fa = _fly(sim, pid, sensor, table, inertia, sch)
+    r = _analyse(sch, fa, hs, sim.dt)
+    air = _air_load(p, fa, wing, base.cell, hs[0], sch.t0)
+    tau = roll_mode_time_constant_s(table, inertia, p.mean_strain)
+    summary = _summary(p, sch, r, fa, air, table, flight, inertia, tau, pid, sensor)
+    notes = _notes(p, base, flight, prm.control, inertia, tau, slope, air)
+    return ExperimentResult("roll-control", _tables(sch, r, fa, hs), _figures(sch.freqs[-1]), summary, notes=notes)

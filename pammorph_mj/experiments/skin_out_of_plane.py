@@ -71,16 +71,10 @@ def plate_validation(vertices: int, data: sm.ModelData | None = None) -> dict:
     return {"vertices": n, "w_centre_m": float(w_c), "w_kirchhoff_m": w_k, "rel_error": float(w_c / w_k - 1.0)}
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()},
-              "skin-out-of-plane [params]")
-    data = sm.load_model_data()
-    cases, cols = fig77_cases(p, data, calibrated_stringers=True)
-    cases_unc, cols_unc = fig77_cases(p, data, calibrated_stringers=False)
-    tables = [Table("fig77_cases", {k: np.array(v, float) for k, v in cols.items()}),
-              Table("fig77_cases_uncalibrated", {k: np.array(v, float) for k, v in cols_unc.items()})]
-    panels = []
-    for si, name in enumerate(p.skins):
+def _fig77_outputs(p: Params, cases: list) -> tuple[list[Table], Figure]:
+    """Fig. 77: the centre rib's deflection against strain, one table and panel per skin."""
+    tables, panels = [], []
+    for name in p.skins:
         ccols = {"strain_pct": np.array(p.strains) * 100}
         lines = []
         for q in p.loads_kpa:
@@ -91,69 +85,64 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         lines.append(Line(f"fig77_{name}", "strain_pct", "limit_mm", "2.5 mm limit", "k--"))
         tables.append(Table(f"fig77_{name}", ccols))
         panels.append(Panel(f"{name}: centre rib", "strain [%]", "deflection [mm]", tuple(lines)))
-    figures = [Figure("fig77", "Fig. 77: centre-rib deflection under distributed load (model)", tuple(panels),
-                      ncols=len(panels))]
+    return tables, Figure("fig77", "Fig. 77: centre-rib deflection under distributed load (model)", tuple(panels),
+                          ncols=len(panels))
 
-    # plate validation and mesh refinement
-    pv = data.plate_validation
-    val = [plate_validation(n, data) for n in (pv.vertices,) + tuple(pv.refine)]
-    tables.append(Table("plate_validation", {"vertices": np.array([v["vertices"] for v in val], float),
-                                             "w_over_kirchhoff": np.array([1 + v["rel_error"] for v in val])}))
-    # skin mesh convergence (spanwise rows) at the stiffest-to-resolve case
+
+def _skin_mesh_convergence(p: Params, data: sm.ModelData, rows=(1, 3, 5, 7)) -> list:
+    """(rib, FMC relative) deflections [m] of the first skin at the stiffest-to-resolve case
+    (top strain, top load) for each number of spanwise rows between ribs."""
     skin1 = load_skin(p.skins[0])
     conv = []
-    for m in (1, 3, 5, 7):
+    for m in rows:
         lay = sm.layout(skin1, max(p.strains), dataclasses.replace(data.mesh, rows_between_ribs=m))
         w, ribs, _ = sm.static_deflection(lay, max(p.loads_kpa) * KPA, data.fixture.stringer_ends)
         conv.append(sm.measures(lay, w, ribs))
-    tables.append(Table("mesh_convergence", {"rows_between_ribs": np.array([1, 3, 5, 7], float),
-                                             "rib_deflection_mm": np.array([c[0] for c in conv]) * MM,
-                                             "fmc_rel_deflection_mm": np.array([c[1] for c in conv]) * MM}))
+    return conv
 
-    # MuJoCo dynamic check of both skins on the experiment mesh; the first one is the scene
-    dyn_mesh = sm.MeshParams(p.dynamic_chord_vertices, p.dynamic_rows_between_ribs)
-    dynamic_checks, scene = [], None
-    for name in p.dynamic_skins:
-        dyn_lay = sm.layout(load_skin(name), p.dynamic_strain, dyn_mesh)
-        sim = skin_sim.SkinSim.create(dyn_lay, data)
-        first = scene is None
-        every = max(1, int(0.02 * 2 * math.pi / sim.omega_lowest / sim.model.opt.timestep)) if first else 0
-        res = sim.settle(p.dynamic_load_kpa * KPA, data, record_every=every)
-        w_s, r_s, _ = sm.static_deflection(dyn_lay, p.dynamic_load_kpa * KPA, data.fixture.stringer_ends)
-        rib_static, rel_static = sm.measures(dyn_lay, w_s, r_s)
-        dynamic_checks.append({
-            "skin": name, "strain": p.dynamic_strain, "load_kpa": p.dynamic_load_kpa,
-            "mesh": [dyn_lay.nx, dyn_lay.ny], "flex_vertices": int(sim.model.nflexvert),
-            "mujoco_rib_deflection_mm": float(res["rib_deflection_m"][-1] * MM),
-            "static_rib_deflection_mm": rib_static * MM,
-            "mujoco_fmc_rel_deflection_mm": float(res["fmc_rel_deflection_m"][-1] * MM),
-            "static_fmc_rel_deflection_mm": rel_static * MM, "steps": int(res["steps"]),
-            "timestep_s": float(sim.model.opt.timestep), "omega_lowest_rad_s": sim.omega_lowest,
-            "omega_max_rad_s": sim.omega_max,
-            "warnings": [int(w.number) for w in sim.data.warning]})
-        tables.append(Table(f"dynamic_settle_{name}", {
-            "time_s": res["time_s"], "pressure_kpa": res["pressure_pa"] / KPA,
-            "rib_deflection_mm": res["rib_deflection_m"] * MM,
-            "fmc_rel_deflection_mm": res["fmc_rel_deflection_m"] * MM,
-            "static_rib_deflection_mm": np.full(len(res["time_s"]), rib_static * MM)}))
-        if first:
-            scene = _scene(sim, dyn_lay, res, p.dynamic_load_kpa * KPA)
-    figures.append(Figure("dynamic_settle", "MuJoCo run to rest (dynamic relaxation, pseudo-time)", tuple(
+
+def _dynamic_check(p: Params, data: sm.ModelData, name: str, record: bool):
+    """One skin on the experiment mesh run to rest in MuJoCo, beside the static solve.
+
+    Returns (the check's summary, its time-series table, its scene if ``record`` else None)."""
+    dyn_lay = sm.layout(load_skin(name), p.dynamic_strain, sm.MeshParams(p.dynamic_chord_vertices,
+                                                                        p.dynamic_rows_between_ribs))
+    sim = skin_sim.SkinSim.create(dyn_lay, data)
+    every = max(1, int(0.02 * 2 * math.pi / sim.omega_lowest / sim.model.opt.timestep)) if record else 0
+    res = sim.settle(p.dynamic_load_kpa * KPA, data, record_every=every)
+    w_s, r_s, _ = sm.static_deflection(dyn_lay, p.dynamic_load_kpa * KPA, data.fixture.stringer_ends)
+    rib_static, rel_static = sm.measures(dyn_lay, w_s, r_s)
+    check = {
+        "skin": name, "strain": p.dynamic_strain, "load_kpa": p.dynamic_load_kpa,
+        "mesh": [dyn_lay.nx, dyn_lay.ny], "flex_vertices": int(sim.model.nflexvert),
+        "mujoco_rib_deflection_mm": float(res["rib_deflection_m"][-1] * MM),
+        "static_rib_deflection_mm": rib_static * MM,
+        "mujoco_fmc_rel_deflection_mm": float(res["fmc_rel_deflection_m"][-1] * MM),
+        "static_fmc_rel_deflection_mm": rel_static * MM, "steps": int(res["steps"]),
+        "timestep_s": float(sim.model.opt.timestep), "omega_lowest_rad_s": sim.omega_lowest,
+        "omega_max_rad_s": sim.omega_max,
+        "warnings": [int(w.number) for w in sim.data.warning]}
+    table = Table(f"dynamic_settle_{name}", {
+        "time_s": res["time_s"], "pressure_kpa": res["pressure_pa"] / KPA,
+        "rib_deflection_mm": res["rib_deflection_m"] * MM,
+        "fmc_rel_deflection_mm": res["fmc_rel_deflection_m"] * MM,
+        "static_rib_deflection_mm": np.full(len(res["time_s"]), rib_static * MM)})
+    return check, table, (_scene(sim, dyn_lay, res, p.dynamic_load_kpa * KPA) if record else None)
+
+
+def _dynamic_figure(p: Params) -> Figure:
+    """Each dynamic check's settle against the static solve."""
+    return Figure("dynamic_settle", "MuJoCo run to rest (dynamic relaxation, pseudo-time)", tuple(
         Panel(f"{name}: centre rib", "pseudo-time [s]", "deflection [mm]", (
             Line(f"dynamic_settle_{name}", "time_s", "rib_deflection_mm", "MuJoCo"),
             Line(f"dynamic_settle_{name}", "time_s", "static_rib_deflection_mm", "static solve", "k--")))
-        for name in p.dynamic_skins), ncols=len(p.dynamic_skins)))
+        for name in p.dynamic_skins), ncols=len(p.dynamic_skins))
 
-    # step cost against flex vertex count (a benchmark: wall-clock, not asserted anywhere)
-    step_cost = [_step_cost(load_skin(p.skins[0]), sm.MeshParams(*mesh), p, data) for mesh in p.step_cost_meshes]
-    nv_arr = np.array([c["vertices"] for c in step_cost], float)
-    us_arr = np.array([c["us_per_step"] for c in step_cost], float)
-    exponent = float(np.polyfit(np.log(nv_arr), np.log(us_arr), 1)[0]) if len(step_cost) >= 2 else float("nan")
-    tables.append(Table("step_cost", {"vertices": nv_arr, "us_per_step": us_arr}))
-    calibration = stringer_calibration_window(p, data)
 
+def _summary(p, data, cases, cases_unc, val, conv, step_cost, exponent, calibration, dynamic_checks) -> dict:
+    """The cases and those over the limit (both stringer models), the validations, the step cost."""
     over = [c for c in cases if c["rib_deflection_mm"] > p.limit_mm]
-    summary = {
+    return {
         "cases": cases,
         "plate_validation_rel_error": val[0]["rel_error"],
         "plate_validation": val,
@@ -175,15 +164,51 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "max_fmc_rel_deflection_mm": max(c["fmc_rel_deflection_mm"] for c in cases),
         "dynamic_check": dynamic_checks,
     }
-    notes = [
-        "Thesis (Fig. 77): only Skin #1 at 100 % strain and 9.58 kPa exceeds 2.5 mm; FMC < 0.25 mm relative to ribs.",
-        "Model: the stringers (clamped at the grips, span = active length at the set strain) carry the rib load. "
-        "Uncalibrated (skins.toml 5 x 2 mm rods) and calibrated (mujoco.toml [stringers], against the thesis's "
-        "one-case-over statement for Skin #1) tables are both given.",
-        "Static linear solve; the MuJoCo runs (experiment mesh, both skins, dynamic relaxation) confirm it.",
-        "step_cost is wall-clock on this machine (a benchmark, not a test).",
-    ]
-    return ExperimentResult("skin-out-of-plane", tables, figures, summary, scene=scene, notes=notes)
+
+
+_NOTES = (
+    "Thesis (Fig. 77): only Skin #1 at 100 % strain and 9.58 kPa exceeds 2.5 mm; FMC < 0.25 mm relative to ribs.",
+    "Model: the stringers (clamped at the grips, span = active length at the set strain) carry the rib load. "
+    "Uncalibrated (skins.toml 5 x 2 mm rods) and calibrated (mujoco.toml [stringers], against the thesis's "
+    "one-case-over statement for Skin #1) tables are both given.",
+    "Static linear solve; the MuJoCo runs (experiment mesh, both skins, dynamic relaxation) confirm it.",
+    "step_cost is wall-clock on this machine (a benchmark, not a test).",
+)
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    """Fig. 77 cases (both stringer models), the plate and mesh checks, the MuJoCo settles, the step cost."""
+    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()},
+              "skin-out-of-plane [params]")
+    data = sm.load_model_data()
+    cases, cols = fig77_cases(p, data, calibrated_stringers=True)
+    cases_unc, cols_unc = fig77_cases(p, data, calibrated_stringers=False)
+    fig77_tables, fig77 = _fig77_outputs(p, cases)
+    tables = [Table("fig77_cases", {k: np.array(v, float) for k, v in cols.items()}),
+              Table("fig77_cases_uncalibrated", {k: np.array(v, float) for k, v in cols_unc.items()})] + fig77_tables
+    # plate validation and mesh refinement
+    pv = data.plate_validation
+    val = [plate_validation(n, data) for n in (pv.vertices,) + tuple(pv.refine)]
+    tables.append(Table("plate_validation", {"vertices": np.array([v["vertices"] for v in val], float),
+                                             "w_over_kirchhoff": np.array([1 + v["rel_error"] for v in val])}))
+    conv = _skin_mesh_convergence(p, data)
+    tables.append(Table("mesh_convergence", {"rows_between_ribs": np.array([1, 3, 5, 7], float),
+                                             "rib_deflection_mm": np.array([c[0] for c in conv]) * MM,
+                                             "fmc_rel_deflection_mm": np.array([c[1] for c in conv]) * MM}))
+    # MuJoCo dynamic check of both skins on the experiment mesh; the first one is the scene
+    dynamic = [_dynamic_check(p, data, name, record=k == 0) for k, name in enumerate(p.dynamic_skins)]
+    tables += [table for _, table, _ in dynamic]
+    scene = dynamic[0][2] if dynamic else None
+    # step cost against flex vertex count (a benchmark: wall-clock, not asserted anywhere)
+    step_cost = [_step_cost(load_skin(p.skins[0]), sm.MeshParams(*mesh), p, data) for mesh in p.step_cost_meshes]
+    nv_arr = np.array([c["vertices"] for c in step_cost], float)
+    us_arr = np.array([c["us_per_step"] for c in step_cost], float)
+    exponent = float(np.polyfit(np.log(nv_arr), np.log(us_arr), 1)[0]) if len(step_cost) >= 2 else float("nan")
+    tables.append(Table("step_cost", {"vertices": nv_arr, "us_per_step": us_arr}))
+    summary = _summary(p, data, cases, cases_unc, val, conv, step_cost, exponent,
+                       stringer_calibration_window(p, data), [check for check, _, _ in dynamic])
+    return ExperimentResult("skin-out-of-plane", tables, [fig77, _dynamic_figure(p)], summary, scene=scene,
+                            notes=list(_NOTES))
 
 
 def fig77_cases(p: Params, data: sm.ModelData, calibrated_stringers: bool = True):

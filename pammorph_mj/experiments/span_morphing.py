@@ -205,61 +205,35 @@ def _cell_field(base, p: Params):
     return Table("cell_pressure", cols), checks
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "span-morphing [params]")
-    base = load_params()
-    flight = base.cruise.flight
-    w0 = UavWing(base)
-    sec = w0.linear_section(flight)
-
-    ext, ext_s = _extension(base, p)
-    roll, roll_s = _roll(base, p)
-    ail, ail_s = _aileron(base, p)
-    span = _span_loading(base)
-    cellp, cell_s = _cell_field(base, p)
-
-    n0 = base.wing.cells_per_tip if base.wing.cells_per_tip in p.cells_per_tip else p.cells_per_tip[0]
-    law = base.aileron.flap_law
-    slope = roll_s[n0]["roll_moment_coefficient_per_unit_differential_strain"]
-    full = roll_s[n0]["roll_moment_coefficient_full_differential"]
-    equivalent = {lw: float(full / ail_s[lw]["roll_moment_coefficient_per_deg"]) for lw in ail_s}
+def _cruise_summary(flight, w0: UavWing) -> dict:
+    """The cruise condition and the rest wing trimmed at it."""
     rest = w0.trimmed(flight)
-    summary = {
-        "induced_drag_change_at_full_extension": ext_s[n0]["induced_drag_change_at_full_extension"],
-        "roll_moment_coefficient_per_unit_differential_strain": slope,
-        "aileron_equivalent_deflection_deg": equivalent[law],
-        "cells_per_tip_of_headline_figures": n0,
-        "aileron_equivalent_deflection_deg_by_flap_law": equivalent,
-        "aileron_equivalent_deflection_deg_by_cells_per_tip": {
-            str(n): float(roll_s[n]["roll_moment_coefficient_full_differential"]
-                          / ail_s[law]["roll_moment_coefficient_per_deg"]) for n in p.cells_per_tip},
-        "extension": {str(n): v for n, v in ext_s.items()},
-        "roll": {str(n): v for n, v in roll_s.items()},
-        "aileron": ail_s,
-        "cruise": {
-            "altitude_m": flight.altitude_m, "airspeed_m_s": flight.airspeed_m_s,
-            "density_kg_m3": flight.atmosphere.density_kg_m3,
-            "dynamic_pressure_pa": flight.dynamic_pressure_pa,
-            "reynolds": flight.reynolds(w0.chord_m), "mach": flight.mach,
-            "weight_n": w0.weight_n, "wing_loading_pa": w0.weight_n / w0.reference_area_m2,
-            "lift_coefficient": rest.lift_coefficient, "alpha_trim_deg": rest.alpha_deg,
-            "lift_to_drag": rest.lift_to_drag, "span_efficiency": rest.solution.span_efficiency,
-        },
-        "section": {
-            "airfoil": base.section.airfoil, "model_size": base.section.model_size,
-            "lift_slope_over_2pi": sec.lift_slope_per_rad / (2 * math.pi),
-            "zero_lift_alpha_deg": math.degrees(sec.zero_lift_alpha_rad),
-            "pressure_lift_slope_over_lift_slope": sec.pressure_lift_slope_per_rad / sec.lift_slope_per_rad,
-            "min_neuralfoil_confidence": sec.min_confidence,
-            "fit_alpha_range_deg": list(sec.alpha_range_deg),
-        },
-        "cell_pressure": cell_s,
-        "thesis_test_loads_kpa": [x * PSF_PA / 1e3 for x in THESIS_LOADS_PSF],
-        "thesis_test_load_over_cruise_wing_loading": [x * PSF_PA / (w0.weight_n / w0.reference_area_m2)
-                                                      for x in THESIS_LOADS_PSF],
+    return {
+        "altitude_m": flight.altitude_m, "airspeed_m_s": flight.airspeed_m_s,
+        "density_kg_m3": flight.atmosphere.density_kg_m3,
+        "dynamic_pressure_pa": flight.dynamic_pressure_pa,
+        "reynolds": flight.reynolds(w0.chord_m), "mach": flight.mach,
+        "weight_n": w0.weight_n, "wing_loading_pa": w0.weight_n / w0.reference_area_m2,
+        "lift_coefficient": rest.lift_coefficient, "alpha_trim_deg": rest.alpha_deg,
+        "lift_to_drag": rest.lift_to_drag, "span_efficiency": rest.solution.span_efficiency,
     }
 
-    figs = [
+
+def _section_summary(base, sec) -> dict:
+    """The section linearised from NeuralFoil at the cruise Reynolds number."""
+    return {
+        "airfoil": base.section.airfoil, "model_size": base.section.model_size,
+        "lift_slope_over_2pi": sec.lift_slope_per_rad / (2 * math.pi),
+        "zero_lift_alpha_deg": math.degrees(sec.zero_lift_alpha_rad),
+        "pressure_lift_slope_over_lift_slope": sec.pressure_lift_slope_per_rad / sec.lift_slope_per_rad,
+        "min_neuralfoil_confidence": sec.min_confidence,
+        "fit_alpha_range_deg": list(sec.alpha_range_deg),
+    }
+
+
+def _figures(p: Params) -> list[Figure]:
+    """Extension, roll (differential extension vs ailerons), span loading and the cell's chordwise load."""
+    return [
         Figure("extension", "Symmetric wingtip extension at cruise (trimmed to lift = weight)", tuple(
             Panel(title, "cell strain", ylabel, tuple(
                 Line("extension", "strain", f"{col}_{n}cell", f"{n} cell(s) per tip") for n in p.cells_per_tip))
@@ -296,7 +270,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                 Line("cell_pressure", "x_over_c", "cp_lower_mid_strain100", "lower, 100 %", "--"))),
         ), ncols=2),
     ]
-    notes = [
+
+
+def _notes(law: str) -> list[str]:
+    """The aircraft, the aerodynamic models and what the roll figures mean."""
+    return [
         "The UAV is chosen (data/aero.toml): rectangular 2.4 m x 0.343 m wing (the cell's chordwise width), "
         "NACA 2412, 8 kg, 18 m/s at 300 m; coefficients on the rest wing's area and span.",
         "Linear lifting line (Glauert, full span) with the section linearised from NeuralFoil at the chord "
@@ -307,4 +285,44 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "Roll-rate parameter p b / 2V = -Cl / Cl_p is the steady, quasi-static roll of the wing alone "
         "(no fuselage or tail damping, no aeroelasticity).",
     ]
-    return ExperimentResult("span-morphing", [ext, roll, ail, span, cellp], figs, summary, notes=notes)
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    """Extension, roll, ailerons, span loading and the cell's pressure field at cruise."""
+    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "span-morphing [params]")
+    base = load_params()
+    flight = base.cruise.flight
+    w0 = UavWing(base)
+    sec = w0.linear_section(flight)
+
+    ext, ext_s = _extension(base, p)
+    roll, roll_s = _roll(base, p)
+    ail, ail_s = _aileron(base, p)
+    span = _span_loading(base)
+    cellp, cell_s = _cell_field(base, p)
+
+    n0 = base.wing.cells_per_tip if base.wing.cells_per_tip in p.cells_per_tip else p.cells_per_tip[0]
+    law = base.aileron.flap_law
+    slope = roll_s[n0]["roll_moment_coefficient_per_unit_differential_strain"]
+    full = roll_s[n0]["roll_moment_coefficient_full_differential"]
+    equivalent = {lw: float(full / ail_s[lw]["roll_moment_coefficient_per_deg"]) for lw in ail_s}
+    summary = {
+        "induced_drag_change_at_full_extension": ext_s[n0]["induced_drag_change_at_full_extension"],
+        "roll_moment_coefficient_per_unit_differential_strain": slope,
+        "aileron_equivalent_deflection_deg": equivalent[law],
+        "cells_per_tip_of_headline_figures": n0,
+        "aileron_equivalent_deflection_deg_by_flap_law": equivalent,
+        "aileron_equivalent_deflection_deg_by_cells_per_tip": {
+            str(n): float(roll_s[n]["roll_moment_coefficient_full_differential"]
+                          / ail_s[law]["roll_moment_coefficient_per_deg"]) for n in p.cells_per_tip},
+        "extension": {str(n): v for n, v in ext_s.items()},
+        "roll": {str(n): v for n, v in roll_s.items()},
+        "aileron": ail_s,
+        "cruise": _cruise_summary(flight, w0),
+        "section": _section_summary(base, sec),
+        "cell_pressure": cell_s,
+        "thesis_test_loads_kpa": [x * PSF_PA / 1e3 for x in THESIS_LOADS_PSF],
+        "thesis_test_load_over_cruise_wing_loading": [x * PSF_PA / (w0.weight_n / w0.reference_area_m2)
+                                                      for x in THESIS_LOADS_PSF],
+    }
+    return ExperimentResult("span-morphing", [ext, roll, ail, span, cellp], _figures(p), summary, notes=_notes(law))

@@ -70,6 +70,11 @@ class _Plant:
                             record_every=record_every or self.record_every, **kw)
 
 
+def _sine_reference(x_mid, pp, f):
+    """The reference of a ``pp`` peak-to-peak sine at ``f`` Hz about ``x_mid``."""
+    return lambda t: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t)
+
+
 def _controller(kind, gains, params, cutoff_hz=None):
     pid = ctl.PIDParams.from_gains(gains, _control_dt_s(), derivative_tau_s=params["derivative_tau_s"])
     pid, sensor = ctl.experimental_variant(pid, cutoff_hz=cutoff_hz or params["filter_cutoff_hz"],
@@ -97,7 +102,7 @@ def _sweep(plant, gains, params, pp, planner=None):
     out = {}
     for group in groups:
         group = sorted(group, key=lambda i: CONTROLLERS.index(jobs[i][0]))
-        refs = [lambda t, f=jobs[i][1]: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t) for i in group]
+        refs = [_sine_reference(x_mid, pp, jobs[i][1]) for i in group]
         if len(group) == 1:
             kind, f, duration = jobs[group[0]]
             out[(kind, f)] = plant.run(_controller(kind, gains[kind], params), refs[0], duration)
@@ -121,14 +126,10 @@ def _sweep(plant, gains, params, pp, planner=None):
     return out
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
-    _check(params)
-    plant = _Plant(params)
-    pp = in_to_m(params["peak_to_peak_in"])
-    x_mid = plant.x_mid
-
-    # 1. Ziegler-Nichols -------------------------------------------------------------------
+def _ziegler_nichols(plant, params):
+    """1. The ultimate gain and period of a P-only loop stepped about mid-stroke, and the ZN gains."""
     step = in_to_m(params["zn_step_in"])
+    x_mid = plant.x_mid
 
     def simulate(kp):
         con = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=_control_dt_s()))
@@ -137,10 +138,13 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
 
     ug = ctl.ultimate_gain(simulate, params["zn_kp_lo"], params["zn_kp_hi"], rtol=params["zn_rtol"],
                            discard_s=params["zn_discard_s"])
-    gains = {k: ctl.ziegler_nichols(ug.ku, ug.tu_s, k) for k in CONTROLLERS}
+    return ug, {k: ctl.ziegler_nichols(ug.ku, ug.tu_s, k) for k in CONTROLLERS}
 
-    # 2. sweep ----------------------------------------------------------------------------
-    histories = _sweep(plant, gains, params, pp)
+
+def _bode(histories, params):
+    """2. Gain and phase of every sweep run, and per controller the 45 deg and +-3 dB frequencies.
+
+    Returns (rows, per-controller frequencies, tables, figure)."""
     bode = []
     for f in params["sweep_freqs_hz"]:
         for kind in CONTROLLERS:
@@ -154,21 +158,26 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         per[kind] = {"f_phase45_hz": ctl.f_phase45_hz(fr, [b["phase_deg"] for b in rows]),
                      "f_gain3db_hz": ctl.f_gain3db_hz(fr, [b["gain_db"] for b in rows]),
                      "max_gain_db": float(max(b["gain_db"] for b in rows))}
-
     tables = [Table("bode_" + kind.lower(), {
         "freq_hz": np.array([b["freq_hz"] for b in bode if b["controller"] == kind]),
         "gain_db": np.array([b["gain_db"] for b in bode if b["controller"] == kind]),
         "phase_deg": np.array([b["phase_deg"] for b in bode if b["controller"] == kind])}) for kind in CONTROLLERS]
-    figures = [Figure("bode", "Closed-loop displacement response, 0.1 in p-p (thesis Fig. 35, 41)", (
+    figure = Figure("bode", "Closed-loop displacement response, 0.1 in p-p (thesis Fig. 35, 41)", (
         Panel("magnitude", "frequency (Hz)", "gain (dB)",
               tuple(Line("bode_" + k.lower(), "freq_hz", "gain_db", label=k) for k in CONTROLLERS), logx=True),
         Panel("phase", "frequency (Hz)", "phase (deg)",
-              tuple(Line("bode_" + k.lower(), "freq_hz", "phase_deg", label=k) for k in CONTROLLERS), logx=True)))]
+              tuple(Line("bode_" + k.lower(), "freq_hz", "phase_deg", label=k) for k in CONTROLLERS), logx=True)))
+    return bode, per, tables, figure
 
-    # 3. waveforms (Fig. 36-39), with a 3-D scene for one of them ---------------------------
-    scene_frames = []
+
+def _waveforms(plant, histories, gains, params, pp):
+    """3. PI and PID tracking at the waveform frequencies (Fig. 36-39), the sweep's runs reused; the
+    PID at ``scene_freq_hz`` is rerun with a 3-D scene.
+
+    Returns (tables, figure, scene frames)."""
+    x_mid = plant.x_mid
     sp = plant.sim.spta
-    wave_panels = []
+    scene_frames, tables, wave_panels = [], [], []
     for f in params["waveform_freqs_hz"]:
         cols = {}
         for kind in CONTROLLERS:
@@ -176,13 +185,13 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             record_scene = kind == "PID" and float(f) == float(params["scene_freq_hz"])
             if h is None or record_scene:
                 con = _controller(kind, gains[kind], params)
-                ref = lambda t, f=f: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * f * t)
                 kw = {}
                 if record_scene:
                     every = max(1, int(round(1.0 / (params["scene_frame_hz"] * plant.sim.dt))))
                     kw = {"on_sample": lambda s: scene_frames.append(spta_mod.scene_frame(sp, s.data)),
                           "sample_every": every}
-                h = plant.run(con, ref, params["settle_s"] + max(2, params["fit_periods"]) / f, **kw)
+                h = plant.run(con, _sine_reference(x_mid, pp, f), params["settle_s"] + max(2, params["fit_periods"]) / f,
+                              **kw)
             cols.setdefault("time_s", h.time_s)
             cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
             cols[f"{kind.lower()}_in"] = m_to_in(h.displacement_m - x_mid)
@@ -195,10 +204,14 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
                                  (Line(name, "time_s", "reference_in", label="reference", style="k--"),
                                   Line(name, "time_s", "pi_in", label="PI"),
                                   Line(name, "time_s", "pid_in", label="PID"))))
-    figures.append(Figure("waveforms", "PI vs PID tracking a 0.1 in p-p sine (thesis Fig. 36-39)",
-                          tuple(wave_panels), ncols=min(2, len(wave_panels))))
+    figure = Figure("waveforms", "PI vs PID tracking a 0.1 in p-p sine (thesis Fig. 36-39)",
+                    tuple(wave_panels), ncols=min(2, len(wave_panels)))
+    return tables, figure, scene_frames
 
-    # 4. rotor input (Fig. 40) -------------------------------------------------------------
+
+def _rotor(plant, gains, params, pp):
+    """4. The 4-blade rotor input (Fig. 40): (table, figure, RMS tracking error per controller, in)."""
+    x_mid = plant.x_mid
     f0 = float(params["rotor_fundamental_hz"])
     rotor = {}
     cols = {}
@@ -211,13 +224,17 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         cols.setdefault("time_s", h.time_s)
         cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
         cols[f"{kind.lower()}_in"] = m_to_in(h.displacement_m - x_mid)
-    tables.append(Table("rotor", cols))
-    figures.append(Figure("rotor", f"4-blade rotor input, {f0:g} Hz + 3/4/5 harmonics (thesis Fig. 40)", (
+    figure = Figure("rotor", f"4-blade rotor input, {f0:g} Hz + 3/4/5 harmonics (thesis Fig. 40)", (
         Panel("rotor", "time (s)", "displacement about mid-stroke (in)",
               (Line("rotor", "time_s", "reference_in", label="reference", style="k--"),
-               Line("rotor", "time_s", "pi_in", label="PI"), Line("rotor", "time_s", "pid_in", label="PID"))),)))
+               Line("rotor", "time_s", "pi_in", label="PI"), Line("rotor", "time_s", "pid_in", label="PID"))),))
+    return Table("rotor", cols), figure, rotor
 
-    # 5. Butterworth 2 Hz vs 50 Hz (Fig. 46) -----------------------------------------------
+
+def _butterworth(plant, histories, gains, params, pp):
+    """5. The PID with each sensor Butterworth cutoff at ``butterworth_freq_hz`` (Fig. 46), the
+    sweep's run reused at the experiment's own cutoff: (table, figure, gain and phase per cutoff)."""
+    x_mid = plant.x_mid
     fb = float(params["butterworth_freq_hz"])
     cols = {}
     butter = {}
@@ -225,28 +242,28 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         h = histories.get(("PID", fb)) if float(cut) == float(params["filter_cutoff_hz"]) else None
         if h is None:
             con = _controller("PID", gains["PID"], params, cutoff_hz=cut)
-            ref = lambda t: x_mid + 0.5 * pp * math.sin(2.0 * math.pi * fb * t)
-            h = plant.run(con, ref, params["settle_s"] + max(1, params["fit_periods"]) / fb)
+            h = plant.run(con, _sine_reference(x_mid, pp, fb), params["settle_s"] + max(1, params["fit_periods"]) / fb)
         g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, fb, discard_s=params["settle_s"])
         butter[f"{cut:g}hz"] = {"gain_db": g, "phase_deg": ph}
         cols.setdefault("time_s", h.time_s)
         cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
         cols[f"pid_{cut:g}hz_in"] = m_to_in(h.displacement_m - x_mid)
     n = min(len(c) for c in cols.values())
-    tables.append(Table("butterworth", {k: v[:n] for k, v in cols.items()}))
-    figures.append(Figure("butterworth", f"PID with a 2 Hz vs 50 Hz sensor Butterworth, {fb:g} Hz (thesis Fig. 46)", (
+    figure = Figure("butterworth", f"PID with a 2 Hz vs 50 Hz sensor Butterworth, {fb:g} Hz (thesis Fig. 46)", (
         Panel("butterworth", "time (s)", "displacement about mid-stroke (in)",
               (Line("butterworth", "time_s", "reference_in", label="reference", style="k--"),)
               + tuple(Line("butterworth", "time_s", f"pid_{c:g}hz_in", label=f"{c:g} Hz")
-                      for c in params["butterworth_cutoffs_hz"])),)))
+                      for c in params["butterworth_cutoffs_hz"])),))
+    return Table("butterworth", {k: v[:n] for k, v in cols.items()}), figure, butter
 
-    from pammorph_mj.experiments.spta_open_loop import steady_strain
-    steady = steady_strain(params["supply_psig"], plant.sim.dt, float(params["steady_hold_s"]))
 
-    summary = {
+def _summary(plant, params, quick, steady, ug, gains, bode, per, rotor, butter) -> dict:
+    """The steady strain, operating point, ZN result, controllers used, Bode and tracking figures."""
+    return {
         "steady_strain_90psig": steady["simulated"],
         "steady_90psig": steady,
-        "operating_point": {"displacement_in": m_to_in(x_mid), "p_gauge_kpa": (plant.p_mid - plant.sim.p_atm_pa) / 1e3},
+        "operating_point": {"displacement_in": m_to_in(plant.x_mid),
+                            "p_gauge_kpa": (plant.p_mid - plant.sim.p_atm_pa) / 1e3},
         "zn": {"ku": ug.ku, "tu_s": ug.tu_s, "growth_at_ku": ug.growth_per_period, "iterations": ug.iterations,
                "kp": gains["PID"].kp, "ki": gains["PID"].ki, "kd": gains["PID"].kd,
                "units": "V/m, V/(m s), V s/m; kp/ki/kd are the ZN PID gains before the experimental variant",
@@ -262,9 +279,28 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         "physics_dt_s": plant.sim.dt, "control_dt_s": plant.control_dt,
         "quick": quick,
     }
+
+
+def run(params: dict, quick: bool = False) -> ExperimentResult:
+    """Ziegler-Nichols, the Bode sweep, waveforms, rotor input and Butterworth comparison at mid-stroke."""
+    _check(params)
+    plant = _Plant(params)
+    pp = in_to_m(params["peak_to_peak_in"])
+    ug, gains = _ziegler_nichols(plant, params)
+    histories = _sweep(plant, gains, params, pp)
+    bode, per, tables, bode_fig = _bode(histories, params)
+    wave_tables, wave_fig, scene_frames = _waveforms(plant, histories, gains, params, pp)
+    rotor_table, rotor_fig, rotor = _rotor(plant, gains, params, pp)
+    butter_table, butter_fig, butter = _butterworth(plant, histories, gains, params, pp)
+
+    from pammorph_mj.experiments.spta_open_loop import steady_strain
+    steady = steady_strain(params["supply_psig"], plant.sim.dt, float(params["steady_hold_s"]))
+    summary = _summary(plant, params, quick, steady, ug, gains, bode, per, rotor, butter)
     notes = [
         "Displacement is measured from rest (PAM at atmospheric pressure); references oscillate about mid-stroke.",
         "Gains are in V per metre of displacement; the thesis reports none, so only the frequency figures compare.",
     ]
-    return ExperimentResult("spta-closed-loop", tables, figures, summary,
+    sp = plant.sim.spta
+    return ExperimentResult("spta-closed-loop", tables + wave_tables + [rotor_table, butter_table],
+                            [bode_fig, wave_fig, rotor_fig, butter_fig], summary,
                             scene=spta_mod.scene(sp, scene_frames) if scene_frames else None, notes=notes)

@@ -56,12 +56,9 @@ def steady_strain(psig: float, dt: float, hold_s: float, spta=None) -> dict:
             "p_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[-1])), "hold_s": hold_s}
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
-    _check(params)
-    dt = physics_dt_s()
-    rec_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+def _cases(params):
+    """Every (signal, frequency, supply, flow) case: (combos, durations in whole cycles, valve signals)."""
     flows = params["flow_amplitudes_v"]
-    model = spta_mod.Spta()
     combos = list(itertools.product(params["signals"], params["freqs_hz"], params["supplies_psig"], flows))
     durations = []
     for shape, freq, psig, flow in combos:
@@ -69,9 +66,13 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         durations.append(float(np.ceil(duration * freq) / freq))   # whole cycles
     signals = [lambda t, shape=shape, freq=freq, amp=float(flows[flow]):
                float(valve_signal(shape, freq, amp, np.asarray(t))) for shape, freq, _, flow in combos]
-    # the cases run in the batches that batch.plan_batches finds fastest (a batch gives the numbers
-    # of its single runs bit for bit, tests/test_batch.py; each supply is its simulation's dynprm);
-    # a group of one runs through loop.run
+    return combos, durations, signals
+
+
+def _simulate(combos, durations, signals, model, dt, rec_every) -> list:
+    """The histories of the cases, in the batches that batch.plan_batches finds fastest (a batch
+    gives the numbers of its single runs bit for bit, tests/test_batch.py; each supply is its
+    simulation's dynprm); a group of one runs through loop.run."""
     histories = [None] * len(combos)
     sims = {}
     for group in batch_mod.plan_batches(durations):
@@ -90,6 +91,11 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             for k, h in zip(group, b.run(np.array([durations[k] for k in group]), [signals[k] for k in group],
                                          record_every=rec_every)):
                 histories[k] = h
+    return histories
+
+
+def _case_outputs(combos, histories, flows):
+    """One time-series table per case, and its figures over the last cycle: (tables, cases)."""
     cases, tables = [], []
     for (shape, freq, psig, flow), h in zip(combos, histories):
         amp = float(flows[flow])
@@ -111,7 +117,12 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             "force_pp_n": float(np.ptp(h.pam_force_n[last])),
             "eps_max": float(h.eps.max()),
         })
+    return tables, cases
 
+
+def _figures(params) -> list[Figure]:
+    """One figure per (signal, supply): PAM force, displacement and pressure at each frequency."""
+    flows = params["flow_amplitudes_v"]
     figures = []
     for shape in params["signals"]:
         for psig in params["supplies_psig"]:
@@ -125,12 +136,28 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
             figures.append(Figure(f"open_loop_{shape}_{psig:g}psig",
                                   f"SPTA open loop, {shape} valve signal, {psig:g} psig (thesis Fig. 31-33)",
                                   tuple(panels), ncols=3))
+    return figures
 
+
+def _cases_table(cases) -> Table:
+    """The per-case figures as numbers (the signal as its index in SHAPES)."""
     case_cols = {k: np.array([c[k] for c in cases], dtype=float)
                  for k in ("freq_hz", "supply_psig", "amplitude_v", "displacement_pp_in", "p_min_gauge_kpa",
                            "p_max_gauge_kpa", "force_pp_n")}
     case_cols["signal_index"] = np.array([SHAPES.index(c["signal"]) for c in cases], dtype=float)
-    tables.append(Table("cases", case_cols))
+    return Table("cases", case_cols)
+
+
+def run(params: dict, quick: bool = False) -> ExperimentResult:
+    """Every case from rest, then the steady strain at 90 psig."""
+    _check(params)
+    dt = physics_dt_s()
+    rec_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+    model = spta_mod.Spta()
+    combos, durations, signals = _cases(params)
+    histories = _simulate(combos, durations, signals, model, dt, rec_every)
+    tables, cases = _case_outputs(combos, histories, params["flow_amplitudes_v"])
+    tables.append(_cases_table(cases))
 
     steady = steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
     tube = spta_mod.load_spta_pneumatics().tube()   # the plumbing every case (single or batched) uses
@@ -147,4 +174,4 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
         "Displacement is the plate position from rest (PAM at atmospheric pressure), positive = contraction.",
         "Each case starts from rest with the PAM at atmospheric pressure; peak-to-peak figures use the last cycle.",
     ]
-    return ExperimentResult("spta-open-loop", tables, figures, summary, notes=notes)
+    return ExperimentResult("spta-open-loop", tables, _figures(params), summary, notes=notes)

@@ -280,23 +280,17 @@ def curve_intersection(displacement_m, available_n, required_n) -> float:
 # runner
 # --------------------------------------------------------------------------------------------
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    """Runs (a) kinematics, the slow sweep, and (b)/(c) at ``pressure_psig``."""
-    p = xframe.load_params()
-    g = p.geometry
-    xf = xframe.XFrame(p)
-    in_ = units.m_to_in
+def _add_warnings(warn: dict, more: dict) -> None:
+    """Adds the MuJoCo warning counts ``more`` (name -> count) into ``warn``."""
+    for name, count in more.items():
+        warn[name] = warn.get(name, 0) + count
 
-    # (a) kinematics ---------------------------------------------------------------------------
-    k = kinematics(xf, int(params["kinematics_points"]), float(params["kinematics_pull_n"]),
-                   float(params["settle_s"]))
-    warn = dict(xf.warnings())
-    ly_start = float(k["active_length_m"][0])
-    ly_full = active_length_at_pam_length(k, g.actuator_length_full_m)
-    kin_err = max(k["max_force_rel_error"], k["max_length_rel_error"])
-    theta_deg = np.degrees(k["leg_angle_rad"])
+
+def _kinematics_tables(k: dict, g) -> list[Table]:
+    """(a): the simulated sweep beside Eq. 1-2, and the closed forms over the travel."""
+    in_ = units.m_to_in
     kin_table = Table("kinematics", {
-        "leg_angle_deg": theta_deg,
+        "leg_angle_deg": np.degrees(k["leg_angle_rad"]),
         "displacement_in": in_(k["displacement_m"]),
         "active_length_in": in_(k["active_length_m"]),
         "pam_length_in": in_(k["pam_length_m"]),
@@ -319,15 +313,14 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "active_length_in": in_(linkage.active_length(th, g.leg_length_m)),
         "pam_length_in": in_(linkage.actuator_length(th, g.attach_distance_m)),
     })
+    return [kin_table, closed]
 
-    # slow sweep -------------------------------------------------------------------------------
-    sw, scene = slow_sweep(xf, float(params["kinematics_pull_n"]), float(params["sweep_duration_s"]),
-                           float(params["sweep_sample_hz"]), float(params["scene_frame_hz"]))
-    for name, count in xf.warnings().items():
-        warn[name] = warn.get(name, 0) + count
-    sweep_table = Table("sweep", {
+
+def _sweep_table(sw: dict) -> Table:
+    """The slow crosshead sweep's time series."""
+    return Table("sweep", {
         "time_s": sw["time_s"],
-        "displacement_in": in_(sw["displacement_m"]),
+        "displacement_in": units.m_to_in(sw["displacement_m"]),
         "leg_angle_deg": np.degrees(sw["leg_angle_rad"]),
         "output_force_n": sw["output_force_n"],
         "force_ratio_sim": sw["output_force_n"] / sw["pam_tension_n"],
@@ -336,10 +329,15 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "symmetry_error_um": 1e6 * sw["symmetry_error_m"],
     })
 
-    summary = {
-        "ly_start_in": in_(ly_start),
-        "ly_full_in": in_(ly_full),
-        "kinematics_max_rel_error": kin_err,
+
+def _kinematics_summary(p: xframe.XFrameParams, k: dict, sw: dict, warn: dict) -> dict:
+    """(a) and the slow sweep: Eq. 1-2 errors, the geometry, the pin gaps (``warn`` kept by reference)."""
+    g = p.geometry
+    in_ = units.m_to_in
+    return {
+        "ly_start_in": in_(float(k["active_length_m"][0])),
+        "ly_full_in": in_(active_length_at_pam_length(k, g.actuator_length_full_m)),
+        "kinematics_max_rel_error": max(k["max_force_rel_error"], k["max_length_rel_error"]),
         "force_ratio_max_rel_error": k["max_force_rel_error"],
         "length_ratio_max_rel_error": k["max_length_rel_error"],
         "virtual_work_ratio_max_rel_error": k["max_vw_rel_error"],
@@ -357,8 +355,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             sw["output_force_n"] / sw["pam_tension_n"] / sw["force_ratio_eq1"] - 1.0))),
         "mujoco_warnings": warn,
     }
-    tables = [kin_table, closed, sweep_table]
-    figures = [
+
+
+def _kinematics_figures() -> list[Figure]:
+    """(a) against Eq. 1-2, and the slow sweep."""
+    return [
         Figure("kinematics", "X-frame kinematics: MuJoCo quasi-static sweep vs Eq. 1-2", (
             Panel("F_y / F_x (Eq. 1)", "leg angle from chord (deg)", "F_y / F_x", (
                 Line("closed_form", "leg_angle_deg", "force_ratio_eq1", "Eq. 1"),
@@ -385,45 +386,48 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                 Line("sweep", "time_s", "force_ratio_eq1", "Eq. 1 at the simulated angle"))),
         )),
     ]
-    notes = [
-        "Geometry: theta from the chordwise axis, one bay, L_y = L sin(theta), L_a = 2 L_ap cos(theta); "
-        "F_x in Eq. 1 is the summed tension of the two PAMs.",
-        "ly_full_in is the simulated L_y where the PAM tendons have shortened by the closed-form stroke.",
-    ]
 
-    # (b), (c) at constant pressure --------------------------------------------------------------
-    pressure_pa = units.psig_to_pa(float(params["pressure_psig"]))
-    pull, eps_free = pam_pull_at(pressure_pa)
+
+def _constant_pressure(xf: xframe.XFrame, p: xframe.XFrameParams, params: dict, warn: dict) -> dict:
+    """(b) the MTS cycles and (c) the free extension at ``pressure_psig``, with the Fig. 50 check:
+    the cell skin's required force (skin budget, pammorph_mj.physics.skin) against the x-frame's
+    available force, both at the same fraction of their 100 % extension. Adds the MuJoCo warnings
+    of both to ``warn``."""
+    g = p.geometry
+    pull, eps_free = pam_pull_at(units.psig_to_pa(float(params["pressure_psig"])))
     x_zero = zero_force_displacement(p, eps_free)
     fc = mts_cycles(xf, pull, x_zero, int(params["force_curve_points"]), float(params["settle_s"]),
                     int(params["mts_cycles"]))
-    for name, count in xf.warnings().items():
-        warn[name] = warn.get(name, 0) + count
+    _add_warnings(warn, xf.warnings())
     k_skin = float(params["skin_force_full_n"]) / g.travel_m
     skin = k_skin * fc["displacement_m"]
-    x_max_curve = curve_intersection(fc["displacement_m"], fc["output_force_n"], skin)
     fe = free_extension(p, pull, k_skin, float(params["ramp_s"]), float(params["hold_s"]),
                         float(params["sweep_sample_hz"]))
-    for name, count in fe["warnings"].items():
-        warn[name] = warn.get(name, 0) + count
-    # Fig. 50 design check: the cell skin's required force (skin budget, pammorph_mj.physics.skin) against
-    # the x-frame's available force, both at the same fraction of their 100 % extension
+    _add_warnings(warn, fe["warnings"])
     from pammorph_mj.physics.skin import budget as skin_budget, load_skin
     cell = load_skin("cell_skin")
     ext_frac = fc["displacement_m"] / g.active_length_start_m
     required = skin_budget.required_force_n(cell, ext_frac * cell.active_length_m)
-    x_max_cell = curve_intersection(fc["displacement_m"], fc["output_force_n"], required)
-    available_100 = float(np.interp(1.0, ext_frac, fc["output_force_n"]))
-    required_100 = float(skin_budget.required_force_n(cell, cell.active_length_m)[0])
-    tables += [
+    return {"fc": fc, "fe": fe, "x_zero": x_zero, "k_skin": k_skin, "skin": skin, "required": required,
+            "x_max_curve": curve_intersection(fc["displacement_m"], fc["output_force_n"], skin),
+            "x_max_cell": curve_intersection(fc["displacement_m"], fc["output_force_n"], required),
+            "available_100": float(np.interp(1.0, ext_frac, fc["output_force_n"])),
+            "required_100": float(skin_budget.required_force_n(cell, cell.active_length_m)[0])}
+
+
+def _force_tables(cp: dict, g) -> list[Table]:
+    """(b) the force curve beside Eq. 1, the skin designs; (c) the free extension's time series."""
+    in_ = units.m_to_in
+    fc, fe = cp["fc"], cp["fe"]
+    return [
         Table("force_curve", {
             "displacement_in": in_(fc["displacement_m"]),
             "extension_pct": 100.0 * fc["displacement_m"] / g.active_length_start_m,
             "pam_contraction": fc["pam_contraction"],
             "output_force_n": fc["output_force_n"],
             "output_force_eq1_n": fc["output_force_eq1_n"],
-            "skin_force_n": skin,
-            "cell_skin_required_n": required,
+            "skin_force_n": cp["skin"],
+            "cell_skin_required_n": cp["required"],
         }),
         Table("free_extension", {
             "time_s": fe["time_s"],
@@ -433,7 +437,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             "skin_force_n": fe["skin_force_n"],
         }),
     ]
-    figures.append(Figure("force_curve", f"X-frame output at {params['pressure_psig']:g} psig (cf. Fig. 5b, 7, 50)", (
+
+
+def _force_figure(pressure_psig: float) -> Figure:
+    """(b) and (c) at constant pressure (cf. Fig. 5b, 7, 50)."""
+    return Figure("force_curve", f"X-frame output at {pressure_psig:g} psig (cf. Fig. 5b, 7, 50)", (
         Panel("force vs extension", "extension (% of L_y0)", "F_y (N)", (
             Line("force_curve", "extension_pct", "output_force_n", "MuJoCo, PAM table", "o-"),
             Line("force_curve", "extension_pct", "output_force_eq1_n", "Eq. 1 x PAM table"),
@@ -441,29 +449,59 @@ def run(params: dict, quick: bool) -> ExperimentResult:
             Line("force_curve", "extension_pct", "cell_skin_required_n", "cell skin budget (Fig. 50)", ":"))),
         Panel("free extension against the skin", "time (s)", "displacement (in)", (
             Line("free_extension", "time_s", "displacement_in"),)),
-    )))
+    ))
+
+
+def _force_summary(cp: dict, g, mts_cycles_n: int, warn: dict) -> dict:
+    """(b)/(c): blocked force, the force curve (21 points at most), extensions, Fig. 50 margins."""
+    in_ = units.m_to_in
+    fc = cp["fc"]
     i_fc = np.linspace(0, len(fc["displacement_m"]) - 1, min(21, len(fc["displacement_m"]))).round().astype(int)
-    summary.update({
+    return {
         "blocked_force_n": float(fc["output_force_n"][0]),
-        "mts_cycles": int(params["mts_cycles"]),
+        "mts_cycles": mts_cycles_n,
         "force_curve_hysteresis_n": fc["hysteresis_n"],
         "force_curve": [{"displacement_in": float(in_(d)), "force_n": float(f)}
                         for d, f in zip(fc["displacement_m"][i_fc], fc["output_force_n"][i_fc])],
         # largest |MuJoCo - Eq. 1 x table| over the curve, relative to the blocked force
         "force_curve_max_rel_error_vs_eq1": float(np.max(np.abs(
             fc["output_force_n"] - fc["output_force_eq1_n"])) / fc["output_force_eq1_n"][0]),
-        "zero_force_displacement_in": in_(x_zero),
+        "zero_force_displacement_in": in_(cp["x_zero"]),
         "max_pin_gap_90psig_m": float(np.max(fc["max_pin_gap_m"])),
-        "max_extension_90psig": fe["extension_m"] / g.active_length_start_m,
-        "max_extension_curve_90psig": x_max_curve / g.active_length_start_m,
-        "skin_stiffness_n_m": k_skin,
-        "fig50_available_force_at_100pct_n": available_100,
-        "fig50_required_force_at_100pct_n": required_100,
-        "fig50_force_margin_at_100pct": available_100 / required_100,
-        "max_extension_vs_cell_skin_90psig": x_max_cell / g.active_length_start_m,
+        "max_extension_90psig": cp["fe"]["extension_m"] / g.active_length_start_m,
+        "max_extension_curve_90psig": cp["x_max_curve"] / g.active_length_start_m,
+        "skin_stiffness_n_m": cp["k_skin"],
+        "fig50_available_force_at_100pct_n": cp["available_100"],
+        "fig50_required_force_at_100pct_n": cp["required_100"],
+        "fig50_force_margin_at_100pct": cp["available_100"] / cp["required_100"],
+        "max_extension_vs_cell_skin_90psig": cp["x_max_cell"] / g.active_length_start_m,
         "mujoco_warnings": warn,
-    })
-    notes.append("Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.physics.pam (ideal-geometry "
-                 "table with the bladder's elastic loss), no friction in the linkage; the thesis's "
-                 "measured curve (Fig. 7) lies below its prediction because of mechanism losses.")
-    return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=notes)
+    }
+
+
+_NOTES = (
+    "Geometry: theta from the chordwise axis, one bay, L_y = L sin(theta), L_a = 2 L_ap cos(theta); "
+    "F_x in Eq. 1 is the summed tension of the two PAMs.",
+    "ly_full_in is the simulated L_y where the PAM tendons have shortened by the closed-form stroke.",
+    "Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.physics.pam (ideal-geometry "
+    "table with the bladder's elastic loss), no friction in the linkage; the thesis's "
+    "measured curve (Fig. 7) lies below its prediction because of mechanism losses.",
+)
+
+
+def run(params: dict, quick: bool) -> ExperimentResult:
+    """Runs (a) kinematics, the slow sweep, and (b)/(c) at ``pressure_psig``."""
+    p = xframe.load_params()
+    xf = xframe.XFrame(p)
+    k = kinematics(xf, int(params["kinematics_points"]), float(params["kinematics_pull_n"]),
+                   float(params["settle_s"]))
+    warn = dict(xf.warnings())
+    sw, scene = slow_sweep(xf, float(params["kinematics_pull_n"]), float(params["sweep_duration_s"]),
+                           float(params["sweep_sample_hz"]), float(params["scene_frame_hz"]))
+    _add_warnings(warn, xf.warnings())
+    summary = _kinematics_summary(p, k, sw, warn)
+    cp = _constant_pressure(xf, p, params, warn)
+    summary.update(_force_summary(cp, p.geometry, int(params["mts_cycles"]), warn))
+    tables = _kinematics_tables(k, p.geometry) + [_sweep_table(sw)] + _force_tables(cp, p.geometry)
+    figures = _kinematics_figures() + [_force_figure(params["pressure_psig"])]
+    return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=list(_NOTES))
