@@ -415,35 +415,14 @@ def fmc_areal_mass(skin: Skin, mass: MassParams) -> float:
     return skin.fmc.thickness_m * mass.fmc_matrix_density_kg_m3 + n_fibre * fibre.areal_mass_kg_m2
 
 
-def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | None = None) -> mujoco.MjSpec:
-    """MjSpec of the skin sample at the layout's strain.
-
-    Args:
-      mode: "out_of_plane" (ribs z + slope, FMC vertices z, grips fixed) or "in_plane" (ribs y,
-        last rib on a grip servo; the flex has only the rib rows).
-    """
-    check_choice("mode", mode, {"out_of_plane", "in_plane"})
-    data = data or load_model_data()
-    skin, nx = lay.skin, lay.nx
-    # shared settings (Euler, no gravity: the load is the applied pressure, radians)
-    spec = mujoco.MjSpec.from_file(str(resources.data_path("mjcf", "skin", "model.xml")))
-    spec.modelname = f"skin_{skin.name}_{mode}"
+def _add_ribs(spec: mujoco.MjSpec, lay: SkinLayout, mode: str, data: ModelData, rib_mass: float,
+              omega_axial: float) -> None:
+    """The rib bodies ``rib_k`` with their joints (see :func:`build_spec`), bar, site and stringer pieces."""
+    skin = lay.skin
     hc = skin.honeycomb
-    mats = load_materials()
-    world = spec.worldbody
-    m_rows = lay.m if mode == "out_of_plane" else 0
-    hy_rows = lay.pitch / (m_rows + 1)
-    rib_mass = _rib_mass(skin, data.mass, hy_rows)
-    k_total = budget.force_per_width(skin, [0.0]).stiffness_n_per_m["total"]
-    n0 = total_tension_n_per_m(skin, 0.0)
-    kt, l0 = tendon_spring(n0, k_total, skin.width_m, skin.rest_pitch_m)
-    chain_mass = rib_mass * lay.n_ribs
-    chain_k = kt / (lay.n_ribs - 1)
-    omega_axial = math.pi / 2 * math.sqrt(chain_k / chain_mass) if mode == "in_plane" else 0.0
-    ribs = []
     for k in range(lay.n_ribs):
         y = k * lay.pitch
-        b = world.add_body(name=f"rib_{k}", pos=[0.0, y, 0.0])
+        b = spec.worldbody.add_body(name=f"rib_{k}", pos=[0.0, y, 0.0])
         grip = k in (0, lay.n_ribs - 1)
         if mode == "out_of_plane" and not grip:
             b.add_joint(name=f"rib_{k}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
@@ -463,19 +442,23 @@ def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | No
                        pos=[xs, lay.pitch / 2 if k < lay.n_ribs - 1 else 0.0, -hc.depth_m / 2],
                        quat=[math.cos(math.pi / 4), math.sin(math.pi / 4) * -1, 0, 0],
                        rgba=STRINGER_RGBA, contype=0, conaffinity=0, mass=0.0)
-        ribs.append(b)
-    for k in range(lay.n_ribs - 1):
-        t = spec.add_tendon(name=f"cell_{k}", stiffness=[kt], springlength=[l0, l0], rgba=[0.3, 0.8, 0.3, 1])
-        t.wrap_site(f"rib_{k}_site")
-        t.wrap_site(f"rib_{k + 1}_site")
-    if mode == "in_plane":
-        kp = data.in_plane.actuator_kp_over_chain * chain_k
-        # explicit tendon springs: half the stability limit of the stiffest rib
-        spec.option.timestep = 0.5 * 2.0 / (2.0 * math.sqrt((kt + kp) / rib_mass))
-        spec.add_actuator(name="grip", target=f"rib_{lay.n_ribs - 1}_y", trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          gainprm=[kp] + [0] * 9, biasprm=[0, -kp, 0] + [0] * 7,
-                          biastype=mujoco.mjtBias.mjBIAS_AFFINE, ctrlrange=[-1, 1], ctrllimited=False)
-    # FMC flex: rib rows are vertices of the rib bodies, rows between are vertex bodies
+
+
+def _add_grip_servo(spec: mujoco.MjSpec, lay: SkinLayout, data: ModelData, kt: float, chain_k: float,
+                    rib_mass: float) -> None:
+    """In-plane model: the last rib on a position servo, and the time step it allows."""
+    kp = data.in_plane.actuator_kp_over_chain * chain_k
+    # explicit tendon springs: half the stability limit of the stiffest rib
+    spec.option.timestep = 0.5 * 2.0 / (2.0 * math.sqrt((kt + kp) / rib_mass))
+    spec.add_actuator(name="grip", target=f"rib_{lay.n_ribs - 1}_y", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                      gainprm=[kp] + [0] * 9, biasprm=[0, -kp, 0] + [0] * 7,
+                      biastype=mujoco.mjtBias.mjBIAS_AFFINE, ctrlrange=[-1, 1], ctrllimited=False)
+
+
+def _add_fmc_flex(spec: mujoco.MjSpec, lay: SkinLayout, data: ModelData, m_rows: int, hy_rows: float) -> None:
+    """The FMC flex: rib rows are vertices of the rib bodies, the ``m_rows`` rows between are
+    vertex bodies ``v_i_j`` on a z slide; no MuJoCo elasticity."""
+    skin, nx = lay.skin, lay.nx
     ny = (lay.n_ribs - 1) * (m_rows + 1) + 1
     vert_area = lay.hx * hy_rows
     v_mass = fmc_areal_mass(skin, data.mass) * vert_area
@@ -489,7 +472,7 @@ def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | No
                 vert += [xs[i], 0.0, 0.0]
             else:
                 name = f"v_{i}_{j}"
-                vb = world.add_body(name=name, pos=[xs[i], j * hy_rows, 0.0])
+                vb = spec.worldbody.add_body(name=name, pos=[xs[i], j * hy_rows, 0.0])
                 vb.add_joint(name=f"{name}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
                 vb.add_geom(name=f"{name}_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1e-4],
                             contype=0, conaffinity=0, mass=v_mass, group=3)
@@ -509,6 +492,38 @@ def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | No
     # skin_plate, outside MuJoCo's flex); without any MuJoCo compiles with a warning
     flex.edgedamping = 1e-9
     flex.rgba = FMC_RGBA
+
+
+def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | None = None) -> mujoco.MjSpec:
+    """MjSpec of the skin sample at the layout's strain.
+
+    Args:
+      mode: "out_of_plane" (ribs z + slope, FMC vertices z, grips fixed) or "in_plane" (ribs y,
+        last rib on a grip servo; the flex has only the rib rows).
+    """
+    check_choice("mode", mode, {"out_of_plane", "in_plane"})
+    data = data or load_model_data()
+    skin = lay.skin
+    # shared settings (Euler, no gravity: the load is the applied pressure, radians)
+    spec = mujoco.MjSpec.from_file(str(resources.data_path("mjcf", "skin", "model.xml")))
+    spec.modelname = f"skin_{skin.name}_{mode}"
+    m_rows = lay.m if mode == "out_of_plane" else 0
+    hy_rows = lay.pitch / (m_rows + 1)
+    rib_mass = _rib_mass(skin, data.mass, hy_rows)
+    k_total = budget.force_per_width(skin, [0.0]).stiffness_n_per_m["total"]
+    n0 = total_tension_n_per_m(skin, 0.0)
+    kt, l0 = tendon_spring(n0, k_total, skin.width_m, skin.rest_pitch_m)
+    chain_mass = rib_mass * lay.n_ribs
+    chain_k = kt / (lay.n_ribs - 1)
+    omega_axial = math.pi / 2 * math.sqrt(chain_k / chain_mass) if mode == "in_plane" else 0.0
+    _add_ribs(spec, lay, mode, data, rib_mass, omega_axial)
+    for k in range(lay.n_ribs - 1):
+        t = spec.add_tendon(name=f"cell_{k}", stiffness=[kt], springlength=[l0, l0], rgba=[0.3, 0.8, 0.3, 1])
+        t.wrap_site(f"rib_{k}_site")
+        t.wrap_site(f"rib_{k + 1}_site")
+    if mode == "in_plane":
+        _add_grip_servo(spec, lay, data, kt, chain_k, rib_mass)
+    _add_fmc_flex(spec, lay, data, m_rows, hy_rows)
     return spec
 
 
