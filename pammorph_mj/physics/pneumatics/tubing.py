@@ -99,6 +99,105 @@ def darcy_pressure_drop(mdot_kg_s, p_mean_pa, length_m, bore_m, turbulent, air: 
     return f * rho * u_m**2 * np.asarray(length_m) / (2.0 * d)
 
 
+def _fv13_drop(p_u, p_d, length, bore, turb, air: Air):
+    """The tube's pressure drop dP(m) of :func:`fv13_flow` (broadcast arrays in, function out).
+
+    Eq. 15 with u_m = m / (rho A_t) and Re = 4 m / (pi D mu) collapses to dP = K m^n:
+    laminar (Eq. 16) n = 1; Blasius (Eq. 17) n = 1.75 below Re = 2e4 and 1.8 above.
+    rho comes from the mean of the two end pressures, as the thesis does.
+    """
+    rho = 0.5 * (p_u + p_d) / air.rt
+    a_t = np.pi * bore**2 / 4.0
+    c_len = length / (2.0 * bore * rho * a_t**2)        # dP = f m^2 c_len
+    c_re = 4.0 / (np.pi * bore * air.viscosity_pa_s)    # Re = c_re m
+    k_lam = 64.0 / c_re * c_len
+    k_t1 = 0.316 * c_re**-0.25 * c_len
+    k_t2 = 0.184 * c_re**-0.2 * c_len
+    m_switch = 2e4 / c_re
+
+    def drop(m):
+        m = np.maximum(m, 0.0)
+        return np.where(turb, np.where(m <= m_switch, k_t1 * m**1.75, k_t2 * m**1.8), k_lam * m)
+
+    return drop
+
+
+def _fv13_residual(drop, area, p_u, p_d, up, air: Air, law: OrificeLaw, leak):
+    """g(m) = m - m_orifice(P_u - dP_ex(m), P_d + dP_in(m)) of :func:`fv13_flow`, returned with dP."""
+
+    def residual(m):
+        dp = drop(m)
+        pu = np.where(up, p_u - dp, p_u)
+        pd = np.where(up, p_d, p_d + dp)
+        ok = pu > pd
+        pu_safe = np.where(ok, pu, 1.0)
+        flow = np.where(ok, mass_flow(area, pu_safe, np.where(ok, pd, 1.0), air, law, leak), 0.0)
+        return m - flow, dp
+
+    return residual
+
+
+def _fv13_warm_start(residual, guess, m0, scale, tol, done, m, g):
+    """Warm start of :func:`fv13_flow`: an unmasked secant iteration from the previous step's
+    solution, which converges in two or three evaluations; the bracketed iteration takes over
+    for any element that has not converged (a kink of the orifice law, a new flow direction).
+
+    Returns (m, g, done, iterations) with the converged elements' m and g replaced."""
+    shape = m0.shape
+    it = 0
+    top = np.maximum(m0, 0.0)
+    x0 = np.minimum(np.maximum(np.broadcast_to(guess, shape), 0.0), 1.0) * top
+    g0, _ = residual(x0)
+    x1 = np.minimum(np.maximum(x0 - g0, 0.0), top)   # one fixed-point step m <- m_orifice(m)
+    g1, _ = residual(x1)
+    for _ in range(6):
+        conv = np.abs(g1) <= tol * scale
+        if np.all(conv | done):
+            break
+        denom = g1 - g0
+        safe = denom != 0
+        x2 = np.where(safe, x1 - g1 * (x1 - x0) / np.where(safe, denom, 1.0), x1)
+        x2 = np.minimum(np.maximum(x2, 0.0), top)
+        # a converged element keeps its value: each element's iterates are those it would
+        # have alone, so a batch gives the numbers of its single runs
+        x2 = np.where(conv, x1, x2)
+        g2, _ = residual(x2)
+        g2 = np.where(conv, g1, g2)
+        x0, g0, x1, g1 = x1, g1, x2, g2
+        it += 1
+    conv = (np.abs(g1) <= tol * scale) & ~done
+    return np.where(conv, x1, m), np.where(conv, g1, g), done | conv, it
+
+
+def _fv13_illinois(residual, hi, g_hi, m, g, done, scale, tol, max_iter, it):
+    """The bracketed Illinois (regula falsi) iteration of :func:`fv13_flow` on [0, m_0], for the
+    elements not ``done``, until |g| <= tol * scale or ``max_iter`` iterations in all.
+
+    Returns (m, g, iterations)."""
+    shape = hi.shape
+    lo = np.zeros(shape)
+    g_lo = -hi.copy()                  # g(0) = -m0
+    side = np.zeros(shape, dtype=int)
+    while not np.all(done) and it < max_iter:
+        it += 1
+        denom = g_hi - g_lo
+        m_new = np.where(denom != 0, (lo * g_hi - hi * g_lo) / np.where(denom != 0, denom, 1.0), 0.5 * (lo + hi))
+        g_new, _ = residual(m_new)
+        pos = g_new > 0
+        # Illinois: halve the retained end's residual when the same side is kept twice
+        hi = np.where(pos & ~done, m_new, hi)
+        g_hi_new = np.where(pos & ~done, g_new, g_hi)
+        lo = np.where(~pos & ~done, m_new, lo)
+        g_lo_new = np.where(~pos & ~done, g_new, g_lo)
+        g_lo = np.where(pos & ~done & (side == 1), 0.5 * g_lo_new, g_lo_new)
+        g_hi = np.where(~pos & ~done & (side == -1), 0.5 * g_hi_new, g_hi_new)
+        side = np.where(done, side, np.where(pos, 1, -1))
+        m = np.where(done, m, m_new)
+        g = np.where(done, g, g_new)
+        done = done | (np.abs(g) <= tol * scale)
+    return m, g, it
+
+
 def fv13_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, turbulent, air: Air,
               law: OrificeLaw, leak=False, tol=1e-11, max_iter=200, guess=None):
     """Orifice flow with the Darcy tube loss solved self-consistently (Eq. 5, 15–17).
@@ -120,90 +219,20 @@ def fv13_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, turbulen
     p_u, p_d, area, up, turb, length, bore, leak = np.broadcast_arrays(
         np.asarray(p_u_pa, dtype=float), np.asarray(p_d_pa, dtype=float), np.asarray(area_m2, dtype=float),
         tube_upstream, turbulent, np.asarray(length_m, dtype=float), np.asarray(bore_m, dtype=float), leak)
-    shape = p_u.shape
     m0 = mass_flow(area, p_u, p_d, air, law, leak)
+    residual = _fv13_residual(_fv13_drop(p_u, p_d, length, bore, turb, air), area, p_u, p_d, up, air, law, leak)
 
-    # Eq. 15 with u_m = m / (rho A_t) and Re = 4 m / (pi D mu) collapses to dP = K m^n:
-    # laminar (Eq. 16) n = 1; Blasius (Eq. 17) n = 1.75 below Re = 2e4 and 1.8 above.
-    # rho comes from the mean of the two end pressures, as the thesis does.
-    rho = 0.5 * (p_u + p_d) / air.rt
-    a_t = np.pi * bore**2 / 4.0
-    c_len = length / (2.0 * bore * rho * a_t**2)        # dP = f m^2 c_len
-    c_re = 4.0 / (np.pi * bore * air.viscosity_pa_s)    # Re = c_re m
-    k_lam = 64.0 / c_re * c_len
-    k_t1 = 0.316 * c_re**-0.25 * c_len
-    k_t2 = 0.184 * c_re**-0.2 * c_len
-    m_switch = 2e4 / c_re
-
-    def drop(m):
-        m = np.maximum(m, 0.0)
-        return np.where(turb, np.where(m <= m_switch, k_t1 * m**1.75, k_t2 * m**1.8), k_lam * m)
-
-    def residual(m):
-        dp = drop(m)
-        pu = np.where(up, p_u - dp, p_u)
-        pd = np.where(up, p_d, p_d + dp)
-        ok = pu > pd
-        pu_safe = np.where(ok, pu, 1.0)
-        flow = np.where(ok, mass_flow(area, pu_safe, np.where(ok, pd, 1.0), air, law, leak), 0.0)
-        return m - flow, dp
-
-    lo = np.zeros(shape)
     hi = np.array(m0, dtype=float)
-    g_lo = -hi.copy()                  # g(0) = -m0
     g_hi, _ = residual(hi)             # g(m0) >= 0
     scale = np.where(m0 > 0, m0, 1.0)
     m = hi.copy()
     g = g_hi.copy()
-    side = np.zeros(shape, dtype=int)
     it = 0
     done = (m0 <= 0) | (np.abs(g_hi) <= tol * scale)
     m = np.where(m0 <= 0, 0.0, m)
     if guess is not None and not np.all(done):
-        # warm start: an unmasked secant iteration from the previous step's solution, which
-        # converges in two or three evaluations; the bracketed iteration below takes over for
-        # any element that has not converged (a kink of the orifice law, a new flow direction)
-        top = np.maximum(m0, 0.0)
-        x0 = np.minimum(np.maximum(np.broadcast_to(guess, shape), 0.0), 1.0) * top
-        g0, _ = residual(x0)
-        x1 = np.minimum(np.maximum(x0 - g0, 0.0), top)   # one fixed-point step m <- m_orifice(m)
-        g1, _ = residual(x1)
-        for _ in range(6):
-            conv = np.abs(g1) <= tol * scale
-            if np.all(conv | done):
-                break
-            denom = g1 - g0
-            safe = denom != 0
-            x2 = np.where(safe, x1 - g1 * (x1 - x0) / np.where(safe, denom, 1.0), x1)
-            x2 = np.minimum(np.maximum(x2, 0.0), top)
-            # a converged element keeps its value: each element's iterates are those it would
-            # have alone, so a batch gives the numbers of its single runs
-            x2 = np.where(conv, x1, x2)
-            g2, _ = residual(x2)
-            g2 = np.where(conv, g1, g2)
-            x0, g0, x1, g1 = x1, g1, x2, g2
-            it += 1
-        conv = (np.abs(g1) <= tol * scale) & ~done
-        m = np.where(conv, x1, m)
-        g = np.where(conv, g1, g)
-        done = done | conv
-    while not np.all(done) and it < max_iter:
-        it += 1
-        denom = g_hi - g_lo
-        m_new = np.where(denom != 0, (lo * g_hi - hi * g_lo) / np.where(denom != 0, denom, 1.0), 0.5 * (lo + hi))
-        g_new, _ = residual(m_new)
-        pos = g_new > 0
-        # Illinois: halve the retained end's residual when the same side is kept twice
-        hi = np.where(pos & ~done, m_new, hi)
-        g_hi_new = np.where(pos & ~done, g_new, g_hi)
-        lo = np.where(~pos & ~done, m_new, lo)
-        g_lo_new = np.where(~pos & ~done, g_new, g_lo)
-        g_lo = np.where(pos & ~done & (side == 1), 0.5 * g_lo_new, g_lo_new)
-        g_hi = np.where(~pos & ~done & (side == -1), 0.5 * g_hi_new, g_hi_new)
-        side = np.where(done, side, np.where(pos, 1, -1))
-        m = np.where(done, m, m_new)
-        g = np.where(done, g, g_new)
-        done = done | (np.abs(g) <= tol * scale)
+        m, g, done, it = _fv13_warm_start(residual, guess, m0, scale, tol, done, m, g)
+    m, g, it = _fv13_illinois(residual, hi, g_hi, m, g, done, scale, tol, max_iter, it)
     _, dp = residual(m)
     return m, dp, np.abs(g) / scale, it
 
