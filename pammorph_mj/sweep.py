@@ -598,6 +598,123 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
+def _check_executor(executor: str, workers, scheduler) -> None:
+    """The executor, the pool size and the Dask scheduler's presence (ParameterError)."""
+    if executor not in EXECUTORS:
+        raise ParameterError(f"executor {executor!r} is not one of {list(EXECUTORS)}")
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise ParameterError(f"workers={workers!r} must be an integer >= 1")
+    if executor == "dask" and scheduler is None:
+        raise ParameterError("executor 'dask' needs scheduler (an address tcp://HOST:PORT)")
+
+
+def _resolve_points(exp, experiment_id: str, quick: bool, overrides: list[dict]):
+    """Every point's parameters checked before anything runs; the id hashes the checked values.
+
+    Returns (point ids in grid order, pid -> overrides, pid -> resolved parameters)."""
+    resolved = [exp.resolve(quick, ov, option="--grid") for ov in overrides]
+    pids = [point_id(experiment_id, quick, prm) for prm in resolved]
+    return pids, dict(zip(pids, overrides)), dict(zip(pids, resolved))
+
+
+def _make_out_dir(out_dir: Path) -> None:
+    """Creates the sweep folder if needed; ParameterError if it is a file or not writable."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ParameterError(f"--out {out_dir}: exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"--out {out_dir}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise ParameterError(f"--out {out_dir}: not writable")
+
+
+def _stored_and_todo(points_dir: Path, pids: list[str], overrides: list[dict], params_of: dict):
+    """The points already stored for their parameters (pid -> record) and those to run (pid -> overrides)."""
+    records: dict[str, dict] = {}
+    todo: dict[str, dict] = {}
+    for pid, ov in zip(pids, overrides):
+        if pid in records or pid in todo:
+            continue
+        rec = _read_point(points_dir / f"{pid}.json", ov, params_of[pid])
+        if rec is not None:
+            records[pid] = rec
+        else:
+            todo[pid] = ov
+    return records, todo
+
+
+def _check_size(experiment_id: str, quick: bool, n_todo: int, n_grid: int, confirm_above: int | None,
+                executor: str, workers) -> None:
+    """ParameterError (with the size and an estimate) if more than ``confirm_above`` points are to run."""
+    if confirm_above is not None and n_todo > confirm_above:
+        est = estimate_s(experiment_id, quick, n_todo, executor, workers)
+        raise ParameterError(f"sweep {experiment_id}: {n_todo} points to run ({n_grid} in the grid), "
+                             f"roughly {_duration(est)}; more than {confirm_above}: add --yes to run it")
+
+
+def _raise_incomplete(experiment_id: str, failures: dict[str, str], pids: list[str], by_pid: dict,
+                      n_finished: int, points_dir: Path):
+    """SweepIncomplete naming the first failed point (grid order) and where the finished ones are."""
+    ordered = {pid: failures[pid] for pid in dict.fromkeys(pids) if pid in failures}
+    first = next(iter(ordered))
+    raise SweepIncomplete(
+        f"sweep {experiment_id}: {len(ordered)} of {len(set(pids))} points failed; first "
+        f"{_canonical(by_pid[first])}: {ordered[first]}; the {n_finished} finished points are "
+        f"kept in {points_dir}, re-run to retry the rest", ordered)
+
+
+def _run_todo(todo: dict, records: dict, experiment_id: str, quick: bool, executor: str, workers, scheduler,
+              points_dir: Path, by_pid: dict, params_of: dict, version: str, bar, connect_timeout_s: float,
+              worker_timeout_s: float) -> dict[str, str]:
+    """Runs the points ``todo``, each finished one written to ``points_dir`` (with the code
+    ``version``) and added to ``records``; closes ``bar``.
+
+    Returns the failed points' messages (pid -> "Error: message")."""
+    failures: dict[str, str] = {}
+
+    def on_result(pid, data):
+        bar.update(1)
+        if "failure" in data:
+            f = data["failure"]
+            failures[pid] = f"{f.get('error', 'Error')}: {f.get('message', '')}"
+            return
+        rec = {"experiment": experiment_id, "quick": bool(quick), "overrides": by_pid[pid],
+               "params": params_of[pid], "code_version": version, **data}
+        _write_point(points_dir / f"{pid}.json", rec)
+        records[pid] = rec
+
+    try:
+        if todo:
+            _execute(list(todo.items()), experiment_id, quick, executor, workers, scheduler, on_result,
+                     connect_timeout_s, worker_timeout_s)
+    finally:
+        bar.close()
+    return failures
+
+
+def _sweep_columns(grid: dict, overrides: list[dict], pids: list[str], records: dict, metrics) -> dict[str, list]:
+    """The table: the grid's columns, then every metric found in any point, then the point ids."""
+    rows = [select_metrics(records[pid]["summary"], metrics) for pid in pids]
+    metric_names = list(dict.fromkeys(k for row in rows for k in row if k not in grid and k != POINT_ID))
+    columns: dict[str, list] = {k: _grid_column([ov[k] for ov in overrides]) for k in grid}
+    for name in metric_names:
+        columns[name] = _column_values([row.get(name) for row in rows])
+    columns[POINT_ID] = list(pids)
+    return columns
+
+
+def _write_tables(columns: dict[str, list], out_dir: Path) -> tuple[Path, Path]:
+    """``sweep.csv`` and ``sweep.parquet`` (written to a temporary file, then moved)."""
+    import pyarrow.parquet as pq
+    csv_path = _write_csv(columns, out_dir / "sweep.csv")
+    parquet_path = out_dir / "sweep.parquet"
+    tmp = out_dir / ".sweep.parquet.tmp"
+    pq.write_table(_arrow_table(columns), tmp)
+    os.replace(tmp, parquet_path)
+    return csv_path, parquet_path
+
+
 def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = False,
               out_dir: Path | str | None = None, executor: str = "process", workers: int | None = None,
               scheduler=None, metrics: Sequence[str] | None = None, progress: bool = False,
@@ -635,51 +752,21 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
     from pammorph_mj import experiments
     from pammorph_mj.output.rundir import FolderLock, write_atomic
 
-    if executor not in EXECUTORS:
-        raise ParameterError(f"executor {executor!r} is not one of {list(EXECUTORS)}")
-    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
-        raise ParameterError(f"workers={workers!r} must be an integer >= 1")
-    if executor == "dask" and scheduler is None:
-        raise ParameterError("executor 'dask' needs scheduler (an address tcp://HOST:PORT)")
+    _check_executor(executor, workers, scheduler)
     exp = experiments.get(experiment_id)
     grid = _check_grid(exp, grid, quick)
     metrics = list(metrics) if metrics else None
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"sweep-{experiment_id}"
 
     overrides = grid_points(grid)
-    # every point's parameters checked before anything runs; the id hashes the checked values
-    resolved = [exp.resolve(quick, ov, option="--grid") for ov in overrides]
-    pids = [point_id(experiment_id, quick, prm) for prm in resolved]
-    by_pid = dict(zip(pids, overrides))
-    params_of = dict(zip(pids, resolved))
-
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ParameterError(f"--out {out_dir}: exists and is not a folder")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ParameterError(f"--out {out_dir}: cannot create it ({exc.strerror or exc})") from None
-    if not os.access(out_dir, os.W_OK | os.X_OK):
-        raise ParameterError(f"--out {out_dir}: not writable")
+    pids, by_pid, params_of = _resolve_points(exp, experiment_id, quick, overrides)
+    _make_out_dir(out_dir)
     with FolderLock(out_dir):
         points_dir = out_dir / POINTS
         points_dir.mkdir(exist_ok=True)
-        records: dict[str, dict] = {}
-        todo: dict[str, dict] = {}
-        for pid, ov in zip(pids, overrides):
-            if pid in records or pid in todo:
-                continue
-            rec = _read_point(points_dir / f"{pid}.json", ov, params_of[pid])
-            if rec is not None:
-                records[pid] = rec
-            else:
-                todo[pid] = ov
-        if confirm_above is not None and len(todo) > confirm_above:
-            est = estimate_s(experiment_id, quick, len(todo), executor, workers)
-            raise ParameterError(f"sweep {experiment_id}: {len(todo)} points to run ({len(overrides)} in the grid), "
-                                 f"roughly {_duration(est)}; more than {confirm_above}: add --yes to run it")
+        records, todo = _stored_and_todo(points_dir, pids, overrides, params_of)
+        _check_size(experiment_id, quick, len(todo), len(overrides), confirm_above, executor, workers)
         n_reused = len(records)
-        failures: dict[str, str] = {}
         version = code_version()
 
         write_atomic(out_dir / "sweep.json", (json.dumps(
@@ -687,46 +774,12 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
              "n_points": len(overrides)}, indent=2) + "\n").encode())
 
         bar = _progress(len(set(pids)), n_reused, f"sweep {experiment_id}", progress)
-
-        def on_result(pid, data):
-            bar.update(1)
-            if "failure" in data:
-                f = data["failure"]
-                failures[pid] = f"{f.get('error', 'Error')}: {f.get('message', '')}"
-                return
-            rec = {"experiment": experiment_id, "quick": bool(quick), "overrides": by_pid[pid],
-                   "params": params_of[pid], "code_version": version, **data}
-            _write_point(points_dir / f"{pid}.json", rec)
-            records[pid] = rec
-
-        try:
-            if todo:
-                _execute(list(todo.items()), experiment_id, quick, executor, workers, scheduler, on_result,
-                         connect_timeout_s, worker_timeout_s)
-        finally:
-            bar.close()
-
+        failures = _run_todo(todo, records, experiment_id, quick, executor, workers, scheduler, points_dir,
+                             by_pid, params_of, version, bar, connect_timeout_s, worker_timeout_s)
         if failures:
-            ordered = {pid: failures[pid] for pid in dict.fromkeys(pids) if pid in failures}
-            first = next(iter(ordered))
-            raise SweepIncomplete(
-                f"sweep {experiment_id}: {len(ordered)} of {len(set(pids))} points failed; first "
-                f"{_canonical(by_pid[first])}: {ordered[first]}; the {len(records)} finished points are "
-                f"kept in {points_dir}, re-run to retry the rest", ordered)
-
-        rows = [select_metrics(records[pid]["summary"], metrics) for pid in pids]
-        metric_names = list(dict.fromkeys(k for row in rows for k in row if k not in grid and k != POINT_ID))
-        columns: dict[str, list] = {k: _grid_column([ov[k] for ov in overrides]) for k in grid}
-        for name in metric_names:
-            columns[name] = _column_values([row.get(name) for row in rows])
-        columns[POINT_ID] = list(pids)
-
-        import pyarrow.parquet as pq
-        csv_path = _write_csv(columns, out_dir / "sweep.csv")
-        parquet_path = out_dir / "sweep.parquet"
-        tmp = out_dir / ".sweep.parquet.tmp"
-        pq.write_table(_arrow_table(columns), tmp)
-        os.replace(tmp, parquet_path)
+            _raise_incomplete(experiment_id, failures, pids, by_pid, len(records), points_dir)
+        columns = _sweep_columns(grid, overrides, pids, records, metrics)
+        csv_path, parquet_path = _write_tables(columns, out_dir)
     return SweepResult(columns, tuple(grid), csv_path, parquet_path, out_dir,
                        len(records) - n_reused, n_reused)
 
