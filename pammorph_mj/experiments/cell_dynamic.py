@@ -70,7 +70,6 @@ def mid_stroke_ultimate_gain(sim: cell_sim.CellSimulation, prm: cell.CellParams,
     """
     c = prm.control
     dt = prm.pneumatics.control_dt_s
-    a_len = sim.law.active_length_m
 
     def simulate(kp):
         sim.reset()

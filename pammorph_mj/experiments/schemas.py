@@ -91,6 +91,14 @@ def schemas() -> dict[str, Schema]:
 
 
 def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
+    """Every experiment's schema, by family (one table, in the definitions' order)."""
+    out: dict[str, Schema] = {}
+    for family in (_cell_schemas, _fixed_volume_schemas, _skin_schemas, _spta_schemas, _aero_and_xframe_schemas):
+        out.update(family(spta_supply, cell_supply, top_x))
+    return out
+
+
+def _cell_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
     return {
     "cell-static": Schema({
         "p_min_kpa": Num(**cell_supply),
@@ -131,6 +139,11 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "skin": Str(SKIN_MODELS),
         "load_kpa": Num(0.0, 100.0, unit="kPa (out-of-plane, on the FMC; 0: no loaded runs)"),
     }, (less_than("ref_min_strain", "ref_max_strain"), _reduced_skin_unloaded)),
+    }
+
+
+def _fixed_volume_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
+    return {
     "fixed-volume": Schema({
         "vessel_volume_in3": Num(0.1, 1000.0, unit="in^3"),
         "supply_psig": Num(1.0, 145.0, unit="psig"),
@@ -144,6 +157,11 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "record_hz": Num(1.0, 1e7, unit="Hz"),
         "orifice_law": Str(ORIFICE_LAWS),
     }, (_cycles_cover_freqs, _record_rate("record_hz", "dt_s"))),
+    }
+
+
+def _skin_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
+    return {
     "fmc-design": Schema({
         "laminate": Str(),
         "angle_max_deg": Num(1.0, 90.0, unit="deg"),
@@ -180,6 +198,11 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "step_cost_meshes": ListOf(ListOf(Num(1, 65, integer=True), min_len=2, max_len=2)),
         "step_cost_steps": Num(1, 100000, integer=True),
     }),
+    }
+
+
+def _spta_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
+    return {
     "spta-open-loop": Schema({
         "signals": ListOf(Str(SHAPES)),
         "freqs_hz": ListOf(Num(0.01, 100.0, unit="Hz")),
@@ -227,6 +250,11 @@ def _schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "noise_pa": Num(0.0, 1e4, unit="Pa"),
         "seed": Num(0, 2**32 - 1, integer=True),
     }),
+    }
+
+
+def _aero_and_xframe_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
+    return {
     "aero-loads": Schema({
         "supply_kpa": Num(0.0, 700.0, lo_open=True, unit="kPa gauge"),
         "uniform_kpa": Num(0.0, 50.0, unit="kPa"),
