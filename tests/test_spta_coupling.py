@@ -60,7 +60,6 @@ def test_locked_plate_pressure_matches_solve_ivp(model):
         return [air.rt / vol * (prm.chamber.alpha_in * inflow - prm.chamber.alpha_out * outflow)]
 
     p = [air_p]
-    t_ref = [0.0]
     edges = np.arange(0.0, 0.08 + 1e-12, 0.02)
     for k in range(len(edges) - 1):
         u = _square(edges[k] + 1e-9)
