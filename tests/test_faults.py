@@ -416,9 +416,16 @@ def test_exceptions_survive_pickling():
 # 4. Signals and kills (subprocesses)
 
 
+def _sigint_default():
+    # a suite started as a background job (`cmd &` without job control) inherits SIGINT ignored,
+    # and Python then installs no KeyboardInterrupt handler: the child gets the default back, as
+    # a command run from a terminal has it
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _spawn(args, **kw):
     return subprocess.Popen(PAMMORPH + args, cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kw)
+                            text=True, preexec_fn=_sigint_default, **kw)
 
 
 def _reference(tmp_path, n_angles):
