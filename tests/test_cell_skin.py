@@ -1,6 +1,7 @@
 """The cell with its full skin (skin sample model on the cell's ribs) against the reduced cell
 and the skin sample's static solution."""
 
+import numpy as np
 import pytest
 
 import pammorph_mj  # noqa: F401
@@ -108,8 +109,6 @@ def test_skin_step_is_stable_at_the_cell_step():
 def test_full_skin_scene_frame_carries_the_deformed_flex(held):
     # the scene's FMC mesh is the flex itself: its z deflection at the centre-rib's mid-cell
     # column equals the channel's, ribs and stringers follow the rib bodies
-    import numpy as np
-
     _, out = held
     sim = out["loaded"][0]
     frame = cell_sim.scene_frame(sim)
@@ -125,29 +124,7 @@ def test_full_skin_scene_frame_carries_the_deformed_flex(held):
     assert len(frame.lines["skin/ribs"]) == lay.n_ribs and "pams" in frame.lines
 
 
-def test_rib_deflection_tracks_the_quasi_static_solution_in_1hz_cycling():
-    # the physical lowest skin mode is 135 Hz: at 1 Hz the real skin is quasi-static to 5e-5, so
-    # the cell's rib deflection must follow the static solve at its instantaneous strain
-    import numpy as np
-
-    prm = cell.load_params()
-    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
-    sim.reset()
-    h = sim.run(1.5, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=100)
-    qs = []
-    for e in h.strain:
-        lay = cell_skin.cell_layout(prm, float(e))
-        w, ribs, _ = ss.static_deflection(lay, 9580.0)
-        qs.append(ss.measures(lay, w, ribs)[0])
-    qs = np.array(qs)
-    err = np.abs(h.rib_deflection_m - qs)
-    print(f"rib deflection vs quasi-static: max {err.max():.3e} m of {qs.max():.3e} m, rms {np.sqrt(np.mean(err**2)):.3e}")
-    assert np.max(err) < 0.03 * np.max(qs)   # measured 1.5 % (the static solves differ by 0.9 % at a held strain)
-
-
 def _square_wave_cycle(prm, duration_s=1.0, every=20):
-    import numpy as np
-
     sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
     sim.reset()
     return sim, sim.run(duration_s, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=every)
@@ -174,26 +151,29 @@ def test_quasi_static_projection_reaches_the_settled_equilibrium(held):
     assert r_qs["settle_s"] <= r_dyn["settle_s"]
 
 
+def _static_rib_deflection(prm, strains, pressure_pa: float = 9580.0):
+    """The skin sample's static solve of the cell's skin at each strain: the quasi-static
+    reference (the physical lowest skin mode is 135 Hz, so at 1 Hz the real skin is quasi-static
+    to 5e-5)."""
+    out = []
+    for e in strains:
+        lay = cell_skin.cell_layout(prm, float(e))
+        w, ribs, _ = ss.static_deflection(lay, pressure_pa)
+        out.append(ss.measures(lay, w, ribs)[0])
+    return np.array(out)
+
+
 def test_mass_scaling_lags_where_the_quasi_static_skin_does_not():
     # the stiff-mode treatment against the other on one case (mjcf/cell/README.md): 1 Hz square
-    # wave, 9.58 kPa; the reference is the cell's own static equilibrium at each recorded state
-    import numpy as np
-
+    # wave, 9.58 kPa; the centre-rib deflection against the static solve at each recorded strain
     prm = cell.load_params()
-    errs = {}
-    for mode in ("quasi_static", "implicit_diagonal"):
-        errs[mode] = _square_wave_cycle(prm.replace(skin_full={"stiff_modes": mode}), 1.0, 40)[1]
-    # evaluated against the skin sample's static solve at each strain (the same model, statics only)
     out = {}
-    for mode, h in errs.items():
-        qs = []
-        for e in h.strain:
-            lay = cell_skin.cell_layout(prm, float(e))
-            wv, ribs, _ = ss.static_deflection(lay, 9580.0)
-            qs.append(ss.measures(lay, wv, ribs)[0])
-        qs = np.array(qs)
+    for mode in ("quasi_static", "implicit_diagonal"):
+        h = _square_wave_cycle(prm.replace(skin_full={"stiff_modes": mode}), 1.0, 40)[1]
+        qs = _static_rib_deflection(prm, h.strain)
         out[mode] = float(np.max(np.abs(h.rib_deflection_m - qs)) / np.max(qs))
-    print(out)
+    # quasi-static: measured 1.5 % (the cell's static state lies 1.2 % above the linear solve,
+    # 0.4 % of it gravity); mass-scaled ribs: 83 % (the sag creeps after each extension)
     assert out["quasi_static"] < 0.03
     assert out["implicit_diagonal"] > 0.3
 
@@ -204,8 +184,6 @@ def test_halving_the_time_step_and_the_tolerance_changes_little():
     # quasi_static_tol_m vs half of it stay within 1 % of each channel's range. (Pointwise,
     # 0.5 vs 0.25 ms differ by 1.35 % in strain, 0.81 % rib, 2.4 % FMC relative: a timing shift
     # on the steep edges that the reduced cell shows as well, 1.40 % in strain: not the skin.)
-    import numpy as np
-
     prm = cell.load_params()
     dt = prm.numerics.timestep_s
     runs = {key: _square_wave_cycle(p, 1.0, every)[1] for key, p, every in (
@@ -226,8 +204,6 @@ def test_halving_the_time_step_and_the_tolerance_changes_little():
 
 
 def test_full_skin_cell_has_no_warnings_under_noisy_valve_input():
-    import numpy as np
-
     prm = cell.load_params()
     sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
     rng = np.random.default_rng(3)

@@ -407,20 +407,21 @@ class QuasiStaticSkin:
         the state, so the next solve starts close), and at rest it is zero.
         """
         qadr, dadr = self.qadr, self.dadr
-        mujoco.mj_kinematics(self.model, data)
-        pitch = self.pitch_m(data)
-        b, k0, kt = self._bucket(pitch)
-        n_p = self._tension.at(pitch / self.pitch_rest - 1.0)
         z_before = data.qpos[qadr].copy()
         v_before = data.qvel[dadr].copy()
         data.qvel[dadr] = 0.0
+        r = self.residual(data)     # its kinematics give the pitch too
+        pitch = self.pitch_m(data)
+        b, k0, kt = self._bucket(pitch)
+        n_p = self._tension.at(pitch / self.pitch_rest - 1.0)
         self.projections += 1
         # the last projection's Hessian while in its pitch bucket (chord Newton), refactored
         # when an update does not shrink by CHORD_CONTRACTION or exceeds CHORD_NEWTON_BELOW_M
         factor = self._last[1] if self._last[0] == b else None
         step, it, prev = math.inf, 0, math.inf
         for it in range(1, self.max_iterations + 1):
-            r = self.residual(data)
+            if it > 1:
+                r = self.residual(data)
             if not np.isfinite(r).all():
                 break
             if factor is None or (it > 1 and (step > CHORD_NEWTON_BELOW_M or step > CHORD_CONTRACTION * prev)):
