@@ -17,6 +17,7 @@ import time
 import numpy as np
 import scipy.sparse.linalg as spl
 
+from pammorph_mj.models import skin_fe
 from pammorph_mj.models import skin_sample as sm
 
 from pammorph_mj.sim import skin_sample as skin_sim
@@ -44,6 +45,12 @@ class Params:
     # step-cost benchmark: (chord vertices, rows between ribs) meshes and steps timed on each
     step_cost_meshes: tuple = ((3, 1), (5, 3), (9, 3), (17, 5))
     step_cost_steps: int = 300
+    # the converged (finite-element, rib tops bonded) model: its mesh study on the cell's skin
+    convergence_strain: float = 1.0
+    convergence_load_kpa: float = 9.58
+    cell_pressure_kpa: float = 620.0
+    crossing_strains: tuple = (0.0, 0.1, 0.3, 0.6, 1.0)
+    mesh_error_goal: float = 0.02
 
     def __post_init__(self):
         check_range("strains", self.strains, 0.0, 1.5)
@@ -166,6 +173,96 @@ def _summary(p, data, cases, cases_unc, val, conv, step_cost, exponent, calibrat
     }
 
 
+#: Thesis §3.4.2 (Fig. 77 and its text): the FMC deflects less than 0.25 mm relative to the
+#: ribs, and of all cases only Skin #1 at 100 % strain and 9.58 kPa exceeds 2.5 mm at the rib.
+THESIS_FMC_REL_MAX_MM = 0.25
+THESIS_OVER_LIMIT = (("skin1", 1.0, 9.58),)
+
+
+def _convergence_row(s: int, p: Params, prm, table, lay) -> dict:
+    """One refinement of the converged model on the cell skin: rib and FMC relative sag at the
+    study's strain and load, the end-pull change there, the loaded strain at the cell pressure
+    (static cell budget) and the loaded/unloaded crossing strain."""
+    from pammorph_mj.core import units
+    from pammorph_mj.models import cell_skin
+
+    q = p.convergence_load_kpa * KPA
+    rib, rel, op, _ = skin_fe.static_deflection(lay, q, s)
+    pull = skin_fe.end_pull_change(lay, q, s)
+    strain_p = skin_fe.cell_loaded_strain(prm, table, units.kpa_gauge_to_pa(p.cell_pressure_kpa), q, subdivision=s)
+    cross, _ = skin_fe.crossing_strain_brent(lambda e: cell_skin.cell_layout(prm, e), q, p.crossing_strains,
+                                             subdivision=s)
+    return {"subdivision": s, "vertices": op.vertices, "dofs": op.n, "rib_mm": rib * MM, "fmc_rel_mm": rel * MM,
+            "end_pull_change_n": pull, "strain_at_cell_pressure": strain_p, "crossing_strain": cross}
+
+
+CONVERGED_QUANTITIES = ("rib_mm", "fmc_rel_mm", "end_pull_change_n", "strain_at_cell_pressure", "crossing_strain")
+
+
+def fe_mesh_convergence(p: Params) -> dict:
+    """The converged model's mesh study (skin/mujoco.toml [fe_mesh] study_subdivisions) on the
+    cell skin: rows, the observed order and Richardson value of every quantity from the three
+    finest meshes, and the default mesh's error against that value."""
+    from pammorph_mj.models import cell, cell_skin
+
+    prm, table, mesh = cell.load_params(), cell.pam_table(), skin_fe.load_fe_mesh()
+    lay = cell_skin.cell_layout(prm, p.convergence_strain)
+    rows = [_convergence_row(s, p, prm, table, lay) for s in mesh.study_subdivisions]
+    default = next((r for r in rows if r["subdivision"] == mesh.default_subdivision), None)
+    if default is None:
+        default = _convergence_row(mesh.default_subdivision, p, prm, table, lay)
+    order, extrap, error = {}, {}, {}
+    for k in CONVERGED_QUANTITIES:
+        vals = [r[k] for r in rows]
+        if any(v is None for v in vals):
+            order[k], extrap[k], error[k] = None, None, None
+            continue
+        rich = skin_fe.richardson(vals)
+        order[k], extrap[k] = rich["observed_order"], rich["extrapolated"]
+        error[k] = abs(default[k] / extrap[k] - 1.0) if extrap[k] else None
+    known = [e for e in error.values() if e is not None]
+    return {"rows": rows, "observed_order": order, "extrapolated": extrap, "default_error": error,
+            "default_subdivision": mesh.default_subdivision, "default_vertices": default["vertices"],
+            "max_error": max(known) if known else None,
+            "case": {"skin": "cell_skin", "strain": p.convergence_strain, "load_kpa": p.convergence_load_kpa,
+                     "cell_pressure_kpa": p.cell_pressure_kpa}}
+
+
+def fig77_fe_cases(p: Params, data: sm.ModelData) -> list[dict]:
+    """Every (skin, strain, load) case of the converged model (rib tops bonded, default FE mesh)
+    beside the uniform-grid model (the MuJoCo skin's operator, no rib tops) and the thesis."""
+    out = []
+    for name in p.skins:
+        skin = load_skin(name)
+        for eps in p.strains:
+            lay = sm.layout(skin, eps, data.mesh)
+            for q in p.loads_kpa:
+                rib, rel, _, _ = skin_fe.static_deflection(lay, q * KPA)
+                w, ribs, _ = sm.static_deflection(lay, q * KPA, data.fixture.stringer_ends)
+                rib_fd, rel_fd = sm.measures(lay, w, ribs)
+                over_thesis = (name, eps, q) in THESIS_OVER_LIMIT
+                out.append({"skin": name, "strain": eps, "load_kpa": q, "rib_deflection_mm": rib * MM,
+                            "fmc_relative_deflection_mm": rel * MM, "grid_rib_deflection_mm": rib_fd * MM,
+                            "grid_fmc_relative_deflection_mm": rel_fd * MM,
+                            "thesis_rib_over_limit": over_thesis, "model_rib_over_limit": rib * MM > p.limit_mm,
+                            "thesis_fmc_relative_max_mm": THESIS_FMC_REL_MAX_MM,
+                            "model_fmc_within_thesis": rel * MM < THESIS_FMC_REL_MAX_MM})
+    return out
+
+
+def _fe_tables(conv: dict, fe_cases: list) -> list[Table]:
+    rows = conv["rows"]
+    conv_cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], float)
+                 for k in ("subdivision", "vertices", *CONVERGED_QUANTITIES)}
+    case_cols = {k: np.array([float(c[k]) for c in fe_cases]) for k in (
+        "strain", "load_kpa", "rib_deflection_mm", "fmc_relative_deflection_mm", "grid_rib_deflection_mm",
+        "grid_fmc_relative_deflection_mm")}
+    case_cols["skin_index"] = np.array([float(c["skin"] != "skin1") for c in fe_cases])
+    case_cols["thesis_rib_over_limit"] = np.array([float(c["thesis_rib_over_limit"]) for c in fe_cases])
+    case_cols["thesis_fmc_relative_max_mm"] = np.full(len(fe_cases), THESIS_FMC_REL_MAX_MM)
+    return [Table("fe_mesh_convergence", conv_cols), Table("fig77_converged", case_cols)]
+
+
 _NOTES = (
     "Thesis (Fig. 77): only Skin #1 at 100 % strain and 9.58 kPa exceeds 2.5 mm; FMC < 0.25 mm relative to ribs.",
     "Model: the stringers (clamped at the grips, span = active length at the set strain) carry the rib load. "
@@ -207,8 +304,11 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     tables.append(Table("step_cost", {"vertices": nv_arr, "us_per_step": us_arr}))
     summary = _summary(p, data, cases, cases_unc, val, conv, step_cost, exponent,
                        stringer_calibration_window(p, data), [check for check, _, _ in dynamic])
+    fe_conv, fe_cases = fe_mesh_convergence(p), fig77_fe_cases(p, data)
+    tables += _fe_tables(fe_conv, fe_cases)
+    summary.update(_fe_summary(p, fe_conv, fe_cases, data))
     return ExperimentResult("skin-out-of-plane", tables, [fig77, _dynamic_figure(p)], summary, scene=scene,
-                            notes=list(_NOTES))
+                            notes=list(_NOTES) + _fe_notes(summary))
 
 
 def fig77_cases(p: Params, data: sm.ModelData, calibrated_stringers: bool = True):
@@ -303,3 +403,60 @@ def _scene(sim, lay, res, load_pa):
                                         "skin/stringers": stringers},
                                  radii={"skin/stringers": lay.skin.stringer_diameter_m / 2}))
     return Scene(frames=frames)
+
+
+def fe_plate_validation(data: sm.ModelData | None = None) -> dict:
+    """The FE plate against the closed forms on the validation plate's numbers (mujoco.toml
+    [plate_validation]) at its vertex count: Navier (simply supported), Levy (two opposite edges
+    simply supported, two clamped), clamped square (Timoshenko's 0.00126, rounded)."""
+    from pammorph_mj.physics import plate_fe
+
+    pv = (data or sm.load_model_data()).plate_validation
+    a = pv.side_mm * 1e-3
+    d = skin_plate.isotropic_d_matrix(pv.modulus_kpa * KPA, pv.thickness_mm * 1e-3, pv.poisson)
+    n = pv.vertices
+    xs, ys = np.linspace(0.0, a, n), np.linspace(-a / 2, a / 2, n)
+    ss_, cl = "simply_supported", "clamped"
+    w_n = plate_fe.solve_plate(xs, xs, d, pv.pressure_pa, dict(x_lo=ss_, x_hi=ss_, y_lo=ss_, y_hi=ss_))
+    w_l = plate_fe.solve_plate(xs, ys, d, pv.pressure_pa, dict(x_lo=ss_, x_hi=ss_, y_lo=cl, y_hi=cl))
+    w_c = plate_fe.solve_plate(xs, xs, d, pv.pressure_pa, dict(x_lo=cl, x_hi=cl, y_lo=cl, y_hi=cl))
+    c = n // 2
+    return {"vertices": n,
+            "navier_rel_error": float(w_n[c, c] / plate_fe.navier_deflection(a / 2, a / 2, a, a, d, pv.pressure_pa) - 1),
+            "levy_rel_error": float(w_l[c, c] / plate_fe.levy_ss_clamped_deflection(a / 2, 0.0, a, a, d[0, 0],
+                                                                                     pv.pressure_pa) - 1),
+            "clamped_rel_error_vs_0p00126": float(w_c[c, c] / skin_plate.clamped_square_plate_deflection(
+                pv.pressure_pa, a, d[0, 0]) - 1)}
+
+
+def _fe_summary(p: Params, conv: dict, fe_cases: list, data) -> dict:
+    over = [(c["skin"], c["strain"], c["load_kpa"]) for c in fe_cases if c["model_rib_over_limit"]]
+    return {
+        "mesh_convergence": conv["rows"],
+        "observed_order": conv["observed_order"],
+        "mesh_convergence_extrapolated": conv["extrapolated"],
+        "mesh_convergence_default_error": conv["default_error"],
+        "mesh_convergence_case": conv["case"],
+        "default_fe_subdivision": conv["default_subdivision"],
+        "default_fe_vertices": conv["default_vertices"],
+        "skin_mesh_convergence_error": conv["max_error"],
+        "skin_mesh_convergence_goal": p.mesh_error_goal,
+        "fig77_converged": fe_cases,
+        "fig77_converged_over_limit": over,
+        "fig77_thesis_over_limit": [list(t) for t in THESIS_OVER_LIMIT],
+        "max_fmc_relative_deflection_mm_converged": max(c["fmc_relative_deflection_mm"] for c in fe_cases),
+        "fe_plate_validation": fe_plate_validation(data),
+    }
+
+
+def _fe_notes(summary: dict) -> list[str]:
+    rows = summary["mesh_convergence"]
+    err = summary["skin_mesh_convergence_error"]
+    return [
+        "Converged model (fig77_converged, mesh_convergence): Bogner-Fox-Schmit plate elements on a graded mesh, the "
+        "FMC bonded over the 1.5 mm rib tops, nonlinear membrane, stringers and rods as the MuJoCo skin "
+        f"(pammorph_mj/models/skin_fe.py). Mesh study on the cell skin at {rows[0]['subdivision']}..{rows[-1]['subdivision']}x "
+        f"subdivision ({rows[0]['vertices']}-{rows[-1]['vertices']} nodes); the default mesh is within "
+        f"{'n/a' if err is None else f'{100 * err:.3f} %'} of the Richardson value on every quantity.",
+        "grid_* columns: the uniform-grid (finite-difference) operator the MuJoCo skin steps, no rib tops.",
+    ]

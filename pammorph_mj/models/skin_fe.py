@@ -267,7 +267,7 @@ class StaticSolution:
     iterations: int
 
 
-def solve(op: SkinFEOperator, t: Tensions, pressure_pa: float, tol: float = 1e-12, max_iter: int = 50) -> StaticSolution:
+def solve(op: SkinFEOperator, t: Tensions, pressure_pa: float, tol: float = 1e-10, max_iter: int = 50) -> StaticSolution:
     """The static equilibrium: (K + N_eff G) u = q f with N_eff = N + c Q(u) (secant on N_eff)."""
     base = op.k_linear + t.honeycomb * op.k_chain_unit
     rhs = pressure_pa * op.f_unit
@@ -285,7 +285,7 @@ def solve(op: SkinFEOperator, t: Tensions, pressure_pa: float, tol: float = 1e-1
     for it in range(2, max_iter + 1):
         u, q = at(x1)
         g1 = x1 - n0 - t.stretch_c * q
-        if abs(g1) <= tol * max(abs(x1), 1.0):
+        if abs(g1) <= tol * max(abs(x1), 1.0) or g1 == g0:
             return StaticSolution(u, q, x1, it)
         x0, x1, g0 = x1, x1 - g1 * (x1 - x0) / (g1 - g0), g1
     raise ParameterError(f"skin FE membrane iteration did not converge ({max_iter} solves, residual {g1:.3e} N/m)")
@@ -370,3 +370,45 @@ def richardson(values, ratio: float = 2.0) -> dict:
         return {"observed_order": None, "extrapolated": f3, "monotone": False}
     order = math.log(abs(d12 / d23)) / math.log(ratio)
     return {"observed_order": order, "extrapolated": f3 - d23 / (ratio ** order - 1.0), "monotone": True}
+
+
+def crossing_strain_brent(layout_at: Callable[[float], ss.SkinLayout], pressure_pa: float, strains,
+                          xtol: float = 1e-5, **kw) -> tuple[float | None, np.ndarray]:
+    """As :func:`crossing_strain`, the root refined by Brent's method (``xtol`` in strain)."""
+    from scipy.optimize import brentq
+
+    strains = np.asarray(strains, float)
+    df = np.array([end_pull_change(layout_at(float(e)), pressure_pa, **kw) for e in strains])
+    change = np.flatnonzero(np.sign(df[:-1]) != np.sign(df[1:]))
+    if not len(change):
+        return None, df
+    k = int(change[0])
+    root = brentq(lambda e: end_pull_change(layout_at(e), pressure_pa, **kw), strains[k], strains[k + 1], xtol=xtol)
+    return float(root), df
+
+
+def cell_loaded_strain(params, table, p_pa: float, pressure_pa: float, tol: float = 1e-7, max_iter: int = 20,
+                       **kw) -> float:
+    """The cell's static strain at PAM pressure ``p_pa`` with the skin loaded by ``pressure_pa``:
+    the closed form's balance (Eq. 1 x PAM table = skin budget, :func:`pammorph_mj.models.cell.
+    quasi_static_strain`) with the load's end-pull change (:func:`end_pull_change` on the cell
+    skin at the strain) added to the skin force. Fixed point on the extension with the budget's
+    slope (the end-pull change varies slowly with strain)."""
+    from pammorph_mj.models import cell, cell_skin
+
+    law = cell.skin_law(params)
+    length = law.active_length_m
+    x = cell.quasi_static_strain(params, table, p_pa) * length
+
+    def balance(x_m):
+        return float(cell.available_force_n(params, table, p_pa, np.array([x_m]))[0] - law.force_n(x_m))
+
+    h = 1e-6 * length
+    slope = (balance(x + h) - balance(x - h)) / (2 * h)
+    for _ in range(max_iter):
+        r = balance(x) - end_pull_change(cell_skin.cell_layout(params, x / length), pressure_pa, **kw)
+        step = -r / slope
+        x += step
+        if abs(step) < tol * length:
+            return x / length
+    raise ParameterError(f"loaded cell strain at {p_pa:g} Pa did not converge in {max_iter} iterations")
