@@ -45,7 +45,7 @@ import time
 import mujoco
 import numpy as np
 
-from pammorph_mj.models import cell, cell_skin
+from pammorph_mj.models import cell, cell_skin, skin_fe
 from pammorph_mj.models import skin_sample as ss
 
 from pammorph_mj.sim import cell as cell_sim
@@ -164,6 +164,42 @@ def sample_solve(params: cell.CellParams, strain: float, load_pa: float) -> tupl
     return float(rib), float(rel)
 
 
+def converged_solve(params: cell.CellParams, strain: float, load_pa: float) -> dict:
+    """The converged static model of the cell skin (:mod:`pammorph_mj.models.skin_fe`: FE plate,
+    FMC bonded over the rib tops, default mesh of skin/mujoco.toml [fe_mesh]) at the strain."""
+    rib, rel, _, _ = skin_fe.static_deflection(cell_skin.cell_layout(params, strain), load_pa)
+    return {"rib_deflection_mm": MM_PER_M * rib, "fmc_relative_deflection_mm": MM_PER_M * rel}
+
+
+#: strains the converged model's end-pull change is sampled on for its sign change (then Brent)
+CROSSING_STRAINS = (0.0, 0.1, 0.3, 0.6, 1.0)
+
+
+def loaded_crossing(params: cell.CellParams, loads) -> dict:
+    """Per load > 0: the strain where the converged model's loaded and unloaded static curves
+    cross (the load's end-pull change changes sign; None: no crossing on 0-100 %)."""
+    out = {}
+    for q in loads:
+        if q > 0.0:
+            out[f"{q:g}"] = skin_fe.crossing_strain_brent(lambda e: cell_skin.cell_layout(params, e), 1e3 * q,
+                                                          CROSSING_STRAINS)[0]
+    return out
+
+
+def sweep_crossing_strain(unloaded: dict, loaded: dict) -> float | None:
+    """The MuJoCo cell's own crossing: the strain (unloaded rising branch) where loaded minus
+    unloaded strain at the same held supply changes sign, linear between held points; None
+    when it keeps its sign."""
+    up = unloaded["up"] == 1
+    d = loaded["strain"][up] - unloaded["strain"][up]
+    e = unloaded["strain"][up]
+    k = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
+    if not len(k):
+        return None
+    i = int(k[0])
+    return float(e[i] - d[i] * (e[i + 1] - e[i]) / (d[i + 1] - d[i]))
+
+
 def fig77_cases(prm: cell.CellParams, loads_kpa, strains, case_p_min_kpa: float, case_p_max_kpa: float,
                 tol: float, max_holds: int, branches: dict) -> list[dict]:
     """Each (load > 0, strain) case out of the cell (held, :func:`hold_at_strain`) beside the
@@ -196,6 +232,7 @@ def fig77_cases(prm: cell.CellParams, loads_kpa, strains, case_p_min_kpa: float,
                            cell_fmc_rel_deflection_mm=MM_PER_M * held["fmc_rel_deflection_m"],
                            solve_strain=held["strain"], note="")
             row.update(solve_rib_deflection_mm=MM_PER_M * rib, solve_fmc_rel_deflection_mm=MM_PER_M * rel)
+            row.update(converged_solve(prm, row["solve_strain"], q * 1e3))
             cases.append(row)
     return cases
 
@@ -316,7 +353,8 @@ def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[T
 
 
 _CASE_KEYS = ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_mm", "solve_strain",
-              "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm")
+              "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm", "rib_deflection_mm",
+              "fmc_relative_deflection_mm")
 
 
 def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure]:
@@ -342,6 +380,24 @@ def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure
         Panel("FMC relative deflection", "active-region strain", "mm", lines("fmc_rel_deflection_mm", "x--")),
     ), ncols=2)
     return [Table("fig77_cases", cols), Table("fig77", wide)], figure
+
+
+def _converged_summary(prm, loads, sweeps: dict, cases: list, full: bool) -> dict:
+    """The Fig. 77 table of the converged static model beside the cell and the thesis's bounds,
+    and the crossing strains (converged model and the MuJoCo cell's sweeps)."""
+    crossing = loaded_crossing(prm, loads) if full else {}
+    s = sweeps[0.0]
+    return {
+        "fig77": [{"load_kpa": c["load_kpa"], "strain": c["solve_strain"], "rib_deflection_mm": c["rib_deflection_mm"],
+                   "fmc_relative_deflection_mm": c["fmc_relative_deflection_mm"],
+                   "cell_rib_deflection_mm": c["cell_rib_deflection_mm"],
+                   "cell_fmc_rel_deflection_mm": c["cell_fmc_rel_deflection_mm"],
+                   "thesis_rib_limit_mm": 2.5, "thesis_fmc_relative_max_mm": 0.25} for c in cases],
+        "loaded_crossing_strain": crossing.get(f"{max(loads):g}") if full and max(loads) > 0 else None,
+        "loaded_crossing_strain_by_load": crossing,
+        "loaded_crossing_strain_cell": ({f"{q:g}": sweep_crossing_strain(s, w) for q, w in sweeps.items() if q > 0.0}
+                                        if full else {}),
+    }
 
 
 def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None, cases: list, pred: dict) -> dict:
@@ -372,6 +428,7 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
     at_lo, at_hi = strain_at(s, P_LO_KPA), strain_at(s, P_HI_KPA)
     n_sim = sum(w["sim_s"] for w in sweeps.values())
     return {
+        **_converged_summary(prm, loads, sweeps, cases, full),
         "skin_model": skin,
         "load_kpa": loads,
         "curve": curve,
@@ -405,7 +462,9 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
         "reduced_vs_full_max_strain_difference_at_equal_pressure": (
             None if red is None else equal_pressure_difference(s, red)),
         "fig77_cases": cases,
-        "fig77_columns": {"cell_*": "the MuJoCo cell, full skin (skins.toml [skin.cell_skin], cell.toml [skin_full] "
+        "fig77_columns": {"rib_deflection_mm, fmc_relative_deflection_mm": "the converged static model (skin_fe: FE "
+                          "plate, FMC bonded over the rib tops) of the same skin at the same strain and load",
+                          "cell_*": "the MuJoCo cell, full skin (skins.toml [skin.cell_skin], cell.toml [skin_full] "
                                     "stringers, 12 ribs on the x-frame), held at the case's strain and load",
                           "solve_*": "skin_sample.static_deflection (the skin-out-of-plane model's linear static "
                                      "solve) of the same skin and layout (cell_skin.cell_layout) at the cell's held "
@@ -460,11 +519,16 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
         f"Loaded vs unloaded (full skin, follower pressure on the FMC): strain at {P_HI_KPA:g} kPa "
         f"{at_620['0'] if at_620['0'] is None else round(at_620['0'], 5)} unloaded; loaded minus unloaded {signs or 'n/a'}: "
         f"the loaded curve lies ABOVE the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
-        "model's physics, not a tuning: the pressure's spanwise parts on the sagged FMC push the cap out "
-        "(p dV/dL) and the operator's in-plane reaction (FMC stretch pull, stringers' geometric push) nets "
-        "positive above strain ~0.3; below it the FMC's stretch pull wins and the loaded curve lies below. "
-        "The expectation that the loaded curve lies below the unloaded one everywhere is not reproduced "
-        "(mjcf/cell/README.md, 'Full skin'; tests/test_cell_skin.py keeps it a strict xfail).")
+        "model's physics, not a tuning: for a prestretched membrane under pressure the end pull changes by "
+        "(8/3)(delta/L)^2 (L N' - 3N), so where the tension N outweighs a third of L N' the load lowers the pull "
+        "and the cell extends more (the stringers' geometric push adds to it; mjcf/cell/README.md, 'Full skin').")
+    cross, cross_cell = summary["loaded_crossing_strain_by_load"], summary["loaded_crossing_strain_cell"]
+    notes.append(
+        "Crossing strain (loaded and unloaded curves cross): the converged static model (FE plate, FMC bonded "
+        "over the rib tops) " + ", ".join(f"{q} kPa {'none' if v is None else f'{v:.4f}'}" for q, v in cross.items())
+        + "; the MuJoCo cell (uniform-grid skin, no rib tops, from its held points) "
+        + ", ".join(f"{q} kPa {'none' if v is None else f'{v:.4f}'}" for q, v in cross_cell.items())
+        + ". Below the cell's rest strain the crossing cannot be seen in a sweep.")
     notes.append(
         f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
         f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
