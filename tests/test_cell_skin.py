@@ -65,13 +65,22 @@ def test_loaded_skin_sags_without_warnings(held):
     assert all(v == 0 for v in out["loaded"][0].warnings().values())
 
 
-@pytest.mark.xfail(strict=True, reason="open, the model's physics says otherwise (mjcf/cell/README.md): at 300 kPa "
-                   "the follower pressure's spanwise parts push the cap out by 0.86 N (p dV/dL), the skin "
-                   "operator's in-plane reaction (pitch_reaction) adds +0.17 N (FMC stretched by its sag -0.64 N, "
-                   "its geometric part +0.24 N, stringers +0.55 N, plate +0.02 N): loaded 0.60430 vs unloaded 0.60267")
-def test_loaded_curve_lies_below_unloaded(held):
-    _, out = held
-    assert out["loaded"][1]["strain"] < out["full"][1]["strain"]
+def test_loaded_minus_unloaded_strain_is_the_static_prediction(held):
+    # the load changes the skin's end pull by (8/3)(delta/L)^2 (L N' - 3N) per cell (a membrane;
+    # the stringers' geometric push and the plate add to it): negative at this strain, so the
+    # loaded cell extends more. The prediction: the static cell budget with the converged static
+    # model's end-pull change (skin_fe, no rib tops as this cell's skin), +1.80e-3 strain; the
+    # cell's one row of vertices between ribs is not mesh-converged (FMC relative sag +25 %),
+    # measured +1.63e-3 (-9.5 %)
+    from pammorph_mj.models import skin_fe
+
+    prm, out = held
+    measured = out["loaded"][1]["strain"] - out["full"][1]["strain"]
+    pa = units.kpa_gauge_to_pa(P_KPA)
+    predicted = (skin_fe.cell_loaded_strain(prm, cell.pam_table(), pa, 9580.0, subdivision=2, rib_top_m=0.0)
+                 - cell.quasi_static_strain(prm, cell.pam_table(), pa))
+    assert predicted > 0 and measured > 0
+    assert measured == pytest.approx(predicted, rel=0.15)
 
 
 def test_cell_skin_equals_skin_sample_static_solution(held):

@@ -65,8 +65,8 @@ def test_full_and_reduced_skins_agree_unloaded(summary):
 
 def test_loaded_curve_sign_is_the_models_physics(summary):
     # mjcf/cell/README.md "Full skin": the follower pressure's p dV/dL and the operator's in-plane
-    # reaction push the cap out at mid and high strain (the expected "below" is a strict xfail in
-    # tests/test_cell_skin.py); the figure is recorded so the sign is visible
+    # reaction push the cap out at mid and high strain (tests/test_cell_skin.py: against the
+    # static prediction); the figure is recorded so the sign is visible
     d = summary["loaded_minus_unloaded_strain_at_620kpa"]
     assert d["9.58"] > 0
     assert summary["strain_at_620kpa_loaded_958"] == pytest.approx(summary["strain_at_620kpa"] + d["9.58"], abs=1e-12)
@@ -90,3 +90,19 @@ def test_fig77_cases_out_of_the_cell_match_the_sample_solve(summary):
     top = [c for c in cases if c["load_kpa"] == 9.58 and c["strain_target"] == 1.0][0]
     assert summary["rib_deflection_mm_at_100pct_958"] == top["cell_rib_deflection_mm"]
     assert 0.3 < top["cell_rib_deflection_mm"] < 2.5     # sags, within the §3.4.2 2.5 mm limit
+
+
+def test_converged_fig77_table_and_crossing(summary):
+    # the converged static model (FE plate, FMC bonded over the rib tops) beside every case:
+    # same rib deflection as the grid operator (the stringers carry the ribs), a smaller FMC sag
+    for row, c in zip(summary["fig77"], summary["fig77_cases"]):
+        assert row["fmc_relative_deflection_mm"] == c["fmc_relative_deflection_mm"] > 0
+        assert row["rib_deflection_mm"] == pytest.approx(c["solve_rib_deflection_mm"], rel=2e-3)
+        assert row["fmc_relative_deflection_mm"] < c["solve_fmc_rel_deflection_mm"]
+    # tests/test_skin_fe.py: the bonded rib tops move the crossing to strain ~0.019, below the
+    # cell's rest strain (0.056 at atmosphere): the MuJoCo cell's sweep (no rib tops) crosses
+    # between its held points, the converged model below them
+    assert summary["loaded_crossing_strain"] == pytest.approx(0.0192, abs=5e-4)
+    assert summary["loaded_crossing_strain"] == summary["loaded_crossing_strain_by_load"]["9.58"]
+    cell_cross = summary["loaded_crossing_strain_cell"]["9.58"]
+    assert cell_cross is None or cell_cross > summary["loaded_crossing_strain"]
