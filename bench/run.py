@@ -428,7 +428,9 @@ def main(argv=None) -> int:
         except Exception as exc:  # noqa: BLE001
             rows.append({"section": "-", "what": f"mj_step {name}", "error": str(exc)})
     from bench import skin as skin_bench
-    sections = [spta_rows, loop_rows, sweep_costs, skin_bench.skin_step_costs, cell_rtf, skin_bench.cell_skin_rtf]
+    from bench import skin_fe as skin_fe_bench
+    sections = [spta_rows, loop_rows, sweep_costs, skin_bench.skin_step_costs, cell_rtf, skin_bench.cell_skin_rtf,
+                skin_fe_bench.skin_mesh_convergence]
     for fn in sections:
         try:
             rows.extend(fn())
@@ -477,6 +479,8 @@ def main(argv=None) -> int:
             print(f"{sec:3s} {what:58s} {pts}; exponent {r['scaling_exponent']:.2f}")
         elif "rtf" in r:
             print(f"{sec:3s} {what:58s} rtf {r['rtf']:.3f}  >= 1 {'met' if r['met'] else 'MISSED'}")
+        elif "observed_order" in r:
+            print(f"{sec:3s} {what:58s} {r['ratio']:.2e}  <= {r['target']:g} {'met' if r['met'] else 'MISSED'}")
         elif "wall_s" in r:
             print(f"{sec:3s} {what:58s} {r['wall_s']:.1f} s (rc {r['returncode']})")
         if "why_missed" in r:
