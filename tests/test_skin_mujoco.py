@@ -159,6 +159,20 @@ def test_quick_experiment_writes_summary(tmp_path):
     dyn = s["dynamic_check"][0]
     assert dyn["mujoco_rib_deflection_mm"] == pytest.approx(dyn["static_rib_deflection_mm"], rel=0.01)
     assert set(s["cases"][0]) >= {"skin", "strain", "load_kpa", "rib_deflection_mm", "fmc_rel_deflection_mm"}
+    # the converged model: >= 4 nested refinements, fourth-order convergence (bicubic elements;
+    # the three finest give it), the default mesh within 2 % of Richardson's value on every
+    # quantity, the FE plate on Navier and Levy
+    rows = s["mesh_convergence"]
+    assert len(rows) >= 4 and all({"vertices", "rib_mm", "fmc_rel_mm"} <= set(r) for r in rows)
+    assert np.all(np.diff([r["vertices"] for r in rows]) > 0)
+    assert all(o is not None and o > 3.0 for o in s["observed_order"].values())
+    assert s["skin_mesh_convergence_error"] <= 0.02
+    fe = s["fe_plate_validation"]
+    assert abs(fe["navier_rel_error"]) < 1e-4 and abs(fe["levy_rel_error"]) < 1e-4
+    for c in s["fig77_converged"]:
+        # bonding the FMC over the rib tops leaves the rib and shortens the FMC's free span
+        assert c["rib_deflection_mm"] == pytest.approx(c["grid_rib_deflection_mm"], rel=2e-3)
+        assert c["fmc_relative_deflection_mm"] < c["grid_fmc_relative_deflection_mm"]
 
 
 def test_skin_in_plane_experiment_simulated_curve_within_5pct_of_budget():
