@@ -273,7 +273,8 @@ def solve(op: SkinFEOperator, t: Tensions, pressure_pa: float, tol: float = 1e-1
     rhs = pressure_pa * op.f_unit
 
     def at(neff):
-        u = spl.splu((base + neff * op.g_fmc).tocsc()).solve(rhs)
+        # natural order: the node numbering (j nx + i, chord fastest) is already banded
+        u = spl.splu((base + neff * op.g_fmc).tocsc(), permc_spec="NATURAL").solve(rhs)
         return u, 0.5 * float(u @ (op.g_fmc @ u))
 
     n0 = t.fmc
