@@ -195,3 +195,21 @@ def test_loaded_crossing_strain_with_bonded_rib_tops():
     assert cross == pytest.approx(0.0192, abs=0.0005)
     cross_0, _ = skin_fe.crossing_strain_brent(at, 9580.0, (0.1, 0.3), subdivision=2, rib_top_m=0.0)
     assert cross_0 == pytest.approx(0.18, abs=0.02)
+
+
+def test_export_rebuilds_the_operator(cell_case):
+    # the arrays a native solve consumes give back the same matrices and solution
+    import scipy.sparse as sp
+
+    _, lay = cell_case
+    _, _, op, sol = skin_fe.static_deflection(lay, 9580.0, 1)
+    ex = op.export()
+
+    def back(m):
+        return sp.csr_matrix((m["data"], m["indices"], m["indptr"]), shape=m["shape"])
+    t = skin_fe.tensions(lay.skin, lay.pitch)
+    k = back(ex["k_linear"]) + t.honeycomb * back(ex["k_chain_unit"]) + sol.tension_n_per_m * back(ex["g_fmc"])
+    assert np.max(np.abs(k @ sol.u - 9580.0 * ex["f_unit"])) < 1e-8 * np.max(np.abs(9580.0 * ex["f_unit"]))
+    assert list(ex["rib_index"]) == list(range(1, lay.n_ribs - 1))
+    w = back(ex["expand"]) @ sol.u
+    assert np.allclose(w[4 * np.arange(len(ex["xs"]) * len(ex["ys"]))].reshape(len(ex["ys"]), -1)[0], 0.0)

@@ -32,8 +32,13 @@ Skin (``skin``): "full" (default) is the skin sample's model on the cell's 12 ri
   refined by holding, searched between ``case_p_min_kpa`` and ``case_p_max_kpa``), and its
   deflections are set beside the static solve of the same skin and layout
   (:func:`pammorph_mj.models.skin_sample.static_deflection` on
-  :func:`pammorph_mj.models.cell_skin.cell_layout` at the held strain). A strain the cell does
-  not reach in that range is reported as null, never extrapolated;
+  :func:`pammorph_mj.models.cell_skin.cell_layout` at the held strain) and the converged static
+  model (:mod:`pammorph_mj.models.skin_fe`, FMC bonded over the rib tops: ``rib_deflection_mm``,
+  ``fmc_relative_deflection_mm``; summary ``fig77``). A strain the cell does not reach in that
+  range is reported as null, never extrapolated;
+* ``loaded_crossing_strain``: where the converged model's loaded and unloaded static curves
+  cross (the load's end-pull change changes sign), null when they do not; beside it the MuJoCo
+  cell's own crossing between its held points (``loaded_crossing_strain_cell``);
 * the 3-D scene follows the sweep under the largest load and draws the deformed FMC flex
   (``skin/fmc``, coloured by its out-of-plane deflection), the ribs and the stringers.
 """

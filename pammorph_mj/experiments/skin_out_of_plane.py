@@ -6,6 +6,14 @@ the 2.5 mm limit. The numbers come from the linear static solve of the skin mode
 (:func:`pammorph_mj.models.skin_sample.static_deflection`); one case is stepped in MuJoCo to rest as a
 check and recorded as a deforming mesh. The plate operator is validated against the Kirchhoff
 clamped square plate.
+
+Beside them, the converged static model (:mod:`pammorph_mj.models.skin_fe`: finite-element
+plate on a graded mesh, the FMC bonded over the rib tops): every case (``fig77_converged``,
+with the thesis's bounds), its plate checks against Navier and Levy, and its mesh study on the
+cell skin (``mesh_convergence``: rib and FMC relative sag, the load's end-pull change, the
+loaded strain at 620 kPa by the static cell budget, the loaded/unloaded crossing strain, at
+every refinement of ``skin/mujoco.toml [fe_mesh]``, with the observed order and the default
+mesh's error against the Richardson value).
 """
 
 from __future__ import annotations

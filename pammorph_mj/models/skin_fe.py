@@ -150,6 +150,22 @@ class SkinFEOperator:
     def vertices(self) -> int:
         return len(self.xs) * len(self.ys)
 
+    def export(self) -> dict:
+        """Plain arrays for a native solve: each matrix as CSR (``indptr``, ``indices``,
+        ``data``) on the masters, the load per Pa, the rib map (interior rib k = 1..n_ribs-2,
+        body ``rib_k``: master index of its W and theta), the node axes and the expansion to
+        the plate dofs (CSR) from which the flex vertices' z (dof 4 n) is read."""
+        def csr(m):
+            m = sp.csr_matrix(m)
+            m.sort_indices()
+            return {"indptr": m.indptr.astype(np.int64), "indices": m.indices.astype(np.int64),
+                    "data": m.data.astype(float), "shape": m.shape}
+        return {"k_linear": csr(self.k_linear), "g_fmc": csr(self.g_fmc), "k_chain_unit": csr(self.k_chain_unit),
+                "f_unit": np.asarray(self.f_unit, float), "expand": csr(self.expand),
+                "rib_index": np.arange(1, self.n_ribs - 1), "rib_w": np.asarray(self.rib_w, np.int64),
+                "rib_theta": np.asarray(self.rib_theta, np.int64), "xs": self.xs, "ys": self.ys,
+                "pitch_m": self.pitch_m}
+
 
 def _constraint_map(xs, ys, bonded, pitch_m, n_ribs):
     """expand ``[4 nx ny, n]``: plate dofs from the masters; the master indices of the ribs."""
