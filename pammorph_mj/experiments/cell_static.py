@@ -375,14 +375,19 @@ def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure
             wide[f"{k}_{t}"] = np.array([np.nan if c[k] is None else c[k] for c in rows])
     cell_lbl, solve_lbl = "cell (MuJoCo, full skin on the x-frame)", "sample static solve (same skin and layout)"
 
-    def lines(what: str, last_dash: str):
+    conv_lbl = "converged static model (FE plate, rib tops bonded)"
+
+    def lines(what: str, last_dash: str, converged: str):
         return tuple(ln for q, t in tags for ln in (
             Line("fig77", f"cell_strain_{t}", f"cell_{what}_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
-            Line("fig77", f"solve_strain_{t}", f"solve_{what}_{t}", f"{solve_lbl}, {q:g} kPa", last_dash)))
+            Line("fig77", f"solve_strain_{t}", f"solve_{what}_{t}", f"{solve_lbl}, {q:g} kPa", last_dash),
+            Line("fig77", f"solve_strain_{t}", f"{converged}_{t}", f"{conv_lbl}, {q:g} kPa", "o:")))
 
     figure = Figure("fig77", "Fig. 77 cases out of the cell: deflections vs strain per load", (
-        Panel("centre-rib deflection", "active-region strain", "mm", lines("rib_deflection_mm", "x--")),
-        Panel("FMC relative deflection", "active-region strain", "mm", lines("fmc_rel_deflection_mm", "x--")),
+        Panel("centre-rib deflection", "active-region strain", "mm",
+              lines("rib_deflection_mm", "x--", "rib_deflection_mm")),
+        Panel("FMC relative deflection", "active-region strain", "mm",
+              lines("fmc_rel_deflection_mm", "x--", "fmc_relative_deflection_mm")),
     ), ncols=2)
     return [Table("fig77_cases", cols), Table("fig77", wide)], figure
 

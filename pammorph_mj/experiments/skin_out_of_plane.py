@@ -258,6 +258,31 @@ def fig77_fe_cases(p: Params, data: sm.ModelData) -> list[dict]:
     return out
 
 
+def _fe_figure(p: Params, fe_cases: list) -> tuple[list[Table], Figure]:
+    """The converged model's rib and FMC relative deflection against strain, per skin and load,
+    with the thesis's 2.5 mm rib limit and 0.25 mm FMC bound."""
+    tables, panels = [], []
+    for name in p.skins:
+        cols = {"strain_pct": np.array(p.strains) * 100}
+        rib_lines, fmc_lines = [], []
+        for q in p.loads_kpa:
+            tag = f"{q:g}kpa".replace(".", "p")
+            rows = [c for c in fe_cases if c["skin"] == name and c["load_kpa"] == q]
+            cols[f"rib_mm_{tag}"] = np.array([c["rib_deflection_mm"] for c in rows])
+            cols[f"fmc_rel_mm_{tag}"] = np.array([c["fmc_relative_deflection_mm"] for c in rows])
+            rib_lines.append(Line(f"fig77_converged_{name}", "strain_pct", f"rib_mm_{tag}", f"{q:g} kPa", "o-"))
+            fmc_lines.append(Line(f"fig77_converged_{name}", "strain_pct", f"fmc_rel_mm_{tag}", f"{q:g} kPa", "o-"))
+        cols["limit_mm"] = np.full(len(p.strains), p.limit_mm)
+        cols["thesis_fmc_max_mm"] = np.full(len(p.strains), THESIS_FMC_REL_MAX_MM)
+        rib_lines.append(Line(f"fig77_converged_{name}", "strain_pct", "limit_mm", "2.5 mm limit", "k--"))
+        fmc_lines.append(Line(f"fig77_converged_{name}", "strain_pct", "thesis_fmc_max_mm", "thesis: < 0.25 mm", "k--"))
+        tables.append(Table(f"fig77_converged_{name}", cols))
+        panels += [Panel(f"{name}: centre rib (converged model)", "strain [%]", "deflection [mm]", tuple(rib_lines)),
+                   Panel(f"{name}: FMC relative to its ribs", "strain [%]", "deflection [mm]", tuple(fmc_lines))]
+    return tables, Figure("fig77_converged", "Fig. 77 cases, converged model (FE plate, rib tops bonded)",
+                          tuple(panels), ncols=2)
+
+
 def _fe_tables(conv: dict, fe_cases: list) -> list[Table]:
     rows = conv["rows"]
     conv_cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], float)
@@ -313,9 +338,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     summary = _summary(p, data, cases, cases_unc, val, conv, step_cost, exponent,
                        stringer_calibration_window(p, data), [check for check, _, _ in dynamic])
     fe_conv, fe_cases = fe_mesh_convergence(p), fig77_fe_cases(p, data)
-    tables += _fe_tables(fe_conv, fe_cases)
+    fe_fig_tables, fe_fig = _fe_figure(p, fe_cases)
+    tables += _fe_tables(fe_conv, fe_cases) + fe_fig_tables
     summary.update(_fe_summary(p, fe_conv, fe_cases, data))
-    return ExperimentResult("skin-out-of-plane", tables, [fig77, _dynamic_figure(p)], summary, scene=scene,
+    return ExperimentResult("skin-out-of-plane", tables, [fig77, fe_fig, _dynamic_figure(p)], summary, scene=scene,
                             notes=list(_NOTES) + _fe_notes(summary))
 
 
