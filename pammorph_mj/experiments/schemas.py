@@ -197,6 +197,11 @@ def _skin_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "dynamic_rows_between_ribs": Num(1, 17, integer=True),
         "step_cost_meshes": ListOf(ListOf(Num(1, 65, integer=True), min_len=2, max_len=2)),
         "step_cost_steps": Num(1, 100000, integer=True),
+        "convergence_strain": Num(0.0, 1.5),
+        "convergence_load_kpa": Num(0.0, 100.0, lo_open=True, unit="kPa"),
+        "cell_pressure_kpa": Num(0.0, 700.0, lo_open=True, unit="kPa gauge"),
+        "crossing_strains": ListOf(Num(0.0, 1.5), min_len=2),
+        "mesh_error_goal": Num(0.0, 1.0, lo_open=True),
     }),
     }
 
