@@ -190,10 +190,10 @@ def test_loaded_crossing_strain_with_bonded_rib_tops():
     # the N' term ((8/3)(delta/L)^2 L N') shrinks with the sag
     prm = cell.load_params()
     at = lambda e: cell_skin.cell_layout(prm, e)   # noqa: E731
-    cross, df = skin_fe.crossing_strain_brent(at, 9580.0, (0.0, 0.1, 0.3), subdivision=2)
+    cross, df = skin_fe.crossing_strain(at, 9580.0, (0.0, 0.1, 0.3), subdivision=2)
     assert df[0] > 0 > df[1] > df[2]
     assert cross == pytest.approx(0.0192, abs=0.0005)
-    cross_0, _ = skin_fe.crossing_strain_brent(at, 9580.0, (0.1, 0.3), subdivision=2, rib_top_m=0.0)
+    cross_0, _ = skin_fe.crossing_strain(at, 9580.0, (0.1, 0.3), subdivision=2, rib_top_m=0.0)
     assert cross_0 == pytest.approx(0.18, abs=0.02)
 
 

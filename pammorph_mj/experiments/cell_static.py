@@ -186,7 +186,7 @@ def loaded_crossing(params: cell.CellParams, loads) -> dict:
     out = {}
     for q in loads:
         if q > 0.0:
-            out[f"{q:g}"] = skin_fe.crossing_strain_brent(lambda e: cell_skin.cell_layout(params, e), 1e3 * q,
+            out[f"{q:g}"] = skin_fe.crossing_strain(lambda e: cell_skin.cell_layout(params, e), 1e3 * q,
                                                           CROSSING_STRAINS)[0]
     return out
 

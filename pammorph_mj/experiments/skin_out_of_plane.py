@@ -198,7 +198,7 @@ def _convergence_row(s: int, p: Params, prm, table, lay) -> dict:
     rib, rel, op, _ = skin_fe.static_deflection(lay, q, s)
     pull = skin_fe.end_pull_change(lay, q, s)
     strain_p = skin_fe.cell_loaded_strain(prm, table, units.kpa_gauge_to_pa(p.cell_pressure_kpa), q, subdivision=s)
-    cross, _ = skin_fe.crossing_strain_brent(lambda e: cell_skin.cell_layout(prm, e), q, p.crossing_strains,
+    cross, _ = skin_fe.crossing_strain(lambda e: cell_skin.cell_layout(prm, e), q, p.crossing_strains,
                                              subdivision=s)
     return {"subdivision": s, "vertices": op.vertices, "dofs": op.n, "rib_mm": rib * MM, "fmc_rel_mm": rel * MM,
             "end_pull_change_n": pull, "strain_at_cell_pressure": strain_p, "crossing_strain": cross}

@@ -354,30 +354,6 @@ def end_pull_change(lay: ss.SkinLayout, pressure_pa: float, subdivision: int | N
                     lambda p: tensions(lay.skin, p, nonlinear), lay.pitch, lay.n_ribs - 1, pressure_pa)[0]
 
 
-def crossing_strain(layout_at: Callable[[float], ss.SkinLayout], pressure_pa: float, strains,
-                    **kw) -> tuple[float | None, np.ndarray]:
-    """The strain where the load's end-pull change changes sign (the loaded and unloaded
-    strain-pressure curves cross), by bisection between the first sign change on ``strains``;
-    None when it keeps its sign over them. Returns (crossing or None, end-pull changes [N])."""
-    strains = np.asarray(strains, float)
-    df = np.array([end_pull_change(layout_at(float(e)), pressure_pa, **kw) for e in strains])
-    change = np.flatnonzero(np.sign(df[:-1]) != np.sign(df[1:]))
-    if not len(change):
-        return None, df
-    lo, hi = strains[change[0]], strains[change[0] + 1]
-    f_lo = df[change[0]]
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        f_mid = end_pull_change(layout_at(mid), pressure_pa, **kw)
-        if np.sign(f_mid) == np.sign(f_lo):
-            lo, f_lo = mid, f_mid
-        else:
-            hi = mid
-        if hi - lo < 1e-4:
-            break
-    return 0.5 * (lo + hi), df
-
-
 def richardson(values, ratio: float = 2.0) -> dict:
     """Observed order and extrapolated value from the three finest of a nested refinement
     (``values`` coarse to fine, spacing ratio ``ratio`` between successive entries)."""
@@ -389,9 +365,12 @@ def richardson(values, ratio: float = 2.0) -> dict:
     return {"observed_order": order, "extrapolated": f3 - d23 / (ratio ** order - 1.0), "monotone": True}
 
 
-def crossing_strain_brent(layout_at: Callable[[float], ss.SkinLayout], pressure_pa: float, strains,
-                          xtol: float = 1e-5, **kw) -> tuple[float | None, np.ndarray]:
-    """As :func:`crossing_strain`, the root refined by Brent's method (``xtol`` in strain)."""
+def crossing_strain(layout_at: Callable[[float], ss.SkinLayout], pressure_pa: float, strains,
+                    xtol: float = 1e-5, **kw) -> tuple[float | None, np.ndarray]:
+    """The strain where the load's end-pull change changes sign (the loaded and unloaded
+    strain-pressure curves cross): the first sign change on ``strains``, refined by Brent's
+    method (``xtol`` in strain); None when it keeps its sign over them. Returns (crossing or
+    None, the end-pull changes on ``strains`` [N])."""
     from scipy.optimize import brentq
 
     strains = np.asarray(strains, float)

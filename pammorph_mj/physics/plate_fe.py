@@ -175,11 +175,6 @@ def pressure_load(xs, ys, pressure_pa=1.0) -> np.ndarray:
     return out
 
 
-def deflection_integral(xs, ys) -> np.ndarray:
-    """``[4 nx ny]`` row v with v . a = int w dA (the swept volume; = pressure_load at 1 Pa)."""
-    return pressure_load(xs, ys, 1.0)
-
-
 def row_rod_stiffness(xs, ys, row: int, ei_nm2: float) -> sp.csr_matrix:
     """A chordwise rod on node row ``row``: U = 1/2 EI int w_xx^2 dx on the row's (w, w_x)."""
     xs = _check_axis("xs", xs)
@@ -200,9 +195,8 @@ def row_rod_stiffness(xs, ys, row: int, ei_nm2: float) -> sp.csr_matrix:
 
 
 def edge_dofs(nx: int, ny: int, edge: str, condition: str) -> np.ndarray:
-    """Dofs held at zero on an edge: "simply_supported" (w and its tangential slope; the
-    corner's other slope too where two supported edges meet is left to the other edge) or
-    "clamped" (every dof but none free: w, w_x, w_y, w_xy)."""
+    """Dofs held at zero on an edge: "simply_supported" (w and its slope along the edge; at a
+    corner the other edge adds its own) or "clamped" (w, w_x, w_y, w_xy)."""
     if edge in ("x_lo", "x_hi"):
         nodes = np.arange(ny) * nx + (0 if edge == "x_lo" else nx - 1)
         tangential = (W, WY)
