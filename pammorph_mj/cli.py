@@ -126,16 +126,28 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def _keep(folder, result, spawn=False) -> bool:
+def _keep(folder, result) -> bool:
     """Writes ``result`` into the folder's temporary copy and swaps it in; False if a second
-    interrupt stopped the write (``--out`` then stays as it was)."""
+    interrupt or a failed write (a full disk) stopped it (``--out`` then stays as it was)."""
     from pammorph_mj.output import recording
     try:
-        recording.write_all(result, folder.fresh(), spawn=spawn)
+        recording.write_all(result, folder.fresh())
         folder.commit()
         return True
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, OSError):
         return False
+
+
+def _viewer(args):
+    """``--spawn``: the rerun viewer, found before any computation (exit 2 without one)."""
+    if not getattr(args, "spawn", False):
+        return None
+    from pammorph_mj.output import recording
+    viewer = recording.find_viewer()
+    if viewer is None:
+        raise _UsageError(f"--spawn: no rerun viewer beside {sys.executable} nor on PATH; "
+                          "install rerun-sdk, or run without --spawn and open recording.rrd later")
+    return viewer
 
 
 def _run_one(exp, args, out_dir: Path):
@@ -150,6 +162,7 @@ def _run_one(exp, args, out_dir: Path):
             given[name] = value
     params = exp.resolve(args.quick, given)                        # every value checked first
     exp.load_runner()
+    viewer = _viewer(args)
     with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
         t0 = time.perf_counter()
         try:
@@ -181,7 +194,7 @@ def _run_one(exp, args, out_dir: Path):
         result.summary.setdefault("wall_time_s", wall)
         result.summary["complete"] = True
         try:
-            paths = recording.write_all(result, folder.tmp, spawn=args.spawn)
+            paths = recording.write_all(result, folder.tmp)
             for name, child in getattr(result, "children", {}).items():   # results of their own
                 child.summary.setdefault("complete", True)
                 paths += recording.write_all(child, folder.tmp / name)
@@ -189,7 +202,13 @@ def _run_one(exp, args, out_dir: Path):
         except KeyboardInterrupt as exc:
             raise _RunEnded(_interrupt_code(exc), f"{exp.id}: interrupted while writing; "
                                                   f"{folder.out} unchanged") from None
+        except OSError as exc:   # a full disk, a vanished folder: the previous result stays
+            raise _RunEnded(EXIT_ERROR, f"{exp.id}: cannot write the results ({exc.strerror or exc}"
+                                        f"{': ' + os.path.basename(exc.filename) if exc.filename else ''}); "
+                                        f"{folder.out} unchanged") from None
     print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s)")
+    if viewer is not None:                                         # the results are on disk first
+        recording.open_viewer(viewer, folder.out / "recording.rrd")
     return result
 
 

@@ -10,7 +10,12 @@ Outputs, in the experiment's folder:
   * ``<figure>.png`` for every figure (matplotlib, Agg backend).
   * ``summary.json``: the named figures, plus ``notes``.
 
-Headless by default; ``spawn=True`` also opens the rerun viewer.
+Headless: the viewer is opened only after the outputs are in place (:func:`find_viewer`,
+:func:`open_viewer`, the CLI's ``--spawn``), so a viewer that cannot start loses no result.
+
+Every file is written by Python (the recording is encoded in memory, then written like the
+others), so a failed write (a full disk) raises ``OSError`` in the writing thread and never
+leaves a writer thread of rerun's blocked on the file.
 """
 
 from __future__ import annotations
@@ -101,21 +106,55 @@ def write_png(result: ExperimentResult, fig: Figure, path: Path) -> Path:
     return path
 
 
-def write_rrd(result: ExperimentResult, path: Path, spawn: bool = False) -> Path:
-    """The rerun recording: what is logged and how it is laid out is :mod:`pammorph_mj.output.blueprints`."""
+def write_rrd(result: ExperimentResult, path: Path) -> Path:
+    """The rerun recording: what is logged and how it is laid out is :mod:`pammorph_mj.output.blueprints`.
+
+    Encoded in memory, blueprint first, then written in one piece by :func:`_write_bytes`."""
     import rerun as rr
 
     from pammorph_mj.output import blueprints
 
     rec = rr.RecordingStream(blueprints.app_id(result.experiment_id), recording_id=result.experiment_id)
-    blueprint = blueprints.blueprint(result)
-    if spawn:
-        rec.spawn(default_blueprint=blueprint)
-    rec.save(path, default_blueprint=blueprint)
+    memory = rec.memory_recording()
+    rec.send_blueprint(blueprints.blueprint(result), make_active=True, make_default=True)
     blueprints.log_result(rec, result)
     rec.flush()
+    data = memory.drain_as_bytes()
     rec.disconnect()
-    return path
+    return _write_bytes(path, data)
+
+
+def _write_bytes(path: Path, data: bytes) -> Path:
+    """Writes ``data`` to ``path``; a failed write (ENOSPC) removes the partial file and raises."""
+    try:
+        with open(path, "wb") as fh:
+            fh.write(data)
+    except OSError:
+        Path(path).unlink(missing_ok=True)
+        raise
+    return Path(path)
+
+
+def find_viewer() -> Path | None:
+    """The ``rerun`` viewer executable: the one installed beside this interpreter (a virtual
+    environment's ``bin/``, whether or not it is activated), else the first on ``PATH``."""
+    import os
+    import shutil
+    import sys
+    name = "rerun.exe" if os.name == "nt" else "rerun"
+    beside = Path(sys.executable).parent / name
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return beside
+    found = shutil.which(name)
+    return Path(found) if found else None
+
+
+def open_viewer(viewer: Path, recording_path: Path):
+    """Starts ``viewer`` on a written recording, detached (it outlives this process, which does
+    not wait for it); returns the process."""
+    import subprocess
+    return subprocess.Popen([str(viewer), str(recording_path)], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
 
 
 def write_summary(result: ExperimentResult, path: Path) -> Path:
@@ -123,13 +162,10 @@ def write_summary(result: ExperimentResult, path: Path) -> Path:
     data.setdefault("experiment", result.experiment_id)
     if result.notes:
         data["notes"] = list(result.notes)
-    with open(path, "w") as fh:
-        json.dump(to_jsonable(data), fh, indent=2, sort_keys=False)
-        fh.write("\n")
-    return path
+    return _write_bytes(path, (json.dumps(to_jsonable(data), indent=2, sort_keys=False) + "\n").encode())
 
 
-def write_all(result: ExperimentResult, out_dir: Path, spawn: bool = False) -> list[Path]:
+def write_all(result: ExperimentResult, out_dir: Path) -> list[Path]:
     """Writes every output of ``result`` into ``out_dir``; returns the paths written."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -137,5 +173,5 @@ def write_all(result: ExperimentResult, out_dir: Path, spawn: bool = False) -> l
     paths += [write_parquet(t, out_dir / f"{t.name}.parquet") for t in result.tables if t.parquet]
     paths += [write_png(result, f, out_dir / f"{f.name}.png") for f in result.figures]
     paths.append(write_summary(result, out_dir / "summary.json"))
-    paths.append(write_rrd(result, out_dir / "recording.rrd", spawn=spawn))
+    paths.append(write_rrd(result, out_dir / "recording.rrd"))
     return paths

@@ -71,10 +71,65 @@ def _umask() -> int:
     return mask
 
 
+# the longest suffix this module adds to a folder's name: ".<name>.tmp-XXXXXXXX" (mkdtemp's 8
+# characters), ".<name>.old-<pid>" (pid up to 2**22, 7 digits) and ".<name>.lock"
+_NAME_EXTRA = len("." + ".tmp-") + 8
+
+
+def _name_max(folder: Path) -> int:
+    """The longest file name the file system of ``folder`` (or its nearest existing ancestor) allows."""
+    for parent in (folder, *folder.parents):
+        try:
+            return int(os.pathconf(parent, "PC_NAME_MAX"))
+        except (OSError, ValueError):
+            continue
+    return 255
+
+
+def _check_name(given, out: Path, option: str) -> None:
+    """``out``'s name fits the file system with this module's temporary names; ``out`` is not the
+    working folder nor one of its parents (the swap would move the shell's folder away)."""
+    if str(given).strip() == "":
+        raise ParameterError(f"{option} '': an empty folder name; give a folder, e.g. {option} runs/ID")
+    limit = _name_max(out.parent) - _NAME_EXTRA
+    for part in out.parts[1:]:
+        if len(os.fsencode(part)) > limit:
+            raise ParameterError(f"{option} {str(given)[:60]}...: the name {part[:20]!r}... is "
+                                 f"{len(os.fsencode(part))} bytes long; at most {limit} fit this file system "
+                                 f"(with the run's temporary names)")
+    try:
+        cwd = Path(os.getcwd()).resolve()
+    except OSError:
+        return
+    if out == cwd or out in cwd.parents:
+        what = "the working folder" if out == cwd else "a parent of the working folder"
+        raise ParameterError(f"{option} {given}: {what} ({out}) cannot be replaced by a run; "
+                             "give a subfolder, e.g. runs/ID")
+
+
+def _target(out: Path, option: str) -> Path:
+    """``out`` with a symbolic link in its place followed (the run goes where the link points,
+    the link stays); a link to a non-folder or a loop is refused."""
+    if not out.is_symlink():
+        return out
+    try:
+        target = Path(os.path.realpath(out, strict=False))
+    except OSError as exc:
+        raise ParameterError(f"{option} {out}: a symbolic link that cannot be followed ({exc.strerror or exc})") from None
+    if target.is_symlink() or (target.exists() and not target.is_dir()):
+        raise ParameterError(f"{option} {out}: a symbolic link to {target}, which is not a folder")
+    return target
+
+
 def check_out(out: Path, option: str = "--out") -> Path:
-    """Checks that ``out`` can become an output folder; returns it absolute. No side effect
-    besides creating its parent folders."""
-    out = Path(os.path.abspath(out))
+    """Checks that ``out`` can become an output folder; returns it absolute (a symbolic link
+    followed to its target). No side effect besides creating its parent folders."""
+    given = out
+    out = Path(os.path.abspath(out)) if str(out).strip() else Path(os.getcwd())
+    _check_name(given, out, option)
+    out = _target(out, option)
+    if out != Path(os.path.abspath(given)):
+        _check_name(given, out, option)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"{option} {out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not (out / "summary.json").is_file():
@@ -87,7 +142,35 @@ def check_out(out: Path, option: str = "--out") -> Path:
         raise ParameterError(f"{option} {out}: cannot create {parent} ({exc.strerror or exc})") from None
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
         raise ParameterError(f"{option} {out}: the folder {parent} is not writable")
+    _check_space(out, option)
     return out
+
+
+MIN_FREE_BYTES = 64 * 1024   # the smallest result (a summary and an empty recording) with room to spare
+
+
+def _tree_bytes(folder: Path) -> int:
+    total = 0
+    for root, _, files in os.walk(folder):
+        for name in files:
+            with contextlib.suppress(OSError):
+                total += os.lstat(os.path.join(root, name)).st_size
+    return total
+
+
+def _check_space(out: Path, option: str) -> None:
+    """Room for the new result beside the previous one (both exist until the swap): at least
+    the previous result's size, and at least :data:`MIN_FREE_BYTES`."""
+    try:
+        st = os.statvfs(out.parent)
+    except OSError:
+        return
+    free = st.f_bavail * st.f_frsize
+    need = max(MIN_FREE_BYTES, _tree_bytes(out) if out.is_dir() else 0)
+    if free < need:
+        raise ParameterError(f"{option} {out}: its file system has {free / 1024:.0f} kB free; a run needs at "
+                             f"least {need / 1024:.0f} kB (the previous result's size, and at least "
+                             f"{MIN_FREE_BYTES // 1024} kB)")
 
 
 class FolderLock:
@@ -175,7 +258,12 @@ class OutputFolder:
         return self.tmp
 
     def commit(self) -> Path:
-        """Puts the temporary folder in place of ``out``; the previous contents are deleted."""
+        """Puts the temporary folder in place of ``out``; the previous contents are deleted.
+
+        The new files and folders reach the disk (fsync) before the swap, and the swap itself
+        after it (fsync of the parent folder): after a power cut ``out`` holds the previous or
+        the new result, whole."""
+        sync_tree(self.tmp)
         with signals_deferred():
             if self.out.exists() or self.out.is_symlink():
                 if not _exchange(self.tmp, self.out):
@@ -187,6 +275,7 @@ class OutputFolder:
                 os.rename(self.tmp, self.out)
                 self.tmp = None
             self.committed = True
+            sync_dir(self.out.parent)
         if self.tmp is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)   # the previous result, now out of sight
             self.tmp = None
@@ -205,16 +294,51 @@ class OutputFolder:
         self.close()
 
 
+def sync_dir(folder: Path) -> None:
+    """fsync of a folder (its entries: a rename into it reaches the disk)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):   # a file system without it
+            raise
+    finally:
+        os.close(fd)
+
+
+def sync_tree(folder: Path) -> None:
+    """fsync of every file and folder under ``folder`` (itself included), deepest first."""
+    for root, dirs, files in os.walk(folder, topdown=False):
+        for name in files:
+            path = os.path.join(root, name)
+            if os.path.islink(path):
+                continue
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        sync_dir(Path(root))
+
+
 def write_atomic(path: Path, data: bytes) -> Path:
-    """Writes one file through a temporary sibling and ``os.replace``: complete or absent."""
+    """Writes one file through a temporary sibling and ``os.replace``: complete or absent, and
+    on the disk (file and folder fsync'ed) when it returns. A failed write (a full disk)
+    removes its temporary file."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    sync_dir(path.parent)
     return path

@@ -377,6 +377,15 @@ class _Row:
         return getattr(self.__dict__["_view"], name)[self.__dict__["_j"]]
 
 
+def _first_failing(plant: Plant, view, n: int) -> int:
+    """The first simulation of a batch whose own state the plant's check refuses (0 if none does
+    alone, e.g. a check of the batch as a whole)."""
+    for j in range(n):
+        if plant.check(_Row(view, j)):
+            return j
+    return 0
+
+
 def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=None, reference=None,
               control_dt_s: float | None = None, record_every: int = 1) -> list[History]:
     """N simulations of ``plant.model`` in a ``mujoco.batch.Batch``, from their current states.
@@ -412,8 +421,8 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     apply = _applier(plant, batch=True)
     record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
-    def fail(message, sims):
-        j = int(np.asarray(sims)[0])
+    def fail(message, sims=None):
+        j = int(np.asarray(sims)[0]) if sims is not None else _first_failing(plant, view, n)
         state = {"simulation": j, **plant.failure_state(_Row(view, j))}
         raise SimulationDiverged(message, float(view.time[j]), state, partial=rec.histories(complete=False))
 
@@ -423,7 +432,7 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     batch.forward()
     message = plant.check(view)
     if message:
-        fail(message, [0])
+        fail(message)
     rec.sample(view, voltage, ref)
     k = 0
     try:
@@ -448,7 +457,7 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
                 fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
             message = plant.check(view)
             if message:
-                fail(message, [0])
+                fail(message)
             if view.act.size and not np.isfinite(view.act).all():
                 fail("non-finite act", np.flatnonzero(~np.isfinite(view.act).all(axis=-1)))
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
