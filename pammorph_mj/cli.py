@@ -17,7 +17,8 @@ Exit status and what stays on disk:
 * 130 (SIGINT) / 143 (SIGTERM): interrupted; as for 3 when the interrupt came during the
   computation; an interrupt while writing leaves ``--out`` as it was.
 * 1: an unexpected internal error: one line (``PAMMORPH_TRACEBACK=1`` prints the traceback),
-  what was computed is kept as for 3.
+  what was computed is kept as for 3; or the outputs could not be written (a full disk): one
+  line, ``--out`` as it was.
 
 ``--set KEY=VALUE`` overrides an experiment parameter (``[params]`` of its definition) or a model
 parameter of the data files, ``model.FILE.SECTION.KEY`` (``--set model.cell.mechanism.efficiency=0.9``,
@@ -83,6 +84,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="process pool size of an experiment that evaluates in parallel (cell-design)")
     run.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                      help="Dask scheduler of an experiment that evaluates in parallel (cell-design)")
+    run.add_argument("--yes", action="store_true",
+                     help="run a study larger than its size limit (cell-design max_evaluations)")
     run.add_argument("--model-parameters", type=Path, default=None, metavar="SUMMARY.json",
                      help="run with the model parameters recorded in a summary.json (--set wins)")
     from pammorph_mj import sweep
@@ -160,6 +163,15 @@ def _run_one(exp, args, out_dir: Path):
             if name not in exp.params:
                 raise _UsageError(f"--{name}: {exp.id} has no parallel evaluation")
             given[name] = value
+    if getattr(args, "workers", None) is not None and getattr(args, "scheduler", None) is not None:
+        raise _UsageError("--workers sizes the local pool, which --scheduler replaces: give one of them")
+    if getattr(args, "scheduler", None) is not None:
+        from pammorph_mj.core import scheduler
+        given["scheduler"] = scheduler.check_address(args.scheduler)
+    if getattr(args, "yes", False):                                # a size guard lifted (cell-design)
+        if "max_evaluations" not in exp.params:
+            raise _UsageError(f"--yes: {exp.id} has no size limit to lift")
+        given["max_evaluations"] = 0
     params = exp.resolve(args.quick, given)                        # every value checked first
     exp.load_runner()
     viewer = _viewer(args)

@@ -152,6 +152,8 @@ def parse_grid_option(item: str) -> tuple[str, list]:
         parsed = tomllib.loads(f"v = [{values}]")["v"]
     except tomllib.TOMLDecodeError:
         parsed = [v.strip() for v in values.split(",")]
+    except ValueError:   # an integer past Python's 4300-digit limit
+        raise ParameterError(f"--grid {key}: a value has more than 4300 digits; give finite numbers") from None
     return key, parsed
 
 
@@ -455,11 +457,8 @@ def _execute_dask(todo, experiment_id, quick, scheduler, on_result, connect_time
     addr = scheduler.scheduler_address if hasattr(scheduler, "scheduler_address") else scheduler
     try:
         if own_client:
-            try:
-                client = distributed.Client(addr, timeout=connect_timeout_s)
-            except (OSError, TimeoutError) as exc:
-                raise ParameterError(f"--scheduler {addr}: no Dask scheduler answered within "
-                                     f"{connect_timeout_s:g} s ({type(exc).__name__}); no point was run") from None
+            from pammorph_mj.core import scheduler as dask_address
+            client = dask_address.connect(addr, connect_timeout_s)
         else:
             client = scheduler
             addr = getattr(client, "scheduler", None) and client.scheduler.address
@@ -606,6 +605,9 @@ def _check_executor(executor: str, workers, scheduler) -> None:
         raise ParameterError(f"workers={workers!r} must be an integer >= 1")
     if executor == "dask" and scheduler is None:
         raise ParameterError("executor 'dask' needs scheduler (an address tcp://HOST:PORT)")
+    if isinstance(scheduler, str):
+        from pammorph_mj.core import scheduler as dask_address
+        dask_address.check_address(scheduler)
 
 
 def _resolve_points(exp, experiment_id: str, quick: bool, overrides: list[dict]):
@@ -651,6 +653,24 @@ def _check_size(experiment_id: str, quick: bool, n_todo: int, n_grid: int, confi
         est = estimate_s(experiment_id, quick, n_todo, executor, workers)
         raise ParameterError(f"sweep {experiment_id}: {n_todo} points to run ({n_grid} in the grid), "
                              f"roughly {_duration(est)}; more than {confirm_above}: add --yes to run it")
+
+
+def _check_size_first(experiment_id: str, quick: bool, grid: Mapping[str, Sequence], points_dir: Path,
+                      confirm_above: int | None, executor: str, workers) -> None:
+    """The size guard before any point is expanded or checked, in time independent of the grid:
+    the grid's size from its axes, less the point files already stored (each can spare at most
+    one point). What passes is checked again on the points actually to run."""
+    if confirm_above is None:
+        return
+    n_grid = math.prod(len(v) for v in grid.values())
+    if n_grid <= confirm_above:
+        return
+    try:
+        n_stored = sum(1 for e in os.scandir(points_dir) if e.name.endswith(".json")) if points_dir.is_dir() else 0
+    except OSError:
+        n_stored = 0
+    if n_grid - n_stored > confirm_above:
+        _check_size(experiment_id, quick, n_grid - n_stored, n_grid, confirm_above, executor, workers)
 
 
 def _raise_incomplete(experiment_id: str, failures: dict[str, str], pids: list[str], by_pid: dict,
@@ -758,14 +778,15 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
     metrics = list(metrics) if metrics else None
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"sweep-{experiment_id}"
 
+    _check_size_first(experiment_id, quick, grid, out_dir / POINTS, confirm_above, executor, workers)
     overrides = grid_points(grid)
     pids, by_pid, params_of = _resolve_points(exp, experiment_id, quick, overrides)
     _make_out_dir(out_dir)
     with FolderLock(out_dir):
         points_dir = out_dir / POINTS
-        points_dir.mkdir(exist_ok=True)
         records, todo = _stored_and_todo(points_dir, pids, overrides, params_of)
         _check_size(experiment_id, quick, len(todo), len(overrides), confirm_above, executor, workers)
+        points_dir.mkdir(exist_ok=True)
         n_reused = len(records)
         version = code_version()
 
@@ -806,11 +827,22 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--yes", action="store_true",
                    help=f"run a grid of more than {CONFIRM_POINTS} points (otherwise its size and an estimate are printed)")
-    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S",
+    p.add_argument("--connect-timeout", type=float, default=None, metavar="S",
                    help=f"seconds to wait for the Dask scheduler (default {CONNECT_TIMEOUT_S:g})")
-    p.add_argument("--worker-timeout", type=float, default=WORKER_TIMEOUT_S, metavar="S",
+    p.add_argument("--worker-timeout", type=float, default=None, metavar="S",
                    help=f"seconds the Dask scheduler may go without workers (default {WORKER_TIMEOUT_S:g})")
     return p
+
+
+def _refuse_unused(args: argparse.Namespace) -> None:
+    """Options that the chosen executor would ignore are refused, naming what they need."""
+    if args.workers is not None and (args.serial or args.scheduler):
+        raise ParameterError(f"--workers {args.workers}: sizes the local process pool; "
+                             f"{'--serial' if args.serial else '--scheduler'} uses none")
+    for name in ("connect_timeout", "worker_timeout"):
+        if getattr(args, name, None) is not None and not args.scheduler:
+            raise ParameterError(f"--{name.replace('_', '-')}: applies to a Dask scheduler only; give --scheduler "
+                                 "tcp://HOST:PORT or drop it")
 
 
 def main_sweep(args: argparse.Namespace) -> int:
@@ -827,6 +859,7 @@ def main_sweep(args: argparse.Namespace) -> int:
         grid[key] = values
     if args.serial and args.scheduler:
         raise ParameterError("--serial and --scheduler exclude each other")
+    _refuse_unused(args)
     executor = "serial" if args.serial else ("dask" if args.scheduler else "process")
     metrics = list(args.metric) or spec.get("metrics")
     quick = bool(args.quick or spec.get("quick"))
@@ -839,8 +872,8 @@ def main_sweep(args: argparse.Namespace) -> int:
                     workers=args.workers, scheduler=args.scheduler, metrics=metrics,
                     progress=not args.no_progress,
                     confirm_above=None if getattr(args, "yes", False) else CONFIRM_POINTS,
-                    connect_timeout_s=getattr(args, "connect_timeout", CONNECT_TIMEOUT_S),
-                    worker_timeout_s=getattr(args, "worker_timeout", WORKER_TIMEOUT_S))
+                    connect_timeout_s=getattr(args, "connect_timeout", None) or CONNECT_TIMEOUT_S,
+                    worker_timeout_s=getattr(args, "worker_timeout", None) or WORKER_TIMEOUT_S)
     print(f"sweep {experiment_id}: {res.n_points} points ({res.n_computed} run, {res.n_reused} reused), "
           f"{len(res.columns) - len(res.grid_keys) - 1} metrics -> {res.csv_path}, {res.parquet_path} "
           f"({time.perf_counter() - t0:.1f} s)")

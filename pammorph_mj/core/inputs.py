@@ -25,7 +25,10 @@ from pammorph_mj.core.errors import ParameterError
 
 
 def _fmt(value) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:   # an integer too long to print
+        return "<an integer of more than 4300 digits>"
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -274,7 +277,11 @@ def parse_value(text: str, option: str = "--set"):
                              f"\"text\", [a, b] or {{k = v}})")
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except ValueError as exc:
+        if not isinstance(exc, tomllib.TOMLDecodeError):   # an integer past Python's 4300-digit limit
+            digits = sum(c.isdigit() for c in text)
+            raise ParameterError(f"{option}: a number of {digits} digits is not a usable value; "
+                                 "give a finite number (at most 4300 digits)") from None
         if any(c in text for c in "[]{}\"'=\n"):
             raise ParameterError(f"{option}: {text!r} is not a TOML value") from None
         return text.strip()

@@ -42,6 +42,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
+from pammorph_mj.core.inputs import Num
 from pammorph_mj.core.validation import load_toml
 from pammorph_mj.models import cell, skin_sample
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -104,11 +105,40 @@ def load_design() -> DesignSpace:
             if not var.lo < var.hi:
                 raise ParameterError(f"{path.name} [variables.{name}]: lo={var.lo} must be below hi={var.hi}")
         out.append(var)
-    c, e = doc["constraints"], doc["evaluation"]
+    c, e = doc["constraints"], _evaluation(doc.get("evaluation"), path.name)
     return DesignSpace(tuple(out), tuple(float(s) for s in c["deflection_strains"]),
                        float(c["min_adhesive_safety_factor"]), float(c["end_fitting_in"]),
                        float(e["supply_margin_kpa"]), int(e["cycles"]), float(e["sample_hz"]),
                        int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]))
+
+
+# design.toml [evaluation]: each key's allowed values (checked before any candidate is evaluated)
+EVALUATION_SPECS = {
+    "supply_margin_kpa": Num(0.0, 500.0, unit="kPa"),
+    "cycles": Num(1, 100, integer=True),               # at least the one evaluated cycle
+    "sample_hz": Num(1.0, 1e5, unit="Hz"),
+    "n_gains": Num(2, 200, integer=True),              # a bracket needs two gains
+    "refine": Num(0, 10, integer=True),
+    "relative_step": Num(0.0, 0.5, lo_open=True),      # a central difference needs a step
+}
+
+
+def _evaluation(table, file_name: str) -> dict:
+    """design.toml [evaluation], every key checked; an overridden key's refusal names ``--set``."""
+    if not isinstance(table, Mapping):
+        raise ParameterError(f"{file_name}: [evaluation] is missing or not a table")
+    unknown = sorted(set(table) - set(EVALUATION_SPECS))
+    missing = sorted(set(EVALUATION_SPECS) - set(table))
+    if unknown or missing:
+        raise ParameterError(f"{file_name} [evaluation]: {'unknown' if unknown else 'missing'} key "
+                             f"{(unknown or missing)[0]!r}; keys: {', '.join(EVALUATION_SPECS)}")
+    given = overrides.active()
+    out = {}
+    for key, spec in EVALUATION_SPECS.items():
+        name = f"{overrides.PREFIX}design.evaluation.{key}"
+        where = f"--set {name} ({file_name} [evaluation])" if name in given else f"{file_name} [evaluation]"
+        out[key] = spec.check(table[key], key, where)
+    return out
 
 
 def thesis_design(space: DesignSpace) -> dict[str, Any]:
@@ -403,6 +433,13 @@ def _canonical(value) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
 
 
+def record_digest(record: Mapping[str, Any]) -> str:
+    """The digest of a cache record: sha256 of its canonical JSON without the digest itself
+    (NaN written as JSON's NaN, as ``json.dumps`` writes the record)."""
+    blob = json.dumps({k: v for k, v in record.items() if k != "digest"}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
 def _task(design: dict, settings: dict) -> dict:
     """One evaluation in whichever process the executor chose (plain data in, plain data out)."""
     os.environ.setdefault("MUJOCO_GL", "disable")
@@ -444,20 +481,26 @@ class Evaluator:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def _read(self, key):
+        """A stored evaluation, or None if absent, unreadable, for another key, or edited (its
+        digest, a hash of the rest of the record, no longer matches)."""
         if self.cache_dir is None:
             return None
         try:
             rec = json.loads((self.cache_dir / f"{key}.json").read_text())
         except (OSError, ValueError):
             return None
-        return rec if isinstance(rec, dict) and rec.get("key") == key else None
+        if not isinstance(rec, dict) or rec.get("key") != key or rec.get("digest") != record_digest(rec):
+            return None
+        return {k: v for k, v in rec.items() if k != "digest"}
 
     def _write(self, key, rec):
         if self.cache_dir is None:
             return
         from pammorph_mj.output.rundir import write_atomic
         self.cache_dir.mkdir(parents=True, exist_ok=True)
-        write_atomic(self.cache_dir / f"{key}.json", (json.dumps({**rec, "key": key}, sort_keys=True) + "\n").encode())
+        rec = {**rec, "key": key}
+        rec["digest"] = record_digest(rec)
+        write_atomic(self.cache_dir / f"{key}.json", (json.dumps(rec, sort_keys=True) + "\n").encode())
 
     def __call__(self, designs: Sequence[dict]) -> list[dict]:
         keys = [self._key(d) for d in designs]
@@ -609,14 +652,65 @@ def _scheduler(value: str):
     return None if value in ("", "none") else value
 
 
+CONNECT_TIMEOUT_S = 10.0      # a Dask scheduler must answer within this (as the sweep's default)
+TYPICAL_EVALUATION_S = 5.0    # rough wall time of one evaluation on one core, for the size refusal only
+
+
+def n_evaluations(space: DesignSpace, params: Mapping[str, Any]) -> int:
+    """The most evaluations a study asks for: the thesis design, NSGA-II's pop_size per
+    generation, and the sensitivity's two steps per real variable and one per other choice."""
+    sens = sum(len(v.choices) - 1 if v.categorical else 2 for v in space.variables) if params["sensitivity"] else 0
+    return 1 + int(params["pop_size"]) * int(params["n_gen"]) + sens
+
+
+def _check_size(space: DesignSpace, params: Mapping[str, Any]) -> None:
+    """A study of more than ``max_evaluations`` evaluations is refused before any is computed
+    (``--yes`` or ``max_evaluations = 0`` lifts the limit)."""
+    limit = int(params.get("max_evaluations", 0))
+    n = n_evaluations(space, params)
+    if limit and n > limit:
+        lanes = max(1, int(params["workers"]))
+        hours = TYPICAL_EVALUATION_S * n / lanes / 3600.0
+        raise ParameterError(f"cell-design: {n} evaluations (pop_size {params['pop_size']} x n_gen {params['n_gen']} "
+                             f"+ thesis design + sensitivity), roughly {hours:.1f} h; more than max_evaluations="
+                             f"{limit}: add --yes to run it")
+
+
+def _cache_folder(value: str) -> Path | None:
+    """``cache_dir``, created and proven writable (a probe file) before any evaluation."""
+    if value in ("", "none"):
+        return None
+    folder = Path(value)
+    probe = folder / f".write-probe-{os.getpid()}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ParameterError(f"cell-design cache_dir={value!r}: cannot write there ({exc.strerror or exc}); "
+                             "give a writable folder or \"none\"") from None
+    return folder
+
+
+def _connect(value: str):
+    """``scheduler``: None, or a client of the Dask scheduler, connected within
+    :data:`CONNECT_TIMEOUT_S` (one line and exit 2 otherwise, as the sweep)."""
+    addr = _scheduler(value)
+    if addr is None:
+        return None
+    from pammorph_mj.core import scheduler
+    return scheduler.connect(addr, CONNECT_TIMEOUT_S, "--scheduler")
+
+
 def run(params: dict, quick: bool) -> ExperimentResult:
     space = load_design()
+    _check_size(space, params)
+    cache = _cache_folder(params["cache_dir"])
     reference = cell_dynamic_reference()
     settings = {"reference": reference, "model": overrides.active(),
                 "space": dataclasses.asdict(space)}
-    cache = params["cache_dir"]
-    ev = Evaluator(settings, None if cache in ("", "none") else Path(cache), int(params["workers"]),
-                   _scheduler(params["scheduler"]))
+    client = _connect(params["scheduler"])
+    ev = Evaluator(settings, cache, int(params["workers"]), client)
     t0 = time.perf_counter()
     try:
         base = thesis_design(space)
@@ -625,6 +719,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         sens = sensitivity(space, ev, base, base_rec) if params["sensitivity"] else []
     finally:
         ev.close()
+        if client is not None:
+            client.close()
     wall = time.perf_counter() - t0
     return present(space, base, base_rec, history, sens, ev, wall, params)
 

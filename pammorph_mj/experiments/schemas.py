@@ -123,6 +123,7 @@ def _cell_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "workers": Num(0, 1024, integer=True),
         "scheduler": Str(),
         "cache_dir": Str(),
+        "max_evaluations": Num(0, 10**9, integer=True),
     }),
     "cell-dynamic": Schema({
         "supply_kpa": Num(**cell_supply, lo_open=True),
