@@ -116,13 +116,35 @@ def _model_parameters_file(path) -> dict:
     try:
         with open(path) as fh:
             doc = json.load(fh)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _UsageError(f"--model-parameters {path}: cannot read it as JSON ({exc})") from None
+    except (OSError, ValueError) as exc:   # JSONDecodeError, UnicodeDecodeError, a 5000-digit integer
+        raise _UsageError(f"--model-parameters {path}: cannot read it as JSON ({_one_line(exc)[:200]})") from None
     mp = doc.get("model_parameters", doc) if isinstance(doc, dict) else None
     if not isinstance(mp, dict) or not all(isinstance(v, dict) for v in mp.values()):
         raise _UsageError(f"--model-parameters {path}: expected a summary.json with model_parameters "
                           "(file stem -> table)")
-    return overrides.from_model_parameters(mp)
+    _complete_record(path, mp)
+    from pammorph_mj.models import parameters
+    return parameters.check(overrides.from_model_parameters(mp), f"--model-parameters {path}")
+
+
+def _complete_record(path, mp: dict) -> None:
+    """Every table and key of a recorded model file is in the record: a deleted one would fall
+    back silently to the file's current value."""
+    from pammorph_mj.core import overrides
+    files = overrides.model_files()
+
+    def walk(doc, rec, where):
+        for key, value in doc.items():
+            if key not in rec:
+                kind = "table" if isinstance(value, dict) else "key"
+                raise _UsageError(f"--model-parameters {path}: the record of {where} lacks the {kind} {key!r} "
+                                  "that the file has (deleted?); a record holds every value of the files it read")
+            if isinstance(value, dict) and isinstance(rec[key], dict):
+                walk(value, rec[key], f"{where[:-1]}.{key}]" if where.endswith("]") else f"{where} [{key}]")
+
+    for stem, doc in mp.items():
+        if stem in files:
+            walk(overrides._raw(files[stem]), doc, f"{files[stem].parent.name}/{stem}.toml")
 
 
 def _one_line(text: str) -> str:

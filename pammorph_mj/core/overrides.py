@@ -41,6 +41,49 @@ _ACTIVE: contextvars.ContextVar[tuple[str, dict]] = contextvars.ContextVar("pamm
 _RECORD: contextvars.ContextVar[dict | None] = contextvars.ContextVar("pammorph_model_record", default=None)
 
 
+class Record(dict):
+    """``{stem: document read}`` of the model files read inside :func:`applied`, and in
+    ``marks`` ``{stem: {section: used}}`` the sections that a loader read but declared unused
+    (False) or used (True) (:func:`mark`): a section is unused if no loader used it."""
+
+    def __init__(self):
+        super().__init__()
+        self.marks: dict[str, dict[str, bool]] = {}
+
+    def merge(self, other: "Record") -> None:
+        self.update(other)
+        for stem, sections in other.marks.items():
+            for section, used in sections.items():
+                _merge_mark(self.marks, stem, section, used)
+
+
+def _merge_mark(marks: dict, stem: str, section: str, used: bool) -> None:
+    mine = marks.setdefault(stem, {})
+    mine[section] = mine.get(section, False) or used
+
+
+def mark(stem: str, section: str, used: bool) -> None:
+    """Declares, for the run being recorded, that a loader read ``[section]`` of the model
+    file ``stem`` without using it (``used=False``: the cell's x-frame numerics) or that a model
+    uses it (``used=True``). An override of a section no loader used is refused after the run."""
+    record = _RECORD.get()
+    if record is not None:
+        _merge_mark(record.marks, stem, section, used)
+
+
+def unread(experiment_id: str, model_overrides: Mapping[str, Any], record: Record) -> str | None:
+    """The refusal of the first override that the run did not use (a file it never read, or a
+    section declared unused), or None."""
+    for key in sorted(model_overrides):
+        stem, *path = key[len(PREFIX):].split(".")
+        if stem not in record:
+            return f"{experiment_id} does not read model file {stem}: {key} would have no effect"
+        if path and record.marks.get(stem, {}).get(path[0]) is False:
+            return (f"{experiment_id} does not read [{path[0]}] of model file {stem} (its model takes those "
+                    f"values elsewhere): {key} would have no effect")
+    return None
+
+
 def _folders() -> list[Path]:
     return [resources.package_data("cell.toml").parent, resources.data_root("skin")]
 
@@ -179,7 +222,7 @@ def applied(overrides: Mapping[str, Any] | None = None) -> Iterator[dict[str, di
     for stem, paths in _by_file(overrides or {}).items():
         merged.setdefault(stem, {}).update(paths)
     key = _canonical({s: {".".join(p): v for p, v in sorted(ps.items())} for s, ps in sorted(merged.items())})
-    record: dict[str, dict] = {}
+    record = Record()
     outer_record = _RECORD.get()
     t1 = _ACTIVE.set((key, merged))
     t2 = _RECORD.set(record)
@@ -189,7 +232,7 @@ def applied(overrides: Mapping[str, Any] | None = None) -> Iterator[dict[str, di
         _RECORD.reset(t2)
         _ACTIVE.reset(t1)
         if outer_record is not None:
-            outer_record.update(record)
+            outer_record.merge(record)
 
 
 def active() -> dict[str, Any]:
@@ -237,6 +280,9 @@ def cached(fn):
             hit = store[key] = (result, reads)
         for stem, doc in hit[1].items():
             _note(stem, doc)
+        for stem, sections in hit[1].marks.items():
+            for section, used in sections.items():
+                mark(stem, section, used)
         return hit[0]
 
     wrapper.cache_clear = store.clear

@@ -120,6 +120,9 @@ class Experiment:
         runner = self.load_runner()
         with overrides.applied(model) as read:
             result = runner(exp_params, quick)
+        refusal = overrides.unread(self.id, model, read)
+        if refusal:
+            raise ParameterError(refusal)
         result.summary["model_parameters"] = {stem: read[stem] for stem in sorted(read)}
         if model:
             result.summary["model_overrides"] = dict(model)

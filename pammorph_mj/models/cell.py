@@ -35,7 +35,7 @@ import numpy as np
 
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
-from pammorph_mj.core import resources, units
+from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.models import xframe
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
@@ -223,6 +223,7 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     if unknown:
         raise ParameterError(f"unknown table [{unknown[0]}] in {path}")
     parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
+    overrides.mark("xframe", "numerics", used=False)   # the cell's own [numerics] step the model
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
 SKIN_MODELS = ("full", "reduced")

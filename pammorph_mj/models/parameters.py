@@ -8,6 +8,7 @@ the loader's own message (file, section, key, allowed range), prefixed by the op
 
 from __future__ import annotations
 
+import re
 from typing import Any, Callable, Mapping
 
 from pammorph_mj.core import overrides
@@ -40,19 +41,78 @@ def _short(message: str) -> str:
     return " ".join(message.split())
 
 
-def check(model_overrides: Mapping[str, Any], option: str = "--set") -> dict[str, Any]:
-    """The checked, normalised ``model.*`` overrides; raises ParameterError (one line) otherwise."""
-    out = overrides.check(model_overrides, option)
-    if not out:
-        return out
-    loaders = _loaders()
-    touched = dict.fromkeys(k[len(overrides.PREFIX):].split(".")[0] for k in out)
-    keys = ", ".join(f"{k}={v!r}" for k, v in out.items())
-    with overrides.applied(out):
+def _refusal(given: Mapping[str, Any], loaders) -> tuple[str, str] | None:
+    """(key, the loader's message) of the first override whose values the loaders refuse."""
+    touched = dict.fromkeys(k[len(overrides.PREFIX):].split(".")[0] for k in given)
+    with overrides.applied(given):
         for stem in touched:
             for load in loaders.get(stem, ()):
                 try:
                     load()
                 except ParameterError as exc:
-                    raise ParameterError(f"{option} {keys}: {_short(str(exc))}") from None
-    return out
+                    return stem, _short(str(exc))
+    return None
+
+
+# a unit suffix of a data-file key -> its SI factor (the loaders check SI values)
+_UNITS = {"_kpa": (1e3, "kPa"), "_mpa": (1e6, "MPa"), "_gpa": (1e9, "GPa"), "_psig": (None, "psig"),
+          "_mm": (1e-3, "mm"), "_cm": (1e-2, "cm"), "_in": (0.0254, "in"), "_g": (1e-3, "g")}
+_RANGE = re.compile(r"(?P<name>[\w.\[\]]+)=(?P<value>\S+) is outside the allowed range "
+                    r"(?P<lb>[\[(])(?P<lo>[^,]+), (?P<hi>[^\])]+)(?P<hb>[\])])")
+
+
+def _in_user_unit(key: str, value, message: str) -> str:
+    """The loader's range refusal restated for the user's key in its unit (``modulus_kpa=-5 is
+    outside [1, 1e+09] kPa``), or the message as it is."""
+    m = _RANGE.search(message)
+    leaf = key.rsplit(".", 1)[-1]
+    unit = next((u for suffix, u in _UNITS.items() if leaf.endswith(suffix)), None)
+    if m is None or unit is None or unit[0] is None:
+        return message
+    try:
+        lo, hi = (float(m.group(g)) / unit[0] for g in ("lo", "hi"))
+    except ValueError:
+        return message
+    return f"{leaf}={value!r} is outside the allowed range {m.group('lb')}{lo:g}, {hi:g}{m.group('hb')} {unit[1]}"
+
+
+def _where(key: str) -> str:
+    stem, *path = key[len(overrides.PREFIX):].split(".")
+    path_of = overrides.model_files().get(stem)
+    name = f"{path_of.parent.name}/{path_of.name}" if path_of else stem
+    return f"{name} [{'.'.join(path[:-1])}] {path[-1]}" if len(path) > 1 else name
+
+
+def _culprit(out: Mapping[str, Any], loaders) -> str | None:
+    """The override that the loaders refuse: among those that change the file's value, the
+    first one refused alone (a recorded run's overrides mostly restate the files)."""
+    files = overrides.model_files()
+    changed = []
+    for key, value in out.items():
+        stem, *path = key[len(overrides.PREFIX):].split(".")
+        node: Any = overrides._raw(files[stem])
+        for part in path:
+            node = node[part]
+        if node != value:
+            changed.append(key)
+    for key in changed:
+        if _refusal({key: out[key]}, loaders) is not None:
+            return key
+    return changed[0] if len(changed) == 1 else None
+
+
+def check(model_overrides: Mapping[str, Any], option: str = "--set") -> dict[str, Any]:
+    """The checked, normalised ``model.*`` overrides; raises ParameterError (one line naming the
+    option, the key, its file and section and the allowed range in the key's unit) otherwise."""
+    out = overrides.check(model_overrides, option)
+    if not out:
+        return out
+    loaders = _loaders()
+    refused = _refusal(out, loaders)
+    if refused is None:
+        return out
+    stem, message = refused
+    key = _culprit(out, loaders)
+    if key is None:
+        raise ParameterError(f"{option}: {len(out)} model parameters together: {message}")
+    raise ParameterError(f"{option} {key}={out[key]!r} ({_where(key)}): {_in_user_unit(key, out[key], message)}")

@@ -33,7 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pammorph_mj.core import resources, units
+from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.validation import build, check_range, load_toml
 from pammorph_mj.physics.linkage import actuator_length, angle_from_active_length
@@ -294,6 +294,7 @@ def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "xframe", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     g, s, n = params.geometry, params.structure, params.numerics
+    overrides.mark("xframe", "numerics", used=True)
     half = 0.5 * g.leg_length_m
     lap = g.attach_distance_m
     th0 = g.start_angle_rad
