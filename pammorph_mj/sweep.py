@@ -729,9 +729,17 @@ def _write_tables(columns: dict[str, list], out_dir: Path) -> tuple[Path, Path]:
     import pyarrow.parquet as pq
     csv_path = _write_csv(columns, out_dir / "sweep.csv")
     parquet_path = out_dir / "sweep.parquet"
+    from pammorph_mj.output.rundir import sync_dir
     tmp = out_dir / ".sweep.parquet.tmp"
-    pq.write_table(_arrow_table(columns), tmp)
-    os.replace(tmp, parquet_path)
+    try:
+        pq.write_table(_arrow_table(columns), tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, parquet_path)
+    except BaseException:   # a full disk: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
+    sync_dir(out_dir)
     return csv_path, parquet_path
 
 

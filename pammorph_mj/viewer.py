@@ -54,6 +54,30 @@ def view(name: str) -> int:
         print(f"pammorph: view needs a display (DISPLAY is not set); model {name!r} compiled "
               f"({model.nq} qpos, {model.nu} controls)", file=sys.stderr)
         return 2
+    why = _display_unusable()
+    if why:
+        print(f"pammorph: view cannot open a window on {_display_name()} ({why}); model {name!r} compiled "
+              f"({model.nq} qpos, {model.nu} controls)", file=sys.stderr)
+        return 2
     import mujoco.viewer
     mujoco.viewer.launch(model)
     return 0
+
+
+def _display_name() -> str:
+    return os.environ.get("WAYLAND_DISPLAY") or f"DISPLAY={os.environ.get('DISPLAY', '')}"
+
+
+def _display_unusable() -> str | None:
+    """Why GLFW cannot open the display (its first error, e.g. no X server answers), or None."""
+    import warnings
+    try:
+        import glfw
+    except Exception as exc:  # noqa: BLE001 - no GLFW library: say so in the one line
+        return f"GLFW unavailable: {type(exc).__name__}"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ok = glfw.init()
+    if ok:
+        return None
+    return " ".join(str(caught[0].message).split()) if caught else "GLFW could not initialise"

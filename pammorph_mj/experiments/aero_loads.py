@@ -162,6 +162,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     prm = load_cell_params()
     supply = units.kpa_gauge_to_pa(p.supply_kpa)
     conds, gust = conditions(wing, p)
+    for name, fl in conds.items():   # each condition flyable below stall, before anything is computed
+        base.check_flyable(fl, f"aero-loads {name}")
 
     # unloaded strain at the supply: the field is set up (trim) at it, then follows the skin
     _, r0, w0, pr0, pos0, _ = _hold(prm, supply, lambda s, y: None, p)
@@ -202,6 +204,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "condition_matching_200psf": "none" if not match["any_condition_within_factor_2"] else closest["name"],
         "gust": {"velocity_m_s": p.gust_velocity_m_s, **gust},
         "deflection_limit_mm": p.deflection_limit_mm,
+        "max_mach": max(fl.mach for fl in conds.values()),
     }
     table, chord, figs = _present(rows, uniform, strain0, pressure_cols, p)
     notes = [
@@ -223,7 +226,26 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "The full skin's loaded strain: the follower pressure pushes the cap out (mjcf/cell/README.md); at these "
         "air loads (~1/30 of 200 psf) it moves the strain by < 1e-3.",
     ]
+    notes += compressibility_notes(conds)
     return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes)
+
+
+INCOMPRESSIBLE_MACH = 0.3   # the usual bound of incompressible aerodynamics (density change < ~5 %)
+
+
+def compressibility_notes(conds: dict) -> list[str]:
+    """A note for each condition past :data:`INCOMPRESSIBLE_MACH`: the section (NeuralFoil) and
+    lifting-line models are incompressible; Prandtl-Glauert's 1/sqrt(1 - M^2) says by how much
+    the loads are underestimated."""
+    notes = []
+    for name, fl in conds.items():
+        m = fl.mach
+        if m > INCOMPRESSIBLE_MACH:
+            pg = 1.0 / math.sqrt(1.0 - m * m) if m < 1.0 else math.inf
+            notes.append(f"COMPRESSIBILITY: {name} flies at Mach {m:.2f} (> {INCOMPRESSIBLE_MACH:g}); the models are "
+                         f"incompressible, so its pressures are low by about {100 * (pg - 1):.0f} % (Prandtl-Glauert "
+                         f"1/sqrt(1 - M^2) = {pg:.2f}); treat them as indicative.")
+    return notes
 
 
 def _thesis_match(rows: list[dict], wing) -> tuple[dict, dict]:

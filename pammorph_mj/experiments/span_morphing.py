@@ -274,9 +274,14 @@ def _figures(p: Params) -> list[Figure]:
 
 def _notes(law: str) -> list[str]:
     """The aircraft, the aerodynamic models and what the roll figures mean."""
+    from pammorph_mj.physics.aero.wing import load_params as load_aero
+    a = load_aero()
     return [
-        "The UAV is chosen (data/aero.toml): rectangular 2.4 m x 0.343 m wing (the cell's chordwise width), "
-        "NACA 2412, 8 kg, 18 m/s at 300 m; coefficients on the rest wing's area and span.",
+        f"The UAV is chosen (data/aero.toml): rectangular {a.wing.span_m:g} m x {a.wing.chord_m:g} m wing (the cell's "
+        f"chordwise width), {a.section.airfoil.upper()}, {a.aircraft.mass_kg:g} kg, {a.cruise.airspeed_m_s:g} m/s at "
+        f"{a.cruise.altitude_m:g} m (Mach {a.cruise.flight.mach:.2f}"
+        + (", past the incompressible models' 0.3: indicative only" if a.cruise.flight.mach > 0.3 else "")
+        + "); coefficients on the rest wing's area and span.",
         "Linear lifting line (Glauert, full span) with the section linearised from NeuralFoil at the chord "
         "Reynolds number; profile drag from NeuralFoil at each station's effective angle (strip theory).",
         "A rectangular untwisted wing's differential extension keeps the total span and shifts the lift "

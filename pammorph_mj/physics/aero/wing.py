@@ -90,10 +90,12 @@ class CellParams:
 class AircraftParams:
     mass_kg: float = 8.0
     roll_inertia_kg_m2: float = 0.72
+    max_lift_coefficient: float = 1.2
 
     def __post_init__(self):
         check_range("mass_kg", self.mass_kg, 0.0, 1.0e4, lo_open=True)
         check_range("roll_inertia_kg_m2", self.roll_inertia_kg_m2, 0.0, 1.0e5, lo_open=True)
+        check_range("max_lift_coefficient", self.max_lift_coefficient, 0.1, 3.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +103,9 @@ class CruiseParams:
     altitude_m: float = 300.0
     airspeed_m_s: float = 18.0
     load_factor: float = 1.0
+
+    def __post_init__(self):
+        FlightCondition(self.altitude_m, self.airspeed_m_s, self.load_factor)   # the ranges of a flight condition
 
     @property
     def flight(self) -> FlightCondition:
@@ -146,6 +151,22 @@ class AeroParams:
         if fixed <= 0.0:
             raise ParameterError(f"cells_per_tip={self.wing.cells_per_tip} cells of {self.cell.span_rest_m} m and the "
                                  f"tip cap do not fit in the semispan {self.wing.span_m / 2} m")
+        self.check_flyable(self.cruise.flight, "[cruise]")
+
+    def check_flyable(self, flight: FlightCondition, name: str) -> None:
+        """ParameterError unless the wing can carry n W at this condition below its stall:
+        CL = n W / (q S0) <= [aircraft] max_lift_coefficient (the trim would otherwise ask for an
+        angle of attack far past stall, where the linear lifting line means nothing)."""
+        q = flight.dynamic_pressure_pa
+        area = self.wing.span_m * self.wing.chord_m
+        cl = abs(flight.load_factor) * self.aircraft.mass_kg * 9.80665 / (q * area)
+        if cl > self.aircraft.max_lift_coefficient:
+            raise ParameterError(
+                f"{name}: the wing cannot fly {flight.airspeed_m_s:g} m/s at {flight.altitude_m:g} m with load factor "
+                f"{flight.load_factor:g}: it needs CL = {cl:.2f} (air density {flight.atmosphere.density_kg_m3:.3g} kg/m^3), "
+                f"above [aircraft] max_lift_coefficient = {self.aircraft.max_lift_coefficient:g} (stall); lower "
+                f"the altitude or raise the airspeed (it needs >= "
+                f"{flight.airspeed_m_s * (cl / self.aircraft.max_lift_coefficient) ** 0.5:.1f} m/s)")
 
     def replace(self, **sections) -> "AeroParams":
         """A copy with some fields of some sections replaced: ``replace(wing={"cells_per_tip": 2})``."""
