@@ -21,6 +21,10 @@ def _loaders() -> dict[str, tuple[Callable[[], Any], ...]]:
     from pammorph_mj.physics.aero import wing
     from pammorph_mj.physics.skin import materials
     skins = (materials.load_skins, materials.load_honeycomb_sweep)
+
+    def airfoil():   # the section's airfoil exists (AeroSandbox), not only its name's type
+        from pammorph_mj.physics.aero import section
+        section._airfoil(wing.load_params().section.airfoil)
     return {
         "cell": (cell.load_params,),
         "xframe": (xframe.load_params, cell.load_params, cell.pam_table),
@@ -28,7 +32,7 @@ def _loaders() -> dict[str, tuple[Callable[[], Any], ...]]:
         "spta": (spta.load_params,),
         "spta_pneumatics": (spta.load_spta_pneumatics,),
         "pam_spta": (pam.load_pam,),
-        "aero": (wing.load_params,),
+        "aero": (wing.load_params, airfoil),
         "materials": skins, "laminates": skins, "honeycomb": skins, "skins": skins + (cell.load_params,),
         "mujoco": (skin_sample.load_model_data,),
     }

@@ -182,11 +182,16 @@ class SectionCoefficients:
 
 @functools.lru_cache(maxsize=16)
 def _airfoil(name: str):
+    import warnings
+
     import aerosandbox as asb
 
-    af = asb.Airfoil(name)
+    with warnings.catch_warnings():   # AeroSandbox warns of an unknown name; the refusal below says it once
+        warnings.simplefilter("ignore", UserWarning)
+        af = asb.Airfoil(name)
     if af.coordinates is None or len(af.coordinates) < 10:
-        raise ParameterError(f"airfoil {name!r} has no coordinates in AeroSandbox")
+        raise ParameterError(f"airfoil {name!r} has no coordinates in AeroSandbox (a NACA 4-digit name such as "
+                             "naca2412, or a name of its UIUC database)")
     return af
 
 
