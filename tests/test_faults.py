@@ -12,6 +12,7 @@ In-process through ``cli.main`` where possible; subprocesses only for signals an
 from __future__ import annotations
 
 import json
+import math
 import os
 import pickle
 import random
@@ -811,3 +812,783 @@ def test_parse_value_and_specs():
     assert inputs.Num(0, 10).check(3, "x", "") == 3.0 and isinstance(inputs.Num(0, 10).check(3, "x", ""), float)
     with pytest.raises(ParameterError, match=r"x=11 is outside the allowed range; allowed: a finite number in \[0, 10\]"):
         inputs.Num(0, 10).check(11, "x", "")
+
+
+# =============================================================================================
+# Round two: no hang, no lost result, no override silently ignored (the classes below)
+# =============================================================================================
+# Timing: no assertion here depends on the machine's speed. Where a hang is the fault, the bound
+# is a minute or more for a one-second timeout (a hang is unbounded), so a loaded machine passes.
+
+HANG_BOUND_S = 120.0
+
+
+def _fmc(out, *extra):
+    return ["run", "fmc-design", "--quick", "--out", str(out), *extra]
+
+
+def _lock_is_free(out: Path) -> bool:
+    try:
+        rundir.FolderLock(out).release()
+        return True
+    except ParameterError:
+        return False
+
+
+# ---------------------------------------------------------------------------------------------
+# Writes that fail (a full disk) end cleanly
+
+@pytest.mark.parametrize("writer", ["write_csv", "write_png", "write_summary", "write_rrd"])
+def test_a_full_disk_while_writing_ends_in_one_line_and_keeps_the_previous_result(writer, tmp_path, capsys,
+                                                                                   monkeypatch):
+    import errno
+    from pammorph_mj.output import recording
+    out = tmp_path / "o"
+    assert cli.main(_fmc(out)) == 0
+    before = _snapshot(out)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(recording, writer, full)
+    code, _, err = _cli(_fmc(out), capsys)
+    line = _one_line(err)
+    assert code == 1 and "No space left on device" in line and "unchanged" in line and "internal error" not in line
+    assert _snapshot(out) == before
+    _no_leftovers(out)
+    assert _lock_is_free(out)
+
+
+def test_an_enospc_in_the_recording_leaves_no_partial_file(tmp_path, monkeypatch):
+    import errno
+    from pammorph_mj.output import recording
+    path = tmp_path / "r.rrd"
+
+    class Full:
+        def __init__(self, *a, **k):
+            self.fh = open(path, "wb")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            self.fh.write(data[:10])
+            raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr("builtins.open", Full)
+    with pytest.raises(OSError):
+        recording._write_bytes(path, b"x" * 100)
+    assert not path.exists()
+
+
+def _tiny_fs_available() -> bool:
+    if not shutil.which("unshare") or os.geteuid() != 0:
+        return False
+    probe = subprocess.run(["unshare", "-m", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /mnt"],
+                           capture_output=True)
+    return probe.returncode == 0
+
+
+@pytest.mark.skipif(not _tiny_fs_available(), reason="needs root and unshare to mount a tmpfs privately")
+@pytest.mark.parametrize("size_k", [100, 150, 200])
+def test_a_tiny_file_system_ends_cleanly_no_hang_no_orphan_lock_released(size_k, tmp_path):
+    """fmc-design's outputs are ~250 kB: a tmpfs of 100-200 kB (private mount namespace) fills
+    while writing. One line, exit 1, nothing left but the (free) lock, no process left."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    script = (f"mount -t tmpfs -o size={size_k}k tmpfs {mnt} && "
+              f"{sys.executable} -m pammorph_mj.cli run fmc-design --quick --out {mnt}/out; rc=$?; "
+              f"ls -A {mnt}; {sys.executable} -c \"import fcntl,os; fd=os.open('{mnt}/.out.lock', os.O_RDWR); "
+              f"fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB); print('lock free')\"; exit $rc")
+    p = subprocess.run(["unshare", "-m", "sh", "-c", script], cwd=REPO, env=ENV, capture_output=True, text=True,
+                       timeout=HANG_BOUND_S * 3, preexec_fn=_sigint_default)
+    line = _one_line(p.stderr)
+    assert p.returncode == 1 and "No space left on device" in line
+    assert p.stdout.split() == [".out.lock", "lock", "free"]
+    assert "tiny" not in subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout.replace(
+        str(tmp_path), "")
+
+
+def test_a_nearly_full_file_system_is_refused_before_computing(tmp_path, capsys, monkeypatch):
+    real = os.statvfs
+
+    def small(path):
+        st = real(path)
+        return os.statvfs_result((st.f_bsize, 1024, st.f_blocks, 10, 10, st.f_files, st.f_ffree, st.f_favail,
+                                  st.f_flag, st.f_namemax))
+    monkeypatch.setattr(os, "statvfs", small)
+    monkeypatch.setattr(experiments.Experiment, "call", lambda *a, **k: pytest.fail("computed"))
+    code, _, err = _cli(_fmc(tmp_path / "o"), capsys)
+    assert code == 2 and "10 kB free" in _one_line(err) and "64 kB" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_space_check_counts_the_previous_result(tmp_path, monkeypatch):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    (out / "big.bin").write_bytes(b"0" * (300 * 1024))
+    real = os.statvfs
+
+    def free_200k(path):
+        st = real(path)
+        return os.statvfs_result((st.f_bsize, 1024, st.f_blocks, 200, 200, st.f_files, st.f_ffree, st.f_favail,
+                                  st.f_flag, st.f_namemax))
+    monkeypatch.setattr(os, "statvfs", free_200k)
+    with pytest.raises(ParameterError, match="200 kB free; a run needs at least 300 kB"):
+        rundir.check_out(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# Durability: fsync of files and folders before the swap
+
+def _fsynced(monkeypatch):
+    synced = []
+    real = os.fsync
+
+    def spy(fd):
+        synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+        return real(fd)
+    monkeypatch.setattr(os, "fsync", spy)
+    return synced
+
+
+def test_commit_syncs_every_file_and_folder_before_the_swap_and_the_parent_after(tmp_path, monkeypatch):
+    synced = _fsynced(monkeypatch)
+    renames = []
+    real_rename = os.rename
+    monkeypatch.setattr(rundir, "_exchange", lambda a, b: False)
+    monkeypatch.setattr(os, "rename", lambda a, b: (renames.append(len(synced)), real_rename(a, b))[1])
+    with rundir.OutputFolder(tmp_path / "o") as folder:
+        (folder.tmp / "sub").mkdir()
+        (folder.tmp / "a.csv").write_text("1")
+        (folder.tmp / "sub" / "b.png").write_bytes(b"2")
+        tmp = str(folder.tmp)
+        folder.commit()
+    first = synced[:renames[0]]
+    assert {f"{tmp}/a.csv", f"{tmp}/sub/b.png", f"{tmp}/sub", tmp} <= set(first)
+    assert synced[-1] == str(tmp_path)          # the parent, after the rename
+
+
+def test_write_atomic_syncs_the_file_and_its_folder(tmp_path, monkeypatch):
+    synced = _fsynced(monkeypatch)
+    rundir.write_atomic(tmp_path / "x.json", b"{}")
+    assert any(p.startswith(str(tmp_path / ".x.json.")) for p in synced) and synced[-1] == str(tmp_path)
+
+
+def test_write_atomic_leaves_no_tmp_on_a_failed_write(tmp_path, monkeypatch):
+    import errno
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError):
+        rundir.write_atomic(tmp_path / "x.json", b"{}")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_parquet_leaves_no_tmp_on_a_failed_write(tmp_path, monkeypatch):
+    import errno
+    import pyarrow.parquet as pq
+
+    def full(table, where, **kw):
+        Path(where).write_bytes(b"PAR")
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(pq, "write_table", full)
+    with pytest.raises(OSError):
+        sweep._write_tables({"a": [1.0], "point_id": ["x"]}, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.csv"]
+
+
+# ---------------------------------------------------------------------------------------------
+# --out: the working folder, empty names, symbolic links, names too long
+
+@pytest.mark.parametrize("given", [".", "", "..", "./"])
+def test_out_that_is_the_working_folder_or_a_parent_is_refused(given, tmp_path, capsys, monkeypatch):
+    work = tmp_path / "a" / "work"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    monkeypatch.setattr(experiments.Experiment, "call", lambda *a, **k: pytest.fail("computed"))
+    code, _, err = _cli(_fmc(given), capsys)
+    assert code == 2 and "cannot be replaced by a run" in _one_line(err)
+    assert work.is_dir() and list(work.iterdir()) == [] and Path(os.getcwd()) == work
+
+
+def test_a_symlinked_out_stays_a_link_and_its_target_gets_the_result(tmp_path, capsys):
+    target = tmp_path / "target"
+    target.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    for _ in range(2):                       # a first run and a rerun over it
+        code, _, _ = _cli(_fmc(link), capsys)
+        assert code == 0
+        assert link.is_symlink() and os.readlink(link) == str(target)
+        assert (target / "summary.json").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".link")]
+    _no_leftovers(target)
+
+
+def test_a_symlink_to_a_file_is_refused(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    (tmp_path / "link").symlink_to(tmp_path / "f")
+    code, _, err = _cli(_fmc(tmp_path / "link"), capsys)
+    assert code == 2 and "not a folder" in _one_line(err)
+    assert (tmp_path / "f").read_text() == "x"
+
+
+@pytest.mark.parametrize("n", [242, 300, 5000])
+def test_an_out_name_too_long_for_the_file_system_is_exit_2(n, tmp_path, capsys):
+    code, _, err = _cli(_fmc(tmp_path / ("a" * n)), capsys)
+    line = _one_line(err)
+    assert code == 2 and f"{n} bytes long" in line and "at most 241" in line and len(line) < 300
+
+
+def test_an_out_name_that_fits_runs(tmp_path, capsys):
+    code, _, _ = _cli(_fmc(tmp_path / ("a" * 241)), capsys)
+    assert code == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# --spawn: the viewer beside the interpreter, results on disk before it opens
+
+def test_spawn_without_a_viewer_is_refused_before_computing(tmp_path, capsys, monkeypatch):
+    from pammorph_mj.output import recording
+    monkeypatch.setattr(recording, "find_viewer", lambda: None)
+    monkeypatch.setattr(experiments.Experiment, "call", lambda *a, **k: pytest.fail("computed"))
+    code, _, err = _cli(_fmc(tmp_path / "o", "--spawn"), capsys)
+    assert code == 2 and "--spawn: no rerun viewer" in _one_line(err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_spawn_opens_the_viewer_after_the_results_are_in_place(tmp_path, capsys, monkeypatch):
+    from pammorph_mj.output import recording
+    out = tmp_path / "o"
+    seen = []
+
+    def viewer(exe, rrd):
+        seen.append((exe, rrd, rrd.is_file(), _summary(out)["complete"]))
+    monkeypatch.setattr(recording, "find_viewer", lambda: Path("/opt/rerun"))
+    monkeypatch.setattr(recording, "open_viewer", viewer)
+    code, _, _ = _cli(_fmc(out, "--spawn"), capsys)
+    assert code == 0 and seen == [(Path("/opt/rerun"), out / "recording.rrd", True, True)]
+
+
+def test_the_viewer_is_found_beside_the_interpreter_without_path(tmp_path, monkeypatch):
+    from pammorph_mj.output import recording
+    exe = tmp_path / "venv" / "bin" / "rerun"
+    exe.parent.mkdir(parents=True)
+    exe.write_text("#!/bin/sh\n")
+    exe.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "venv" / "bin" / "python"))
+    monkeypatch.setenv("PATH", "")
+    assert recording.find_viewer() == exe
+
+
+def test_the_viewer_falls_back_to_path_and_else_is_none(tmp_path, monkeypatch):
+    from pammorph_mj.output import recording
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "nowhere" / "python"))
+    monkeypatch.setenv("PATH", "")
+    assert recording.find_viewer() is None
+    (tmp_path / "bin").mkdir()
+    exe = tmp_path / "bin" / "rerun"
+    exe.write_text("#!/bin/sh\n")
+    exe.chmod(0o755)
+    monkeypatch.setenv("PATH", str(tmp_path / "bin"))
+    assert recording.find_viewer() == exe
+
+
+def test_the_viewer_process_is_started_on_the_written_file(tmp_path):
+    from pammorph_mj.output import recording
+    exe = tmp_path / "rerun"
+    exe.write_text(f"#!/bin/sh\necho \"$@\" > {tmp_path}/args\n")
+    exe.chmod(0o755)
+    recording.open_viewer(exe, tmp_path / "recording.rrd").wait()
+    assert (tmp_path / "args").read_text().strip() == str(tmp_path / "recording.rrd")
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask schedulers: addresses, servers that are not Dask, closed ports, the timeout honoured
+
+BAD_ADDRESSES = ["not-an-address", "tcp://host", "http://host:8786", "tcp://host:70000", "tcp://host:port",
+                 "tcp://:8786"]
+
+
+@pytest.mark.parametrize("addr", BAD_ADDRESSES)
+def test_a_bad_scheduler_address_is_exit_2_for_sweep(addr, tmp_path, capsys):
+    code, _, err = _cli(["sweep", "fmc-design", "--quick", "--no-progress", "--out", str(tmp_path / "s"),
+                         "--grid", "n_angles=5", "--scheduler", addr], capsys)
+    assert code == 2 and "--scheduler" in _one_line(err) and "internal error" not in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_bad_scheduler_address_is_exit_2_for_cell_design(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(experiments.Experiment, "call", lambda *a, **k: pytest.fail("computed"))
+    code, _, err = _cli(["run", "cell-design", "--quick", "--out", str(tmp_path / "o"),
+                         "--scheduler", "not-an-address"], capsys)
+    assert code == 2 and "is not a scheduler address" in _one_line(err)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("given,normal", [("tcp://127.0.0.1:8786", "tcp://127.0.0.1:8786"),
+                                          ("localhost:8786", "tcp://localhost:8786"),
+                                          ("tls://sched.example:443", "tls://sched.example:443"),
+                                          ("tcp://[::1]:8786", "tcp://[::1]:8786")])
+def test_good_scheduler_addresses_are_normalised(given, normal):
+    from pammorph_mj.core import scheduler
+    assert scheduler.check_address(given) == normal
+
+
+class _FakeServer:
+    """A TCP server on 127.0.0.1 that accepts and then never answers (``reply=None``) or
+    answers with ``reply`` (another protocol, as an HTTP server would)."""
+
+    def __init__(self, reply: bytes | None = None):
+        import socket
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.port = self.sock.getsockname()[1]
+        self.reply, self.conns = reply, []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                c, _ = self.sock.accept()
+            except OSError:
+                return
+            self.conns.append(c)
+            if self.reply is not None:
+                try:
+                    c.sendall(self.reply)
+                except OSError:
+                    pass
+
+    def close(self):
+        for c in self.conns:
+            c.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize("reply", [None, b"HTTP/1.0 400 Bad Request\r\nServer: x\r\n\r\n<html>no</html>" * 4])
+def test_a_server_that_is_not_dask_honours_the_connect_timeout(reply, tmp_path, capsys):
+    pytest.importorskip("distributed")
+    server = _FakeServer(reply)
+    try:
+        t0 = time.monotonic()
+        code, _, err = _cli(["sweep", "fmc-design", "--quick", "--no-progress", "--out", str(tmp_path / "s"),
+                             "--grid", "n_angles=5", "--scheduler", f"tcp://127.0.0.1:{server.port}",
+                             "--connect-timeout", "1"], capsys)
+        elapsed = time.monotonic() - t0
+    finally:
+        server.close()
+    line = _one_line(err)
+    assert code == 2 and f"127.0.0.1:{server.port}" in line and "nothing was run" in line
+    assert "MemoryError" not in line or "not a Dask scheduler" in line
+    assert elapsed < HANG_BOUND_S
+    assert not (tmp_path / "s" / sweep.POINTS).exists()
+
+
+def test_a_closed_port_is_exit_2_for_sweep_and_cell_design_alike(tmp_path, capsys):
+    import socket
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()                                            # nothing listens there now
+    addr = f"tcp://127.0.0.1:{port}"
+    c1, _, e1 = _cli(["sweep", "fmc-design", "--quick", "--no-progress", "--out", str(tmp_path / "s"),
+                      "--grid", "n_angles=5", "--scheduler", addr], capsys)
+    c2, _, e2 = _cli(["run", "cell-design", "--quick", "--out", str(tmp_path / "o"), "--scheduler", addr], capsys)
+    assert c1 == c2 == 2
+    assert "cannot connect" in _one_line(e1) and "cannot connect" in _one_line(e2)
+    assert not (tmp_path / "o").exists()
+
+
+def test_connect_waits_at_most_its_timeout_plus_grace(monkeypatch):
+    from pammorph_mj.core import scheduler
+    server = _FakeServer(None)
+    joined = []
+    real_join = threading.Thread.join
+
+    def join(self, timeout=None):
+        joined.append(timeout)
+        return real_join(self, timeout)
+    monkeypatch.setattr(threading.Thread, "join", join)
+    try:
+        with pytest.raises(ParameterError, match="no Dask scheduler handshake came within 0.5 s"):
+            scheduler.connect(f"tcp://127.0.0.1:{server.port}", 0.5)
+    finally:
+        server.close()
+    assert joined and joined[0] <= 0.5 + scheduler.GRACE_S
+
+
+# ---------------------------------------------------------------------------------------------
+# Limits first: the sweep's and cell-design's size guards, in time independent of the grid
+
+@pytest.mark.parametrize("axes", [[100, 100], [100, 100, 90]])        # 10k and 900k points
+def test_the_size_guard_refuses_before_any_point_is_expanded(axes, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sweep, "grid_points", lambda grid: pytest.fail("expanded"))
+    monkeypatch.setattr(experiments.Experiment, "resolve", lambda *a, **k: pytest.fail("resolved"))
+    keys = ["n_angles", "angle_max_deg", "angle_min_deg"]
+    argv = ["sweep", "fmc-design", "--quick", "--no-progress", "--serial", "--out", str(tmp_path / "s")]
+    for key, n in zip(keys, axes):
+        argv += ["--grid", f"{key}=" + ",".join(str(3 + i) for i in range(n))]
+    code, _, err = _cli(argv, capsys)
+    assert code == 2 and f"{math.prod(axes)} in the grid" in _one_line(err) and "--yes" in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_the_first_size_check_counts_stored_point_files(tmp_path):
+    pts = tmp_path / sweep.POINTS
+    pts.mkdir()
+    for i in range(10):
+        (pts / f"{i:016x}.json").write_text("{}")
+    grid = {"n_angles": list(range(3, 3 + 70))}
+    sweep._check_size_first("fmc-design", True, grid, pts, 64, "serial", None)       # 70 - 10 <= 64: deferred
+    with pytest.raises(ParameterError, match="points to run"):
+        sweep._check_size_first("fmc-design", True, grid, tmp_path / "none", 64, "serial", None)
+
+
+@pytest.mark.parametrize("sets", [["pop_size=1000", "n_gen=1000"], ["pop_size=100", "n_gen=10"]])
+def test_cell_design_refuses_a_large_study_before_any_evaluation(sets, tmp_path, capsys, monkeypatch):
+    from pammorph_mj.experiments import cell_design
+    monkeypatch.setattr(cell_design, "thesis_design", lambda space: pytest.fail("evaluated"))
+    argv = ["run", "cell-design", "--quick", "--out", str(tmp_path / "o")]
+    for s in sets:
+        argv += ["--set", s]
+    code, _, err = _cli(argv, capsys)
+    assert code == 2 and "more than max_evaluations=600: add --yes" in _one_line(err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_cell_design_yes_lifts_the_limit_and_is_refused_elsewhere(tmp_path, capsys):
+    from pammorph_mj.experiments import cell_design
+    space = cell_design.load_design()
+    params = {"pop_size": 1000, "n_gen": 1000, "sensitivity": True, "workers": 2, "max_evaluations": 0}
+    cell_design._check_size(space, params)                               # 0: no limit
+    n = cell_design.n_evaluations(space, params)
+    assert n == 1 + 1000 * 1000 + sum(len(v.choices) - 1 if v.categorical else 2 for v in space.variables)
+    code, _, err = _cli(_fmc(tmp_path / "o", "--yes"), capsys)
+    assert code == 2 and "--yes: fmc-design has no size limit" in _one_line(err)
+
+
+# ---------------------------------------------------------------------------------------------
+# Options that do nothing are refused
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["--serial", "--workers", "2"], "--workers 2: sizes the local process pool; --serial uses none"),
+    (["--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--scheduler uses none"),
+    (["--connect-timeout", "3"], "--connect-timeout: applies to a Dask scheduler only"),
+    (["--worker-timeout", "3"], "--worker-timeout: applies to a Dask scheduler only"),
+])
+def test_a_sweep_option_that_would_do_nothing_is_refused(argv, fragment, tmp_path, capsys):
+    code, _, err = _cli(["sweep", "fmc-design", "--quick", "--no-progress", "--out", str(tmp_path / "s"),
+                         "--grid", "n_angles=5"] + argv, capsys)
+    assert code == 2 and fragment in _one_line(err)
+
+
+def test_run_workers_and_scheduler_together_are_refused(tmp_path, capsys):
+    code, _, err = _cli(["run", "cell-design", "--quick", "--out", str(tmp_path / "o"), "--workers", "2",
+                         "--scheduler", "tcp://127.0.0.1:1"], capsys)
+    assert code == 2 and "give one of them" in _one_line(err)
+
+
+@pytest.mark.parametrize("key", ["model.xframe.numerics.timestep_s=2e-4", "model.spta.mechanics.timestep_s=2e-4",
+                                 "model.cell.mechanism.efficiency=0.9"])
+def test_an_override_of_a_model_file_the_experiment_does_not_read_is_refused(key, tmp_path, capsys):
+    stem = key.split(".")[1]
+    code, _, err = _cli(_fmc(tmp_path / "o", "--set", key), capsys)
+    assert code == 2 and f"fmc-design does not read model file {stem}" in _one_line(err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_key_declared_unused_is_refused_and_a_model_that_uses_it_lifts_that():
+    from pammorph_mj.core import overrides
+    from pammorph_mj.models import cell, xframe
+    key = {"model.xframe.numerics.timestep_s": 2e-4}
+    with overrides.applied(key) as read:
+        cell.build_spec(cell.load_params())                       # the cell takes its own step
+    assert read.marks["xframe"]["numerics.timestep_s"] is False
+    assert "cell-static does not use [numerics] timestep_s of model file xframe" in \
+        overrides.unread("cell-static", key, read)
+    for used in ("model.xframe.numerics.hinge_damping_nms_rad", "model.xframe.pam.geometry.braid_angle_deg"):
+        assert overrides.unread("cell-static", {used: 1.0}, read) is None     # those the cell does use
+    with overrides.applied(key) as read:
+        cell.build_spec(cell.load_params())
+        xframe.build_model(xframe.load_params())                  # the bench model uses it
+    assert overrides.unread("x", key, read) is None
+
+
+def test_a_sweep_over_an_unread_override_fails_its_points_naming_it(tmp_path):
+    with pytest.raises(sweep.SweepIncomplete, match="fmc-design does not read model file xframe"):
+        sweep.run_sweep("fmc-design", {"model.xframe.numerics.timestep_s": [1e-4, 2e-4]}, quick=True,
+                        out_dir=tmp_path / "s", executor="serial")
+
+
+# ---------------------------------------------------------------------------------------------
+# cell-design: cache records prove their content; the evaluation settings are checked first
+
+def _evaluator(tmp_path, monkeypatch):
+    from pammorph_mj.experiments import cell_design
+    calls = []
+
+    def fake_map(self, designs):
+        calls.extend(designs)
+        return [{"design": d, "objectives": {"a": float(d["x"])}, "feasible": True} for d in designs]
+    monkeypatch.setattr(cell_design.Evaluator, "_map", fake_map)
+    return cell_design.Evaluator({"s": 1}, tmp_path / "cache"), calls
+
+
+def test_an_intact_cache_record_is_reused(tmp_path, monkeypatch):
+    ev, calls = _evaluator(tmp_path, monkeypatch)
+    first = ev([{"x": 1.0}])
+    again = ev([{"x": 1.0}])
+    assert len(calls) == 1 and again == first and (ev.n_computed, ev.n_reused) == (1, 1)
+    assert "digest" not in again[0]
+
+
+@pytest.mark.parametrize("edit", ["objective", "digest", "no-digest", "truncate"])
+def test_an_edited_cache_record_is_recomputed(edit, tmp_path, monkeypatch):
+    ev, calls = _evaluator(tmp_path, monkeypatch)
+    ev([{"x": 1.0}])
+    (path,) = (tmp_path / "cache").glob("*.json")
+    rec = json.loads(path.read_text())
+    if edit == "objective":
+        rec["objectives"]["a"] = -99.0
+    elif edit == "digest":
+        rec["digest"] = "0" * 64
+    else:
+        rec.pop("digest")
+    path.write_text(path.read_text()[:20] if edit == "truncate" else json.dumps(rec))
+    out = ev([{"x": 1.0}])
+    assert len(calls) == 2 and out[0]["objectives"]["a"] == 1.0 and ev.n_reused == 0
+
+
+def test_an_unwritable_cache_dir_is_exit_2_before_any_evaluation(tmp_path, capsys, monkeypatch):
+    from pammorph_mj.experiments import cell_design
+    (tmp_path / "afile").write_text("x")
+    monkeypatch.setattr(cell_design, "thesis_design", lambda space: pytest.fail("evaluated"))
+    code, _, err = _cli(["run", "cell-design", "--quick", "--out", str(tmp_path / "o"),
+                         "--set", f"cache_dir={tmp_path / 'afile' / 'cache'}"], capsys)
+    assert code == 2 and "cache_dir=" in _one_line(err) and "cannot write there" in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("key,value,fragment", [
+    ("n_gains", "1", "n_gains=1 is outside the allowed range; allowed: an integer in [2, 200]"),
+    ("n_gains", "-3", "n_gains=-3"),
+    ("relative_step", "0", "relative_step=0.0 is outside the allowed range; allowed: a finite number in (0, 0.5]"),
+    ("cycles", "0", "cycles=0"),
+    ("refine", "-1", "refine=-1"),
+    ("sample_hz", "0", "sample_hz=0.0"),
+])
+def test_design_evaluation_settings_are_checked_before_computing(key, value, fragment, tmp_path, capsys,
+                                                                  monkeypatch):
+    from pammorph_mj.experiments import cell_design
+    monkeypatch.setattr(cell_design, "thesis_design", lambda space: pytest.fail("evaluated"))
+    code, _, err = _cli(["run", "cell-design", "--quick", "--out", str(tmp_path / "o"),
+                         "--set", f"model.design.evaluation.{key}={value}"], capsys)
+    line = _one_line(err)
+    assert code == 2 and fragment in line
+    assert f"--set model.design.evaluation.{key} (design.toml [evaluation])" in line
+    assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad input that was an internal error: integers past Python's digit limit
+
+BIG = "9" * 5000
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["run", "fmc-design", "--quick", "--set", f"n_angles={BIG}"], "--set n_angles: a number of 5000 digits"),
+    (["run", "fmc-design", "--quick", "--set", f"model.materials.elastomer.v330_ca35.modulus_kpa={BIG}"],
+     "a number of 5000 digits"),
+    (["sweep", "fmc-design", "--quick", "--no-progress", "--grid", f"n_angles=5,{BIG}"], "more than 4300 digits"),
+])
+def test_a_5000_digit_integer_is_exit_2_in_one_line(argv, fragment, tmp_path, capsys):
+    code, _, err = _cli(argv + ["--out", str(tmp_path / "o")], capsys)
+    line = _one_line(err)
+    assert code == 2 and fragment in line and len(line) < 300
+
+
+def test_a_5000_digit_integer_in_a_model_parameters_file_is_exit_2(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    path.write_text('{"model_parameters": {"materials": {"x": ' + BIG + "}}}")
+    code, _, err = _cli(_fmc(tmp_path / "o", "--model-parameters", str(path)), capsys)
+    line = _one_line(err)
+    assert code == 2 and "--model-parameters" in line and "cannot read it as JSON" in line and len(line) < 400
+
+
+def test_a_huge_integer_in_a_spec_refusal_prints_in_one_line():
+    with pytest.raises(ParameterError, match="more than 4300 digits"):
+        inputs.Num(0, 10, integer=True).check(int(BIG[:4000]) ** 2, "n", "")
+
+
+# ---------------------------------------------------------------------------------------------
+# Refusals that fit on one line: option, file, section, key, the user's unit
+
+@pytest.fixture(scope="module")
+def record(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rec") / "out"
+    assert cli.main(["run", "fmc-design", "--quick", "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def _write_record(tmp_path, doc, edit):
+    import copy
+    doc = copy.deepcopy(doc)
+    edit(doc["model_parameters"])
+    path = tmp_path / "summary.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_model_parameters_refusal_names_the_option_file_section_key_and_unit(record, tmp_path, capsys):
+    def bad(mp):
+        mp["materials"]["elastomer"]["v330_ca35"]["modulus_kpa"] = -5
+    path = _write_record(tmp_path, record, bad)
+    code, _, err = _cli(_fmc(tmp_path / "o", "--model-parameters", str(path)), capsys)
+    line = _one_line(err)
+    assert code == 2 and len(line) < 400
+    assert line.startswith(f"pammorph: --model-parameters {path} model.materials.elastomer.v330_ca35.modulus_kpa=-5")
+    assert "skin/materials.toml [elastomer.v330_ca35] modulus_kpa" in line
+    assert "modulus_kpa=-5 is outside the allowed range [1, 1e+09] kPa" in line
+    assert "--set" not in line
+
+
+def test_a_set_refusal_is_in_the_users_unit(tmp_path, capsys):
+    code, _, err = _cli(_fmc(tmp_path / "o", "--set", "model.materials.elastomer.v330_ca35.modulus_kpa=-5"), capsys)
+    line = _one_line(err)
+    assert code == 2 and line.startswith("pammorph: --set model.materials.elastomer.v330_ca35.modulus_kpa=-5 (")
+    assert "kPa" in line and "5000" not in line
+
+
+@pytest.mark.parametrize("what", ["table", "key"])
+def test_a_record_with_a_deleted_table_or_key_is_refused(what, record, tmp_path, capsys):
+    def delete(mp):
+        if what == "table":
+            del mp["materials"]["adhesive"]
+        else:
+            del mp["materials"]["elastomer"]["v330_ca35"]["modulus_kpa"]
+    path = _write_record(tmp_path, record, delete)
+    code, _, err = _cli(_fmc(tmp_path / "o", "--model-parameters", str(path)), capsys)
+    line = _one_line(err)
+    assert code == 2 and f"--model-parameters {path}: the record of skin/materials.toml" in line
+    assert ("'adhesive'" if what == "table" else "'modulus_kpa'") in line
+
+
+def test_an_intact_record_reruns(record, tmp_path, capsys):
+    path = _write_record(tmp_path, record, lambda mp: None)
+    code, _, _ = _cli(_fmc(tmp_path / "o", "--model-parameters", str(path)), capsys)
+    assert code == 0
+
+
+@pytest.mark.parametrize("value,fragment", [
+    ("25000", "altitude_m=25000.0 is outside the allowed range [-500, 20000]"),
+    ("20000", "the wing cannot fly 18 m/s at 20000 m"),
+])
+def test_an_altitude_refusal_names_the_option_and_the_file_before_computing(value, fragment):
+    exp = experiments.get("aero-loads")
+    with pytest.raises(ParameterError) as info:
+        exp.resolve(True, {"model.aero.cruise.altitude_m": float(value)})
+    msg = str(info.value)
+    assert msg.startswith("--set model.aero.cruise.altitude_m=") and "data/aero.toml [cruise] altitude_m" in msg
+    assert fragment in msg and "\n" not in msg
+
+
+def test_an_unknown_airfoil_is_one_line_without_a_warning(capsys, recwarn):
+    exp = experiments.get("span-morphing")
+    with pytest.raises(ParameterError, match=r"--set model.aero.section.airfoil='naca9999x' .*no coordinates"):
+        exp.resolve(True, {"model.aero.section.airfoil": "naca9999x"})
+    assert not [w for w in recwarn if "aerosandbox" in str(w.filename).lower() or "Airfoil" in str(w.message)]
+    assert capsys.readouterr().err == ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Aero extremes
+
+def test_a_flight_condition_past_stall_is_refused_naming_the_speed_it_needs():
+    from pammorph_mj.physics.aero import wing
+    from pammorph_mj.physics.aero.atmosphere import FlightCondition
+    params = wing.load_params()
+    params.check_flyable(FlightCondition(300.0, 18.0, 1.0), "cruise")           # the data's cruise flies
+    with pytest.raises(ParameterError, match=r"pullup: the wing cannot fly 10 m/s .* CL = [0-9.]+ .* >= [0-9.]+ m/s"):
+        params.check_flyable(FlightCondition(300.0, 10.0, 3.0), "pullup")
+
+
+@pytest.mark.parametrize("speed,flagged", [(18.0, False), (100.0, False), (110.0, True), (150.0, True)])
+def test_compressibility_is_flagged_past_mach_0_3(speed, flagged):
+    from pammorph_mj.experiments import aero_loads
+    from pammorph_mj.physics.aero.atmosphere import FlightCondition
+    fl = FlightCondition(300.0, speed, 1.0)
+    notes = aero_loads.compressibility_notes({"cruise": fl})
+    assert bool(notes) == (fl.mach > 0.3) == flagged
+    if flagged:
+        assert f"Mach {fl.mach:.2f}" in notes[0] and "Prandtl-Glauert" in notes[0]
+
+
+def test_span_morphing_notes_follow_the_data_not_a_fixed_text():
+    from pammorph_mj.core import overrides
+    from pammorph_mj.experiments import span_morphing
+    with overrides.applied({"model.aero.cruise.airspeed_m_s": 150.0}):
+        text = " ".join(span_morphing._notes("thin"))
+    assert "150 m/s at 300 m (Mach 0.44" in text and "18 m/s" not in text and "indicative" in text
+
+
+# ---------------------------------------------------------------------------------------------
+# Failure state: a batch divergence reports the simulation that diverged
+
+_TOY = """
+<mujoco model="toy">
+  <option timestep="0.001"/>
+  <worldbody><body name="m"><joint name="x" type="slide" axis="1 0 0" stiffness="2000" damping="20"/>
+    <geom type="box" size="0.02 0.02 0.02" mass="1"/></body></worldbody>
+  <actuator><cylinder name="c" joint="x" timeconst="0.02" area="2" ctrlrange="0 10"/></actuator>
+</mujoco>
+"""
+
+
+class _Toy:
+    default_control_dt_s = 0.005
+    valve_actuators = (0,)
+
+    def __init__(self, model, limit):
+        self.model, self.limit = model, limit
+        self.channels = {"x_m": lambda v: v.qpos[..., 0]}
+
+    def measurement(self, view):
+        return view.qpos[..., 0]
+
+    def check(self, view):
+        return "x beyond the limit" if np.any(np.abs(view.qpos[..., 0]) > self.limit) else None
+
+    def failure_state(self, view):
+        return {"x_m": float(np.ravel(view.qpos[..., 0])[0])}
+
+
+@pytest.mark.parametrize("bad", [0, 2, 3])
+def test_a_batch_divergence_reports_the_simulation_that_diverged(bad):
+    import mujoco
+    from pammorph_mj.sim import loop
+    model = mujoco.MjModel.from_xml_string(_TOY)
+    volts = [1.0, 1.0, 1.0, 1.0]
+    volts[bad] = 10.0                                    # only this one passes the limit
+    batch = mujoco.batch.Batch(model, 4, nthread=1)
+    with pytest.raises(SimulationDiverged) as info:
+        loop.run_batch(_Toy(model, 0.003), batch, 1.0, [lambda t, v=v: v for v in volts])
+    state = info.value.state
+    assert state["simulation"] == bad and abs(state["x_m"]) > 0.003
+
+
+# ---------------------------------------------------------------------------------------------
+# view with a DISPLAY but no X server
+
+def test_view_on_a_display_without_a_server_is_one_line_exit_2(capsys, monkeypatch):
+    pytest.importorskip("glfw")
+    monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    code, _, err = _cli(["view", "spta"], capsys)
+    line = _one_line(err)
+    assert code == 2 and "view cannot open a window on DISPLAY=:99" in line and "GLFWError" not in err

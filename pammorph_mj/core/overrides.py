@@ -43,8 +43,8 @@ _RECORD: contextvars.ContextVar[dict | None] = contextvars.ContextVar("pammorph_
 
 class Record(dict):
     """``{stem: document read}`` of the model files read inside :func:`applied`, and in
-    ``marks`` ``{stem: {section: used}}`` the sections that a loader read but declared unused
-    (False) or used (True) (:func:`mark`): a section is unused if no loader used it."""
+    ``marks`` ``{stem: {table or table.key: used}}`` what a model read but declared unused
+    (False) or used (True) (:func:`mark`): unused if no model used it."""
 
     def __init__(self):
         super().__init__()
@@ -63,9 +63,10 @@ def _merge_mark(marks: dict, stem: str, section: str, used: bool) -> None:
 
 
 def mark(stem: str, section: str, used: bool) -> None:
-    """Declares, for the run being recorded, that a loader read ``[section]`` of the model
-    file ``stem`` without using it (``used=False``: the cell's x-frame numerics) or that a model
-    uses it (``used=True``). An override of a section no loader used is refused after the run."""
+    """Declares, for the run being recorded, that a model read ``section`` (a table, or a dotted
+    ``table.key``) of the model file ``stem`` without using it (``used=False``: the cell takes
+    its own step, not xframe.toml's) or that a model uses it (``used=True``). An override of what
+    no model used is refused after the run."""
     record = _RECORD.get()
     if record is not None:
         _merge_mark(record.marks, stem, section, used)
@@ -73,14 +74,17 @@ def mark(stem: str, section: str, used: bool) -> None:
 
 def unread(experiment_id: str, model_overrides: Mapping[str, Any], record: Record) -> str | None:
     """The refusal of the first override that the run did not use (a file it never read, or a
-    section declared unused), or None."""
+    section or key declared unused by every model that read it), or None."""
     for key in sorted(model_overrides):
         stem, *path = key[len(PREFIX):].split(".")
         if stem not in record:
             return f"{experiment_id} does not read model file {stem}: {key} would have no effect"
-        if path and record.marks.get(stem, {}).get(path[0]) is False:
-            return (f"{experiment_id} does not read [{path[0]}] of model file {stem} (its model takes those "
-                    f"values elsewhere): {key} would have no effect")
+        marks = record.marks.get(stem, {})
+        for depth in range(1, len(path) + 1):
+            if marks.get(".".join(path[:depth])) is False:
+                what = f"[{'.'.join(path[:depth - 1])}] {path[depth - 1]}" if depth > 1 else f"[{path[0]}]"
+                return (f"{experiment_id} does not use {what} of model file {stem} (its model takes that "
+                        f"value elsewhere): {key} would have no effect")
     return None
 
 

@@ -223,7 +223,6 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     if unknown:
         raise ParameterError(f"unknown table [{unknown[0]}] in {path}")
     parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
-    overrides.mark("xframe", "numerics", used=False)   # the cell's own [numerics] step the model
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
 SKIN_MODELS = ("full", "reduced")
@@ -369,6 +368,8 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     child = xframe.build_spec(xp, scene=resources.data_path("mjcf", "xframe", "model.xml"))
     child.option.timestep = params.numerics.timestep_s  # one step for both: no attach conflict
     child.delete(child.actuator(xframe.CROSSHEAD))   # no MTS: the skin loads the cap
+    for key in xframe.STANDALONE_NUMERICS:           # so xframe.toml's step and servo have no effect here
+        overrides.mark("xframe", f"numerics.{key}", used=False)
     for key in list(child.keys):
         child.delete(key)
     cap = child.body("cap")

@@ -285,6 +285,11 @@ def _quat_z(angle_rad: float) -> list[float]:
     return [math.cos(0.5 * angle_rad), 0.0, 0.0, math.sin(0.5 * angle_rad)]
 
 
+# [numerics] keys that only the x-frame's own bench model uses (the cell takes its own step and
+# has no crosshead servo)
+STANDALONE_NUMERICS = ("timestep_s", "crosshead_kp_n_m", "crosshead_kv_ns_m")
+
+
 def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.MjSpec:
     """Loads ``mjcf/xframe/scene.xml`` and sets every dimension and setting from ``params``.
 
@@ -294,7 +299,9 @@ def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "xframe", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     g, s, n = params.geometry, params.structure, params.numerics
-    overrides.mark("xframe", "numerics", used=True)
+    if scene is None:   # the x-frame on its own bench: its step and crosshead servo are the model's
+        for key in STANDALONE_NUMERICS:
+            overrides.mark("xframe", f"numerics.{key}", used=True)
     half = 0.5 * g.leg_length_m
     lap = g.attach_distance_m
     th0 = g.start_angle_rad
