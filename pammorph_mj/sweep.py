@@ -701,6 +701,7 @@ def _run_todo(todo: dict, records: dict, experiment_id: str, quick: bool, execut
             return
         rec = {"experiment": experiment_id, "quick": bool(quick), "overrides": by_pid[pid],
                "params": params_of[pid], "code_version": version, **data}
+        points_dir.mkdir(exist_ok=True)      # with the first finished point: a refused sweep leaves none
         _write_point(points_dir / f"{pid}.json", rec)
         records[pid] = rec
 
@@ -794,7 +795,6 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
         points_dir = out_dir / POINTS
         records, todo = _stored_and_todo(points_dir, pids, overrides, params_of)
         _check_size(experiment_id, quick, len(todo), len(overrides), confirm_above, executor, workers)
-        points_dir.mkdir(exist_ok=True)
         n_reused = len(records)
         version = code_version()
 

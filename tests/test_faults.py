@@ -578,8 +578,9 @@ def test_unreachable_scheduler_is_one_line_within_the_timeout(tmp_path, capsys):
     t0 = time.perf_counter()
     code, _, err = _cli(["sweep", "fmc-design", "--quick", "--no-progress", "--out", str(tmp_path / "s"),
                          "--grid", "n_angles=5", "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1"], capsys)
-    assert code == 2 and "no Dask scheduler answered within 1 s" in _one_line(err)
-    assert time.perf_counter() - t0 < 10
+    line = _one_line(err)     # port 9 (discard) is closed here: refused at once; filtered: the timeout
+    assert code == 2 and ("cannot connect" in line or "no answer within 1 s" in line)
+    assert time.perf_counter() - t0 < HANG_BOUND_S
 
 
 def test_scheduler_without_workers_ends_the_sweep(tmp_path):
@@ -862,10 +863,11 @@ def test_an_enospc_in_the_recording_leaves_no_partial_file(tmp_path, monkeypatch
     import errno
     from pammorph_mj.output import recording
     path = tmp_path / "r.rrd"
+    real_open = open
 
     class Full:
         def __init__(self, *a, **k):
-            self.fh = open(path, "wb")
+            self.fh = real_open(path, "wb")
 
         def __enter__(self):
             return self
@@ -1133,7 +1135,8 @@ def test_a_bad_scheduler_address_is_exit_2_for_cell_design(tmp_path, capsys, mon
 @pytest.mark.parametrize("given,normal", [("tcp://127.0.0.1:8786", "tcp://127.0.0.1:8786"),
                                           ("localhost:8786", "tcp://localhost:8786"),
                                           ("tls://sched.example:443", "tls://sched.example:443"),
-                                          ("tcp://[::1]:8786", "tcp://[::1]:8786")])
+                                          ("tcp://[::1]:8786", "tcp://[::1]:8786"),
+                                          ("inproc://192.0.2.2/2940/1", "inproc://192.0.2.2/2940/1")])
 def test_good_scheduler_addresses_are_normalised(given, normal):
     from pammorph_mj.core import scheduler
     assert scheduler.check_address(given) == normal
@@ -1229,8 +1232,8 @@ def test_connect_waits_at_most_its_timeout_plus_grace(monkeypatch):
 @pytest.mark.parametrize("axes", [[100, 100], [100, 100, 90]])        # 10k and 900k points
 def test_the_size_guard_refuses_before_any_point_is_expanded(axes, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(sweep, "grid_points", lambda grid: pytest.fail("expanded"))
-    monkeypatch.setattr(experiments.Experiment, "resolve", lambda *a, **k: pytest.fail("resolved"))
-    keys = ["n_angles", "angle_max_deg", "angle_min_deg"]
+    monkeypatch.setattr(sweep, "_resolve_points", lambda *a, **k: pytest.fail("resolved"))
+    keys = ["n_angles", "angle_max_deg", "model.materials.elastomer.v330_ca35.modulus_kpa"]
     argv = ["sweep", "fmc-design", "--quick", "--no-progress", "--serial", "--out", str(tmp_path / "s")]
     for key, n in zip(keys, axes):
         argv += ["--grid", f"{key}=" + ",".join(str(3 + i) for i in range(n))]

@@ -1,7 +1,7 @@
 """A Dask scheduler address, checked, and a client connected within a deadline.
 
 ``check_address`` refuses what is not ``tcp://HOST:PORT`` (``tls://``, or ``HOST:PORT`` for
-tcp) with one line. ``connect`` returns a ``distributed.Client`` or raises
+tcp; ``inproc://`` for a scheduler inside this process) with one line. ``connect`` returns a ``distributed.Client`` or raises
 :class:`~pammorph_mj.core.errors.ParameterError` within ``timeout_s`` (plus a second of grace),
 whatever answers at the address: nothing (a closed port, an unroutable host), a server that
 accepts and never speaks, or one that speaks another protocol (an HTTP server, whose reply Dask
@@ -25,6 +25,8 @@ GRACE_S = 1.0
 def check_address(value, option: str = "--scheduler") -> str:
     """``value`` as a scheduler address ``scheme://host:port``; ParameterError naming ``option``."""
     text = str(value).strip()
+    if text.startswith("inproc://") and len(text) > len("inproc://"):   # a scheduler in this process
+        return text
     m = _ADDRESS.match(text)
     allowed = "allowed: tcp://HOST:PORT (or tls://HOST:PORT, HOST:PORT), PORT 1-65535"
     if m is None:
@@ -58,7 +60,8 @@ def connect(addr: str, timeout_s: float, option: str = "--scheduler"):
     import distributed
     addr = check_address(addr, option)
     t0 = time.monotonic()
-    _probe(addr, timeout_s, option)
+    if not addr.startswith("inproc://"):
+        _probe(addr, timeout_s, option)
     left = max(0.1, timeout_s - (time.monotonic() - t0))
     box: dict = {}
 
