@@ -1595,3 +1595,70 @@ def test_view_on_a_display_without_a_server_is_one_line_exit_2(capsys, monkeypat
     code, _, err = _cli(["view", "spta"], capsys)
     line = _one_line(err)
     assert code == 2 and "view cannot open a window on DISPLAY=:99" in line and "GLFWError" not in err
+
+
+def test_a_simulation_past_its_own_end_cannot_fail_the_batch():
+    """Simulation 0 ends (10 ms) before it would pass the limit; the batch steps it on to the
+    longest duration, but its later state is no failure and its history equals a single run."""
+    import mujoco
+    from pammorph_mj.sim import loop
+    model = mujoco.MjModel.from_xml_string(_TOY)
+    plant = _Toy(model, 0.003)
+    sigs = [lambda t: 10.0, lambda t: 1.0]
+    hs = loop.run_batch(plant, mujoco.batch.Batch(model, 2, nthread=1), np.array([0.01, 0.2]), sigs)
+    single = loop.run(plant, mujoco.MjData(model), 0.01, sigs[0])
+    np.testing.assert_array_equal(hs[0].x_m, single.x_m)
+    assert len(hs[1]) == 201 and np.all(np.abs(hs[0].x_m) <= 0.003)
+    with pytest.raises(SimulationDiverged) as info:                # run longer, it does fail, as itself
+        loop.run_batch(plant, mujoco.batch.Batch(model, 2, nthread=1), np.array([0.2, 0.2]), sigs)
+    assert info.value.state["simulation"] == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# The quick SPTA step (2e-4 s): spta-open-loop --quick --set cycles=1 diverged. Cause: its 35 Hz
+# cases (4 cycles, 0.114 s) share a batch with the 7 Hz ones (0.143 s); the batch steps them on
+# past their end, and the 35 Hz sine's compression peak there crossed the PAM table's top
+# (859.7 kPa), failing every case. The chamber above the supply is the PAM's compression with
+# the valve near its deadband (air leaving, volume falling), at both steps.
+
+def _spta_quick_cases():
+    from pammorph_mj.experiments import spta_open_loop as so
+    params = experiments.get("spta-open-loop").resolve(True, {"cycles": 1})
+    exp_params = {k: v for k, v in params.items() if not k.startswith("model.")}
+    return so._cases(exp_params)
+
+
+def test_the_quick_spta_batch_with_one_cycle_does_not_diverge_and_equals_single_runs():
+    from pammorph_mj.core import overrides
+    from pammorph_mj.core.units import psig_to_pa
+    from pammorph_mj.sim import batch as batch_mod, coupling
+    combos, durations, signals = _spta_quick_cases()
+    assert len(set(durations)) == 2                      # a batch with two durations: the failing shape
+    with overrides.applied({"model.spta.mechanics.timestep_s": 2e-4}):
+        b = batch_mod.SptaBatch(len(combos), psig_to_pa(90.0), physics_dt_s=2e-4)
+        b.reset()
+        hs = b.run(np.array(durations), signals, record_every=2)
+        for k in (0, len(combos) - 1):
+            sim = coupling.SptaSimulation(psig_to_pa(90.0), physics_dt_s=2e-4)
+            sim.reset()
+            np.testing.assert_array_equal(hs[k].p_pa, sim.run(durations[k], signals[k], record_every=2).p_pa)
+    assert all(h.complete for h in hs)
+
+
+def test_the_chamber_above_the_supply_is_compression_not_the_valve():
+    from pammorph_mj.core.units import psig_to_pa
+    from pammorph_mj.experiments.fixed_volume import valve_signal
+    from pammorph_mj.sim import coupling
+    supply = psig_to_pa(90.0)
+    peaks = {}
+    for dt in (1e-4, 2e-4):
+        sim = coupling.SptaSimulation(supply, physics_dt_s=dt)
+        sim.reset()
+        h = sim.run(4 / 35.0, lambda t: float(valve_signal("sine", 35.0, 4.8, np.asarray(t))))
+        above = h.p_pa > supply
+        first, i = int(np.flatnonzero(above)[0]), int(np.argmax(h.p_pa))
+        assert i > first
+        assert np.sum(h.mdot_pam_kg_s[first:i + 1]) < 0.0       # from the supply to the peak, air left
+        assert h.volume_m3[i] < 0.95 * h.volume_m3[first]       # while the PAM was compressed > 5 %
+        peaks[dt] = float(h.p_pa.max())
+    assert peaks[2e-4] == pytest.approx(peaks[1e-4], rel=0.02)   # the quick step's peak: converged

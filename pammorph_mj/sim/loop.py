@@ -377,13 +377,12 @@ class _Row:
         return getattr(self.__dict__["_view"], name)[self.__dict__["_j"]]
 
 
-def _first_failing(plant: Plant, view, n: int) -> int:
-    """The first simulation of a batch whose own state the plant's check refuses (0 if none does
-    alone, e.g. a check of the batch as a whole)."""
-    for j in range(n):
-        if plant.check(_Row(view, j)):
-            return j
-    return 0
+def _first_failing(plant: Plant, view, sims) -> int | None:
+    """The first of ``sims`` (indices into a batch) whose own state the plant's check refuses."""
+    for j in sims:
+        if plant.check(_Row(view, int(j))):
+            return int(j)
+    return None
 
 
 def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=None, reference=None,
@@ -399,7 +398,8 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
 
     ``duration_s`` may be (N,) per-simulation durations: every simulation runs to the longest
     and each history is cut at its own duration, so it equals a single run of that length
-    (the simulations past their end keep stepping: their final MjData state is that of the
+    (the simulations past their end keep stepping, unchecked: a state after its own end is no
+    failure; their final MjData state is that of the
     longest duration).
     """
     if getattr(plant, "project", None) is not None:
@@ -421,18 +421,28 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     apply = _applier(plant, batch=True)
     record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
-    def fail(message, sims=None):
-        j = int(np.asarray(sims)[0]) if sims is not None else _first_failing(plant, view, n)
+    own_steps = np.array([int(round(d_ / tm.dt_s)) for d_ in durations])
+
+    def fail(message, sims):
+        j = int(np.asarray(sims)[0])
         state = {"simulation": j, **plant.failure_state(_Row(view, j))}
         raise SimulationDiverged(message, float(view.time[j]), state, partial=rec.histories(complete=False))
+
+    def check(k):
+        # only the simulations still inside their own duration: one that has ended keeps stepping
+        # (the batch runs to the longest) but its history is cut and its later state is no failure
+        live = np.flatnonzero(own_steps >= k)
+        if plant.check(view):
+            j = _first_failing(plant, view, live)
+            if j is not None:
+                fail(plant.check(_Row(view, j)) or "the plant refused the state", [j])
+        return live
 
     batch.forward()
     voltage, ref = law(0.0, plant.measurement(view))
     apply(view, voltage)
     batch.forward()
-    message = plant.check(view)
-    if message:
-        fail(message)
+    check(0)
     rec.sample(view, voltage, ref)
     k = 0
     try:
@@ -440,7 +450,8 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
             if k % tm.sub == 0 and k > 0:
                 voltage, ref = law(k * tm.dt_s, plant.measurement(view))
                 apply(view, voltage)
-            nstep = min(tm.sub - k % tm.sub, tm.n_steps - k)
+            ends = own_steps[own_steps > k]   # a block also ends where a simulation's duration does
+            nstep = min(tm.sub - k % tm.sub, tm.n_steps - k, int(ends.min()) - k if ends.size else tm.n_steps)
             t_before = view.time.copy()
             try:
                 out = batch.rollout(nstep, record=record)
@@ -451,15 +462,15 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
                 rec.block({f: out[f][:, rows].swapaxes(0, 1) for f in fields},
                           out[mujoco.mjtState.mjSTATE_TIME][:, rows, 0].T, voltage, ref)
             k += nstep
+            live = check(k)
             # a simulation whose warning counters rise stops stepping: its clock lags
-            stalled = np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s)
+            stalled = np.intersect1d(np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s), live)
             if stalled.size:
                 fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
-            message = plant.check(view)
-            if message:
-                fail(message)
-            if view.act.size and not np.isfinite(view.act).all():
-                fail("non-finite act", np.flatnonzero(~np.isfinite(view.act).all(axis=-1)))
+            if view.act.size:
+                bad = np.intersect1d(np.flatnonzero(~np.isfinite(view.act).all(axis=-1)), live)
+                if bad.size:
+                    fail("non-finite act", bad)
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
         if isinstance(exc, RunInterrupted):
             raise
