@@ -385,6 +385,42 @@ def _first_failing(plant: Plant, view, sims) -> int | None:
     return None
 
 
+class _BatchGuard:
+    """The failure checks of :func:`run_batch`, on the simulations still inside their own
+    duration (``own_steps``): one that has ended keeps stepping (the batch runs to the longest)
+    but its history is cut, and its later state is no failure."""
+
+    def __init__(self, plant, view, rec, own_steps, dt_s):
+        self.plant, self.view, self.rec, self.own_steps, self.dt_s = plant, view, rec, own_steps, dt_s
+
+    def fail(self, message, sims):
+        j = int(np.asarray(sims)[0])
+        state = {"simulation": j, **self.plant.failure_state(_Row(self.view, j))}
+        raise SimulationDiverged(message, float(self.view.time[j]), state,
+                                 partial=self.rec.histories(complete=False))
+
+    def check(self, k: int) -> np.ndarray:
+        """The plant's check after ``k`` steps; returns the live simulations."""
+        live = np.flatnonzero(self.own_steps >= k)
+        if self.plant.check(self.view):
+            j = _first_failing(self.plant, self.view, live)
+            if j is not None:
+                self.fail(self.plant.check(_Row(self.view, j)) or "the plant refused the state", [j])
+        return live
+
+    def after_block(self, k: int, t_before, nstep: int) -> None:
+        live = self.check(k)
+        view = self.view
+        # a simulation whose warning counters rise stops stepping: its clock lags
+        stalled = np.intersect1d(np.flatnonzero(view.time < t_before + (nstep - 0.5) * self.dt_s), live)
+        if stalled.size:
+            self.fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
+        if view.act.size:
+            bad = np.intersect1d(np.flatnonzero(~np.isfinite(view.act).all(axis=-1)), live)
+            if bad.size:
+                self.fail("non-finite act", bad)
+
+
 def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=None, reference=None,
               control_dt_s: float | None = None, record_every: int = 1) -> list[History]:
     """N simulations of ``plant.model`` in a ``mujoco.batch.Batch``, from their current states.
@@ -421,28 +457,14 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     apply = _applier(plant, batch=True)
     record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
-    own_steps = np.array([int(round(d_ / tm.dt_s)) for d_ in durations])
-
-    def fail(message, sims):
-        j = int(np.asarray(sims)[0])
-        state = {"simulation": j, **plant.failure_state(_Row(view, j))}
-        raise SimulationDiverged(message, float(view.time[j]), state, partial=rec.histories(complete=False))
-
-    def check(k):
-        # only the simulations still inside their own duration: one that has ended keeps stepping
-        # (the batch runs to the longest) but its history is cut and its later state is no failure
-        live = np.flatnonzero(own_steps >= k)
-        if plant.check(view):
-            j = _first_failing(plant, view, live)
-            if j is not None:
-                fail(plant.check(_Row(view, j)) or "the plant refused the state", [j])
-        return live
+    guard = _BatchGuard(plant, view, rec, np.array([int(round(d_ / tm.dt_s)) for d_ in durations]), tm.dt_s)
+    own_steps = guard.own_steps
 
     batch.forward()
     voltage, ref = law(0.0, plant.measurement(view))
     apply(view, voltage)
     batch.forward()
-    check(0)
+    guard.check(0)
     rec.sample(view, voltage, ref)
     k = 0
     try:
@@ -456,21 +478,13 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
             try:
                 out = batch.rollout(nstep, record=record)
             except mujoco.batch.SimulationError as exc:
-                fail(f"MuJoCo raised: {exc}", exc.ids)
+                guard.fail(f"MuJoCo raised: {exc}", exc.ids)
             rows = [j for j in range(nstep) if (k + j + 1) % tm.record_every == 0]
             if rows:
                 rec.block({f: out[f][:, rows].swapaxes(0, 1) for f in fields},
                           out[mujoco.mjtState.mjSTATE_TIME][:, rows, 0].T, voltage, ref)
             k += nstep
-            live = check(k)
-            # a simulation whose warning counters rise stops stepping: its clock lags
-            stalled = np.intersect1d(np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s), live)
-            if stalled.size:
-                fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
-            if view.act.size:
-                bad = np.intersect1d(np.flatnonzero(~np.isfinite(view.act).all(axis=-1)), live)
-                if bad.size:
-                    fail("non-finite act", bad)
+            guard.after_block(k, t_before, nstep)
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
         if isinstance(exc, RunInterrupted):
             raise
