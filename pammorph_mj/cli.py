@@ -2,6 +2,7 @@
 
     pammorph list
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...] [--model-parameters SUMMARY.json]
+                    [--workers N | --scheduler tcp://HOST:PORT] [--yes]     (the last three: cell-design)
     pammorph run all [--quick]            (then writes runs/index.md and runs/report.rrd)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
     pammorph view MODEL                   (MuJoCo's viewer on spta, xframe, cell or skin)
@@ -28,7 +29,14 @@ files it read (after overrides) in ``summary.json`` ``model_parameters``;
 ``--model-parameters SUMMARY.json`` reruns with exactly those values.
 
 ``--out`` is replaced whole and atomically (:mod:`pammorph_mj.output.rundir`): it holds the previous
-complete result or the new one, never a mix.
+complete result or the new one, never a mix, also after a power cut (fsync before and after the
+swap). It may not be the working folder or one of its parents; a symbolic link is followed (the
+link stays). ``--spawn`` opens the rerun viewer found beside this interpreter (or on ``PATH``)
+once the results are written; without one it is refused before anything is computed.
+
+Options and overrides that would have no effect are refused: ``--workers``/``--scheduler``/
+``--yes`` for an experiment without them, and a ``model.*`` override of a file (or a key) that
+the run did not use (that one after the run, which then writes nothing: exit 2).
 """
 
 from __future__ import annotations

@@ -34,9 +34,12 @@ once alone in a fresh process. The others finish and are kept; the sweep then en
 :class:`SweepIncomplete` (exit 3) naming the first failure, and a re-run retries only the failed
 points. SIGINT/SIGTERM stop the pool and its workers (each worker also exits by itself within
 about a second when the main process is gone). A Dask scheduler that cannot be reached within
-``connect_timeout_s`` (default 10 s), or that has no worker for ``worker_timeout_s`` (default
-60 s), ends the sweep with one line. A grid of more than :data:`CONFIRM_POINTS` points to run
-prints its size and an estimated time and runs only with ``--yes``.
+``connect_timeout_s`` (default 10 s; whatever answers at the address, :mod:`pammorph_mj.core.scheduler`),
+or that has no worker for ``worker_timeout_s`` (default 60 s), ends the sweep with one line. A
+grid of more than :data:`CONFIRM_POINTS` points to run prints its size and an estimated time and
+runs only with ``--yes``; that guard runs first, from the axes' lengths, before any point is
+expanded. Options the chosen executor would ignore (``--workers`` with ``--serial`` or
+``--scheduler``, the timeouts without ``--scheduler``) are refused.
 
 A sweep file is TOML::
 
