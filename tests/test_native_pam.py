@@ -146,6 +146,9 @@ CASES = {
     "sine20_3in_spool5ms": (sine(20.0), 0.06, tube(3.0), {"spool": 0.005}, None),
     "triangle_deadband_thesis_law": (triangle(5.0, 1.2), 0.1, tube(3.0), {"law": "thesis"}, P90 - 2e5),
     "sine15_24in_iso6358": (sine(15.0), 0.06, tube(24.0), {"law": "iso6358"}, None),
+    "fill_48in_isothermal": (lambda t: 0.0, 0.06, tube(48.0, "isothermal"), {}, None),
+    "exhaust_24in_isothermal": (lambda t: 10.0, 0.06, tube(24.0, "isothermal"), {}, P90),
+    "sine15_24in_isothermal": (sine(15.0), 0.1, tube(24.0, "isothermal"), {}, None),
 }
 
 
@@ -471,7 +474,7 @@ def _compile_with(tables, **changes):
 
 @pytest.mark.parametrize("changes, message", [
     ({"tube_length": "-0.1"}, r"attribute tube_length=-0.1.* outside the allowed range \[0, 20\] m"),
-    ({"tube_loss": "fv9"}, r"attribute tube_loss='fv9' is not one of: none, fv7, fv13"),
+    ({"tube_loss": "fv9"}, r"attribute tube_loss='fv9' is not one of: none, fv7, fv13, isothermal"),
     ({"gamma": "abc"}, r"attribute gamma='abc' is not a finite number"),
     ({"force_scale": "1.5"}, r"attribute force_scale=1.5 is outside the allowed range \(0, 1\]"),
     ({"spool_tau": "-1"}, r"attribute spool_tau=-1 is outside the allowed range \[0, 1\] s"),

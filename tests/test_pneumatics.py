@@ -192,7 +192,7 @@ def test_fv7_factor_at_most_one_and_monotone_in_length():
     assert pn.fv7_factor(2e5, 1.0, 0.00635, AIR) < pn.fv7_factor(2e5, 0.5, 0.00635, AIR)
 
 
-def test_delay_line_exact_to_one_step():
+def test_delay_line_whole_steps_exact():
     dl = pn.DelayLine([0, 3, 7], 3)
     out = np.array([dl.push_pop(np.full(3, float(i + 1))) for i in range(12)])
     np.testing.assert_array_equal(out[:, 0], np.arange(1, 13))
@@ -200,18 +200,60 @@ def test_delay_line_exact_to_one_step():
     np.testing.assert_array_equal(out[:, 2], [0] * 7 + list(range(1, 6)))
 
 
+def test_delay_line_fractional_interpolates_and_delivers_everything_once():
+    d = np.array([0.3, 2.75, 5.5, 3.0 + 1e-12])
+    k, f = pn.split_delay(d)
+    np.testing.assert_array_equal(k, [0, 2, 5, 3])
+    np.testing.assert_allclose(f, [0.3, 0.75, 0.5, 0.0])
+    dl = pn.DelayLine(d, 4)
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(40, 4))
+    out = np.array([dl.push_pop(row) for row in q])
+    for j in range(3):
+        # (1 - f) q_{n-k} + f q_{n-k-1}, zero before the line fills
+        qpad = np.concatenate([np.zeros(k[j] + 1), q[:, j]])
+        want = (1 - f[j]) * qpad[1:len(q) + 1] + f[j] * qpad[:len(q)]
+        np.testing.assert_allclose(out[:, j], want, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(out[3:, 3], q[:-3, 3])
+    # conservation: what went in = what came out + what is in flight, to rounding
+    np.testing.assert_allclose(q.sum(axis=0), out.sum(axis=0) + dl.in_flight(), rtol=0, atol=1e-13)
+    # a constant input comes out unchanged once the line is full (DC gain exactly 1)
+    dl2 = pn.DelayLine([2.37], 1)
+    outs = [dl2.push_pop(np.array([0.1]))[0] for _ in range(6)]
+    assert outs[:2] == [0.0, 0.0] and outs[2] == pytest.approx(0.1 * 0.63) and outs[4] == pytest.approx(0.1, rel=1e-15)
+
+
+def test_line_mass_conserved_with_fractional_delay():
+    dt = 1.1e-4                       # 24 in tube: tau / dt = 15.98..., a fractional delay
+    tube = pn.default_tube(in_to_m(24), "fv13")
+    line = pn.PneumaticLine(PRM, tube, pn.Supply(P90), dt, n=2)
+    assert line.delay_in.frac[0] > 0.01
+    line.reset(volume0_m3=V15)
+    m_start = line.m.copy()
+    delivered = np.zeros(2)
+    rng = np.random.default_rng(0)
+    for i in range(3000):
+        u = np.clip(4.8 + 4.0 * np.sin(2 * np.pi * 20 * i * dt) + rng.normal(0, 0.5, 2), 0, 10)
+        fl = line.step(u, V15)
+        delivered += dt * fl.valve_net
+    np.testing.assert_allclose(line.m + line.mass_in_tube(), m_start + delivered, rtol=1e-12)
+
+
 def test_line_flow_reaches_chamber_after_l_over_c():
     dt = 1e-5
     tube = pn.default_tube(in_to_m(24), "none")
-    k = int(round(tube.delay_s(AIR) / dt))
+    d = tube.delay_s(AIR) / dt
+    k, f = pn.split_delay(d)
+    k = int(k)
     line = pn.PneumaticLine(PRM, tube, pn.Supply(P90), dt, n=1)
     line.reset(volume0_m3=V15)
     arrivals = []
     for i in range(k + 3):
-        f = line.step(0.0, V15)
-        arrivals.append(float(f.chamber_in[0]))
+        fl = line.step(0.0, V15)
+        arrivals.append(float(fl.chamber_in[0]))
+    # nothing before floor(L/c / dt) steps, then the first flow's share 1 - f, then the rest
     assert all(a == 0.0 for a in arrivals[:k]) and arrivals[k] > 0
-    assert abs(k * dt - tube.delay_s(AIR)) <= dt / 2
+    assert f > 0 and arrivals[k] < arrivals[k + 1]
 
 
 # ---------------------------------------------------------------- convergence

@@ -4,7 +4,7 @@
 // Physics (thesis numbering): orifice flow Eq. 5-7 (pneumatics.c), valve areas per port and
 // direction from a CSV table over the signal voltage (§2.3.5), deadband leak, optional
 // first-order spool lag, tube transport delay Eq. 13 and losses Eq. 14 (fv7) or Eq. 15-17
-// (fv13), chamber pressure Eq. 4 or the adiabatic energy balance, the PAM volume V(P, eps),
+// (fv13) or the isothermal compressible tube with choking (isothermal), chamber pressure Eq. 4 or the adiabatic energy balance, the PAM volume V(P, eps),
 // dV/deps and pull F(P, eps) from 2-D tables (§2.3.1, §2.3.3).
 //
 // One plugin instance is one line; every actuator that references it is one PAM on that
@@ -13,10 +13,12 @@
 //     0: P - p0            chamber pressure (Pa), offset by the config pressure p0
 //     1: m - m0            gas mass (kg), m0 = p0 (sum V(p0, eps_j at qpos0) + V_tube) / (R T)
 //     [spool lag]          u - neutral, effective spool signal (V)
-//     [tube delay k >= 1]  q_in, q_ex: valve flows of this step, handed to the delay line
+//     [tube delay > 0]     q_in, q_ex: valve flows of this step, handed to the delay line
 //     [fv13]               g_in - 1, g_ex - 1: warm start of the fv13 iteration (m / m_0)
 //   plugin_state: [0] number of steps that ended outside the PAM table, [1] ring index,
-//     [2 .. 2+k) and [2+k .. 2+2k) the delay lines of the supply-side and exhaust-side flows.
+//     [2 .. 2+K) and [2+K .. 2+2K) the delay lines of the supply-side and exhaust-side flows:
+//     the tube delay tau / dt = k + frac steps needs K = k + (frac > 0) slots, each holding the
+//     air due at a coming step (their sum times h is the air in the tube).
 // Discrete quantities (spool, valve flows for the delay line, fv13 warm start) are act
 // variables whose act_dot = (new - old) / h, so one Euler step sets them to the value the
 // reference computes; the delay line itself is shifted once per step in `advance`.
@@ -61,7 +63,7 @@ static const char* const kAttributes[] = {
 
 static const char* const kLaws[] = {"continuous", "thesis", "iso6358", NULL};
 static const char* const kChambers[] = {"eq4", "energy", NULL};
-static const char* const kLosses[] = {"none", "fv7", "fv13", NULL};
+static const char* const kLosses[] = {"none", "fv7", "fv13", "isothermal", NULL};
 static const char* const kRegimes[] = {"laminar", "turbulent", NULL};
 
 typedef struct {
@@ -82,7 +84,8 @@ typedef struct {
   double *volt, *area_in, *area_ex;
   double deadband_low, deadband_high, neutral, spool_tau, spool_k;
   double tube_volume;
-  int k;                         // delay steps
+  int k, nring;                  // delay: whole steps k and fraction frac of tau / dt; ring slots
+  double frac;                   // nring = k + (frac > 0)
   pmTable table;
   double rest_length, active_length, force_scale;
   int nact, *act;                // actuator ids of this instance (first one carries act)
@@ -321,9 +324,18 @@ static void line_free(pmLine* L) {
   free(L);
 }
 
-// tube delay in whole steps (Eq. 13, tau = L/c), np.rint(delay / dt) as DelayLine.steps_for
-static int delay_steps(const pmGas* g, double length, double dt) {
-  return (int)rint(length / g->speed_of_sound / dt);
+// tube delay (Eq. 13, tau = L/c) in steps d = tau / dt = k + frac, as tubing.split_delay: a
+// delay within 1e-9 of a whole number of steps is whole; returns the ring slots k + (frac > 0)
+static int split_delay(const pmGas* g, double length, double dt, int* k, double* frac) {
+  double d = length / g->speed_of_sound / dt;
+  if (fabs(d - rint(d)) <= 1e-9) {
+    *k = (int)rint(d);
+    *frac = 0.0;
+  } else {
+    *k = (int)floor(d);
+    *frac = d - *k;
+  }
+  return *k + (*frac > 0.0);
 }
 
 // everything nstate needs, without reading files
@@ -439,9 +451,9 @@ static pmLine* line_create(const mjModel* m, int instance, char* err) {
     if (!L->nact) pm_fail(&c, "no actuator references this instance");
   }
   if (!c.err[0]) {
-    L->k = delay_steps(&L->gas, L->tube.length, dt);
-    L->na = act_size(&L->tube, L->k, L->spool_tau, &L->iu, &L->iq, &L->ig);
-    L->nstate = state_size(L->k);
+    L->nring = split_delay(&L->gas, L->tube.length, dt, &L->k, &L->frac);
+    L->na = act_size(&L->tube, L->nring, L->spool_tau, &L->iu, &L->iq, &L->ig);
+    L->nstate = state_size(L->nring);
     L->spool_k = L->spool_tau > 0 ? 1.0 - exp(-dt / L->spool_tau) : 1.0;
     // Tube.volume_m3: (pi D^2 / 4) L
     L->tube_volume = M_PI * pow(L->tube.bore, 2.0) / 4.0 * L->tube.length;
@@ -508,7 +520,9 @@ static int pam_nstate(const mjModel* m, int instance) {
   pmTube t;
   parse_gas_tube(&c, &g, &t);
   if (c.err[0]) return 1;  // init reports the error
-  return state_size(delay_steps(&g, t.length, m->opt.timestep));
+  int k;
+  double frac;
+  return state_size(split_delay(&g, t.length, m->opt.timestep, &k, &frac));
 }
 
 static int pam_init(const mjModel* m, mjData* d, int instance) {
@@ -582,7 +596,8 @@ static void pam_act_dot(const mjModel* m, mjData* d, int instance) {
     act_dot[L->ig + 1] = g_ex != g_ex0 ? ((g_ex - 1.0) - act[L->ig + 1]) / h : 0.0;
   }
 
-  // 3. tube transport delay (Eq. 13): the chamber receives the flows of k steps ago
+  // 3. tube transport delay (Eq. 13): the chamber receives what the delay line's schedule
+  // holds for this step, (1 - frac) q_{n-k} + frac q_{n-k-1}; with k = 0 this step's share of q_n
   double c_in = q_in, c_ex = q_ex;
   if (L->iq >= 0) {
     act_dot[L->iq] = (q_in - act[L->iq]) / h;
@@ -590,7 +605,11 @@ static void pam_act_dot(const mjModel* m, mjData* d, int instance) {
     const mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
     int idx = (int)s[1];
     c_in = s[2 + idx];
-    c_ex = s[2 + L->k + idx];
+    c_ex = s[2 + L->nring + idx];
+    if (L->k == 0) {
+      c_in += L->frac > 0.0 ? (1.0 - L->frac) * q_in : q_in;
+      c_ex += L->frac > 0.0 ? (1.0 - L->frac) * q_ex : q_ex;
+    }
   }
   double inflow = (c_in > 0.0 ? c_in : 0.0) + (c_ex > 0.0 ? c_ex : 0.0);
   double outflow = (-c_in > 0.0 ? -c_in : 0.0) + (-c_ex > 0.0 ? -c_ex : 0.0);
@@ -641,10 +660,19 @@ static void pam_advance(const mjModel* m, mjData* d, int instance) {
   mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
   const mjtNum* act = d->act + m->actuator_actadr[L->act[0]];
   if (L->iq >= 0) {
-    int idx = (int)s[1];
-    s[2 + idx] = act[L->iq];
-    s[2 + L->k + idx] = act[L->iq + 1];
-    s[1] = (idx + 1) % L->k;
+    // the delay line (tubing.DelayLine): slot (idx + j) % nring is due j steps from now; this
+    // step's slot was delivered, then q_n is scheduled as (1 - frac) q_n at n + k and the rest
+    // at n + k + 1, so each flow is delivered once in full
+    int idx = (int)s[1], K = L->nring;
+    for (int line = 0; line < 2; line++) {
+      mjtNum* ring = s + 2 + line * K;
+      double q = act[L->iq + line];
+      double a = L->frac > 0.0 ? (1.0 - L->frac) * q : q;
+      ring[idx] = 0.0;
+      if (L->k >= 1) ring[(idx + L->k) % K] += a;
+      if (L->frac > 0.0) ring[(idx + L->k + 1) % K] += q - a;
+    }
+    s[1] = (idx + 1) % K;
   }
   // flag a step that ended outside the PAM table (pressure, or any PAM's contraction)
   double p = L->p0 + act[0];

@@ -150,6 +150,133 @@ double pm_fv13_flow(const pmGas* g, double area, double p_u, double p_d, double 
   return m;
 }
 
+//------------------------------------ isothermal tube (tubing.py) -------------------------------
+
+#define ISO_NEWTON_MAX 60
+#define ISO_NEWTON_TOL 1e-15
+
+double pm_churchill(double re) {
+  re = py_max(re, 1e-12);
+  double a = pow(2.457 * 0.9 * log(py_max(re / 7.0, 1.0 + 1e-12)), 16.0);
+  double b = pow(37530.0 / re, 16.0);
+  return 8.0 * pow(pow(8.0 / re, 12.0) + pow(a + b, -1.5), 1.0 / 12.0);
+}
+
+static double iso_k(const pmGas* g, double m, double length, double bore) {
+  double re = 4.0 * fabs(m) / (M_PI * bore * g->viscosity);
+  return pm_churchill(re) * length / bore;
+}
+
+// p_1 > p_exit of p_1^2 - p_e^2 = a (K + 2 ln(p_1 / p_e))
+static double iso_inlet(double a, double k, double pe) {
+  double p1 = sqrt(pe * pe + a * k);
+  for (int i = 0; i < ISO_NEWTON_MAX; i++) {
+    double f = p1 * p1 - pe * pe - a * (k + 2.0 * log(p1 / pe));
+    double step = f / (2.0 * p1 - 2.0 * a / p1);
+    p1 = p1 - step;
+    if (fabs(step) <= ISO_NEWTON_TOL * p1) break;
+  }
+  return p1;
+}
+
+// p_2 < p_in of p_in^2 - p_2^2 = a (K + 2 ln(p_in / p_2)), tube not choked
+static double iso_outlet(double a, double k, double pin) {
+  double p2 = pin;
+  for (int i = 0; i < ISO_NEWTON_MAX; i++) {
+    double f = p2 * p2 - pin * pin + a * (k + 2.0 * log(pin / p2));
+    double step = f / (2.0 * p2 - 2.0 * a / p2);
+    p2 = p2 - step;
+    if (fabs(step) <= ISO_NEWTON_TOL * p2) break;
+  }
+  return p2;
+}
+
+double pm_iso_choked_flow(const pmGas* g, double p_in, double length, double bore) {
+  double a_t = M_PI * bore * bore / 4.0;
+  double sq = sqrt(g->rt);
+  double m = a_t * p_in / sq * 0.5;
+  for (int i = 0; i < ISO_NEWTON_MAX; i++) {
+    double k = iso_k(g, m, length, bore);
+    double y = 1.0 + k + log(1.0 + k);     // y = 1/r^2: y - ln y = 1 + K
+    for (int j = 0; j < ISO_NEWTON_MAX; j++) {
+      double step = (y - log(y) - 1.0 - k) / (1.0 - 1.0 / y);
+      y = y - step;
+      if (fabs(step) <= ISO_NEWTON_TOL * y) break;
+    }
+    double m_new = a_t * p_in / sqrt(y) / sq;
+    int done = fabs(m_new - m) <= 1e-14 * m_new;
+    m = m_new;
+    if (done) break;
+  }
+  return m;
+}
+
+// (p_inlet, p_outlet) of the tube carrying m; p_known: chamber pressure (downstream for
+// inflow, upstream for exhaust), as tubing.isothermal_tube_pressures
+static void iso_pressures(const pmGas* g, double m, double p_known, double length, double bore,
+                          int up, double* p_in, double* p_out) {
+  double a_t = M_PI * bore * bore / 4.0;
+  m = py_max(m, 1e-30);
+  double a = pow(m / a_t, 2.0) * g->rt;
+  double k = iso_k(g, m, length, bore);
+  double sqa = sqrt(a);
+  if (!up) {
+    double pe = py_max(p_known, sqa);
+    *p_in = iso_inlet(a, k, pe);
+    *p_out = pe;
+    return;
+  }
+  int choked = a * (1.0 + k + log(p_known * p_known / a)) >= p_known * p_known;
+  *p_in = p_known;
+  *p_out = choked ? py_min(sqa, p_known) : iso_outlet(a, k, p_known);
+}
+
+typedef struct {
+  const pmGas* g;
+  double area, p_u, p_d, length, bore;
+  int up, leak;
+} isoCtx;
+
+static double iso_residual(const isoCtx* x, double m) {
+  double p_in, p_out;
+  iso_pressures(x->g, m, x->up ? x->p_u : x->p_d, x->length, x->bore, x->up, &p_in, &p_out);
+  double pu = x->up ? p_out : x->p_u;
+  double pd = x->up ? x->p_d : p_in;
+  return m - (pu > pd ? pm_mass_flow(x->g, x->area, pu, pd, x->leak) : 0.0);
+}
+
+double pm_iso_flow(const pmGas* g, double area, double p_u, double p_d, double length,
+                   double bore, int tube_upstream, int leak) {
+  const double tol = 1e-11;
+  const int max_iter = 200;
+  double m0 = pm_mass_flow(g, area, p_u, p_d, leak);
+  if (m0 <= 0.0) return 0.0;
+  isoCtx x = {g, area, p_u, p_d, length, bore, tube_upstream, leak};
+  double hi = tube_upstream ? py_min(m0, pm_iso_choked_flow(g, p_u, length, bore)) : m0;
+  double g_hi = iso_residual(&x, hi);
+  if (g_hi <= tol * m0) return hi;      // converged, or the tube is choked: it passes hi
+  double lo = 0.0, g_lo = -hi, m = hi;
+  int side = 0;
+  for (int it = 0; it < max_iter; it++) {
+    double denom = g_hi - g_lo;
+    m = denom != 0 ? (lo * g_hi - hi * g_lo) / denom : 0.5 * (lo + hi);
+    double gm = iso_residual(&x, m);
+    if (fabs(gm) <= tol * m0) break;
+    if (gm > 0) {
+      hi = m;
+      g_hi = gm;
+      if (side == 1) g_lo *= 0.5;
+      side = 1;
+    } else {
+      lo = m;
+      g_lo = gm;
+      if (side == -1) g_hi *= 0.5;
+      side = -1;
+    }
+  }
+  return m;
+}
+
 double pm_path_flow(const pmGas* g, const pmTube* t, double area, double p_res, double p_ch,
                     int leak, double* guess) {
   int into = p_res >= p_ch;
@@ -165,6 +292,8 @@ double pm_path_flow(const pmGas* g, const pmTube* t, double area, double p_res, 
                               into ? t->turb_into : t->turb_out, leak, *guess);
     *guess = m13 / m;
     m = m13;
+  } else if (t->loss == PM_LOSS_ISOTHERMAL && m > 0.0) {
+    m = pm_iso_flow(g, area, p_u, p_d, t->length, t->bore, !into, leak);
   }
   return into ? m : -m;
 }

@@ -5,7 +5,7 @@
 #define PAMMORPH_NATIVE_PNEUMATICS_H_
 
 enum { PM_LAW_CONTINUOUS = 0, PM_LAW_THESIS, PM_LAW_ISO6358 };
-enum { PM_LOSS_NONE = 0, PM_LOSS_FV7, PM_LOSS_FV13 };
+enum { PM_LOSS_NONE = 0, PM_LOSS_FV7, PM_LOSS_FV13, PM_LOSS_ISOTHERMAL };
 
 typedef struct {
   // air (SPEC §1): R, T, gamma, p_atm, mu
@@ -37,6 +37,17 @@ double pm_mass_flow(const pmGas* g, double area, double p_u, double p_d, int lea
 // guess (m / m_0 of the previous step), tol 1e-11, at most 200 iterations; returns m
 double pm_fv13_flow(const pmGas* g, double area, double p_u, double p_d, double length,
                     double bore, int tube_upstream, int turbulent, int leak, double guess);
+
+// Churchill (1977) Darcy friction factor of a smooth tube, all Reynolds numbers
+double pm_churchill(double re);
+
+// the largest flow an isothermal tube passes from inlet pressure p_in (exit velocity sqrt(R T))
+double pm_iso_choked_flow(const pmGas* g, double p_in, double length, double bore);
+
+// orifice in series with an isothermal compressible tube (tubing.isothermal_flow): bracketed
+// Illinois iteration on the flow, tol 1e-11, at most 200 iterations; returns m
+double pm_iso_flow(const pmGas* g, double area, double p_u, double p_d, double length,
+                   double bore, int tube_upstream, int leak);
 
 // signed flow into the chamber through one valve path (reservoir <-> orifice <-> tube <->
 // chamber) with the tube's loss model; *guess is the fv13 warm start, updated in place

@@ -173,7 +173,8 @@ def pam_config(params: pn.PneumaticParams, tube: pn.Tube, table: pam_mod.PamTabl
 @dataclasses.dataclass(frozen=True)
 class ActLayout:
     """Where a line's state sits (native/src/pam.c): ``act`` offsets of the first actuator
-    (-1: absent) and the tube delay ``k`` in steps (plugin_state holds 1 + (1 + 2k if k else 0))."""
+    (-1: absent) and the tube delay line's slots ``k`` (tau / dt rounded up; plugin_state holds
+    2 + 2k values if k else 1)."""
 
     na: int
     spool: int
@@ -188,7 +189,8 @@ class ActLayout:
 
 def act_layout(air: pn.Air, tube: pn.Tube, spool_tau_s: float, timestep_s: float) -> ActLayout:
     """The state layout the plugin needs for this tube, spool and physics step."""
-    k = int(np.rint(tube.length_m / air.speed_of_sound_m_s / timestep_s))
+    whole, frac = pn.split_delay(tube.length_m / air.speed_of_sound_m_s / timestep_s)
+    k = int(whole) + int(frac > 0)     # ring slots of the fractional delay line
     n = 2
     spool = pending = guess = -1
     if spool_tau_s > 0:

@@ -51,12 +51,18 @@ class SptaMechanics:
     damping_n_s_per_m: float
     gravity_m_s2: float
     timestep_s: float
+    pam_frictionloss_n: float = 0.0
+    friction_timeconst_s: float = 2.0e-4
+    friction_impedance: float = 0.9999
 
     def __post_init__(self):
         check_range("moving_mass_kg", self.moving_mass_kg, 0.0, 100.0, lo_open=True)
         check_range("damping_n_s_per_m", self.damping_n_s_per_m, 0.0, 1e5)
         check_range("gravity_m_s2", self.gravity_m_s2, 0.0, 100.0)
         check_range("timestep_s", self.timestep_s, 1e-7, 1e-2)
+        check_range("pam_frictionloss_n", self.pam_frictionloss_n, 0.0, 1e3)
+        check_range("friction_timeconst_s", self.friction_timeconst_s, 2.0 * self.timestep_s, 1.0)
+        check_range("friction_impedance", self.friction_impedance, 0.5, 1.0, hi_open=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,7 +210,12 @@ def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
     plate.inertia = mech.moving_mass_kg * np.array([0.1**2 / 12, 0.1**2 / 12, 0.1**2 / 6])
     plate.explicitinertial = True
     spec.joint(JOINT).damping = [mech.damping_n_s_per_m, 0.0, 0.0]  # linear term only
-    spec.tendon(PAM_TENDON).width = 0.5 * params.pam.geometry.braid_diameter_m
+    ten = spec.tendon(PAM_TENDON)
+    ten.width = 0.5 * params.pam.geometry.braid_diameter_m
+    ten.frictionloss = mech.pam_frictionloss_n          # braid/bladder dry friction (spta.toml)
+    ten.solref_friction = [mech.friction_timeconst_s, 1.0]
+    imp = mech.friction_impedance
+    ten.solimp_friction = [imp, imp, 0.001, 0.5, 2.0]
 
     table = params.pam.table
     spec.actuator(PAM_ACTUATOR).ctrlrange = [0.0, table.max_force_n]

@@ -173,6 +173,8 @@ class XFramePam:
       active_length_m: rest active (braided) length L0.
       braid_angle_rad: rest braid angle from the PAM axis.
       braid_diameter_m: rest braid diameter.
+      braid_frictionloss_n: dry (Coulomb) braid/bladder friction of each PAM, MuJoCo
+        ``frictionloss`` on its tendon (N; 0: none).
     """
 
     count: int
@@ -180,6 +182,7 @@ class XFramePam:
     active_length_m: float
     braid_angle_rad: float
     braid_diameter_m: float
+    braid_frictionloss_n: float = 0.0
 
     def __post_init__(self):
         if self.count != len(PAM_TENDONS):
@@ -189,6 +192,7 @@ class XFramePam:
         check_range("braid_angle_rad", self.braid_angle_rad, 0.0, NEUTRAL_BRAID_ANGLE_RAD,
                     lo_open=True, hi_open=True)
         check_range("braid_diameter_m", self.braid_diameter_m, 0.0, 0.2, lo_open=True)
+        check_range("braid_frictionloss_n", self.braid_frictionloss_n, 0.0, 1e3)
 
     @property
     def free_contraction(self) -> float:
@@ -340,6 +344,13 @@ def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.
         eq.solimp = [n.pin_impedance, n.pin_impedance, 0.001, 0.5, 2.0]
     for name in PAM_MOTORS:
         spec.actuator(name).ctrlrange = [0.0, params.pam.max_tension_n]
+    for name in PAM_TENDONS:
+        # braid friction as a dry-friction constraint of the solver, as stiff as the pins
+        # (a softer one creeps under a held load below the friction force)
+        ten = spec.tendon(name)
+        ten.frictionloss = params.pam.braid_frictionloss_n
+        ten.solref_friction = [n.pin_timeconst_s, 1.0]
+        ten.solimp_friction = [n.pin_impedance, n.pin_impedance, 0.001, 0.5, 2.0]
     head = spec.actuator(CROSSHEAD)
     head.set_to_position(kp=n.crosshead_kp_n_m, kv=n.crosshead_kv_ns_m)
     head.ctrlrange = [-g.travel_m, 2.0 * g.travel_m]  # room for the servo offset F/kp

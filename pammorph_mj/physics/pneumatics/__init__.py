@@ -16,7 +16,7 @@ from pammorph_mj.physics.pneumatics.orifice import (LAWS, OrificeLaw, choked_flo
                                             signed_mass_flow, sonic_term, subsonic_term)
 from pammorph_mj.physics.pneumatics.supply import Supply
 from pammorph_mj.physics.pneumatics.tubing import (LOSS_MODELS, DelayLine, Tube, darcy_pressure_drop, friction_factor,
-                                           fv7_factor, fv13_flow)
+                                           fv7_factor, fv13_flow, split_delay)
 from pammorph_mj.physics.pneumatics.valve import ValveAreas, ValveSpec, areas_from_nominal_flow, nominal_max_area
 from pammorph_mj.core.validation import build, load_toml
 
@@ -76,7 +76,7 @@ def default_tube(length_m: float, loss_model: str = "fv13", path: Path | str | N
 
 
 __all__ = [
-    "Air", "ChamberLaw", "DelayLine", "LAWS", "LOSS_MODELS", "OrificeLaw", "PneumaticLine", "PneumaticParams",
+    "Air", "ChamberLaw", "DelayLine", "LAWS", "LOSS_MODELS", "OrificeLaw", "PneumaticLine", "PneumaticParams", "split_delay",
     "StepFlows", "Supply", "Tube", "ValveAreas", "ValveSpec", "areas_from_nominal_flow", "choked_flow",
     "darcy_pressure_drop", "default_tube", "discharge_coefficient", "fill_rate_choked", "friction_factor",
     "fv7_factor", "fv13_flow", "gas_temperature", "load_config", "load_params", "load_valve_spec", "mass_flow", "nominal_max_area",

@@ -28,7 +28,7 @@ from pammorph_mj.physics.pneumatics.air import Air
 from pammorph_mj.physics.pneumatics.chamber import ChamberLaw, pressure_rate
 from pammorph_mj.physics.pneumatics.orifice import OrificeLaw, mass_flow
 from pammorph_mj.physics.pneumatics.supply import Supply, plenum_rate
-from pammorph_mj.physics.pneumatics.tubing import DelayLine, Tube, fv7_factor, fv13_flow
+from pammorph_mj.physics.pneumatics.tubing import DelayLine, Tube, fv7_factor, fv13_flow, isothermal_flow
 from pammorph_mj.physics.pneumatics.valve import ValveAreas, ValveSpec, check_voltage, spool_step
 from pammorph_mj.core.validation import check_choice, check_range
 
@@ -67,7 +67,7 @@ class StepFlows:
 
 
 def path_flow(area, p_res, p_ch, tube_len, tube_bore, loss_fv7, loss_fv13, turb_into, turb_out_of,
-              air: Air, law: OrificeLaw, leak, guess=None):
+              air: Air, law: OrificeLaw, leak, guess=None, loss_iso=None):
     """Signed flow (into the chamber positive) of an orifice between a reservoir and the tube.
 
     The tube lies between the orifice and the chamber: for flow into the chamber it is
@@ -75,6 +75,7 @@ def path_flow(area, p_res, p_ch, tube_len, tube_bore, loss_fv7, loss_fv13, turb_
     it is upstream (its drop lowers the orifice's upstream pressure).
 
     ``guess`` (an (N,) array of m / m_0, updated in place) warm-starts the fv13 iteration.
+    ``loss_iso`` selects the isothermal compressible tube (tubing.isothermal_flow) per element.
     """
     into = p_res >= p_ch
     p_u = np.where(into, p_res, p_ch)
@@ -94,6 +95,13 @@ def path_flow(area, p_res, p_ch, tube_len, tube_bore, loss_fv7, loss_fv13, turb_
                 guess[sel] = m13 / m[sel]
             m = m.copy()
             m[sel] = m13
+    if loss_iso is not None and np.any(loss_iso):
+        sel = loss_iso & (m > 0)
+        if np.any(sel):
+            m_iso, _, _, _ = isothermal_flow(area[sel], p_u[sel], p_d[sel], tube_len[sel], tube_bore[sel],
+                                             ~into[sel], air, law, leak[sel])
+            m = m.copy()
+            m[sel] = m_iso
     return np.where(into, m, -m)
 
 
@@ -128,6 +136,7 @@ class PneumaticLine:
         self.tube_volume = np.array([t.volume_m3 for t in tubes])
         self.fv7 = np.array([t.loss_model == "fv7" for t in tubes])
         self.fv13 = np.array([t.loss_model == "fv13" for t in tubes])
+        self.iso = np.array([t.loss_model == "isothermal" for t in tubes])
         self.turb_into = np.array([t.inflow_regime == "turbulent" for t in tubes])
         self.turb_out = np.array([t.exhaust_regime == "turbulent" for t in tubes])
         self.delay_steps = DelayLine.steps_for([t.delay_s(air) for t in tubes], self.dt)
@@ -181,9 +190,9 @@ class PneumaticLine:
         leak = prm.areas.in_deadband(u)
         args = (self.tube_len, self.tube_bore, self.fv7, self.fv13)
         q_in = path_flow(a_in, self.p_supply, self.p, *args, self.turb_into, self.turb_out,
-                         prm.air, prm.orifice, leak, self._guess_in)
+                         prm.air, prm.orifice, leak, self._guess_in, self.iso)
         q_ex = path_flow(a_ex, self._p_atm, self.p, *args, self.turb_into, self.turb_out,
-                         prm.air, prm.orifice, leak, self._guess_ex)
+                         prm.air, prm.orifice, leak, self._guess_ex, self.iso)
         return q_in, q_ex
 
     def step(self, voltage_v, volume_m3, dvolume_dt_m3_s=0.0) -> StepFlows:

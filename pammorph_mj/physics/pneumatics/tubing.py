@@ -1,7 +1,8 @@
 """Connecting tubing between valve and chamber (thesis §2.3.6, Eq. 13–17).
 
 * Transport delay (Eq. 13): the mass flow leaving the valve reaches the chamber L/c later.
-  :class:`DelayLine` is a ring buffer, per batch element, exact to one time step.
+  :class:`DelayLine` delays by a fractional number of steps (linear interpolation between the
+  two neighbouring steps), per batch element, delivering every pushed value exactly once.
 * ``fv7`` (Eq. 14): the flow is multiplied by the Richer–Hurmuzlu attenuation
   phi = exp(-R_t R T L / (2 P_d c)), R_t = 32 mu / D^2 (laminar tube resistance).
 * ``fv13`` (Eq. 15–17): the Darcy pressure drop dP = f rho u_m^2 L / (2 D) is added to the
@@ -11,6 +12,16 @@
   g(m) = m - m_orifice(P_u - dP_ex(m), P_d + dP_in(m)), which has exactly one root in
   [0, m_orifice(P_u, P_d)]; a vectorised Illinois (regula falsi) iteration converges to
   |g| < tol * m_0 (tol 1e-12 by default).
+* ``isothermal``: compressible isothermal pipe flow (Fanno-type flow at the supply temperature,
+  the tube long against its bore so that the wall keeps the gas at T): along the tube
+  p_1^2 - p_2^2 = G^2 R T (f L / D + 2 ln(p_1 / p_2)), G = mdot / A_t, with choking where the
+  velocity reaches the isothermal limit sqrt(R T) (p = G sqrt(R T)) at the tube's exit. The
+  friction factor is Churchill's (1977) single correlation for a smooth tube, continuous
+  through laminar, transitional and turbulent flow (64/Re below Re ~ 2000). Solved with the
+  orifice like ``fv13`` (same bracketed iteration on the flow), the tube's inlet pressure from
+  Newton iterations of the isothermal relation; the exhaust flow is bounded by the tube's
+  choked flow. Not a thesis model: the thesis's ``fv13`` takes the density at the mean of the
+  two end pressures and has no choking.
 * ``none``: no loss (the delay alone).
 """
 
@@ -25,7 +36,7 @@ from pammorph_mj.physics.pneumatics.air import Air
 from pammorph_mj.physics.pneumatics.orifice import OrificeLaw, mass_flow
 from pammorph_mj.core.validation import check_choice, check_range
 
-LOSS_MODELS = ("none", "fv7", "fv13")
+LOSS_MODELS = ("none", "fv7", "fv13", "isothermal")
 REGIMES = ("laminar", "turbulent")
 
 
@@ -237,42 +248,197 @@ def fv13_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, turbulen
     return m, dp, np.abs(g) / scale, it
 
 
-class DelayLine:
-    """Ring buffer delaying a batch of signals by a per-element whole number of steps.
+def churchill_friction_factor(re):
+    """Darcy friction factor of a smooth tube, Churchill (1977), all Reynolds numbers:
+    f = 8 [(8/Re)^12 + (A + B)^-1.5]^(1/12), A = (2.457 ln(Re/7)^0.9)^16 (roughness 0),
+    B = (37530/Re)^16. Continuous and smooth through the transition; 64/Re in the laminar
+    limit, within ~2 % of Blasius at Re 4e3-1e5."""
+    re = np.maximum(np.asarray(re, dtype=float), 1e-12)
+    a = (2.457 * 0.9 * np.log(np.maximum(re / 7.0, 1.0 + 1e-12))) ** 16
+    b = (37530.0 / re) ** 16
+    return 8.0 * ((8.0 / re) ** 12 + (a + b) ** -1.5) ** (1.0 / 12.0)
 
-    A value pushed at step n is returned at step n + k (k = round(delay / dt)); before that the
-    line returns its initial value (0: Eq. 13's "no flow before L/c").
+
+_NEWTON_MAX = 60
+_NEWTON_TOL = 1e-15
+
+
+def _iso_inlet_pressure(a, k_fric, p_exit):
+    """p_1 > p_exit of p_1^2 - p_e^2 = a (K + 2 ln(p_1 / p_e)), a = G^2 R T (Newton; the
+    function is convex and increasing there, and the start sqrt(p_e^2 + a K) lies left of the
+    root, so the iterates approach it from the right after the first step)."""
+    p1 = np.sqrt(p_exit**2 + a * k_fric)
+    for _ in range(_NEWTON_MAX):
+        f = p1 * p1 - p_exit * p_exit - a * (k_fric + 2.0 * np.log(p1 / p_exit))
+        step = f / (2.0 * p1 - 2.0 * a / p1)
+        p1 = p1 - step
+        if np.all(np.abs(step) <= _NEWTON_TOL * p1):
+            break
+    return p1
+
+
+def _iso_outlet_pressure(a, k_fric, p_in):
+    """p_2 in (sqrt(a), p_in) of p_in^2 - p_2^2 = a (K + 2 ln(p_in / p_2)) where the tube is not
+    choked (Newton from p_in, the right of the root of a convex increasing function)."""
+    p2 = np.array(p_in, dtype=float)
+    for _ in range(_NEWTON_MAX):
+        f = p2 * p2 - p_in * p_in + a * (k_fric + 2.0 * np.log(p_in / p2))
+        step = f / (2.0 * p2 - 2.0 * a / p2)
+        p2 = p2 - step
+        if np.all(np.abs(step) <= _NEWTON_TOL * p2):
+            break
+    return p2
+
+
+def _iso_k(m, length, bore, air: Air):
+    """K = f L / D with Churchill's f at the flow's Reynolds number."""
+    return churchill_friction_factor(reynolds(m, bore, air)) * length / bore
+
+
+def isothermal_choked_flow(p_in_pa, length_m, bore_m, air: Air):
+    """The largest flow (kg/s) an isothermal tube passes from an inlet pressure: exit velocity
+    sqrt(R T), i.e. 1/r^2 = 1 + K - 2 ln r with r = p_exit / p_in, mdot = A p_in r / sqrt(R T);
+    K follows the flow (fixed point, the friction factor varies as Re^-0.2 at most)."""
+    p_in, length, bore = np.broadcast_arrays(np.asarray(p_in_pa, float), np.asarray(length_m, float),
+                                             np.asarray(bore_m, float))
+    a_t = np.pi * bore**2 / 4.0
+    sq = math.sqrt(air.rt)
+    m = a_t * p_in / sq * 0.5
+    for _ in range(_NEWTON_MAX):
+        k = _iso_k(m, length, bore, air)
+        # y = 1/r^2: y - ln y = 1 + K, Newton from y0 = 1 + K + ln(1 + K) (left of the root)
+        y = 1.0 + k + np.log(1.0 + k)
+        for _ in range(_NEWTON_MAX):
+            step = (y - np.log(y) - 1.0 - k) / (1.0 - 1.0 / y)
+            y = y - step
+            if np.all(np.abs(step) <= _NEWTON_TOL * y):
+                break
+        m_new = a_t * p_in / np.sqrt(y) / sq
+        done = np.all(np.abs(m_new - m) <= 1e-14 * m_new)
+        m = m_new
+        if done:
+            break
+    return m
+
+
+def isothermal_tube_pressures(m, p_known, length, bore, tube_upstream, air: Air):
+    """(p_inlet, p_outlet) of the tube carrying ``m`` (kg/s, >= 0).
+
+    ``tube_upstream`` False (inflow: the chamber pressure ``p_known`` is downstream): the exit
+    pressure is the chamber's, or the choked exit pressure G sqrt(R T) if higher; the inlet
+    follows. True (exhaust: ``p_known`` is the chamber at the inlet): the exit pressure, or
+    min(G sqrt(R T), p_in) where ``m`` exceeds the choked flow (callers bound ``m`` by
+    :func:`isothermal_choked_flow`)."""
+    a_t = np.pi * bore**2 / 4.0
+    m = np.maximum(m, 1e-30)
+    a = (m / a_t) ** 2 * air.rt
+    k = _iso_k(m, length, bore, air)
+    sqa = np.sqrt(a)
+    p_exit = np.maximum(p_known, sqa)
+    p_in_inflow = _iso_inlet_pressure(a, k, p_exit)
+    choked = a * (1.0 + k + np.log(p_known**2 / a)) >= p_known**2
+    # choked elements get a = 0 in the Newton iteration (root p_known, no iterations wasted)
+    p_out = np.where(choked, np.minimum(sqa, p_known), _iso_outlet_pressure(np.where(choked, 0.0, a), k, p_known))
+    return np.where(tube_upstream, p_known, p_in_inflow), np.where(tube_upstream, p_out, p_exit)
+
+
+def isothermal_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, air: Air,
+                    law: OrificeLaw, leak=False, tol=1e-11, max_iter=200):
+    """Orifice flow in series with an isothermal tube (the ``isothermal`` loss model).
+
+    Same ends and arguments as :func:`fv13_flow` (no friction regime: Churchill's factor
+    covers both). The flow is the root of g(m) = m - m_orifice on [0, hi], hi the orifice's
+    lossless flow, and for exhaust also at most the tube's choked flow; where g(hi) <= 0 there
+    the tube is choked and passes hi. Returns (mdot, dp, residual, iterations) like
+    :func:`fv13_flow`; dp is the tube's pressure drop."""
+    p_u, p_d, area, up, length, bore, leak = np.broadcast_arrays(
+        np.asarray(p_u_pa, dtype=float), np.asarray(p_d_pa, dtype=float), np.asarray(area_m2, dtype=float),
+        tube_upstream, np.asarray(length_m, dtype=float), np.asarray(bore_m, dtype=float), leak)
+    m0 = mass_flow(area, p_u, p_d, air, law, leak)
+    p_ch = np.where(up, p_u, p_d)
+
+    def residual(m):
+        p_in, p_out = isothermal_tube_pressures(m, p_ch, length, bore, up, air)
+        pu = np.where(up, p_out, p_u)
+        pd = np.where(up, p_d, p_in)
+        ok = pu > pd
+        flow = np.where(ok, mass_flow(area, np.where(ok, pu, 1.0), np.where(ok, pd, 1.0), air, law, leak), 0.0)
+        return m - flow, p_in - p_out
+
+    hi = np.where(up & (m0 > 0), np.minimum(m0, isothermal_choked_flow(p_u, length, bore, air)), m0)
+    g_hi, _ = residual(hi)
+    scale = np.where(m0 > 0, m0, 1.0)
+    done = (m0 <= 0) | (g_hi <= tol * scale)
+    m = np.where(m0 <= 0, 0.0, hi)
+    g = np.where(done, 0.0, g_hi)
+    m, g, it = _fv13_illinois(residual, hi, g_hi, m, g, done, scale, tol, max_iter, 0)
+    _, dp = residual(m)
+    return m, np.where(m > 0, dp, 0.0), np.abs(g) / scale, it
+
+
+def split_delay(delay_steps):
+    """A delay in (fractional) steps d = tau / dt as k = floor(d) and f = d - k.
+
+    A delay within 1e-9 of a whole number of steps is taken as whole (f = 0), so that a delay
+    meant as k steps is not split by rounding of tau / dt. The native plugin does the same
+    (native/src/pam.c, split_delay)."""
+    d = np.asarray(delay_steps, dtype=float)
+    whole = np.abs(d - np.rint(d)) <= 1e-9
+    k = np.where(whole, np.rint(d), np.floor(d)).astype(int)
+    f = np.where(whole, 0.0, d - k)
+    return k, f
+
+
+class DelayLine:
+    """Fractional transport delay (Eq. 13) of a batch of flows, by linear interpolation.
+
+    A delay of d = k + f steps (k whole, 0 <= f < 1): a value q pushed at step n is delivered
+    as a = (1 - f) q at step n + k and q - a at step n + k + 1, so every value pushed is
+    delivered exactly once, in full (mass is conserved to rounding of one subtraction), and the
+    output is the linear interpolation between the two neighbouring steps,
+    (1 - f) q_{n-k} + f q_{n-k-1}. The line is a schedule: slot j holds what is due j steps from
+    now; its sum is the air in flight. Before anything arrives the line returns 0 (Eq. 13's
+    "no flow before L/c"). With f = 0 it is the whole-step delay.
+
+    Args:
+      delay_steps: tau / dt per element (float; see :func:`split_delay`).
+      n_batch: batch size.
     """
 
     def __init__(self, delay_steps, n_batch: int):
-        self.k = np.broadcast_to(np.asarray(delay_steps, dtype=int), (n_batch,)).copy()
-        if np.any(self.k < 0):
-            raise ValueError("delay steps must be >= 0")
-        self.size = int(self.k.max()) + 1
+        d = np.broadcast_to(np.asarray(delay_steps, dtype=float), (n_batch,))
+        if np.any(d < 0) or not np.all(np.isfinite(d)):
+            raise ValueError("delay steps must be finite and >= 0")
+        self.k, self.frac = split_delay(d)
+        self.size = int((self.k + (self.frac > 0)).max()) + 1
         self.buf = np.zeros((self.size, n_batch))
         self.idx = 0
         self._cols = np.arange(n_batch)
+        self._split = self.frac > 0
 
     def reset(self):
         self.buf[:] = 0.0
         self.idx = 0
 
     def push_pop(self, value):
-        """Stores ``value`` for this step and returns the value pushed k steps ago."""
-        self.buf[self.idx] = value
-        out = self.buf[(self.idx - self.k) % self.size, self._cols]
+        """Schedules ``value`` (this step's input) and returns what is due at this step."""
+        q = np.broadcast_to(np.asarray(value, dtype=float), self.k.shape)
+        a = np.where(self._split, (1.0 - self.frac) * q, q)
+        cols = self._cols
+        self.buf[(self.idx + self.k) % self.size, cols] += a
+        if np.any(self._split):
+            s = self._split
+            self.buf[(self.idx + self.k[s] + 1) % self.size, cols[s]] += q[s] - a[s]
+        out = self.buf[self.idx].copy()
+        self.buf[self.idx] = 0.0
         self.idx = (self.idx + 1) % self.size
         return out
 
     def in_flight(self):
-        """Sum of values pushed but not yet returned (times dt: the mass inside the tube)."""
-        total = np.zeros(self.buf.shape[1])
-        for j in range(1, self.size):
-            # entry pushed j steps before the next push is still in flight if j < k + 1 ... i.e. j <= k
-            pos = (self.idx - j) % self.size
-            total += np.where(j <= self.k, self.buf[pos], 0.0)
-        return total
+        """Sum of what is scheduled but not yet delivered (times dt: the mass inside the tube)."""
+        return self.buf.sum(axis=0)
 
     @staticmethod
     def steps_for(delay_s, dt_s):
-        return np.rint(np.asarray(delay_s) / dt_s).astype(int)
+        """tau / dt as a (fractional) number of steps."""
+        return np.asarray(delay_s, dtype=float) / dt_s
