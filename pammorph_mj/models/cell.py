@@ -286,23 +286,34 @@ def _kinematics(params: CellParams, extension_m):
     return th, params.xframe.pam_contraction(la)
 
 
+BRANCHES = {"none": 0.0, "up": 1.0, "down": -1.0}
+
+
 def available_force_n(params: CellParams, table: pam_mod.PamTable, p_pa: float, extension_m,
-                      efficiency: float | None = None):
-    """Eq. 1 x PAM table: output force on the cap at a held extension, constant pressure (N)."""
+                      efficiency: float | None = None, branch: str = "none",
+                      braid_friction_n: float | None = None):
+    """Eq. 1 x PAM table: output force on the cap at a held extension, constant pressure (N).
+
+    ``branch``: "none" without the braid friction; "up" with the PAMs contracting (the friction
+    F_c of each PAM tendon against the pull: eta F - F_c), "down" extending (eta F + F_c).
+    ``braid_friction_n`` (default the x-frame's ``braid_frictionloss_n``) is F_c."""
     eta = params.mechanism.efficiency if efficiency is None else efficiency
+    f_c = params.xframe.pam.braid_frictionloss_n if braid_friction_n is None else braid_friction_n
     th, eps = _kinematics(params, extension_m)
-    f = table.force(np.full_like(eps, p_pa), eps)
-    return eta * params.xframe.pam.count * f * linkage.force_ratio(th, params.xframe.geometry.attach_ratio)
+    f = eta * table.force(np.full_like(eps, p_pa), eps) - BRANCHES[branch] * f_c
+    return params.xframe.pam.count * f * linkage.force_ratio(th, params.xframe.geometry.attach_ratio)
 
 
 def quasi_static_strain(params: CellParams, table: pam_mod.PamTable, p_pa: float,
-                        efficiency: float | None = None, extra_extension_m: float = 0.0) -> float:
-    """Strain where the available force equals the skin force (bisection, 1e-10 m)."""
+                        efficiency: float | None = None, extra_extension_m: float = 0.0,
+                        branch: str = "none", braid_friction_n: float | None = None) -> float:
+    """Strain where the available force equals the skin force (bisection, 1e-10 m); with
+    ``branch`` "up"/"down" the ends of the band the braid friction lets the cap stick in."""
     law = skin_law(params)
     g = params.xframe.geometry
 
     def residual(x):
-        return float(available_force_n(params, table, p_pa, np.array([x]), efficiency)[0]
+        return float(available_force_n(params, table, p_pa, np.array([x]), efficiency, branch, braid_friction_n)[0]
                      - law.force_n(x + extra_extension_m))
 
     # the largest extension the PAM table covers

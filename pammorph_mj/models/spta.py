@@ -61,7 +61,8 @@ class SptaMechanics:
         check_range("gravity_m_s2", self.gravity_m_s2, 0.0, 100.0)
         check_range("timestep_s", self.timestep_s, 1e-7, 1e-2)
         check_range("pam_frictionloss_n", self.pam_frictionloss_n, 0.0, 1e3)
-        check_range("friction_timeconst_s", self.friction_timeconst_s, 2.0 * self.timestep_s, 1.0)
+        # below 2 steps MuJoCo's refsafe (on by default) uses 2 steps
+        check_range("friction_timeconst_s", self.friction_timeconst_s, 0.0, 1.0, lo_open=True)
         check_range("friction_impedance", self.friction_impedance, 0.5, 1.0, hi_open=True)
 
 
@@ -153,6 +154,23 @@ def static_equilibrium(p_pa: float, params: SptaParams) -> float:
             f"p_pa={p_pa!r}: no static equilibrium with eps in [{lo_eps:g}, {hi_eps:g}]"
             f" (net force {g_lo:.3g} N at the bottom, {g_hi:.3g} N at the top)")
     return brentq(lambda x: float(net_static_force(x, p_pa, params)), lo, hi, xtol=1e-15, rtol=1e-15)
+
+
+def static_equilibrium_with_friction(p_pa: float, params: SptaParams, rising: bool) -> float:
+    """The two ends of the band where the plate can stick at pressure p_pa with the braid
+    friction F_c (``pam_frictionloss_n``): F_p - F_s - W = +F_c where the PAM has been
+    contracting (``rising``: pressure going up, the friction holds the plate back) and -F_c
+    where it has been extending. With F_c = 0 both are :func:`static_equilibrium`."""
+    f_c = params.mechanics.pam_frictionloss_n * (1.0 if rising else -1.0)
+    lo_eps, hi_eps = params.pam.table.eps_range
+    lo, hi = lo_eps * params.rest_length_m, hi_eps * params.rest_length_m
+
+    def g(x):
+        return float(net_static_force(x, p_pa, params)) - f_c
+
+    if not (g(lo) >= 0.0 >= g(hi)):
+        raise ParameterError(f"p_pa={p_pa!r}: no static equilibrium with friction {f_c:+g} N in the table's eps range")
+    return brentq(g, lo, hi, xtol=1e-15, rtol=1e-15)
 
 
 def static_strain(p_pa: float, params: SptaParams) -> float:
