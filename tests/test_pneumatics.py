@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.physics.pneumatics import tubing as _tubing
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.pneumatics.characterisation import characterise, synthetic_histories
 from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
@@ -352,3 +353,84 @@ def test_spool_state_keeps_its_batch_shape(tau):
     else:
         # first-order lag: one step covers 1 - exp(-dt/tau) of the way
         np.testing.assert_allclose(u, 4.8 - 2.8 * (1 - np.exp(-1e-4 / 0.005)), rtol=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# the isothermal compressible tube against fluids (ChEDL) and its limits
+# --------------------------------------------------------------------------------------------
+
+def test_churchill_friction_factor_equals_fluids_and_is_continuous():
+    fluids = pytest.importorskip("fluids")
+    re = np.geomspace(10.0, 1e6, 60)
+    got = _tubing.churchill_friction_factor(re)
+    want = [fluids.friction.Churchill_1977(r, 0.0) for r in re]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    # no jump anywhere: across Blasius's 2e4 switch and the laminar-turbulent transition
+    for r0 in (2e3, 2.3e3, 4e3, 2e4):
+        lo, hi = _tubing.churchill_friction_factor([r0 * (1 - 1e-9), r0 * (1 + 1e-9)])
+        assert abs(hi - lo) / lo < 1e-7
+    assert _tubing.churchill_friction_factor(100.0) == pytest.approx(0.64, rel=1e-9)   # 64/Re
+
+
+@pytest.mark.parametrize("length_in", [4.0, 12.0, 24.0, 48.0])
+def test_isothermal_tube_equals_fluids_isothermal_gas(length_in):
+    fluids = pytest.importorskip("fluids")
+    L, D = in_to_m(length_in), 0.00635
+    tb = _tubing
+    for p2 in np.linspace(1.0e5, 7.0e5, 7):
+        for m in (2e-5, 3e-4, 3e-3, 1.5e-2):
+            p_in, p_out = tb.isothermal_tube_pressures(np.array([m]), np.array([p2]), L, D, np.array([False]), AIR)
+            if p_out[0] > p2:          # choked at the exit: fluids' formula needs the exit pressure
+                assert p_out[0] == pytest.approx(m / (math.pi * D**2 / 4) * math.sqrt(AIR.rt), rel=1e-12)
+            fd = float(tb.churchill_friction_factor(tb.reynolds(m, D, AIR)))
+            # fluids refuses an exit exactly at its critical pressure (rounding): a hair above
+            p_exit = p_out[0] * (1 + 1e-12) if p_out[0] > p2 else p_out[0]
+            m_fl = fluids.isothermal_gas(p_in[0] / AIR.rt, fd, P1=p_in[0], P2=p_exit, L=L, D=D)
+            assert m_fl == pytest.approx(m, rel=1e-5 if p_out[0] > p2 else 1e-8), (p2, m)
+    for p1 in np.linspace(1.0e5, 7.0e5, 7):
+        mc = float(tb.isothermal_choked_flow(p1, L, D, AIR))
+        fd = float(tb.churchill_friction_factor(tb.reynolds(mc, D, AIR)))
+        p_crit = fluids.P_isothermal_critical_flow(p1, fd, D, L)
+        assert mc / (math.pi * D**2 / 4) * math.sqrt(AIR.rt) == pytest.approx(p_crit, rel=1e-10)
+        # the exhaust branch at the choked flow ends at the critical pressure
+        _, p_out = tb.isothermal_tube_pressures(np.array([mc * (1 - 1e-9)]), np.array([p1]), L, D, np.array([True]), AIR)
+        assert p_out[0] == pytest.approx(p_crit, rel=1e-3)
+
+
+def test_isothermal_path_flow_limits():
+    tb = _tubing
+    # a third of the valve's full area: the full area (3.7e-5 m^2 effective) exceeds the 1/4 in
+    # bore, whose own isothermal choking (u = sqrt(R T)) then limits even a zero-length tube
+    a = PRM.areas.in2[0] / 3
+    # a zero-length tube is the orifice alone; a long tube passes less; no flow without a drop
+    m0 = float(pn.mass_flow(a, 6e5, 2e5, AIR, PRM.orifice))
+    for up in (False, True):
+        m, dp, res, _ = tb.isothermal_flow(a, 6e5, 2e5, 1e-9, 0.00635, up, AIR, PRM.orifice)
+        assert float(m) == pytest.approx(m0, rel=1e-6)
+        m24, dp24, res24, _ = tb.isothermal_flow(a, 6e5, 2e5, in_to_m(24), 0.00635, up, AIR, PRM.orifice)
+        assert float(m24) < m0 and float(dp24) > 0 and float(res24) < 1e-10
+    m, _, _, _ = tb.isothermal_flow(a, 3e5, 3e5, in_to_m(24), 0.00635, True, AIR, PRM.orifice)
+    assert float(m) == 0.0
+    # the exhaust of a 24 in tube is bounded by its choked flow at low vessel pressure
+    p_v = np.linspace(1.2e5, 2.0e5, 5)
+    m_ex, _, _, _ = tb.isothermal_flow(np.full(5, a), p_v, np.full(5, AIR.p_atm_pa), in_to_m(24), 0.00635,
+                                       np.ones(5, bool), AIR, PRM.orifice)
+    assert np.all(m_ex <= tb.isothermal_choked_flow(p_v, in_to_m(24), 0.00635, AIR) * (1 + 1e-12))
+
+
+def test_isothermal_line_mass_conserved_and_batch_equals_single():
+    dt = 1e-4
+    tubes = [pn.default_tube(in_to_m(L), "isothermal") for L in (4.0, 24.0)]
+    line = pn.PneumaticLine(PRM, tubes, pn.Supply(P90), dt, n=2)
+    line.reset(volume0_m3=V15)
+    m_start, delivered = line.m.copy(), np.zeros(2)
+    for i in range(800):
+        u = 0.0 if i < 400 else 9.6
+        fl = line.step(np.full(2, u), V15)
+        delivered += dt * fl.valve_net
+    np.testing.assert_allclose(line.m + line.mass_in_tube(), m_start + delivered, rtol=1e-12)
+    single = pn.PneumaticLine(PRM, tubes[1], pn.Supply(P90), dt, n=1)
+    single.reset(volume0_m3=V15)
+    for i in range(800):
+        single.step(0.0 if i < 400 else 9.6, V15)
+    assert single.p[0] == pytest.approx(line.p[1], rel=1e-10)

@@ -181,7 +181,7 @@ static double iso_inlet(double a, double k, double pe) {
 
 // p_2 < p_in of p_in^2 - p_2^2 = a (K + 2 ln(p_in / p_2)), tube not choked
 static double iso_outlet(double a, double k, double pin) {
-  double p2 = pin;
+  double p2 = sqrt(py_max(pin * pin - a * k, a));
   for (int i = 0; i < ISO_NEWTON_MAX; i++) {
     double f = p2 * p2 - pin * pin + a * (k + 2.0 * log(pin / p2));
     double step = f / (2.0 * p2 - 2.0 * a / p2);
@@ -191,24 +191,33 @@ static double iso_outlet(double a, double k, double pin) {
   return p2;
 }
 
+static double iso_choke_image(const pmGas* g, double m, double p_in, double length, double bore) {
+  double a_t = M_PI * bore * bore / 4.0;
+  double k = iso_k(g, m, length, bore);
+  double y = 1.0 + k + log(1.0 + k);     // y = 1/r^2: y - ln y = 1 + K
+  for (int j = 0; j < ISO_NEWTON_MAX; j++) {
+    double step = (y - log(y) - 1.0 - k) / (1.0 - 1.0 / y);
+    y = y - step;
+    if (fabs(step) <= ISO_NEWTON_TOL * y) break;
+  }
+  return a_t * p_in / sqrt(y) / sqrt(g->rt);
+}
+
 double pm_iso_choked_flow(const pmGas* g, double p_in, double length, double bore) {
   double a_t = M_PI * bore * bore / 4.0;
-  double sq = sqrt(g->rt);
-  double m = a_t * p_in / sq * 0.5;
+  double x0 = a_t * p_in / sqrt(g->rt) * 0.5;   // secant on m - image(m)
+  double s0 = x0 - iso_choke_image(g, x0, p_in, length, bore);
+  double x1 = x0 - s0;
   for (int i = 0; i < ISO_NEWTON_MAX; i++) {
-    double k = iso_k(g, m, length, bore);
-    double y = 1.0 + k + log(1.0 + k);     // y = 1/r^2: y - ln y = 1 + K
-    for (int j = 0; j < ISO_NEWTON_MAX; j++) {
-      double step = (y - log(y) - 1.0 - k) / (1.0 - 1.0 / y);
-      y = y - step;
-      if (fabs(step) <= ISO_NEWTON_TOL * y) break;
-    }
-    double m_new = a_t * p_in / sqrt(y) / sq;
-    int done = fabs(m_new - m) <= 1e-14 * m_new;
-    m = m_new;
-    if (done) break;
+    double s1 = x1 - iso_choke_image(g, x1, p_in, length, bore);
+    if (fabs(s1) <= 1e-14 * x1) break;
+    double den = s1 - s0;
+    double x2 = den != 0 ? x1 - s1 * (x1 - x0) / den : x1;
+    x0 = x1;
+    s0 = s1;
+    x1 = x2;
   }
-  return m;
+  return x1;
 }
 
 // (p_inlet, p_outlet) of the tube carrying m; p_known: chamber pressure (downstream for
@@ -252,7 +261,16 @@ double pm_iso_flow(const pmGas* g, double area, double p_u, double p_d, double l
   double m0 = pm_mass_flow(g, area, p_u, p_d, leak);
   if (m0 <= 0.0) return 0.0;
   isoCtx x = {g, area, p_u, p_d, length, bore, tube_upstream, leak};
-  double hi = tube_upstream ? py_min(m0, pm_iso_choked_flow(g, p_u, length, bore)) : m0;
+  double hi = m0;
+  if (tube_upstream) {
+    // the choked flow bounds the exhaust only where m0 would choke the tube (as the reference)
+    double m0f = py_max(m0, 1e-30);
+    double a0 = pow(m0f / (M_PI * bore * bore / 4.0), 2.0) * g->rt;
+    double k0 = iso_k(g, m0f, length, bore);
+    if (a0 * (1.0 + k0 + log(p_u * p_u / a0)) >= p_u * p_u) {
+      hi = py_min(m0, pm_iso_choked_flow(g, p_u, length, bore));
+    }
+  }
   double g_hi = iso_residual(&x, hi);
   if (g_hi <= tol * m0) return hi;      // converged, or the tube is choked: it passes hi
   double lo = 0.0, g_lo = -hi, m = hi;

@@ -59,6 +59,25 @@ class GainSwitch:
         return active.step(reference_m, measurement_m)
 
 
+def pointwise_dt_sensitivity(prm: cell.CellParams, skin: str, load_kpa: float, duration_s: float = 1.0,
+                             sample_s: float = 0.002) -> dict:
+    """The open-loop 1 Hz square wave (valve 0 / 9.6 V, mjcf/cell/README.md's time-step case) at
+    the cell's step and at half of it: the largest pointwise strain difference over the run, at
+    common instants every ``sample_s``, as a fraction of the strain range (and absolute)."""
+    dt = prm.numerics.timestep_s
+    out = {}
+    for key, h in (("base", dt), ("half", 0.5 * dt)):
+        p = prm if key == "base" else prm.replace(numerics={"timestep_s": h})
+        sim = cell_sim.CellSimulation(p, skin=skin, skin_pressure_pa=1e3 * load_kpa if skin == "full" else 0.0)
+        sim.reset()
+        valve = lambda t: 4.8 - 4.8 * float(np.sign(np.sin(2.0 * np.pi * t)))
+        out[key] = sim.run(duration_s, valve, record_every=int(round(sample_s / h))).strain
+    a, b = out["base"], out["half"]
+    n = min(len(a), len(b))
+    diff = float(np.max(np.abs(a[:n] - b[:n])))
+    return {"relative": diff / float(np.ptp(a)), "abs_strain": diff, "dt_s": [dt, 0.5 * dt]}
+
+
 def mid_stroke_ultimate_gain(sim: cell_sim.CellSimulation, prm: cell.CellParams, rtol: float) -> dict:
     """Ultimate gain about mid-stroke (``cell.toml [control]``): PI hold at ``zn_mid_strain``, then
     P-only with gain kp and a ``zn_step_strain`` step; "oscillating" = peak-to-peak strain in the
@@ -191,6 +210,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         for k, n in runs["loaded"]["warnings"].items():
             runs["warnings"][k] = runs["warnings"].get(k, 0) + n
         runs["scene_sim"] = runs["loaded"]["sim"]
+    runs["dt_sensitivity"] = pointwise_dt_sensitivity(prm, skin, load_kpa)
     scene = Scene(static_meshes=cell_sim.scene_static(runs["scene_sim"].model), frames=scene_rec.frames)
     tables, figs = _outputs(runs, tune, skin, load_kpa, f)
     summary = _summary(prm, runs, tune, skin, load_kpa, dur - 1.0 / f)
@@ -324,6 +344,10 @@ def _summary(prm, runs: dict, tune: dict, skin: str, load_kpa: float, last_start
                                                "cell.toml [control]; not recomputed by this run"},
         "pid": {"kp_v_m": pid.kp, "ki_v_m_s": pid.ki, "kd_v_s_m": pid.kd, "filter_hz": sensor.filter_cutoff_hz},
         "open_loop_peak_pressure_kpa": float(units.pa_to_kpa_gauge(last.p_pa.max())),
+        # 1 s of the 1 Hz open-loop square wave at the step and half of it: the largest pointwise
+        # strain difference over the strain range (the tube delay is fractional, Eq. 13)
+        "pointwise_dt_sensitivity": runs["dt_sensitivity"]["relative"],
+        "pointwise_dt_sensitivity_abs_strain": runs["dt_sensitivity"]["abs_strain"],
         "mujoco_warnings": runs["warnings"],
     }
 

@@ -156,14 +156,31 @@ def _pressure_figures(params) -> list[Figure]:
             for freq in params["freqs_hz"]:
                 for flow in flows:
                     name = f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"
-                    lines = tuple(Line(name, "time_s", f"p_gauge_kpa_{m}", label=m, style="-" if m == "fv13" else "--")
+                    lines = tuple(Line(name, "time_s", f"p_gauge_kpa_{m}", label=m, style=_STYLES.get(m, "-."))
                                   for m in params["loss_models"])
                     panels.append(Panel(f"{L:g} in tube, {freq:g} Hz, {flow} flow", "time (s)",
                                         "vessel pressure (kPa gauge)", lines))
         figures.append(Figure(f"pressure_{shape}", f"Fixed 15 in^3 vessel, {shape} valve signal, "
-                              f"{params['supply_psig']:g} psig supply: fv7 vs fv13 (thesis Fig. 22-27)",
+                              f"{params['supply_psig']:g} psig supply: {' vs '.join(params['loss_models'])} "
+                              "(thesis Fig. 22-27: fv7 and fv13)",
                               tuple(panels), ncols=len(params["freqs_hz"]) * len(flows)))
     return figures
+
+
+_STYLES = {"fv13": "-", "fv7": "--", "isothermal": ":"}
+
+
+def _isothermal_vs_fv13(params, series) -> dict | None:
+    """max |P_isothermal - P_fv13| (kPa) over each series with both models, and the largest; None
+    when the run has not both models."""
+    if not {"fv13", "isothermal"} <= set(params["loss_models"]):
+        return None
+    per = {}
+    for (L, model, shape, freq, flow), (t, _, p, _) in series.items():
+        if model == "fv13":
+            p_iso = series[(L, "isothermal", shape, freq, flow)][2]
+            per[f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"] = float(np.max(np.abs(p_iso - p)) / 1e3)
+    return {"max": max(per.values()), "per_series": per}
 
 
 def _cases_table(cases) -> Table:
@@ -172,6 +189,7 @@ def _cases_table(cases) -> Table:
                  for k in ("tube_length_in", "freq_hz", "p_min_pa", "p_max_pa", "rise_time_10_90_s",
                            "mass_balance_rel_error", "eq4_pv_mass_drift_rel")}
     case_cols["loss_model_fv13"] = np.array([c["loss_model"] == "fv13" for c in cases], dtype=float)
+    case_cols["loss_model_isothermal"] = np.array([c["loss_model"] == "isothermal" for c in cases], dtype=float)
     case_cols["flow_high"] = np.array([c["flow"] == "high" for c in cases], dtype=float)
     case_cols["signal_index"] = np.array([SHAPES.index(c["signal"]) for c in cases], dtype=float)
     return Table("cases", case_cols)
@@ -206,8 +224,13 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     record_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
     cases, series = _simulate(params, prm, supply, volume, dt, record_every)
     tables = _series_tables(params, series) + [_cases_table(cases)]
+    iso = _isothermal_vs_fv13(params, series)
     summary = {
         "cases": cases,
+        # the compressible isothermal tube (choking, Churchill friction factor) against the
+        # thesis's fv13 (mean-density Darcy drop), same valve signal: largest pressure difference
+        **({} if iso is None else {"isothermal_vs_fv13_max_dp_kpa": iso["max"],
+                                   "isothermal_vs_fv13_dp_kpa": iso["per_series"]}),
         "fv7_factor": _fv7_factors(params, prm, supply),
         "max_mass_balance_rel_error": float(max(c["mass_balance_rel_error"] for c in cases)),
         "max_eq4_pv_mass_drift_rel": float(max(abs(c["eq4_pv_mass_drift_rel"]) for c in cases)),

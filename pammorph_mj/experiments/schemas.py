@@ -24,7 +24,7 @@ from pammorph_mj.core.inputs import Bool, ListOf, Num, Schema, Str, TableOf, les
 from pammorph_mj.physics.pam import pam_table_max_psig
 
 SHAPES = ("sine", "triangle", "square")          # experiments/fixed_volume.py SHAPES
-LOSS_MODELS = ("none", "fv7", "fv13")            # pneumatics/tubing.py LOSS_MODELS
+LOSS_MODELS = ("none", "fv7", "fv13", "isothermal")   # pneumatics/tubing.py LOSS_MODELS
 ORIFICE_LAWS = ("continuous", "thesis", "iso6358")   # pneumatics/orifice.py LAWS
 TRANSVERSE = ("eq19", "eq27")                    # skin/laminate.py TRANSVERSE_LAWS
 SKIN_MODELS = ("full", "reduced")                # models/cell.py SKIN_MODELS

@@ -99,7 +99,10 @@ def path_flow(area, p_res, p_ch, tube_len, tube_bore, loss_fv7, loss_fv13, turb_
         sel = loss_iso & (m > 0)
         if np.any(sel):
             m_iso, _, _, _ = isothermal_flow(area[sel], p_u[sel], p_d[sel], tube_len[sel], tube_bore[sel],
-                                             ~into[sel], air, law, leak[sel])
+                                             ~into[sel], air, law, leak[sel],
+                                             guess=None if guess is None else guess[sel])
+            if guess is not None:
+                guess[sel] = m_iso / m[sel]
             m = m.copy()
             m[sel] = m_iso
     return np.where(into, m, -m)

@@ -279,8 +279,8 @@ def _iso_inlet_pressure(a, k_fric, p_exit):
 
 def _iso_outlet_pressure(a, k_fric, p_in):
     """p_2 in (sqrt(a), p_in) of p_in^2 - p_2^2 = a (K + 2 ln(p_in / p_2)) where the tube is not
-    choked (Newton from p_in, the right of the root of a convex increasing function)."""
-    p2 = np.array(p_in, dtype=float)
+    choked (Newton from sqrt(p_in^2 - a K), right of the root of a convex increasing function)."""
+    p2 = np.sqrt(np.maximum(p_in * p_in - a * k_fric, a))
     for _ in range(_NEWTON_MAX):
         f = p2 * p2 - p_in * p_in + a * (k_fric + 2.0 * np.log(p_in / p2))
         step = f / (2.0 * p2 - 2.0 * a / p2)
@@ -303,8 +303,8 @@ def isothermal_choked_flow(p_in_pa, length_m, bore_m, air: Air):
                                              np.asarray(bore_m, float))
     a_t = np.pi * bore**2 / 4.0
     sq = math.sqrt(air.rt)
-    m = a_t * p_in / sq * 0.5
-    for _ in range(_NEWTON_MAX):
+
+    def image(m):
         k = _iso_k(m, length, bore, air)
         # y = 1/r^2: y - ln y = 1 + K, Newton from y0 = 1 + K + ln(1 + K) (left of the root)
         y = 1.0 + k + np.log(1.0 + k)
@@ -313,12 +313,20 @@ def isothermal_choked_flow(p_in_pa, length_m, bore_m, air: Air):
             y = y - step
             if np.all(np.abs(step) <= _NEWTON_TOL * y):
                 break
-        m_new = a_t * p_in / np.sqrt(y) / sq
-        done = np.all(np.abs(m_new - m) <= 1e-14 * m_new)
-        m = m_new
-        if done:
+        return a_t * p_in / np.sqrt(y) / sq
+
+    # m = image(m) by the secant method on m - image(m), from a fixed-point step
+    x0 = a_t * p_in / sq * 0.5
+    s0 = x0 - image(x0)
+    x1 = x0 - s0
+    for _ in range(_NEWTON_MAX):
+        s1 = x1 - image(x1)
+        if np.all(np.abs(s1) <= 1e-14 * x1):
             break
-    return m
+        den = s1 - s0
+        x2 = np.where(den != 0, x1 - s1 * (x1 - x0) / np.where(den != 0, den, 1.0), x1)
+        x0, s0, x1 = x1, s1, x2
+    return x1
 
 
 def isothermal_tube_pressures(m, p_known, length, bore, tube_upstream, air: Air):
@@ -335,21 +343,24 @@ def isothermal_tube_pressures(m, p_known, length, bore, tube_upstream, air: Air)
     k = _iso_k(m, length, bore, air)
     sqa = np.sqrt(a)
     p_exit = np.maximum(p_known, sqa)
-    p_in_inflow = _iso_inlet_pressure(a, k, p_exit)
+    # exhaust elements get a = 0 in the inflow Newton iteration (root p_exit at once)
+    p_in_inflow = _iso_inlet_pressure(np.where(tube_upstream, 0.0, a), k, p_exit)
     choked = a * (1.0 + k + np.log(p_known**2 / a)) >= p_known**2
-    # choked elements get a = 0 in the Newton iteration (root p_known, no iterations wasted)
-    p_out = np.where(choked, np.minimum(sqa, p_known), _iso_outlet_pressure(np.where(choked, 0.0, a), k, p_known))
+    # choked and inflow elements get a = 0 in the exhaust Newton iteration (root p_known at once)
+    skip = choked | ~np.asarray(tube_upstream, dtype=bool)
+    p_out = np.where(choked, np.minimum(sqa, p_known), _iso_outlet_pressure(np.where(skip, 0.0, a), k, p_known))
     return np.where(tube_upstream, p_known, p_in_inflow), np.where(tube_upstream, p_out, p_exit)
 
 
 def isothermal_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, air: Air,
-                    law: OrificeLaw, leak=False, tol=1e-11, max_iter=200):
+                    law: OrificeLaw, leak=False, tol=1e-11, max_iter=200, guess=None):
     """Orifice flow in series with an isothermal tube (the ``isothermal`` loss model).
 
     Same ends and arguments as :func:`fv13_flow` (no friction regime: Churchill's factor
     covers both). The flow is the root of g(m) = m - m_orifice on [0, hi], hi the orifice's
     lossless flow, and for exhaust also at most the tube's choked flow; where g(hi) <= 0 there
-    the tube is choked and passes hi. Returns (mdot, dp, residual, iterations) like
+    the tube is choked and passes hi. ``guess`` (m / hi of the previous step) warm-starts it as
+    :func:`fv13_flow`'s (the iteration count changes, not the root). Returns (mdot, dp, residual, iterations) like
     :func:`fv13_flow`; dp is the tube's pressure drop."""
     p_u, p_d, area, up, length, bore, leak = np.broadcast_arrays(
         np.asarray(p_u_pa, dtype=float), np.asarray(p_d_pa, dtype=float), np.asarray(area_m2, dtype=float),
@@ -365,13 +376,24 @@ def isothermal_flow(area_m2, p_u_pa, p_d_pa, length_m, bore_m, tube_upstream, ai
         flow = np.where(ok, mass_flow(area, np.where(ok, pu, 1.0), np.where(ok, pd, 1.0), air, law, leak), 0.0)
         return m - flow, p_in - p_out
 
-    hi = np.where(up & (m0 > 0), np.minimum(m0, isothermal_choked_flow(p_u, length, bore, air)), m0)
+    hi = m0
+    # the tube's choked flow bounds the exhaust only where m0 itself would choke it (else m0 is
+    # below the choked flow already)
+    m0f = np.maximum(m0, 1e-30)
+    a0 = (m0f / (np.pi * bore**2 / 4.0)) ** 2 * air.rt
+    k0 = _iso_k(m0f, length, bore, air)
+    chk = up & (m0 > 0) & (a0 * (1.0 + k0 + np.log(p_u**2 / a0)) >= p_u**2)
+    if np.any(chk):
+        hi = np.where(chk, np.minimum(m0, isothermal_choked_flow(np.where(chk, p_u, 1e5), length, bore, air)), m0)
     g_hi, _ = residual(hi)
     scale = np.where(m0 > 0, m0, 1.0)
     done = (m0 <= 0) | (g_hi <= tol * scale)
     m = np.where(m0 <= 0, 0.0, hi)
     g = np.where(done, 0.0, g_hi)
-    m, g, it = _fv13_illinois(residual, hi, g_hi, m, g, done, scale, tol, max_iter, 0)
+    it = 0
+    if guess is not None and not np.all(done):
+        m, g, done, it = _fv13_warm_start(residual, guess, hi, scale, tol, done, m, g)
+    m, g, it = _fv13_illinois(residual, hi, g_hi, m, g, done, scale, tol, max_iter, it)
     _, dp = residual(m)
     return m, np.where(m > 0, dp, 0.0), np.abs(g) / scale, it
 
