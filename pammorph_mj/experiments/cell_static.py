@@ -40,6 +40,7 @@ Skin (``skin``): "full" (default) is the skin sample's model on the cell's 12 ri
 
 from __future__ import annotations
 
+import math
 import time
 
 import mujoco
@@ -51,12 +52,25 @@ from pammorph_mj.models import skin_sample as ss
 from pammorph_mj.sim import cell as cell_sim
 
 from pammorph_mj.core import units
+from pammorph_mj.physics import linkage
+from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.scene.frames import Scene
 
 THESIS_POINTS = ((585.0, 0.95), (620.0, 1.00))  # §3.4.3: 95 % at 585 kPa, 100 % at slightly over 620 kPa
 (P_LO_KPA, E_LO), (P_HI_KPA, E_HI) = THESIS_POINTS
 THESIS_LOSS_BELOW_LOSSLESS = 0.15   # §3.4.3: the measured cell sits ~15 % below its lossless prediction
+HYSTERESIS_P_KPA = 345.0            # mid-range pressure of the up-down strain difference (summary key)
+# Fig. 50's design skin (not numeric there): the adhesive had to carry 10.5 N per cm of skin width
+# at the design's full stretch (§3.3.4), linear through zero (as experiments/xframe.toml)
+DESIGN_SKIN_N_PER_M_AT_100PCT = 1050.0
+# x-frame pin friction, an estimate (the thesis gives none): dry steel pins in aluminium legs,
+# mu = 0.2 (0.1-0.3 for lubricated to dry), 1/8 in pins (radius 1.59 mm), each pin loaded by about
+# one PAM's pull; 10 pin rotations per leg rotation d theta: the centre pin 2, the four leg-end
+# pins 1 each, the four PAM clevis pins 1 each
+PIN_FRICTION_MU = 0.2
+PIN_RADIUS_M = 0.0015875
+PIN_ROTATIONS_PER_DTHETA = 10.0
 
 
 def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarray:
@@ -94,14 +108,82 @@ def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
 PRESSURE_TOLERANCE_KPA = 0.5   # a held PAM pressure sits within [numerics] equilibrium_pressure_pa of its supply
 
 
-def strain_at(cols: dict, p_kpa: float) -> float | None:
-    """Strain of the rising branch at ``p_kpa`` (interpolated between held points); None when
-    ``p_kpa`` lies outside the simulated pressures (never an extrapolated or clamped value)."""
-    up = cols["up"] == 1
-    p = cols["p_gauge_kpa"][up]
-    if not p.min() - PRESSURE_TOLERANCE_KPA <= p_kpa <= p.max() + PRESSURE_TOLERANCE_KPA:
+def strain_at(cols: dict, p_kpa: float, rising: bool = True) -> float | None:
+    """Strain of the rising (or falling) branch at ``p_kpa`` (interpolated between held points);
+    None when ``p_kpa`` lies outside the branch's pressures (never extrapolated or clamped)."""
+    sel = cols["up"] == (1 if rising else 0)
+    p = cols["p_gauge_kpa"][sel]
+    if not p.size or not p.min() - PRESSURE_TOLERANCE_KPA <= p_kpa <= p.max() + PRESSURE_TOLERANCE_KPA:
         return None
-    return float(np.interp(p_kpa, p, cols["strain"][up]))
+    order = np.argsort(p)
+    return float(np.interp(p_kpa, p[order], cols["strain"][sel][order]))
+
+
+def calibrated_braid_friction_n(prm: cell.CellParams, table, p_kpa: float = P_LO_KPA, strain: float = E_LO) -> float:
+    """The braid friction (N per PAM) that puts the up branch's closed form on ``strain`` at
+    ``p_kpa`` (bisection): the calibrated alternative to Chou and Hannaford's 5 %."""
+    pa = units.kpa_gauge_to_pa(p_kpa)
+    lo, hi = 0.0, 200.0
+    if cell.quasi_static_strain(prm, table, pa, branch="up", braid_friction_n=0.0) < strain:
+        return 0.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if cell.quasi_static_strain(prm, table, pa, branch="up", braid_friction_n=mid) > strain:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def shortfall_decomposition(prm: cell.CellParams, table) -> dict:
+    """The thesis's ~15 % (§3.4.3: the cell's data fall ~15 % short of the lossless prediction)
+    term by term, each as a fraction of the lossless available force at the measured point
+    (95 % strain at 585 kPa): the force the x-frame would deliver there without loss, A0 =
+    n F(p, eps) Eq. 1, against what the losses take (or the skin asks beyond the design)."""
+    pa = units.kpa_gauge_to_pa(P_LO_KPA)
+    law = cell.skin_law(prm)
+    x = E_LO * law.active_length_m
+    th, eps = cell._kinematics(prm, np.array([x]))
+    f_pam = float(table.force(np.array([pa]), eps)[0])
+    ratio = float(linkage.force_ratio(th, prm.xframe.geometry.attach_ratio)[0])
+    n = prm.xframe.pam.count
+    a0 = n * f_pam * ratio
+    f_c = prm.xframe.pam.braid_frictionloss_n
+    blocked = float(table.force(np.array([units.psig_to_pa(90.0)]), np.array([0.0]))[0])
+    f_cal = calibrated_braid_friction_n(prm, table)
+    geom = cell.pam_geometry()
+    ideal = float(units.kpa_gauge_to_pa(P_LO_KPA) - geom.p_atm_pa) * float(pam_mod.gas_volume_deps(eps, geom)[0]) / geom.active_length_m
+    design = DESIGN_SKIN_N_PER_M_AT_100PCT * cell.load_skin(prm.skin.name).width_m * E_LO
+    budget = float(law.force_n(x))
+    pin = PIN_FRICTION_MU * PIN_RADIUS_M * f_pam * PIN_ROTATIONS_PER_DTHETA / (prm.xframe.geometry.leg_length_m * math.cos(th[0]))
+    terms = [
+        {"term": "braid/bladder friction (up branch)", "fraction": f_c / f_pam,
+         "estimate": f"{f_c:.1f} N per PAM against its {f_pam:.1f} N pull at eps {eps[0]:.3f}",
+         "source": "Chou and Hannaford's ~5 % of the maximum blocked force (thesis §2.3.1): "
+                   f"5 % of {blocked:.1f} N at 90 psig (xframe.toml [pam] braid_frictionloss_n)",
+         "calibrated_alternative": {"fraction": f_cal / f_pam, "braid_friction_n": f_cal,
+                                    "of_blocked_force": f_cal / blocked,
+                                    "against": "the up branch through 95 % at 585 kPa (Fig. 79a)"}},
+        {"term": "skin stiffer than the design", "fraction": (budget - design) / a0,
+         "estimate": f"skin budget {budget:.1f} N vs design {design:.1f} N at 95 % strain",
+         "source": "skins.toml cell skin through the budget (Table 2, Fig. 65 moduli) against Fig. 50's design "
+                   "(10.5 N/cm of width at 100 %, §3.3.4)"},
+        {"term": "x-frame pin friction", "fraction": pin / a0,
+         "estimate": f"{pin:.1f} N at the cap (mu {PIN_FRICTION_MU:g}, pin radius {1e3 * PIN_RADIUS_M:.2f} mm, "
+                     f"{PIN_ROTATIONS_PER_DTHETA:g} pin rotations per leg rotation, each pin at one PAM's pull)",
+         "source": "estimate (no thesis figure); not in the model (cap_frictionloss_n = 0)"},
+        {"term": "bladder strain energy", "fraction": 0.0,
+         "estimate": f"already in the PAM table: the table pull {f_pam:.1f} N is {100 * (1 - f_pam / ideal):.1f} % "
+                     f"below the bladder-free {ideal:.1f} N, in the prediction and in the cell alike",
+         "source": "pam.py virtual work with the latex bladder (xframe.toml [pam.geometry], 1.2 MPa)"},
+        {"term": "tube and valve losses", "fraction": 0.0, "estimate": "no flow at a held pressure",
+         "source": "the pneumatic line (Eq. 13-17) carries no flow in a static hold"},
+    ]
+    total = float(sum(t["fraction"] for t in terms))
+    return {"point": {"p_gauge_kpa": P_LO_KPA, "strain": E_LO, "lossless_available_force_n": a0,
+                      "pam_pull_n": f_pam, "eq1_ratio": ratio},
+            "terms": terms, "sum_fraction": total, "thesis_fraction": THESIS_LOSS_BELOW_LOSSLESS,
+            "model_margin_fraction": (a0 - budget) / a0}
 
 
 MM_PER_M = 1e3
@@ -237,11 +319,14 @@ def _predictions(prm, table, params) -> tuple[dict, dict]:
     """The closed form on a fine pressure grid (calibrated eta and lossless), and Fig. 79b's PAM
     force the skin asks for at each strain (skin force / Eq. 1 / n)."""
     grid = np.linspace(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["prediction_points"]))
-    pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": []}
+    pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": [],
+            "strain_up_friction": [], "strain_down_friction": []}
     law = cell.skin_law(prm)
     for p in grid:
         pa = units.kpa_gauge_to_pa(p)
         pred["strain_calibrated"].append(cell.quasi_static_strain(prm, table, pa))
+        for branch in ("up", "down"):
+            pred[f"strain_{branch}_friction"].append(cell.quasi_static_strain(prm, table, pa, branch=branch))
         e1 = cell.quasi_static_strain(prm, table, pa, 1.0)
         pred["strain_lossless"].append(e1)
         _, eps = cell._kinematics(prm, np.array([e1 * law.active_length_m]))
@@ -270,7 +355,9 @@ def _fig79_outputs(s: dict, pred: dict, demand: dict, skin: str) -> tuple[list, 
     figures = [Figure("fig79", "Morphing cell: strain vs PAM pressure and PAM force (cf. Fig. 79a/b)", (
         Panel("static performance (Fig. 79a)", "PAM pressure (kPa gauge)", "active-region strain", (
             Line("static", "p_gauge_kpa", "strain", f"MuJoCo cell ({skin} skin), up and down (strain from skin rest length 9.1 cm)", "s-"),
-            Line("prediction", "p_gauge_kpa", "strain_calibrated", "closed form, calibrated eta"),
+            Line("prediction", "p_gauge_kpa", "strain_calibrated", "closed form, cell.toml eta, no braid friction"),
+            Line("prediction", "p_gauge_kpa", "strain_up_friction", "closed form with braid friction, up", ":"),
+            Line("prediction", "p_gauge_kpa", "strain_down_friction", "closed form with braid friction, down", ":"),
             Line("prediction", "p_gauge_kpa", "strain_lossless", "lossless prediction", "--"),
             Line("thesis", "p_gauge_kpa", "strain", "thesis §3.4.3", "o"))),
         Panel("PAM force vs prediction (Fig. 79b)", "active-region strain", "PAM force, one PAM (N)", (
@@ -385,8 +472,15 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
                        "against": f"{100 * E_LO:.0f} % strain at {P_LO_KPA:g} kPa (thesis §3.4.3, Fig. 79a)"},
         "uncalibrated_strain_at_585kpa": lossless_585,
         "uncalibrated_strain_at_620kpa": lossless_620,
-        "max_closed_form_error": float(np.max(np.abs(s["strain"][up] - np.interp(
-            s["p_gauge_kpa"][up], pred["p_gauge_kpa"], pred["strain_calibrated"])))),
+        # against the closed form's path through the braid-friction band (:func:`friction_path`)
+        "max_closed_form_error": float(np.max(np.abs(s["strain"] - friction_path(prm, table, s["p_gauge_kpa"])))),
+        # braid friction (dry, MuJoCo frictionloss on the PAM tendons): strain up - down at one pressure
+        "strain_hysteresis_at_345kpa": _hysteresis(s, HYSTERESIS_P_KPA),
+        "closed_form_hysteresis_at_345kpa": (
+            cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(HYSTERESIS_P_KPA), branch="up")
+            - cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(HYSTERESIS_P_KPA), branch="down")),
+        "braid_frictionloss_n": prm.xframe.pam.braid_frictionloss_n,
+        "shortfall_decomposition": shortfall_decomposition(prm, table),
         "max_up_down_difference": float(np.max(np.abs(
             s["strain"][down] - np.interp(s["p_gauge_kpa"][down], s["p_gauge_kpa"][up], s["strain"][up])))),
         "max_residual_speed": float(max(np.max(w["max_speed"]) for w in sweeps.values())),
@@ -421,6 +515,30 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
     }
 
 
+def friction_path(prm: cell.CellParams, table, p_gauge_kpa) -> np.ndarray:
+    """The quasi-static closed form along held pressures in their order, with the braid friction:
+    the cap stays where it is while that lies inside the band [up end, down end] of the new
+    pressure, else it moves to the nearer end. The first point starts at its up end."""
+    out, e = [], None
+    for p in p_gauge_kpa:
+        pa = units.kpa_gauge_to_pa(float(p))
+        lo = cell.quasi_static_strain(prm, table, pa, branch="up")
+        hi = cell.quasi_static_strain(prm, table, pa, branch="down")
+        e = lo if e is None else min(max(e, lo), hi)
+        out.append(e)
+    return np.array(out)
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def _hysteresis(s: dict, p_kpa: float) -> float | None:
+    """Up-branch minus down-branch strain at ``p_kpa``; None outside either branch."""
+    e_up, e_dn = strain_at(s, p_kpa), strain_at(s, p_kpa, rising=False)
+    return None if e_up is None or e_dn is None else e_up - e_dn
+
+
 def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[str]:
     law = cell.skin_law(prm)
     s = sweeps[0.0]
@@ -431,8 +549,10 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
         f"Strain = cap displacement / {1e2 * law.active_length_m:.1f} cm active length. The honeycomb's preload makes the skin push "
         f"at rest ({law.preload_n:.1f} N), so the cell rests at strain {-law.preload_n / law.stiffness_n_m / law.active_length_m:.3f} "
         "with the PAMs at atmospheric pressure.",
-        "Mechanism loss: one transmission efficiency on the PAM pull (no hysteresis); the down branch "
-        "retraces the up branch.",
+        f"Braid friction: {prm.xframe.pam.braid_frictionloss_n:g} N of dry friction on each PAM tendon (5 % of the 90 psig "
+        f"blocked force, Chou and Hannaford via §2.3.1), so the down branch lies above the up branch: up - down "
+        f"{_fmt(summary['strain_hysteresis_at_345kpa'])} at {HYSTERESIS_P_KPA:g} kPa (closed form "
+        f"{summary['closed_form_hysteresis_at_345kpa']:.3f}); transmission efficiency {prm.mechanism.efficiency:g} (cell.toml [mechanism]).",
         "pam_force_n is the PAM's own pull F(p, eps) (the load cell in line with one PAM), before the loss.",
     ]
     p_lo_sim, p_hi_sim = float(s["p_gauge_kpa"][up].min()), float(s["p_gauge_kpa"][up].max())
@@ -441,12 +561,16 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
             notes.append(f"{key} is null: {p_kpa:g} kPa lies outside the simulated pressures "
                          f"{p_lo_sim:.1f}-{p_hi_sim:.1f} kPa (p_min_kpa, p_max_kpa); it is not extrapolated.")
     if at_hi is not None:
+        dec = summary["shortfall_decomposition"]
+        terms = "; ".join(f"{t['term']} {100 * t['fraction']:.1f} %" for t in dec["terms"])
+        cal = dec["terms"][0]["calibrated_alternative"]
         notes.append(
-            f"The thesis's cell sits ~{100 * THESIS_LOSS_BELOW_LOSSLESS:.0f} % below its lossless prediction; ours sits "
-            f"{100 * (1 - at_hi / lossless_620):.1f} % below in strain at {P_HI_KPA:g} kPa "
-            f"({at_hi:.3f} vs {lossless_620:.3f}) with efficiency {prm.mechanism.efficiency:.4f} "
-            f"({100 * (1 - prm.mechanism.efficiency):.1f} % in force): our lossless x-frame force at 90 psig only just meets our skin budget at 100 %, "
-            "so the thesis design's force margin is absent and the strain is insensitive to eta (cell.toml [mechanism]).")
+            f"The thesis's cell sits ~{100 * THESIS_LOSS_BELOW_LOSSLESS:.0f} % below its lossless prediction; ours (up branch) sits "
+            f"{100 * (1 - at_hi / lossless_620):.1f} % below in strain at {P_HI_KPA:g} kPa ({at_hi:.3f} vs {lossless_620:.3f}). "
+            f"In force at the measured point (95 % at 585 kPa, lossless available {dec['point']['lossless_available_force_n']:.1f} N): "
+            f"{terms}; sum {100 * dec['sum_fraction']:.1f} % against the thesis's ~15 %. The braid friction that would put the "
+            f"up branch on 95 % at 585 kPa is {cal['braid_friction_n']:.1f} N ({100 * cal['of_blocked_force']:.2f} % of the blocked force, "
+            f"{100 * cal['fraction']:.1f} % of the pull): not used (docs/thesis-comparison.md).")
     if summary["skin_model"] != "full":
         notes.append("skin = 'reduced': the one-tendon skin carries no out-of-plane load; no loaded curves, no deflections, "
                      "no Fig. 77 cases (skin = 'full' has them).")

@@ -266,6 +266,12 @@ def skin_law(params: CellParams) -> SkinLaw:
     return SkinLaw(float(k), float(f0), float(skin.active_length_m), float(skin.width_m))
 
 
+def pam_geometry(xframe_path: Path | str | None = None) -> pam_mod.McKibbenGeometry:
+    """The x-frame PAM's geometry (``xframe.toml [pam.geometry]``)."""
+    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
+    return pam_mod.geometry_from_mapping(load_toml(path)["pam"]["geometry"], f"{path} [pam.geometry]")
+
+
 def pam_table(xframe_path: Path | str | None = None) -> pam_mod.PamTable:
     """The x-frame PAM's force/volume table (``xframe.toml [pam.geometry]``, ``[pam.grid]``)."""
     path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
