@@ -65,13 +65,28 @@ def test_equilibrium_reached_and_speed_bounded(params, sweep):
 def test_static_curve_monotone_and_matches_closed_form(params, table, sweep):
     up = sweep["up"] == 1
     assert np.all(np.diff(sweep["strain"][up]) > 0)
-    for p, e in zip(sweep["p_gauge_kpa"][up], sweep["strain"][up]):
-        assert e == pytest.approx(cell.quasi_static_strain(params, table, units.kpa_gauge_to_pa(p)), abs=2e-3)
+    # the braid friction's band: the closed form's path through the held pressures (after the
+    # first point, which a pressure step from rest leaves anywhere inside its band)
+    path = cell_static.friction_path(params, table, sweep["p_gauge_kpa"], float(sweep["strain"][0]))
+    np.testing.assert_allclose(sweep["strain"], path, atol=2e-3)
+    lo = cell.quasi_static_strain(params, table, units.kpa_gauge_to_pa(float(sweep["p_gauge_kpa"][0])), branch="up")
+    hi = cell.quasi_static_strain(params, table, units.kpa_gauge_to_pa(float(sweep["p_gauge_kpa"][0])), branch="down")
+    assert lo - 2e-3 <= sweep["strain"][0] <= hi + 2e-3
 
 
-def test_strains_near_thesis_after_calibration(sweep):
-    assert abs(cell_static.strain_at(sweep, 585.0) - 0.95) < 0.05
-    assert abs(cell_static.strain_at(sweep, 620.0) - 1.00) < 0.05
+def test_braid_friction_gives_hysteresis_and_the_up_branch_lies_below_the_thesis(params, table, sweep):
+    # 48 N of dry friction per PAM: the down branch above the up branch by the closed form's band
+    p = units.kpa_gauge_to_pa(300.0)
+    band = (cell.quasi_static_strain(params, table, p, branch="down")
+            - cell.quasi_static_strain(params, table, p, branch="up"))
+    assert band > 0.1
+    hyst = cell_static.strain_at(sweep, 300.0) - cell_static.strain_at(sweep, 300.0, rising=False)
+    assert hyst == pytest.approx(-band, abs=2e-3)
+    # the documented disagreement: with Chou and Hannaford's 5 % the up branch lies below the
+    # thesis's 95 % at 585 kPa (closed form 0.901); without friction it would lie above (0.960)
+    e585 = cell_static.strain_at(sweep, 585.0)
+    assert 0.88 < e585 < 0.95 - 0.02
+    assert cell.quasi_static_strain(params, table, units.kpa_gauge_to_pa(585.0), branch="none") > 0.95
 
 
 def test_calibration_recovers_efficiency(params, table):

@@ -23,11 +23,14 @@ def test_unloaded_curve_physics(summary):
     assert s["monotone"] is True
     # the same 2e-3 strain bound as tests/test_cell.py test_static_curve_monotone_and_matches_closed_form
     assert s["max_closed_form_error"] < 2e-3
-    # no hysteresis is modelled: the down branch retraces the up branch to within the settle tolerance
-    assert s["max_up_down_difference"] < 1e-3
+    # the braid friction's hysteresis: up - down at 345 kPa as the closed form's band
+    assert s["strain_hysteresis_at_345kpa"] == pytest.approx(s["closed_form_hysteresis_at_345kpa"], abs=2e-3)
+    assert s["strain_hysteresis_at_345kpa"] < -0.1
     (p_lo, e_lo), _ = cell_static.THESIS_POINTS
     assert p_lo == 585.0   # the summary key strain_at_585kpa is the first thesis point
-    assert abs(s["strain_at_585kpa"] - e_lo) < 0.05
+    assert abs(s["strain_at_585kpa"] - e_lo) < 0.06
+    dec = s["shortfall_decomposition"]
+    assert dec["sum_fraction"] == pytest.approx(sum(t["fraction"] for t in dec["terms"]))
     assert s["mujoco_warnings"] == {}
 
 

@@ -473,7 +473,8 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
         "uncalibrated_strain_at_585kpa": lossless_585,
         "uncalibrated_strain_at_620kpa": lossless_620,
         # against the closed form's path through the braid-friction band (:func:`friction_path`)
-        "max_closed_form_error": float(np.max(np.abs(s["strain"] - friction_path(prm, table, s["p_gauge_kpa"])))),
+        "max_closed_form_error": float(np.max(np.abs(s["strain"] - friction_path(prm, table, s["p_gauge_kpa"],
+                                                                                 float(s["strain"][0]))))),
         # braid friction (dry, MuJoCo frictionloss on the PAM tendons): strain up - down at one pressure
         "strain_hysteresis_at_345kpa": _hysteresis(s, HYSTERESIS_P_KPA),
         "closed_form_hysteresis_at_345kpa": (
@@ -515,11 +516,13 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
     }
 
 
-def friction_path(prm: cell.CellParams, table, p_gauge_kpa) -> np.ndarray:
+def friction_path(prm: cell.CellParams, table, p_gauge_kpa, start_strain: float | None = None) -> np.ndarray:
     """The quasi-static closed form along held pressures in their order, with the braid friction:
     the cap stays where it is while that lies inside the band [up end, down end] of the new
-    pressure, else it moves to the nearer end. The first point starts at its up end."""
-    out, e = [], None
+    pressure, else it moves to the nearer end. The first point starts at ``start_strain`` (kept
+    inside its band; default its up end): a pressure step from rest overshoots the up end and
+    sticks inside the band, a dynamic effect the closed form does not have."""
+    out, e = [], start_strain
     for p in p_gauge_kpa:
         pa = units.kpa_gauge_to_pa(float(p))
         lo = cell.quasi_static_strain(prm, table, pa, branch="up")
