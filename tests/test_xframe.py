@@ -24,7 +24,11 @@ PULL_N = 200.0  # summed PAM pull of the kinematics checks
 
 @pytest.fixture(scope="module")
 def params():
-    return xframe.load_params()
+    # the linkage's closed forms (Eq. 1-2, virtual work) without the PAMs' braid friction; the
+    # experiment test below runs the data file's friction in parts (b)/(c)
+    p = xframe.load_params()
+    assert p.pam.braid_frictionloss_n > 0.0
+    return dataclasses.replace(p, pam=dataclasses.replace(p.pam, braid_frictionloss_n=0.0))
 
 
 @pytest.fixture(scope="module")

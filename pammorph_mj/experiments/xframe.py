@@ -16,6 +16,8 @@ Parts:
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from typing import Callable
 
@@ -484,7 +486,8 @@ _NOTES = (
     "F_x in Eq. 1 is the summed tension of the two PAMs.",
     "ly_full_in is the simulated L_y where the PAM tendons have shortened by the closed-form stroke.",
     "Parts (b)/(c): quasi-static constant-pressure PAM from pammorph_mj.physics.pam (ideal-geometry "
-    "table with the bladder's elastic loss), no friction in the linkage; the thesis's "
+    "table with the bladder's elastic loss) and the PAMs' braid friction (xframe.toml [pam] "
+    "braid_frictionloss_n, dry friction on the PAM tendons; part (a) runs without it), no pin friction; the thesis's "
     "measured curve (Fig. 7) lies below its prediction because of mechanism losses.",
 )
 
@@ -492,7 +495,8 @@ _NOTES = (
 def run(params: dict, quick: bool) -> ExperimentResult:
     """Runs (a) kinematics, the slow sweep, and (b)/(c) at ``pressure_psig``."""
     p = xframe.load_params()
-    xf = xframe.XFrame(p)
+    # (a) checks the linkage against Eq. 1-2: without the PAMs' braid friction, which (b)/(c) have
+    xf = xframe.XFrame(dataclasses.replace(p, pam=dataclasses.replace(p.pam, braid_frictionloss_n=0.0)))
     k = kinematics(xf, int(params["kinematics_points"]), float(params["kinematics_pull_n"]),
                    float(params["settle_s"]))
     warn = dict(xf.warnings())
@@ -500,7 +504,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                            float(params["sweep_sample_hz"]), float(params["scene_frame_hz"]))
     _add_warnings(warn, xf.warnings())
     summary = _kinematics_summary(p, k, sw, warn)
-    cp = _constant_pressure(xf, p, params, warn)
+    cp = _constant_pressure(xframe.XFrame(p), p, params, warn)
     summary.update(_force_summary(cp, p.geometry, int(params["mts_cycles"]), warn))
     tables = _kinematics_tables(k, p.geometry) + [_sweep_table(sw)] + _force_tables(cp, p.geometry)
     figures = _kinematics_figures() + [_force_figure(params["pressure_psig"])]
