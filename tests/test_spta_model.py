@@ -137,7 +137,12 @@ def test_steps_under_noisy_tendon_forces_without_warnings():
 
 def test_free_oscillation_decays_at_the_damping_rate():
     # about a static state, small motion: x'' = -(k/M) x - (c/M) x'; the envelope decays
-    # as exp(-c t / 2M) whatever the stiffness (constant PAM force, springs on the linear piece)
+    # as exp(-c t / 2M) whatever the stiffness (constant PAM force, springs on the linear piece).
+    # The viscous term alone: the PAM's braid friction (31.6 N) would hold a 10 um offset.
+    import dataclasses
+    free = dataclasses.replace(PARAMS, mechanics=dataclasses.replace(PARAMS.mechanics, pam_frictionloss_n=0.0))
+    SPTA = spta.Spta(free)
+    MODEL = SPTA.model
     data = SPTA.make_data(None)
     x_eq = SPTA.set_static_state(data, P90)
     f_pam = data.ctrl[SPTA.pam_actuator_id]
