@@ -1,6 +1,7 @@
 """The SPTA simulation (pammorph_mj.sim.coupling: native plugins + the one loop) against
 independent references, and its state, threading and integrator properties."""
 
+import dataclasses
 import math
 import threading
 
@@ -108,11 +109,16 @@ def test_control_period_must_be_whole_steps(model):
 
 
 def test_steady_strain_matches_static_equilibrium(model):
-    """Valve fully open at 90 psig: the dynamic run settles at spta.static_strain(supply)."""
+    """Valve fully open at 90 psig: the dynamic run settles inside the braid friction's band
+    around spta.static_strain(supply) (F_p - F_s - W = +/- F_c)."""
     sim = coupling.SptaSimulation(SUPPLY, spta=model)
     hist = sim.steady_state(0.0, 0.15)
     assert hist.p_pa[-1] == pytest.approx(SUPPLY, rel=1e-3)
-    assert hist.eps[-1] == pytest.approx(spta_mod.static_strain(SUPPLY, model.params), abs=2e-4)
+    prm = model.params
+    lo = spta_mod.static_equilibrium_with_friction(SUPPLY, prm, True) / prm.rest_length_m
+    hi = spta_mod.static_equilibrium_with_friction(SUPPLY, prm, False) / prm.rest_length_m
+    assert lo - 2e-4 <= hist.eps[-1] <= hi + 2e-4
+    assert lo < spta_mod.static_strain(SUPPLY, prm) < hi
 
 
 def test_halving_dt_changes_little(model):
@@ -201,7 +207,9 @@ def test_plenum_supply_is_refused(model):
         coupling.SptaSimulation(spta=model, supply=pn.Supply(SUPPLY, kind="plenum"))
 
 
-FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+# with the PAM's braid friction the constraint solver runs every step, and its warm start
+# (qacc_warmstart) is part of what the next step computes from
+FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
 
 
 def _state(sim):
@@ -215,7 +223,8 @@ def test_get_state_step_set_state_step_is_bit_identical(model):
     state is MuJoCo state; restoring it repeats the next steps bit for bit."""
     sim = coupling.SptaSimulation(SUPPLY, spta=model)
     sim.reset(4.0e5)
-    sig = lambda t: 4.8 - 3.0 * math.sin(2 * math.pi * 15 * t)
+    # a 25 Hz full-swing square wave: a small sine leaves the plate held by the braid friction
+    sig = lambda t: 0.0 if (t * 25) % 1 < 0.5 else 9.6
     sim.run(0.03, sig)
     saved = _state(sim)
     a = sim.run(0.02, sig, record_every=1)
@@ -252,7 +261,11 @@ def _plate_response(integrator, dt):
     of a length that is a whole number of steps at every dt (L/c = 0.4 ms)."""
     tube = pn.default_tube(0.4e-3 * pn.Air().speed_of_sound_m_s, "fv13", inflow_regime="turbulent",
                            exhaust_regime="turbulent")
-    sim = coupling.SptaSimulation(SUPPLY, tube=tube, physics_dt_s=dt)
+    # the integrators' order on the smooth model: without the braid friction, whose stick-slip
+    # has its own convergence check (tests/test_braid_friction.py)
+    params = spta_mod.load_params()
+    free = dataclasses.replace(params, mechanics=dataclasses.replace(params.mechanics, pam_frictionloss_n=0.0))
+    sim = coupling.SptaSimulation(SUPPLY, spta=spta_mod.Spta(free), tube=tube, physics_dt_s=dt)
     sim.model.opt.integrator = integrator
     sim.reset(3.0e5)
     h = sim.run(0.01, lambda t: 0.0, control_dt_s=1e-3, record_every=int(round(1e-3 / dt)))
