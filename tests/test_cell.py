@@ -123,8 +123,11 @@ def test_quick_cell_dynamic_physics(tmp_path):
     exp = tomllib.loads(resources.data_path("experiments", "cell-dynamic.toml").read_text())
     run_params = {**exp["params"], **exp.get("quick", {})}
     lo, hi = run_params["ref_min_strain"], run_params["ref_max_strain"]
-    # the open-loop 1 Hz square wave covers the whole reference stroke (rest ~0.056 to ~1)
-    assert s["cycle_strain_min"] < lo and s["cycle_strain_max"] > hi
+    # the open-loop 1 Hz square wave covers the reference stroke but its bottom: the 48 N braid
+    # friction per PAM stops the retraction inside its band at atmospheric pressure (closed form
+    # 0.056 to 0.138; measured 0.121), above ref_min_strain
+    band_top = cell.quasi_static_strain(cell.load_params(), cell.pam_table(), units.kpa_gauge_to_pa(0.0), branch="down")
+    assert lo < s["cycle_strain_min"] < band_top and s["cycle_strain_max"] > hi
     assert s["cycle_strain_max"] - s["cycle_strain_min"] > 0.8
     assert s["tracking_rms_strain"] < TRACKING_RMS_BOUND
     assert s["tracking_saturated_fraction"] < 0.05
@@ -133,7 +136,7 @@ def test_quick_cell_dynamic_physics(tmp_path):
     assert s["skin_model"] == "full" and run_params["skin"] == "full"
     assert s["loaded_skin_pressure_pa"] == pytest.approx(1e3 * run_params["load_kpa"], rel=1e-12)
     assert s["loaded_skin_pressure_pa"] == pytest.approx(9580.0, rel=1e-12)
-    assert s["loaded_cycle_strain_min"] < lo and s["loaded_cycle_strain_max"] > hi
+    assert s["loaded_cycle_strain_min"] < band_top and s["loaded_cycle_strain_max"] > hi
     assert s["loaded_tracking_rms_strain"] < TRACKING_RMS_BOUND
     assert 0.0 < s["loaded_cycle_rib_deflection_mm_max"] < 2.5     # sags, within the §3.4.2 2.5 mm limit
     assert "load_extra_stretch_m" not in s                          # the sag proxy is gone
@@ -149,19 +152,22 @@ def _quick_tracking_rms(pid, sensor):
     return rms, sat
 
 
-# Bound: the mid-stroke ZN PID tracks a 1 Hz 0.10-0.95 cycle at ~0.025 strain RMS (cell-dynamic,
-# table "tuning"); ZN on the first version's historical large-signal Ku/Tu (cell.toml [control])
-# gave 0.315 with the valve saturated ~90 % of the time. 0.05 (4.5 mm span) separates them.
-TRACKING_RMS_BOUND = 0.05
+# Bound: the mid-stroke ZN PID tracked a 1 Hz 0.10-0.95 cycle at ~0.025 strain RMS without the
+# braid friction (cell-dynamic, table "tuning"), 0.060 with the 48 N per PAM (quick run: stick-slip,
+# and the bottom 0.10 lies below the friction band's top at atmospheric pressure, 0.138); ZN on
+# the first version's historical large-signal Ku/Tu (cell.toml [control]) gave 0.315 with the
+# valve saturated ~90 % of the time. 0.08 (7 mm span) separates them.
+TRACKING_RMS_BOUND = 0.08
 
 
 @pytest.fixture(scope="module")
 def mid_stroke_u(params):
-    """The mid-stroke ultimate gain, measured here with a coarse bisection (bracket 200-400 V/m,
-    rtol 0.1: 5 simulations) instead of copied from a run."""
+    """The mid-stroke ultimate gain, measured here with a coarse bisection (bracket 300-700 V/m,
+    rtol 0.1: 5 simulations) instead of copied from a run. (Without the braid friction Ku was
+    293 V/m; with the 48 N per PAM the quick cell-dynamic run finds 473 V/m.)"""
     from pammorph_mj.experiments import cell_dynamic
     sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(650.0), skin="reduced")   # unloaded: fast skin
-    prm = params.replace(control={"kp_lo_v_m": 200.0, "kp_hi_v_m": 400.0})
+    prm = params.replace(control={"kp_lo_v_m": 300.0, "kp_hi_v_m": 700.0})
     return cell_dynamic.mid_stroke_ultimate_gain(sim, prm, rtol=0.1)
 
 
@@ -178,10 +184,10 @@ def test_mid_stroke_zn_tracks_1hz_cycle_and_large_signal_zn_does_not(params, mid
 
 def test_mid_stroke_p_loop_onset_of_sustained_oscillation(params, mid_stroke_u):
     # below the onset only a deadband chatter survives, above it a valve-saturation limit cycle:
-    # the ultimate gain lies between 200 and 400 V/m (the first version's 2625 V/m does not)
+    # the ultimate gain lies between 300 and 700 V/m (the first version's 2625 V/m does not)
     u = mid_stroke_u
     assert u["p2p_below_strain"] < params.control.zn_sustained_p2p_strain <= u["p2p_above_strain"]
-    assert 200.0 < u["ku_v_m"] < 400.0
+    assert 300.0 < u["ku_v_m"] < 700.0
     assert 0.015 < u["tu_s"] < 0.06
 
 
