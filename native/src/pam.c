@@ -556,6 +556,14 @@ static double valve_command(const mjModel* m, const mjData* d, int a) {
   return u;
 }
 
+// what the delay line's schedule (line 0: supply side, 1: exhaust side) delivers at this step:
+// (1 - frac) q_{n-k} + frac q_{n-k-1}; with k = 0 it includes this step's share of q_n
+static double delay_out(const pmLine* L, const mjtNum* s, int line, double q) {
+  double c = s[2 + line * L->nring + (int)s[1]];
+  if (L->k == 0) c += L->frac > 0.0 ? (1.0 - L->frac) * q : q;
+  return c;
+}
+
 static void pam_act_dot(const mjModel* m, mjData* d, int instance) {
   pmLine* L = (pmLine*)d->plugin_data[instance];
   const pmGas* g = &L->gas;
@@ -596,20 +604,13 @@ static void pam_act_dot(const mjModel* m, mjData* d, int instance) {
     act_dot[L->ig + 1] = g_ex != g_ex0 ? ((g_ex - 1.0) - act[L->ig + 1]) / h : 0.0;
   }
 
-  // 3. tube transport delay (Eq. 13): the chamber receives what the delay line's schedule
-  // holds for this step, (1 - frac) q_{n-k} + frac q_{n-k-1}; with k = 0 this step's share of q_n
+  // 3. tube transport delay (Eq. 13)
   double c_in = q_in, c_ex = q_ex;
   if (L->iq >= 0) {
     act_dot[L->iq] = (q_in - act[L->iq]) / h;
     act_dot[L->iq + 1] = (q_ex - act[L->iq + 1]) / h;
-    const mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
-    int idx = (int)s[1];
-    c_in = s[2 + idx];
-    c_ex = s[2 + L->nring + idx];
-    if (L->k == 0) {
-      c_in += L->frac > 0.0 ? (1.0 - L->frac) * q_in : q_in;
-      c_ex += L->frac > 0.0 ? (1.0 - L->frac) * q_ex : q_ex;
-    }
+    c_in = delay_out(L, d->plugin_state + m->plugin_stateadr[instance], 0, q_in);
+    c_ex = delay_out(L, d->plugin_state + m->plugin_stateadr[instance], 1, q_ex);
   }
   double inflow = (c_in > 0.0 ? c_in : 0.0) + (c_ex > 0.0 ? c_ex : 0.0);
   double outflow = (-c_in > 0.0 ? -c_in : 0.0) + (-c_ex > 0.0 ? -c_ex : 0.0);

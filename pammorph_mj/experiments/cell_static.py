@@ -472,16 +472,7 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
                        "against": f"{100 * E_LO:.0f} % strain at {P_LO_KPA:g} kPa (thesis §3.4.3, Fig. 79a)"},
         "uncalibrated_strain_at_585kpa": lossless_585,
         "uncalibrated_strain_at_620kpa": lossless_620,
-        # against the closed form's path through the braid-friction band (:func:`friction_path`)
-        "max_closed_form_error": float(np.max(np.abs(s["strain"] - friction_path(prm, table, s["p_gauge_kpa"],
-                                                                                 float(s["strain"][0]))))),
-        # braid friction (dry, MuJoCo frictionloss on the PAM tendons): strain up - down at one pressure
-        "strain_hysteresis_at_345kpa": _hysteresis(s, HYSTERESIS_P_KPA),
-        "closed_form_hysteresis_at_345kpa": (
-            cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(HYSTERESIS_P_KPA), branch="up")
-            - cell.quasi_static_strain(prm, table, units.kpa_gauge_to_pa(HYSTERESIS_P_KPA), branch="down")),
-        "braid_frictionloss_n": prm.xframe.pam.braid_frictionloss_n,
-        "shortfall_decomposition": shortfall_decomposition(prm, table),
+        **_friction_summary(prm, table, s),
         "max_up_down_difference": float(np.max(np.abs(
             s["strain"][down] - np.interp(s["p_gauge_kpa"][down], s["p_gauge_kpa"][up], s["strain"][up])))),
         "max_residual_speed": float(max(np.max(w["max_speed"]) for w in sweeps.values())),
@@ -530,6 +521,22 @@ def friction_path(prm: cell.CellParams, table, p_gauge_kpa, start_strain: float 
         e = lo if e is None else min(max(e, lo), hi)
         out.append(e)
     return np.array(out)
+
+
+def _friction_summary(prm, table, s: dict) -> dict:
+    """The braid friction's keys of the summary (unloaded sweep ``s``)."""
+    p = units.kpa_gauge_to_pa(HYSTERESIS_P_KPA)
+    return {
+        # against the closed form's path through the braid-friction band (:func:`friction_path`)
+        "max_closed_form_error": float(np.max(np.abs(s["strain"] - friction_path(prm, table, s["p_gauge_kpa"],
+                                                                                 float(s["strain"][0]))))),
+        # braid friction (dry, MuJoCo frictionloss on the PAM tendons): strain up - down at one pressure
+        "strain_hysteresis_at_345kpa": _hysteresis(s, HYSTERESIS_P_KPA),
+        "closed_form_hysteresis_at_345kpa": (cell.quasi_static_strain(prm, table, p, branch="up")
+                                             - cell.quasi_static_strain(prm, table, p, branch="down")),
+        "braid_frictionloss_n": prm.xframe.pam.braid_frictionloss_n,
+        "shortfall_decomposition": shortfall_decomposition(prm, table),
+    }
 
 
 def _fmt(x) -> str:
