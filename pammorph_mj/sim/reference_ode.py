@@ -14,8 +14,8 @@ integrated to a chosen ``rtol`` between control updates (zero-order hold of the 
 The laws are the numpy reference's: :class:`PneumaticLine`'s valve flows, ``PamTable.lookup``,
 :func:`pammorph_mj.physics.spring.spring_force`.
 
-What it leaves out: the tube's transport delay L / c (whole physics steps in the plugin,
-2 steps = 0.2 ms for the 3 in tube at dt = 1e-4 s). An ODE has no delay line; compare
+What it leaves out: the tube's transport delay L / c (a fractional delay line in the plugin,
+2.22 steps = 0.22 ms for the 3 in tube at dt = 1e-4 s). An ODE has no delay line; compare
 with a zero-length tube (:func:`zero_length_tube_simulation`) to remove it from both paths.
 Plenum supplies are not represented (ideal regulator only).
 
