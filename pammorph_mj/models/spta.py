@@ -51,12 +51,19 @@ class SptaMechanics:
     damping_n_s_per_m: float
     gravity_m_s2: float
     timestep_s: float
+    pam_frictionloss_n: float = 0.0
+    friction_timeconst_s: float = 2.0e-4
+    friction_impedance: float = 0.9999
 
     def __post_init__(self):
         check_range("moving_mass_kg", self.moving_mass_kg, 0.0, 100.0, lo_open=True)
         check_range("damping_n_s_per_m", self.damping_n_s_per_m, 0.0, 1e5)
         check_range("gravity_m_s2", self.gravity_m_s2, 0.0, 100.0)
         check_range("timestep_s", self.timestep_s, 1e-7, 1e-2)
+        check_range("pam_frictionloss_n", self.pam_frictionloss_n, 0.0, 1e3)
+        # below 2 steps MuJoCo's refsafe (on by default) uses 2 steps
+        check_range("friction_timeconst_s", self.friction_timeconst_s, 0.0, 1.0, lo_open=True)
+        check_range("friction_impedance", self.friction_impedance, 0.5, 1.0, hi_open=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,6 +156,23 @@ def static_equilibrium(p_pa: float, params: SptaParams) -> float:
     return brentq(lambda x: float(net_static_force(x, p_pa, params)), lo, hi, xtol=1e-15, rtol=1e-15)
 
 
+def static_equilibrium_with_friction(p_pa: float, params: SptaParams, rising: bool) -> float:
+    """The two ends of the band where the plate can stick at pressure p_pa with the braid
+    friction F_c (``pam_frictionloss_n``): F_p - F_s - W = +F_c where the PAM has been
+    contracting (``rising``: pressure going up, the friction holds the plate back) and -F_c
+    where it has been extending. With F_c = 0 both are :func:`static_equilibrium`."""
+    f_c = params.mechanics.pam_frictionloss_n * (1.0 if rising else -1.0)
+    lo_eps, hi_eps = params.pam.table.eps_range
+    lo, hi = lo_eps * params.rest_length_m, hi_eps * params.rest_length_m
+
+    def g(x):
+        return float(net_static_force(x, p_pa, params)) - f_c
+
+    if not (g(lo) >= 0.0 >= g(hi)):
+        raise ParameterError(f"p_pa={p_pa!r}: no static equilibrium with friction {f_c:+g} N in the table's eps range")
+    return brentq(g, lo, hi, xtol=1e-15, rtol=1e-15)
+
+
 def static_strain(p_pa: float, params: SptaParams) -> float:
     """PAM contraction ratio at the static equilibrium for pressure p_pa."""
     return static_equilibrium(p_pa, params) / params.rest_length_m
@@ -204,7 +228,12 @@ def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
     plate.inertia = mech.moving_mass_kg * np.array([0.1**2 / 12, 0.1**2 / 12, 0.1**2 / 6])
     plate.explicitinertial = True
     spec.joint(JOINT).damping = [mech.damping_n_s_per_m, 0.0, 0.0]  # linear term only
-    spec.tendon(PAM_TENDON).width = 0.5 * params.pam.geometry.braid_diameter_m
+    ten = spec.tendon(PAM_TENDON)
+    ten.width = 0.5 * params.pam.geometry.braid_diameter_m
+    ten.frictionloss = mech.pam_frictionloss_n          # braid/bladder dry friction (spta.toml)
+    ten.solref_friction = [mech.friction_timeconst_s, 1.0]
+    imp = mech.friction_impedance
+    ten.solimp_friction = [imp, imp, 0.001, 0.5, 2.0]
 
     table = params.pam.table
     spec.actuator(PAM_ACTUATOR).ctrlrange = [0.0, table.max_force_n]

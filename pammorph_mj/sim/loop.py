@@ -377,6 +377,50 @@ class _Row:
         return getattr(self.__dict__["_view"], name)[self.__dict__["_j"]]
 
 
+def _first_failing(plant: Plant, view, sims) -> int | None:
+    """The first of ``sims`` (indices into a batch) whose own state the plant's check refuses."""
+    for j in sims:
+        if plant.check(_Row(view, int(j))):
+            return int(j)
+    return None
+
+
+class _BatchGuard:
+    """The failure checks of :func:`run_batch`, on the simulations still inside their own
+    duration (``own_steps``): one that has ended keeps stepping (the batch runs to the longest)
+    but its history is cut, and its later state is no failure."""
+
+    def __init__(self, plant, view, rec, own_steps, dt_s):
+        self.plant, self.view, self.rec, self.own_steps, self.dt_s = plant, view, rec, own_steps, dt_s
+
+    def fail(self, message, sims):
+        j = int(np.asarray(sims)[0])
+        state = {"simulation": j, **self.plant.failure_state(_Row(self.view, j))}
+        raise SimulationDiverged(message, float(self.view.time[j]), state,
+                                 partial=self.rec.histories(complete=False))
+
+    def check(self, k: int) -> np.ndarray:
+        """The plant's check after ``k`` steps; returns the live simulations."""
+        live = np.flatnonzero(self.own_steps >= k)
+        if self.plant.check(self.view):
+            j = _first_failing(self.plant, self.view, live)
+            if j is not None:
+                self.fail(self.plant.check(_Row(self.view, j)) or "the plant refused the state", [j])
+        return live
+
+    def after_block(self, k: int, t_before, nstep: int) -> None:
+        live = self.check(k)
+        view = self.view
+        # a simulation whose warning counters rise stops stepping: its clock lags
+        stalled = np.intersect1d(np.flatnonzero(view.time < t_before + (nstep - 0.5) * self.dt_s), live)
+        if stalled.size:
+            self.fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
+        if view.act.size:
+            bad = np.intersect1d(np.flatnonzero(~np.isfinite(view.act).all(axis=-1)), live)
+            if bad.size:
+                self.fail("non-finite act", bad)
+
+
 def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=None, reference=None,
               control_dt_s: float | None = None, record_every: int = 1) -> list[History]:
     """N simulations of ``plant.model`` in a ``mujoco.batch.Batch``, from their current states.
@@ -390,7 +434,8 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
 
     ``duration_s`` may be (N,) per-simulation durations: every simulation runs to the longest
     and each history is cut at its own duration, so it equals a single run of that length
-    (the simulations past their end keep stepping: their final MjData state is that of the
+    (the simulations past their end keep stepping, unchecked: a state after its own end is no
+    failure; their final MjData state is that of the
     longest duration).
     """
     if getattr(plant, "project", None) is not None:
@@ -412,18 +457,14 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     apply = _applier(plant, batch=True)
     record = [mujoco.mjtState.mjSTATE_TIME, *fields]
 
-    def fail(message, sims):
-        j = int(np.asarray(sims)[0])
-        state = {"simulation": j, **plant.failure_state(_Row(view, j))}
-        raise SimulationDiverged(message, float(view.time[j]), state, partial=rec.histories(complete=False))
+    guard = _BatchGuard(plant, view, rec, np.array([int(round(d_ / tm.dt_s)) for d_ in durations]), tm.dt_s)
+    own_steps = guard.own_steps
 
     batch.forward()
     voltage, ref = law(0.0, plant.measurement(view))
     apply(view, voltage)
     batch.forward()
-    message = plant.check(view)
-    if message:
-        fail(message, [0])
+    guard.check(0)
     rec.sample(view, voltage, ref)
     k = 0
     try:
@@ -431,26 +472,19 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
             if k % tm.sub == 0 and k > 0:
                 voltage, ref = law(k * tm.dt_s, plant.measurement(view))
                 apply(view, voltage)
-            nstep = min(tm.sub - k % tm.sub, tm.n_steps - k)
+            ends = own_steps[own_steps > k]   # a block also ends where a simulation's duration does
+            nstep = min(tm.sub - k % tm.sub, tm.n_steps - k, int(ends.min()) - k if ends.size else tm.n_steps)
             t_before = view.time.copy()
             try:
                 out = batch.rollout(nstep, record=record)
             except mujoco.batch.SimulationError as exc:
-                fail(f"MuJoCo raised: {exc}", exc.ids)
+                guard.fail(f"MuJoCo raised: {exc}", exc.ids)
             rows = [j for j in range(nstep) if (k + j + 1) % tm.record_every == 0]
             if rows:
                 rec.block({f: out[f][:, rows].swapaxes(0, 1) for f in fields},
                           out[mujoco.mjtState.mjSTATE_TIME][:, rows, 0].T, voltage, ref)
             k += nstep
-            # a simulation whose warning counters rise stops stepping: its clock lags
-            stalled = np.flatnonzero(view.time < t_before + (nstep - 0.5) * tm.dt_s)
-            if stalled.size:
-                fail("MuJoCo reported a bad state (the simulation stopped stepping)", stalled)
-            message = plant.check(view)
-            if message:
-                fail(message, [0])
-            if view.act.size and not np.isfinite(view.act).all():
-                fail("non-finite act", np.flatnonzero(~np.isfinite(view.act).all(axis=-1)))
+            guard.after_block(k, t_before, nstep)
     except KeyboardInterrupt as exc:   # SIGINT/SIGTERM: stop with what was recorded
         if isinstance(exc, RunInterrupted):
             raise
