@@ -37,38 +37,15 @@
 
 #include "common.h"
 #include "plugins.h"
+#include "skin.h"
 
 #define PLUGIN_NAME "pammorph.skin"
-#define PM_MAXTERM 16
-
 static const char* const kAttributes[] = {
     "operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
     "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-    "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width"};
-
-typedef struct {
-  // operator: CSR per term on the n unknowns
-  int n, nterm;
-  int* qadr;   // [n] qpos address
-  int* dadr;   // [n] dof address
-  int *rowptr[PM_MAXTERM], *col[PM_MAXTERM];
-  double* val[PM_MAXTERM];
-  double expo[PM_MAXTERM];
-  int tens[PM_MAXTERM];
-  double pitch_ref, pitch_rest, n0, kn, nref;
-  int ncell, body_first, body_last;
-  int pitch_reaction;  // FMC tension from its arc length + -dE/dp on the pitch bodies
-  double stretch_c;    // k_n / (width n_cells pitch_rest): tension per unit membrane energy Q
-  double* ft;          // [n] scratch: sum of the tension terms' (g / N_ref) K_e u
-  double* u;   // [n] scratch
-  double* f;   // [n] scratch
-  // pressure
-  int flex, ntri;
-  double p_default;
-  double* cfrc;  // [nbody x 6] scratch
-  double* vx;    // [nvert x 3] scratch: the flex's vertex positions from its bodies' poses
-  int nbody;
-} pmSkin;
+    "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width",
+    // the quasi-static projection (skin_qs.c)
+    "quasi_static_tol", "quasi_static_max_iter", "tangent_pitch_step", "chain"};
 
 static void skin_free(pmSkin* S) {
   if (!S) return;
@@ -77,8 +54,10 @@ static void skin_free(pmSkin* S) {
     free(S->col[e]);
     free(S->val[e]);
   }
+  pm_skin_qs_free(S);
   free(S->qadr);
   free(S->dadr);
+  free(S->jnt);
   free(S->u);
   free(S->f);
   free(S->ft);
@@ -115,6 +94,7 @@ static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* 
   int cap = 64;
   S->qadr = (int*)malloc(sizeof(int) * cap);
   S->dadr = (int*)malloc(sizeof(int) * cap);
+  S->jnt = (int*)malloc(sizeof(int) * cap);
   while (fgets(line, sizeof line, fp)) {
     size_t k = strcspn(line, "\r\n");
     line[k] = '\0';
@@ -132,7 +112,9 @@ static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* 
       cap *= 2;
       S->qadr = (int*)realloc(S->qadr, sizeof(int) * cap);
       S->dadr = (int*)realloc(S->dadr, sizeof(int) * cap);
+      S->jnt = (int*)realloc(S->jnt, sizeof(int) * cap);
     }
+    S->jnt[S->n] = j;
     S->qadr[S->n] = m->jnt_qposadr[j];
     S->dadr[S->n] = m->jnt_dofadr[j];
     S->n++;
@@ -194,6 +176,32 @@ static int read_operator(pmConfig* c, const char* path, pmSkin* S) {
   return !c->err[0];
 }
 
+// the quasi-static projection's attributes (needs the operator): quasi_static_tol > 0 turns it on
+static void read_quasi_static(pmConfig* c, const mjModel* m, pmSkin* S) {
+  pmSkinQs* Q = &S->qs;
+  Q->tol = pm_num(c, "quasi_static_tol", 0.0, 0.0, 1e-3, 0, 0, "m");
+  Q->max_iter = (int)pm_num(c, "quasi_static_max_iter", 30, 1, 1000, 0, 0, "");
+  double step = pm_num(c, "tangent_pitch_step", 0.02, 0.0, 1.0, 1, 0, "");
+  Q->log_step = log1p(step);
+  Q->on = Q->tol > 0.0;
+  const char* chain = pm_str(c, "chain", 0);
+  if (chain && !c->err[0]) {
+    double v[4];
+    if (parse_list(chain, v, 4) != 4 || v[2] != (int)v[2] || v[3] != (int)v[3] || v[2] < 0 || v[3] < 1) {
+      pm_fail(c, "attribute chain='%s' must be 'preload_N stiffness_N_m first_unknown count'", chain);
+    } else {
+      Q->chain_f0 = v[0];
+      Q->chain_k = v[1];
+      Q->chain_first = (int)v[2];
+      Q->chain_count = (int)v[3];
+    }
+  }
+  if (!c->err[0] && Q->on) {
+    char err[PM_ERRLEN];
+    if (!pm_skin_qs_setup(S, m, err, PM_ERRLEN)) pm_fail(c, "%s", err);
+  }
+}
+
 static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
   pmConfig c;
   pm_config_init(&c, m, instance, PLUGIN_NAME);
@@ -247,6 +255,7 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
     double width = pm_num(&c, "fmc_width", 0.0, 0.0, 100.0, 0, 0, "m");
     if (!c.err[0] && S->pitch_reaction && !(width > 0.0)) pm_fail(&c, "pitch_reaction=1 needs fmc_width > 0");
     if (!c.err[0] && S->pitch_reaction) S->stretch_c = S->kn / (width * S->ncell * S->pitch_rest);
+    if (!c.err[0]) read_quasi_static(&c, m, S);
     S->ft = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->u = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->f = (double*)calloc(S->n ? S->n : 1, sizeof(double));
@@ -284,7 +293,8 @@ static int skin_nstate(const mjModel* m, int instance) {
   pmConfig c;
   pm_config_init(&c, m, instance, PLUGIN_NAME);
   int n = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
-  return c.err[0] ? 0 : n;
+  int qs = pm_num(&c, "quasi_static_tol", 0.0, 0.0, 1e-3, 0, 0, "m") > 0.0;
+  return c.err[0] ? 0 : n + (qs ? PM_QS_NSTATE : 0);
 }
 
 static int skin_init(const mjModel* m, mjData* d, int instance) {
@@ -305,13 +315,14 @@ static void skin_destroy(mjData* d, int instance) {
 
 static void skin_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {
   pmSkin* S = (pmSkin*)plugin_data;
-  int n = S ? S->ntri : skin_nstate(m, instance);
+  int n = skin_nstate(m, instance);
+  int ntri = S ? S->ntri : n;
   double p = S ? S->p_default : 0.0;
-  for (int i = 0; i < n; i++) plugin_state[i] = p;
+  for (int i = 0; i < n; i++) plugin_state[i] = i < ntri ? p : 0.0;
 }
 
 // the current rib pitch (m): the spanwise distance of the two pitch bodies over n_cells
-static double current_pitch(const mjModel* m, const mjData* d, const pmSkin* S) {
+double pm_skin_pitch(const mjModel* m, const mjData* d, const pmSkin* S) {
   if (S->body_first < 0) return S->pitch_ref;
   return fabs(d->xpos[3 * S->body_last + 1] - d->xpos[3 * S->body_first + 1]) / S->ncell;
 }
@@ -341,7 +352,7 @@ static void add_point_force(const mjModel* m, const mjData* d, double* cf, int b
 // N'(p) Q + (N + c Q) dQ/dp, the hy^x scalings in s_e' and dQ/dp = sum x_e Q_e / p.
 // Returns 1 if it wrote into cf.
 static int apply_operator(const mjModel* m, mjData* d, pmSkin* S, double* cf) {
-  double p = current_pitch(m, d, S);
+  double p = pm_skin_pitch(m, d, S);
   double ratio = p / S->pitch_ref;
   double tension = S->n0 + S->kn * (p / S->pitch_rest - 1.0);
   double dtension = S->kn / S->pitch_rest;
@@ -455,6 +466,33 @@ static void skin_compute(const mjModel* m, mjData* d, int instance, int capabili
   if (any) apply_spatial(m, d, cf);
 }
 
+// after the step's integration: the unknowns to their static equilibrium, their velocities to
+// the quasi-static ones (v + dz / timestep)
+static void skin_advance(const mjModel* m, mjData* d, int instance) {
+  pmSkin* S = (pmSkin*)d->plugin_data[instance];
+  if (!S || !S->qs.on) return;
+  mjtNum* state = d->plugin_state + m->plugin_stateadr[instance] + S->ntri;
+  pm_skin_qs_project(m, d, S, state, m->opt.timestep);
+}
+
+// Projects every quasi-static pammorph.skin instance of the model once (a state at rest: the
+// velocities are kept), e.g. after a reset and before a run. Returns the number of instances
+// that did not converge (their diagnostics are in plugin_state).
+__attribute__((visibility("default"))) int pm_skin_project(const mjModel* m, mjData* d) {
+  int failed = 0;
+  const mjpPlugin* self = mjp_getPlugin(PLUGIN_NAME, NULL);
+  for (int i = 0; i < m->nplugin; i++) {
+    if (mjp_getPluginAtSlot(m->plugin[i]) != self) continue;
+    pmSkin* S = (pmSkin*)d->plugin_data[i];
+    if (!S || !S->qs.on) continue;
+    mjtNum* state = d->plugin_state + m->plugin_stateadr[i] + S->ntri;
+    failed += !pm_skin_qs_project(m, d, S, state, 0.0);
+  }
+  // the derived fields of the projected state
+  mj_forward(m, d);
+  return failed;
+}
+
 void pm_register_skin(void) {
   if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
     return;
@@ -470,5 +508,6 @@ void pm_register_skin(void) {
   plugin.destroy = skin_destroy;
   plugin.reset = skin_reset;
   plugin.compute = skin_compute;
+  plugin.advance = skin_advance;
   mjp_registerPlugin(&plugin);
 }

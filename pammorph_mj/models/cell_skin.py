@@ -136,8 +136,20 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
     so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=lay.pitch, pitch_rest_m=lay.skin.rest_pitch_m,
                        n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
                        ntriangle=ntri, pressure_pa=pressure_pa, pitch_reaction=params.skin_full.pitch_reaction,
-                       fmc_width_m=lay.skin.width_m, directory=directory)
+                       fmc_width_m=lay.skin.width_m, directory=directory,
+                       quasi_static=_quasi_static(params, law, ops))
     return _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s)
+
+
+def _quasi_static(params, law, ops) -> so.QuasiStatic | None:
+    """The plugin's projection after every step (``stiff_modes = "quasi_static"``): Newton to
+    ``quasi_static_tol_m``, the tangent's rib chain under the in-plane law's tension."""
+    fs = params.skin_full
+    if fs.stiff_modes != "quasi_static":
+        return None
+    return so.QuasiStatic(float(fs.quasi_static_tol_m), int(fs.quasi_static_max_iterations),
+                          float(fs.tangent_pitch_step), float(law.preload_n), float(law.stiffness_n_m),
+                          len(ops.free_vertices), len(ops.interior_ribs))
 
 
 def _add_ribs(spec, params, lay, root_y_m: float, cap_body: str) -> None:
@@ -227,7 +239,7 @@ def _add_fmc(spec, params, lay, root_y_m: float, cap_joint: str) -> int:
     # MuJoCo warns about a flex with no passive forces of its own (ours come from the plugin);
     # the sample's negligible edge damping is refused by the discrete integrator, a negligible
     # elasticity damping is not
-    flex.damping = 1e-12
+    flex.damping = 0.0
     return len(tris)
 
 

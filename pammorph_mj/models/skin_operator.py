@@ -41,7 +41,42 @@ from pammorph_mj.physics.skin import load_materials
 SKIN_INSTANCE = "skin_forces"
 ATTRIBUTES = ("operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
               "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-              "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width")
+              "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width",
+              "quasi_static_tol", "quasi_static_max_iter", "tangent_pitch_step", "chain")
+
+
+@dataclasses.dataclass(frozen=True)
+class QuasiStatic:
+    """The plugin's quasi-static projection of its unknowns after every step (``native/src/skin_qs.c``).
+
+    Attributes:
+      tol_m: Newton stops when the largest update is below it (m, rad).
+      max_iterations: more is a failure (diagnostic ``failed`` in the plugin state).
+      tangent_pitch_step: relative pitch bucket of the cached tangent.
+      chain_preload_n, chain_stiffness_n_m: the rib chain's tension F = preload + k n (p - p_ref)
+        (the tendons'; the tangent's string stiffness F / p on the chain unknowns).
+      chain_first, chain_count: the chain's unknowns (the interior ribs' z, consecutive in u).
+    """
+
+    tol_m: float
+    max_iterations: int = 30
+    tangent_pitch_step: float = 0.02
+    chain_preload_n: float = 0.0
+    chain_stiffness_n_m: float = 0.0
+    chain_first: int = 0
+    chain_count: int = 0
+
+    def config(self) -> dict[str, str]:
+        cfg = {"quasi_static_tol": repr(float(self.tol_m)), "quasi_static_max_iter": str(int(self.max_iterations)),
+               "tangent_pitch_step": repr(float(self.tangent_pitch_step))}
+        if self.chain_count:
+            cfg["chain"] = (f"{float(self.chain_preload_n)!r} {float(self.chain_stiffness_n_m)!r} "
+                            f"{int(self.chain_first)} {int(self.chain_count)}")
+        return cfg
+
+
+#: the diagnostics the quasi-static projection writes after the pressures in ``plugin_state``
+QUASI_STATIC_DIAGNOSTICS = ("iterations", "update", "failed", "factorizations")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -215,7 +250,7 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
                     n_cells: int = 1, pitch_bodies: tuple[str, str] | None = None,
                     tension: TensionLaw | None = None, flex: str | None = None, ntriangle: int = 0,
                     pressure_pa: float = 0.0, pitch_reaction: bool = False, fmc_width_m: float = 0.0,
-                    name: str = SKIN_INSTANCE,
+                    name: str = SKIN_INSTANCE, quasi_static: QuasiStatic | None = None,
                     directory: Path | str | None = None):
     """Adds one ``pammorph.skin`` instance to ``spec`` (and activates the plugin).
 
@@ -230,6 +265,7 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
       pitch_reaction: geometrically nonlinear membrane (the FMC tension of its arc length,
         ``fmc_width_m`` its width) and the pitch bodies carrying the in-plane reaction -dE/dp /
         n_cells (:func:`nonlinear_membrane`; needs ``pitch_bodies``).
+      quasi_static: the unknowns projected to their static equilibrium after every step.
     """
     pam_actuator._activate(spec, plugins.SKIN_PLUGIN)
     cfg = {"pressure": repr(float(pressure_pa)), "ntriangle": str(int(ntriangle))}
@@ -251,6 +287,8 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
                 raise ParameterError("pitch_reaction needs fmc_width_m > 0")
             cfg["pitch_reaction"] = "1"
             cfg["fmc_width"] = repr(float(fmc_width_m))
+        if quasi_static is not None:
+            cfg.update(quasi_static.config())
     if flex is not None:
         cfg["flex"] = flex
     instance = spec.add_plugin(name=name, plugin_name=plugins.SKIN_PLUGIN, active=True)
@@ -266,8 +304,10 @@ class SkinForces:
         if self.instance < 0:
             raise ParameterError(f"no pammorph.skin instance named {name!r}")
         self.state_adr = int(model.plugin_stateadr[self.instance])
-        self.ntriangle = int(model.plugin_statenum[self.instance])
         cfg = pam_actuator.plugin_config(model, self.instance, ATTRIBUTES)
+        self.ntriangle = int(cfg.get("ntriangle") or 0)
+        #: the quasi-static projection's diagnostics (QUASI_STATIC_DIAGNOSTICS) follow the pressures
+        self.quasi_static = float(cfg.get("quasi_static_tol") or 0.0) > 0.0
         self.flex = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, cfg["flex"]) if cfg.get("flex") else -1
         self.triangles = (np.array(model.flex_elem[model.flex_elemdataadr[self.flex]:][:3 * self.ntriangle])
                           .reshape(-1, 3) if self.flex >= 0 else np.zeros((0, 3), int))
@@ -290,6 +330,32 @@ class SkinForces:
 
     def pressure(self, data) -> np.ndarray:
         return np.array(data.plugin_state[..., self.slice])
+
+    def diagnostics(self, data) -> dict[str, np.ndarray]:
+        """The last projection's iterations, update (m) and failed flag (quasi-static only)."""
+        if not self.quasi_static:
+            return {}
+        lo = self.state_adr + self.ntriangle
+        return {k: np.array(data.plugin_state[..., lo + i]) for i, k in enumerate(QUASI_STATIC_DIAGNOSTICS)}
+
+    def project(self, model, data) -> str | None:
+        """The quasi-static unknowns of every ``pammorph.skin`` instance to equilibrium now (a state
+        at rest: velocities kept; then ``mj_forward``), natively; a message if it did not converge."""
+        failed = _project_native(model, data)
+        if not failed:
+            return None
+        d = self.diagnostics(data)
+        return (f"the skin's quasi-static solve did not converge: update {float(d['update']):.3g} m after "
+                f"{int(d['iterations'])} iterations")
+
+
+def _project_native(model, data) -> int:
+    import ctypes
+    lib = ctypes.CDLL(str(plugins.register()))
+    fn = lib.pm_skin_project
+    fn.restype = ctypes.c_int
+    fn.argtypes = (ctypes.c_void_p, ctypes.c_void_p)
+    return int(fn(model._address, data._address))
 
 
 def rib_top_static_deflection(lay: ss.SkinLayout, pressure_pa: float, rib_top_m: float | None = None):

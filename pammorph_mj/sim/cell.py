@@ -75,10 +75,7 @@ class CellSimulation:
         self.skin_forces = skin_operator.SkinForces(self.model) if skin == "full" else None
         #: the loop's quasi-static projection of the skin's out-of-plane dofs (full skin,
         #: ``[skin_full] stiff_modes = "quasi_static"``), else absent
-        self.quasi_static = (cell_skin.QuasiStaticSkin(self.model, self.skin_info, params)
-                             if skin == "full" and params.skin_full.stiff_modes == "quasi_static" else None)
-        if self.quasi_static is not None:
-            self.project = self.quasi_static.project
+        self.quasi_static = None
         self._skin_pressure = skin_pressure_pa
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
