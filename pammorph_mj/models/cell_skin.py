@@ -23,11 +23,13 @@ same pieces as :mod:`pammorph_mj.models.skin_sample` (one model, reused, not a c
 Stiff modes (``cell.toml [skin_full] stiff_modes``): the plugin's forces are explicit, so the
 skin's out-of-plane dofs are made stable at the physics step (the diagonal implicit on the FMC
 vertices, armature on the ribs where their Gershgorin frequency exceeds ``courant x 2 /
-timestep``; :class:`FullSkinInfo`), and with ``"quasi_static"`` (the default)
-:class:`QuasiStaticSkin` sets them to their static equilibrium at every control instant: the
-real skin's lowest out-of-plane mode (135 Hz) is far above the 1 Hz driving, and the
-mass-scaled ribs alone lag it (mjcf/cell/README.md). The tendon springs and the row equalities
-are implicit under the cell's ``discrete`` integrator.
+timestep``; :class:`FullSkinInfo`), and with ``"quasi_static"`` (the default) the plugin sets
+them to their static equilibrium after every physics step (its ``advance``: Newton on MuJoCo's
+own residual, ``native/src/skin_qs.c``; :class:`pammorph_mj.models.skin_operator.QuasiStatic`):
+the real skin's lowest out-of-plane mode (135 Hz) is far above the 1 Hz driving, and the
+mass-scaled ribs alone lag it (mjcf/cell/README.md). No Python runs per step, so the cell runs
+in ``mujoco.rollout`` and ``mujoco.batch`` as in the serial loop. The tendon springs and the
+row equalities are implicit under the cell's ``discrete`` integrator.
 """
 
 from __future__ import annotations
@@ -37,7 +39,6 @@ import math
 
 import mujoco
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
@@ -238,9 +239,19 @@ def _add_fmc(spec, params, lay, root_y_m: float, cap_joint: str) -> int:
     flex.rgba = ss.FMC_RGBA
     # MuJoCo warns about a flex with no passive forces of its own (ours come from the plugin);
     # the sample's negligible edge damping is refused by the discrete integrator, a negligible
-    # elasticity damping is not
-    flex.damping = 0.0
+    # elasticity damping is not. The compiled model's is zeroed (:func:`compiled`): with it mj_flex
+    # skips the edge Jacobians (~65 us a step)
+    flex.damping = 1e-12
     return len(tris)
+
+
+def compiled(model: mujoco.MjModel) -> mujoco.MjModel:
+    """The compiled cell with the FMC flex's token damping (set only to keep the compiler quiet)
+    zeroed: MuJoCo then computes no edge Jacobians for it. Returns ``model``."""
+    f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, FLEX)
+    if f >= 0:
+        model.flex_damping[f] = 0.0
+    return model
 
 
 def _stiffness_over_strain(params, lay, law, ops, terms, tension):
@@ -321,141 +332,3 @@ def stability_ratio(model: mujoco.MjModel, info: FullSkinInfo, params, strain: f
     lam = spl.eigsh(k, k=1, M=mfull, which="LA", return_eigenvectors=False, tol=1e-6, v0=np.ones(k.shape[0]))
     h = float(model.opt.timestep)
     return h * h * float(lam[0]) / 4.0
-
-
-
-
-#: below this update (m) the Newton iteration keeps its Hessian (chord Newton, converging linearly
-#: at the Hessian's change over the last step; the skin's sags are ~1e-4 m)
-CHORD_NEWTON_BELOW_M = 2.0e-5
-#: an update larger than this fraction of the one before refactors the Hessian
-CHORD_CONTRACTION = 0.3
-
-
-class QuasiStaticSkin:
-    """The skin's out-of-plane dofs at their static equilibrium (``stiff_modes = "quasi_static"``).
-
-    :meth:`project` solves r(z) = 0 for the out-of-plane coordinates z (the plugin's unknowns:
-    free FMC vertices' z, interior ribs' z and slopes) at the current in-plane state, with
-    r = qfrc_passive - qfrc_bias on those dofs (the plugin's operator and follower pressure,
-    the joint stiffness, the rib tendons, gravity): MuJoCo's own forces, so the equilibrium is
-    the model's, whatever the tangent. Newton with the numpy operator's tangent: the nonlinear
-    membrane's Hessian (:func:`pammorph_mj.models.skin_operator.nonlinear_membrane`)
-    H = K_0(p) + (N(p) + c Q) K_t(p) + c (K_t u)(K_t u)^T plus the rib chain's string stiffness,
-    with K_0, K_t (the untensioned and per-unit-tension terms) and the chain evaluated at the
-    pitch bucket (``tangent_pitch_step``, relative) and cached; the Hessian is kept from one
-    projection to the next within a bucket (chord Newton) and refactored when the iteration
-    slows. The tangent sets the iteration count, not the answer (the residual is MuJoCo's):
-    results agree within the tolerance whatever the cache holds.
-    """
-
-    def __init__(self, model: mujoco.MjModel, info: FullSkinInfo, params):
-        from pammorph_mj.models.cell import skin_law
-        fs = params.skin_full
-        self.model, self.info = model, info
-        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in info.joints]
-        self.qadr = np.array([model.jnt_qposadr[i] for i in ids])
-        self.dadr = np.array([model.jnt_dofadr[i] for i in ids])
-        self.qpos0 = model.qpos0[self.qadr].copy()
-        lay = info.layout
-        skin = lay.skin
-        self.n_cells = lay.n_ribs - 1
-        self.pitch0 = lay.pitch
-        self.pitch_rest = skin.rest_pitch_m
-        self._bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"rib_{k}") for k in (0, self.n_cells)]
-        self._terms = so.operator_terms(lay)
-        self._tension = so.tension_law(skin)
-        self._c = (so.stretch_constant(self._tension, skin.width_m, self.n_cells, skin.rest_pitch_m)
-                   if fs.pitch_reaction else 0.0)
-        self._ops = ss.out_of_plane_operators(lay)
-        self._law = skin_law(params)
-        self.tol_m = float(fs.quasi_static_tol_m)
-        self.max_iterations = int(fs.quasi_static_max_iterations)
-        self._log_step = math.log1p(float(fs.tangent_pitch_step))
-        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._last = (None, None)    # (bucket, Hessian factor) of the last projection
-        self.iterations = 0     # total Newton iterations, Hessian factorizations, projections (diagnostics)
-        self.factorizations = 0
-        self.projections = 0
-
-    def pitch_m(self, data) -> float:
-        b0, bn = self._bodies
-        return abs(float(data.xpos[bn, 1] - data.xpos[b0, 1])) / self.n_cells
-
-    def parts(self, pitch_m: float) -> tuple[np.ndarray, np.ndarray]:
-        """(K_0 + the chain's string stiffness, K_t) at ``pitch_m``, dense: the untensioned
-        terms and the rib chain under the in-plane law's tension at the matching stretch, and
-        the per-unit-tension (membrane) terms."""
-        ratio = pitch_m / self.pitch0
-        k0 = sum(ratio ** t.exponent * t.matrix for t in self._terms if not t.tension)
-        kt = sum(ratio ** t.exponent * t.matrix for t in self._terms if t.tension)
-        x = self.n_cells * (pitch_m - self.pitch0)       # the active region's stretch
-        lay_e = dataclasses.replace(self.info.layout, pitch=pitch_m)
-        k0 = k0 + _chain_stiffness(lay_e, self._ops, float(self._law.force_n(x)))
-        return np.asarray(k0.todense()), np.asarray(sp.csr_matrix(kt).todense())
-
-    def _bucket(self, pitch_m: float) -> tuple[int, np.ndarray, np.ndarray]:
-        b = int(round(math.log(pitch_m / self.pitch0) / self._log_step))
-        out = self._cache.get(b)
-        if out is None:
-            out = self._cache[b] = self.parts(self.pitch0 * math.exp(b * self._log_step))
-        return (b, *out)
-
-    def residual(self, data) -> np.ndarray:
-        """Generalised force on the out-of-plane dofs at the current positions (N, N m)."""
-        m = self.model
-        mujoco.mj_kinematics(m, data)
-        mujoco.mj_comPos(m, data)
-        mujoco.mj_tendon(m, data)
-        mujoco.mj_fwdVelocity(m, data)   # qfrc_passive (the plugin reads the vertex bodies' poses) and qfrc_bias
-        return data.qfrc_passive[self.dadr] - data.qfrc_bias[self.dadr]
-
-    def project(self, data, period_s: float) -> str | None:
-        """Moves the out-of-plane dofs to equilibrium; a message if Newton does not converge.
-
-        Their velocity becomes the quasi-static one, qvel + dz / ``period_s`` (dz this
-        projection's correction, ``period_s`` the time to the next projection): MuJoCo then
-        carries them along the moving equilibrium between projections (a predictor held in
-        the state, so the next solve starts close), and at rest it is zero.
-        """
-        qadr, dadr = self.qadr, self.dadr
-        z_before = data.qpos[qadr].copy()
-        v_before = data.qvel[dadr].copy()
-        data.qvel[dadr] = 0.0
-        r = self.residual(data)     # its kinematics give the pitch too
-        pitch = self.pitch_m(data)
-        b, k0, kt = self._bucket(pitch)
-        n_p = self._tension.at(pitch / self.pitch_rest - 1.0)
-        self.projections += 1
-        # the last projection's Hessian while in its pitch bucket (chord Newton), refactored
-        # when an update does not shrink by CHORD_CONTRACTION or exceeds CHORD_NEWTON_BELOW_M
-        factor = self._last[1] if self._last[0] == b else None
-        step, it, prev = math.inf, 0, math.inf
-        for it in range(1, self.max_iterations + 1):
-            if it > 1:
-                r = self.residual(data)
-            if not np.isfinite(r).all():
-                break
-            if factor is None or (it > 1 and (step > CHORD_NEWTON_BELOW_M or step > CHORD_CONTRACTION * prev)):
-                u = data.qpos[qadr] - self.qpos0
-                g = kt @ u
-                h = k0 + (n_p + self._c * 0.5 * float(u @ g)) * kt + self._c * np.outer(g, g)
-                try:
-                    factor = sla.cho_factor(h)
-                except np.linalg.LinAlgError:       # not positive definite (a compressed membrane)
-                    factor = sla.lu_factor(h)
-                self.factorizations += 1
-                step = math.inf     # a fresh Hessian: its first update is not judged against the old one
-            dz = sla.cho_solve(factor, r) if isinstance(factor[1], bool) else sla.lu_solve(factor, r)
-            data.qpos[qadr] += dz
-            prev, step = step, float(np.abs(dz).max())
-            self.iterations += 1
-            if not math.isfinite(step):
-                break
-            if step < self.tol_m:
-                self._last = (b, factor)
-                data.qvel[dadr] = v_before + (data.qpos[qadr] - z_before) / period_s
-                return None
-        self._last = (None, None)
-        return (f"the skin's quasi-static solve did not converge: update {step:.3g} m after "
-                f"{it} iterations (quasi_static_tol_m = {self.tol_m:g})")

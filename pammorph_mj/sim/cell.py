@@ -72,11 +72,15 @@ class CellSimulation:
                                             table=self.table, skin=skin,
                                             skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
         self.skin_info = info[0] if info else None
+        if skin == "full":
+            cell_skin.compiled(self.model)
         self.skin_forces = skin_operator.SkinForces(self.model) if skin == "full" else None
-        #: the loop's quasi-static projection of the skin's out-of-plane dofs (full skin,
-        #: ``[skin_full] stiff_modes = "quasi_static"``), else absent
-        self.quasi_static = None
+        #: the plugin's quasi-static projection of the skin's out-of-plane dofs after every step
+        #: (full skin, ``[skin_full] stiff_modes = "quasi_static"``: its diagnostics), else None
+        self.quasi_static = (self.skin_forces if self.skin_forces is not None and self.skin_forces.quasi_static
+                             else None)
         self._skin_pressure = skin_pressure_pa
+        self._built_pressure = ()
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self.law = skin_law(params)
@@ -98,6 +102,8 @@ class CellSimulation:
         cap = oid(mujoco.mjtObj.mjOBJ_JOINT, PREFIX + "cap_slide")
         self.cap_qpos, self.cap_dof = int(m.jnt_qposadr[cap]), int(m.jnt_dofadr[cap])
         self.home_key = oid(mujoco.mjtObj.mjOBJ_KEY, "home")
+        self._project_home()
+        self._built_pressure = self.skin_forces.pressure(self.data) if self.skin_forces is not None else ()
         xp = params.xframe
         self._la0 = xp.geometry.actuator_length_start_m
         self._l0 = xp.pam.active_length_m
@@ -176,6 +182,12 @@ class CellSimulation:
     def check(self, view) -> str | None:
         if (view.plugin_state[..., self.line.state_adr] > 0).any():
             return "PAM state outside its table (pressure or contraction beyond the PAM table)"
+        if self.quasi_static is not None:
+            d = self.quasi_static.diagnostics(view)
+            if (d["failed"] > 0).any():
+                return (f"the skin's quasi-static solve did not converge: update {float(np.max(d['update'])):.3g} m "
+                        f"after {int(np.max(d['iterations']))} iterations "
+                        f"(quasi_static_tol_m = {self.params.skin_full.quasi_static_tol_m:g})")
         return None
 
     def failure_state(self, view) -> dict:
@@ -186,7 +198,8 @@ class CellSimulation:
     # state ---------------------------------------------------------------------------------
     def reset(self, p0_pa: float | None = None) -> None:
         """Back to t = 0: the home keyframe (18 deg start, skin at rest length), PAMs at ``p0_pa``
-        (default atmospheric), empty tube, valve at neutral. Positions are not pre-settled."""
+        (default atmospheric), empty tube, valve at neutral. Positions are not pre-settled but for
+        the quasi-static skin, set to its static equilibrium (at rest)."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.home_key)
         mujoco.mj_forward(self.model, self.data)
         if p0_pa is not None:
@@ -195,6 +208,25 @@ class CellSimulation:
             self.skin_forces.set_pressure(self.data, self._skin_pressure)
         self.data.ctrl[self.line.supply_actuator] = self.pneumatic_params.valve.neutral_v
         mujoco.mj_forward(self.model, self.data)
+        if not np.array_equal(self.skin_forces.pressure(self.data) if self.skin_forces else (), self._built_pressure):
+            self._project()     # another pressure field than the home keyframe's
+
+    def _project_home(self) -> None:
+        """The quasi-static skin: the home keyframe's skin at its static equilibrium under the
+        build pressure, so that every reset to it (this loop's, a Batch's, a rollout's initial
+        state) starts from the same projected state."""
+        if self.quasi_static is None:
+            return
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, self.home_key)
+        mujoco.mj_forward(m, d)
+        self._project()
+        m.key_qpos[self.home_key] = d.qpos
+
+    def _project(self) -> None:
+        """The quasi-static skin to equilibrium now (after a reset or a new pressure field)."""
+        if self.quasi_static is not None and (message := self.quasi_static.project(self.model, self.data)):
+            raise SimulationDiverged(message, float(self.data.time), self.failure_state(self.data))
 
     def set_skin_pressure(self, pressure_pa) -> None:
         """Full skin: the distributed pressure on the FMC (Pa): uniform, per triangle or per flex

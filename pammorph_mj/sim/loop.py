@@ -70,11 +70,6 @@ class Plant(Protocol):
       reference_name (optional): the name of the reference column (default ``reference``).
       apply_input (optional): ``apply_input(view, values (N,))`` writes the run's input signal
         into the state (default: ``ctrl`` of ``valve_actuators``), e.g. the skin's pressure.
-      project (optional): ``project(data, period_s) -> message | None`` moves quasi-static dofs
-        to their equilibrium at the start and at every control instant (``period_s`` apart),
-        before that instant's row is recorded and its control law runs (the full skin's
-        out-of-plane dofs); a message fails the run as diverged. One simulation at a time:
-        :func:`run_batch` refuses such a plant.
     """
 
     model: mujoco.MjModel
@@ -311,10 +306,6 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
         raise SimulationDiverged(message, float(data.time), plant.failure_state(data),
                                  partial=rec.histories(complete=False)[0])
 
-    project = getattr(plant, "project", None)
-    mujoco.mj_forward(m, data)
-    if project is not None and (message := project(data, tm.sub * dt)):
-        fail(message)
     voltage, ref = law(0.0, plant.measurement(data))
     apply(data, voltage)
     mujoco.mj_forward(m, data)
@@ -339,9 +330,7 @@ def run(plant: Plant, data: mujoco.MjData, duration_s: float, valve: Callable[[f
             k += n
             if data.time < t_before + (n - 0.5) * dt:     # MuJoCo reset the data: a bad state
                 fail("MuJoCo reported a bad state (" + (", ".join(_warnings(data)) or "reset") + ")")
-            # projected at the control instant, before it is recorded
-            message = ((project(data, tm.sub * dt) if project is not None and k % tm.sub == 0 else None)
-                       or plant.check(data) or (_row_failure(data) if k % tm.record_every == 0 else None))
+            message = plant.check(data) or (_row_failure(data) if k % tm.record_every == 0 else None)
             if message:
                 fail(message)
             if k % tm.record_every == 0:
@@ -393,9 +382,6 @@ def run_batch(plant: Plant, batch, duration_s: float, valve=None, *, controller=
     (the simulations past their end keep stepping: their final MjData state is that of the
     longest duration).
     """
-    if getattr(plant, "project", None) is not None:
-        raise ParameterError("this plant projects quasi-static dofs at every control instant (the full skin's "
-                             "out-of-plane dofs): run it one simulation at a time (loop.run), not in a Batch")
     fields = tuple(getattr(plant, "view_fields", VIEW_FIELDS))
     view = BatchView(batch, ("time", *fields, *(("ctrl",) if "ctrl" not in fields else ())))
     n = view.qpos.shape[0]
