@@ -128,3 +128,112 @@ def test_bad_arguments_are_refused():
         b.run(0.01, SIGNALS)          # three functions for two simulations
     with pytest.raises(ParameterError):
         b.run(0.01, controller=_pid(n=3), reference=lambda t: 0.0)
+
+
+# --- the full-skin cell (quasi-static skin projected by the plugin after every step) --------------
+
+import mujoco  # noqa: E402
+import mujoco.batch  # noqa: E402
+import mujoco.rollout  # noqa: E402
+
+from pammorph_mj.models import cell as cell_model  # noqa: E402
+from pammorph_mj.sim import cell as cell_sim  # noqa: E402
+from pammorph_mj.sim import loop  # noqa: E402
+
+FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+#: every integrator; the explicit ones at a step their explicit tendon springs allow (they
+#: diverge at the cell's 0.5 ms: measured stable at 20 us)
+INTEGRATORS = (("DISCRETE", None), ("IMPLICIT", None), ("IMPLICITFAST", None), ("EULER", 2e-5), ("RK4", 2e-5))
+
+
+def _skin_cell(integrator: str, dt_s):
+    sim = cell_sim.CellSimulation(cell_model.load_params(), skin="full", skin_pressure_pa=9580.0, physics_dt_s=dt_s)
+    sim.model.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + integrator)
+    sim.reset()
+    return sim
+
+
+def _state(m, d):
+    out = np.empty(mujoco.mj_stateSize(m, FULL))
+    mujoco.mj_getState(m, d, out, FULL)
+    return out
+
+
+def _no_warnings(d):
+    return all(w.number == 0 for w in d.warning)
+
+
+@pytest.mark.parametrize("integrator,dt_s", INTEGRATORS)
+def test_full_skin_cell_batch_and_rollout_equal_serial_under_noisy_inputs(integrator, dt_s):
+    # noisy valve (0-10 V every step) and noisy skin pressure (0-19 kPa on every triangle, every
+    # step): the serial mj_step loop, a Batch of two (two threads) and mujoco.rollout agree bit
+    # for bit on the full physics state, and MuJoCo warns about nothing
+    sim = _skin_cell(integrator, dt_s)
+    m, skin, valve = sim.model, sim.skin_forces, sim.line.supply_actuator
+    nstep, nsim = 40, 2
+    rng = np.random.default_rng(7)
+    volts = rng.uniform(0.0, 10.0, (nsim, nstep))
+    press = rng.uniform(0.0, 2 * 9580.0, (nsim, nstep, skin.ntriangle))
+    init = _state(m, sim.data)
+    serial = np.empty((nsim, nstep, init.size))
+    for i in range(nsim):
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, init, FULL)
+        for k in range(nstep):
+            d.ctrl[valve] = volts[i, k]
+            skin.set_pressure(d, press[i, k])
+            mujoco.mj_step(m, d)
+            serial[i, k] = _state(m, d)
+        assert _no_warnings(d), (integrator, [w.number for w in d.warning])
+        assert skin.diagnostics(d)["failed"] == 0
+    b = mujoco.batch.Batch(m, nsim, nthread=2)
+    b.reset(keyframe=sim.home_key)
+    view = loop.BatchView(b, ("ctrl", "plugin_state"))
+    ctrl = view.ctrl
+    ctrl[:, valve] = sim.data.ctrl[valve]
+    batched = np.empty_like(serial)
+    for k in range(nstep):
+        ctrl[:, valve] = volts[:, k]
+        skin.set_pressure(view, press[:, k])
+        b.step()
+        for i in range(nsim):
+            batched[i, k] = _state(m, b.get_data(i))
+    np.testing.assert_array_equal(batched, serial)
+    # rollout: the valve noise as control, each simulation's pressure (its last) in its initial state
+    inits = np.stack([init, init])
+    d0 = mujoco.MjData(m)
+    for i in range(nsim):
+        mujoco.mj_setState(m, d0, init, FULL)
+        skin.set_pressure(d0, press[i, -1])
+        inits[i] = _state(m, d0)
+    ctrl_seq = np.repeat(np.array(sim.data.ctrl)[None, None], nsim, 0).repeat(nstep, 1)
+    ctrl_seq[:, :, valve] = volts
+    states, _ = mujoco.rollout.rollout(m, [mujoco.MjData(m) for _ in range(nsim)], inits, ctrl_seq)
+    for i in range(nsim):
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, inits[i], FULL)
+        for k in range(nstep):
+            d.ctrl[valve] = volts[i, k]
+            mujoco.mj_step(m, d)
+            np.testing.assert_array_equal(states[i, k], _state(m, d), err_msg=f"rollout {i} step {k}")
+        assert _no_warnings(d)
+
+
+def test_full_skin_cell_run_batch_equals_loop_runs():
+    # loop.run_batch (cell-design's path) against loop.run from the same reset, two noisy valves
+    sim = _skin_cell("DISCRETE", None)
+    rng = np.random.default_rng(11)
+    table = rng.uniform(0.0, 10.0, (2, 50))
+    valves = [lambda t, r=r: float(table[r, int(t / 0.001) % 50]) for r in range(2)]
+    b = mujoco.batch.Batch(sim.model, 2, nthread=2)
+    b.reset(keyframe=sim.home_key)
+    b.bind("ctrl")[:, sim.line.supply_actuator] = sim.pneumatic_params.valve.neutral_v
+    b.forward()
+    hb = loop.run_batch(sim, b, 0.03, valves, record_every=4)
+    for v, h in zip(valves, hb):
+        sim.reset()
+        h1 = loop.run(sim, sim.data, 0.03, v, record_every=4)
+        assert h.fields == h1.fields
+        for f in h1.fields:
+            np.testing.assert_array_equal(h[f], h1[f], err_msg=f)
+        assert _no_warnings(sim.data)

@@ -11,7 +11,7 @@
 #define PM_QS_ITER 0     // Newton iterations of the last projection
 #define PM_QS_UPDATE 1   // its last update, max |dz| (m, rad)
 #define PM_QS_FAILED 2   // 1 if it did not converge (the state keeps its last iterate)
-#define PM_QS_FACTOR 3   // tangent factorizations it made (0: the pitch bucket's cached one)
+#define PM_QS_FACTOR 3   // exact-tangent factorizations it made (0: the pitch bucket's tangent sufficed)
 
 // the quasi-static projection: the operator's unknowns at their static equilibrium after each step
 typedef struct {

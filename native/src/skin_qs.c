@@ -296,9 +296,8 @@ int pm_skin_qs_project(const mjModel* m, mjData* d, pmSkin* S, mjtNum* state, do
   }
   residual(m, d, S, Q->r);
   double p = pm_skin_pitch(m, d, S);
-  int had = Q->have_bucket ? Q->bucket : INT32_MIN;
   int ok = bucket_factor(m, S, p);
-  int nfactor = (had != Q->bucket);
+  int nfactor = 0;   // this projection's own (the bucket's is cached: not a function of the state)
   const double *band = Q->band, *diag = Q->diag;
   double step = INFINITY, prev = INFINITY;
   int it = 0, converged = 0;
