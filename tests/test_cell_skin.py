@@ -1,6 +1,8 @@
 """The cell with its full skin (skin sample model on the cell's ribs) against the reduced cell
 and the skin sample's static solution."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -212,3 +214,24 @@ def test_full_skin_cell_has_no_warnings_under_noisy_valve_input():
     h = sim.run(0.8, lambda t: float(volts[int(t / 0.002) % len(volts)]), record_every=20)
     assert all(v == 0 for v in sim.warnings().values())
     assert np.isfinite(h.rib_deflection_m).all() and np.ptp(h.strain) > 0.01
+
+
+GOLDEN_PYTHON = Path(__file__).parent / "golden" / "cell_skin_quasi_static_python.csv"
+
+
+def test_native_projection_equals_the_python_projection():
+    # the recorded run of the Python projection it replaced (numpy Newton on MuJoCo's residual,
+    # every 0.5 ms step, 1 Hz square wave under 9.58 kPa): strain to 1e-6, deflections to 1e-4
+    # relative at every recorded instant (measured: 4.7e-7, 1.8e-6)
+    text = [ln for ln in GOLDEN_PYTHON.read_text().splitlines() if not ln.startswith("#")]
+    ref = np.genfromtxt(text, delimiter=",", names=True)
+    prm = cell.load_params()
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim.reset()
+    dt = prm.numerics.timestep_s
+    h = sim.run(1.0, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=20, control_dt_s=dt)
+    np.testing.assert_allclose(h.time_s, ref["time_s"], rtol=0, atol=1e-12)
+    assert np.max(np.abs(h.strain - ref["strain"])) < 1e-6
+    assert np.ptp(ref["strain"]) > 0.5 and np.min(ref["rib_deflection_m"]) > 0
+    for ch in ("rib_deflection_m", "fmc_rel_deflection_m"):
+        assert np.max(np.abs(h[ch] / ref[ch] - 1.0)) < 1e-4, ch
