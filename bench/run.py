@@ -11,8 +11,9 @@ Sections (issues 8, 11):
   b. the full spta-closed-loop PID Bode sweep through our fastest path against
      ``scipy.integrate.solve_ivp`` at matched accuracy (``bode_sweep_speedup_vs_scipy``).
   c. the skin (bench/skin.py): skin sample step cost on the ``pammorph.skin`` plugin against
-     vertex count (``skin_step_exponent``, ``skin_step_us_657``) and the full-skin cell's
-     real-time factor at 9.58 kPa, 1 Hz cycling (``cell_skin_rtf``).
+     vertex count (``skin_step_exponent``, ``skin_step_us_657``), the full-skin cell's
+     real-time factor at 9.58 kPa, 1 Hz cycling (``cell_skin_rtf``) and its per-simulation cost
+     in a Batch of 16 over serial (``cell_skin_batch16_over_serial``).
   d. the reduced cell's real-time factor, 1 Hz cycling, one core (``cell_rtf``).
   e. ``pammorph run all --quick`` wall time (``run_all_quick_s``).
 
@@ -428,7 +429,8 @@ def main(argv=None) -> int:
         except Exception as exc:  # noqa: BLE001
             rows.append({"section": "-", "what": f"mj_step {name}", "error": str(exc)})
     from bench import skin as skin_bench
-    sections = [spta_rows, loop_rows, sweep_costs, skin_bench.skin_step_costs, cell_rtf, skin_bench.cell_skin_rtf]
+    sections = [spta_rows, loop_rows, sweep_costs, skin_bench.skin_step_costs, cell_rtf, skin_bench.cell_skin_rtf,
+                skin_bench.cell_skin_batch16]
     for fn in sections:
         try:
             rows.extend(fn())
@@ -476,7 +478,10 @@ def main(argv=None) -> int:
             pts = ", ".join(f"{v:.0f}:{c:.0f}us" for v, c in zip(r["vertices"], r["per_step_us"]))
             print(f"{sec:3s} {what:58s} {pts}; exponent {r['scaling_exponent']:.2f}")
         elif "rtf" in r:
-            print(f"{sec:3s} {what:58s} rtf {r['rtf']:.3f}  >= 1 {'met' if r['met'] else 'MISSED'}")
+            print(f"{sec:3s} {what:58s} rtf {r['rtf']:.3f}  >= {r.get('target', 1):g} {'met' if r['met'] else 'MISSED'}")
+        elif "batch_us_per_sim_step" in r:
+            print(f"{sec:3s} {what:58s} {r['n']:4d} {r['batch_us_per_sim_step']:10.1f}us {r['serial_us_per_step']:10.1f}us "
+                  f"{r['ratio']:8.2f}  <= {r['target']:g} {'met' if r['met'] else 'MISSED'}")
         elif "wall_s" in r:
             print(f"{sec:3s} {what:58s} {r['wall_s']:.1f} s (rc {r['returncode']})")
         if "why_missed" in r:

@@ -7,10 +7,11 @@ import time
 
 import numpy as np
 
-#: skin sample meshes (chord vertices, rows between ribs): ~100 to ~2000 flex vertices
-SKIN_MESHES = ((3, 1), (5, 3), (9, 3), (17, 3), (13, 7))
+#: skin sample meshes (chord vertices, rows between ribs): 111 to 4785 flex vertices
+SKIN_MESHES = ((3, 1), (5, 3), (9, 3), (17, 3), (13, 7), (25, 7), (33, 7))
 TARGET_SKIN_EXPONENT = 1.1
-TARGET_CELL_SKIN_RTF = 1.0
+TARGET_CELL_SKIN_RTF = 20.0
+TARGET_CELL_SKIN_BATCH16 = 0.7
 
 
 def _best_step_us(sim, n: int = 1000, repeats: int = 3) -> float:
@@ -33,7 +34,8 @@ def skin_step_costs():
     for nx, m in SKIN_MESHES:
         s = skin_sim.SkinSim.create(sm.layout(load_skin("skin1"), 0.5, sm.MeshParams(nx, m)))
         s.pressure_pa = 9580.0
-        pts.append((int(s.model.nflexvert), _best_step_us(s)))
+        nv = int(s.model.nflexvert)
+        pts.append((nv, _best_step_us(s, n=1000 if nv < 2000 else 200)))
     nv, us = (np.array(x, float) for x in zip(*pts))
     expo = float(np.polyfit(np.log(nv), np.log(us), 1)[0])
     at_657 = float(us[list(nv).index(657)]) if 657 in nv else None
@@ -44,30 +46,72 @@ def skin_step_costs():
              "figures": {"skin_step_exponent": expo, "skin_step_us_657": at_657}}]
 
 
-def cell_skin_rtf(duration_s: float = 2.0):
-    """Full-skin cell under 9.58 kPa, 1 Hz open-loop valve cycling, one core: simulated / wall time.
+def _cycle_volts(t):
+    return 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t))
 
-    ``cell_skin_rtf`` is the product's default (``stiff_modes = "quasi_static"``: the skin's
-    out-of-plane dofs projected to equilibrium every control period); the same run with the
-    dynamic, mass-scaled skin (``"implicit_diagonal"``, whose rib sag lags the static solution in
-    this case, mjcf/cell/README.md) is reported beside it as ``cell_skin_rtf_dynamic_skin``.
+
+def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 2):
+    """Full-skin cell under 9.58 kPa, 1 Hz open-loop valve cycling, one core: simulated / wall time
+    (best of ``repeats`` runs from reset, at the cell's physics step).
+
+    ``cell_skin_rtf`` is the product's default (``stiff_modes = "quasi_static"``: the plugin
+    projects the skin's out-of-plane dofs to equilibrium after every physics step); the same run
+    with the dynamic, mass-scaled skin (``"implicit_diagonal"``, whose rib sag lags the static
+    solution in this case, mjcf/cell/README.md) is reported beside it as
+    ``cell_skin_rtf_dynamic_skin``, and the projected cell at 1 ms and 5 ms steps (the control
+    period then the step) as ``cell_skin_rtf_dt_1ms`` / ``cell_skin_rtf_dt_5ms``.
     """
     from pammorph_mj.models import cell
     from pammorph_mj.sim import cell as cell_sim
     prm = cell.load_params()
     out = {}
-    for mode in ("quasi_static", "implicit_diagonal"):
-        sim = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": mode}), skin="full", skin_pressure_pa=9580.0)
-        sim.reset()
-        t0 = time.perf_counter()
-        sim.run(duration_s, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=100)
-        out[mode] = (duration_s / (time.perf_counter() - t0), sim)
-    rtf, sim = out["quasi_static"]
-    qs = sim.quasi_static
+    for key, mode, dt in (("qs", "quasi_static", None), ("dyn", "implicit_diagonal", None),
+                          ("qs_1ms", "quasi_static", 0.001), ("qs_5ms", "quasi_static", 0.005)):
+        sim = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": mode}), skin="full", skin_pressure_pa=9580.0,
+                                      physics_dt_s=dt)
+        best = np.inf
+        for _ in range(repeats):
+            sim.reset()
+            t0 = time.perf_counter()
+            sim.run(duration_s, _cycle_volts, record_every=max(1, int(round(0.05 / sim.dt))),
+                    control_dt_s=max(sim.dt, sim.default_control_dt_s))
+            best = min(best, time.perf_counter() - t0)
+        out[key] = (duration_s / best, sim)
+    rtf, sim = out["qs"]
+    diag = sim.quasi_static.diagnostics(sim.data)
     return [{"section": "skin", "what": "full-skin cell, 9.58 kPa, 1 Hz open-loop cycling (quasi-static skin)",
              "sim_s": duration_s, "wall_s": duration_s / rtf, "rtf": rtf, "target": TARGET_CELL_SKIN_RTF,
              "met": rtf >= TARGET_CELL_SKIN_RTF, "key": "cell_skin_rtf", "ratio": rtf, "goal_op": ">=",
              "physics_dt_s": float(sim.model.opt.timestep), "flex_vertices": int(sim.model.nflexvert),
-             "newton_iterations_per_projection": qs.iterations / qs.projections,
-             "factorizations_per_projection": qs.factorizations / qs.projections,
-             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_dynamic_skin": out["implicit_diagonal"][0]}}]
+             "newton_iterations_last_step": float(diag["iterations"]),
+             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_dynamic_skin": out["dyn"][0],
+                         "cell_skin_rtf_dt_1ms": out["qs_1ms"][0], "cell_skin_rtf_dt_5ms": out["qs_5ms"][0]}}]
+
+
+def cell_skin_batch16(nsim: int = 16, nthread: int = 2, nstep: int = 400):
+    """Per-simulation cost of the full-skin cell in a ``mujoco.batch.Batch`` of ``nsim`` (``nthread``
+    threads) over one serial simulation, the same ``nstep`` steps of a filling valve at 9.58 kPa
+    (best of two): ``cell_skin_batch16_over_serial`` (1/nthread is perfect scaling)."""
+    import mujoco
+    import mujoco.batch
+    from pammorph_mj.sim import cell as cell_sim
+    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    valve = sim.line.supply_actuator
+    serial = batched = np.inf
+    for _ in range(2):
+        sim.reset()
+        sim.data.ctrl[valve] = 9.6
+        t0 = time.perf_counter()
+        mujoco.mj_step(sim.model, sim.data, nstep=nstep)
+        serial = min(serial, time.perf_counter() - t0)
+        b = mujoco.batch.Batch(sim.model, nsim, nthread=nthread)
+        b.reset(keyframe=sim.home_key)
+        b.bind("ctrl")[:, valve] = 9.6
+        t0 = time.perf_counter()
+        b.step(nstep=nstep)
+        batched = min(batched, (time.perf_counter() - t0) / nsim)
+    ratio = batched / serial
+    return [{"section": "skin", "what": f"full-skin cell, Batch of {nsim} ({nthread} threads) per sim / serial",
+             "n": nsim, "serial_us_per_step": serial / nstep * 1e6, "batch_us_per_sim_step": batched / nstep * 1e6,
+             "target": TARGET_CELL_SKIN_BATCH16, "met": ratio <= TARGET_CELL_SKIN_BATCH16,
+             "key": "cell_skin_batch16_over_serial", "ratio": ratio, "goal_op": "<="}]
