@@ -89,6 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_sweep_parser(sub)
     view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
     view.add_argument("model", help="spta, xframe, cell or skin")
+    view.add_argument("--skin-pressure-kpa", type=float, default=0.0,
+                      help="cell: the pressure on the skin at start (kPa, 0-20; also a slider)")
     return p
 
 
@@ -250,7 +252,7 @@ def _main(argv) -> int:
         return EXIT_OK
     if args.command == "view":
         from pammorph_mj import viewer
-        return viewer.view(args.model)
+        return viewer.view(args.model, args.skin_pressure_kpa)
     if args.command == "sweep":
         from pammorph_mj import sweep
         return sweep.main_sweep(args)

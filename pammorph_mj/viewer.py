@@ -3,6 +3,10 @@
 The model is built as the experiments build it (parameters from the data files), with the
 ``pammorph.pam`` plugin registered, so the control sliders of the viewer are the valve
 voltages and the PAMs fill and pull as you drag them; the skin sample is shown at a strain.
+The cell carries its full quasi-static skin, as the experiments run it (projected to its static
+equilibrium by the ``pammorph.skin`` plugin after every step), under the skin pressure of
+``--skin-pressure-kpa`` and of the ``skin_pressure_kpa`` slider (a control with no force of its
+own: the viewer loop writes it into the plugin's pressure input before each step).
 
 Needs a display. Headless (no ``DISPLAY``/``WAYLAND_DISPLAY`` on Linux) it prints one line and
 returns 2 without importing the viewer.
@@ -18,12 +22,16 @@ import mujoco
 from pammorph_mj.core.errors import ParameterError
 
 MODELS = ("spta", "xframe", "cell", "skin")
+#: the cell's skin-pressure slider (kPa) and its range (the thesis's loads are 0-9.58 kPa)
+PRESSURE_CONTROL = "skin_pressure_kpa"
+PRESSURE_RANGE_KPA = (0.0, 20.0)
 
 
-def build(name: str) -> mujoco.MjModel:
+def build(name: str, skin_pressure_kpa: float = 0.0) -> mujoco.MjModel:
     """The model ``name`` (one of :data:`MODELS`) as the package runs it: the SPTA and the cell
     with their ``pammorph.pam`` line (ctrl = valve voltage), the x-frame on its test machine, the
-    skin sample on the ``pammorph.skin`` plugin at 50 % strain."""
+    skin sample on the ``pammorph.skin`` plugin at 50 % strain. The cell: its full skin under
+    ``skin_pressure_kpa`` (home keyframe at the projected static skin), with the pressure slider."""
     from pammorph_mj.models import pam_actuator
     if name == "spta":
         return pam_actuator.spta_spec().compile()
@@ -31,7 +39,7 @@ def build(name: str) -> mujoco.MjModel:
         from pammorph_mj.models import xframe
         return xframe.build_model(xframe.load_params())
     if name == "cell":
-        return pam_actuator.cell_spec().compile()
+        return _cell(skin_pressure_kpa)
     if name == "skin":
         from pammorph_mj.models import skin_sample
         from pammorph_mj.physics.skin import load_skin
@@ -41,19 +49,71 @@ def build(name: str) -> mujoco.MjModel:
     raise ParameterError(f"unknown model {name!r}; allowed: {', '.join(MODELS)}")
 
 
+def _cell(skin_pressure_kpa: float) -> mujoco.MjModel:
+    from pammorph_mj.core.validation import check_range
+    from pammorph_mj.models import cell, cell_skin, pam_actuator, skin_operator
+    check_range("skin_pressure_kpa", skin_pressure_kpa, *PRESSURE_RANGE_KPA)
+    spec = pam_actuator.cell_spec(skin="full", skin_pressure_pa=skin_pressure_kpa * 1e3)
+    key = spec.key("home")
+    qpos, ctrl = list(key.qpos), list(key.ctrl)
+    spec.add_actuator(name=PRESSURE_CONTROL, target=cell.PREFIX + "cap_slide", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                      gainprm=[0.0] * 10, biasprm=[0.0] * 10, ctrlrange=list(PRESSURE_RANGE_KPA),
+                      ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
+    key.qpos, key.ctrl = qpos, ctrl + [float(skin_pressure_kpa)]
+    model = cell_skin.compiled(spec.compile())
+    skin = skin_operator.SkinForces(model)
+    if skin.quasi_static:       # the home keyframe at the static skin under this pressure
+        home = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, home)
+        mujoco.mj_forward(model, data)
+        message = skin.project(model, data)
+        if message:
+            raise ParameterError(f"skin_pressure_kpa={skin_pressure_kpa:g}: {message}")
+        model.key_qpos[home] = data.qpos
+    return model
+
+
+def _run_cell(model: mujoco.MjModel) -> None:
+    """The passive viewer stepping the cell in real time, the slider's pressure into the skin."""
+    import time
+    import mujoco.viewer
+    from pammorph_mj.models import skin_operator
+    skin = skin_operator.SkinForces(model)
+    act = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, PRESSURE_CONTROL)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home"))
+    mujoco.mj_forward(model, data)
+    with mujoco.viewer.launch_passive(model, data) as v:
+        last = None
+        while v.is_running():
+            t0 = time.perf_counter()
+            with v.lock():
+                kpa = float(data.ctrl[act])
+                if kpa != last:
+                    skin.set_pressure(data, kpa * 1e3)
+                    last = kpa
+                mujoco.mj_step(model, data)
+            v.sync()
+            time.sleep(max(0.0, model.opt.timestep - (time.perf_counter() - t0)))
+
+
 def has_display() -> bool:
     if sys.platform.startswith("linux"):
         return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     return True
 
 
-def view(name: str) -> int:
+def view(name: str, skin_pressure_kpa: float = 0.0) -> int:
     """Opens the interactive viewer (blocking) and returns 0; headless: one line, returns 2."""
-    model = build(name)  # bad names and model errors are reported before any display check
+    model = build(name, skin_pressure_kpa)  # bad names and model errors are reported before any display check
     if not has_display():
         print(f"pammorph: view needs a display (DISPLAY is not set); model {name!r} compiled "
               f"({model.nq} qpos, {model.nu} controls)", file=sys.stderr)
         return 2
+    if name == "cell":
+        _run_cell(model)
+        return 0
     import mujoco.viewer
     mujoco.viewer.launch(model)
     return 0

@@ -235,3 +235,28 @@ def test_native_projection_equals_the_python_projection():
     assert np.ptp(ref["strain"]) > 0.5 and np.min(ref["rib_deflection_m"]) > 0
     for ch in ("rib_deflection_m", "fmc_rel_deflection_m"):
         assert np.max(np.abs(h[ch] / ref[ch] - 1.0)) < 1e-4, ch
+
+
+def test_viewer_shows_the_experiments_quasi_static_skin():
+    # `pammorph view cell --skin-pressure-kpa 9.58`: the home keyframe carries the same projected
+    # skin as the experiments' cell under 9.58 kPa, the pressure slider starts there and moves the
+    # plugin's input; stepping keeps the skin at its equilibrium without warnings
+    import mujoco
+    from pammorph_mj import viewer
+    from pammorph_mj.models import skin_operator
+    m = viewer.build("cell", 9.58)
+    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
+    np.testing.assert_array_equal(d.qpos, sim.data.qpos)
+    act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, viewer.PRESSURE_CONTROL)
+    assert d.ctrl[act] == 9.58 and m.actuator_ctrlrange[act].tolist() == list(viewer.PRESSURE_RANGE_KPA)
+    rib = int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "rib_5_z")])
+    assert d.qpos[rib] < -1e-5          # loaded: the ribs sag
+    skin = skin_operator.SkinForces(m)
+    skin.set_pressure(d, 0.0)
+    mujoco.mj_step(m, d, nstep=5)
+    assert abs(d.qpos[rib]) < 0.02 * abs(sim.data.qpos[rib])   # unloaded: gravity only (measured 0.6 %)
+    assert all(w.number == 0 for w in d.warning)
+    with pytest.raises(ParameterError, match="skin_pressure_kpa"):
+        viewer.build("cell", 50.0)
