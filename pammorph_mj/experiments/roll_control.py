@@ -3,7 +3,7 @@
 Thesis §1.1 (Fig. 1): differential span between the wingtips rolls the aircraft in place of
 ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
 
-* two reduced cells (left and right tip) are two simulations of one cell model in a
+* two cells (left and right tip) are two simulations of one cell model in a
   ``mujoco.batch.Batch`` (:func:`pammorph_mj.sim.loop.run_batch`), each with its valve and its
   PID: Ziegler-Nichols on the cell's mid-stroke ultimate gain (measured by cell-dynamic,
   ``cell_ku_v_m``/``cell_tu_s``) with the thesis's variant (integral / 4, 50 Hz Butterworth;
@@ -15,9 +15,11 @@ ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
   at those extensions and the current roll rate comes from the lifting line
   (:class:`~pammorph_mj.physics.aero.roll.RollTable`: Cl = Cl0(eps_L, eps_R) + Cl_p p b / 2V), and
   the airframe's one-degree-of-freedom roll I_xx p' = q S b Cl advances (exactly, Cl0 held);
-* the air load on each cell (its lift, from the same lifting line at its own extension) is
-  recorded. In the reduced cell it does not act on the mechanics: the load is normal to the
-  cell's stroke; its component along the stroke is bounded by the pressure times the skin's
+* the air load on each cell (its lift, from the same lifting line at its own extension) acts on
+  its full skin (``skin = "full"``, the default): every control period the cell's lift over its
+  planform area is the uniform pressure on its FMC (the plugin's pressure input), so the skin
+  sags and its in-plane reaction loads the PAMs. ``skin = "reduced"`` (one tendon) carries no
+  air load; the load's component along the stroke is bounded by the pressure times the skin's
   slope, reported as ``air_load_stroke_bound_n`` against the skin's own tension.
 
 Outputs: the achieved roll moment's bandwidth over the 1-5 Hz sweep (-3 dB of Cl0 against the
@@ -58,6 +60,7 @@ class Params:
     table_grid: int = 11
     airspeed_m_s: float = 0.0        # 0: the cruise of data/aero.toml
     deflection_limit_mm: float = 2.5
+    skin: str = "full"
 
     def __post_init__(self):
         check_range("mean_strain", self.mean_strain, 0.1, 0.9)
@@ -79,11 +82,15 @@ class FlightComputer:
         self.p = np.zeros(self.n_aircraft)
         self.k = 0
         self.rows = {"time_s": [], "cl0": [], "cl": [], "roll_rate_rad_s": [], "lift_left_n": [], "lift_right_n": []}
+        #: each simulation's cell lift at the last control instant (N), left/right interleaved
+        self.lift_n = np.zeros(inner.n)
+        self.strain = np.zeros(inner.n)
 
     def step(self, reference_m, measurement_m):
         t = self.k * self.pid.dt_s
         self.k += 1
         strain = np.asarray(measurement_m, dtype=float) / self.a_len
+        self.strain = strain
         sl, sr = strain[0::2], strain[1::2]
         cl0, clp = self.table.coefficients(sl, sr)
         ll, lr = self.table.cell_lift_n(sl, sr)
@@ -94,6 +101,7 @@ class FlightComputer:
         r["roll_rate_rad_s"].append(self.p.copy())
         r["lift_left_n"].append(ll)
         r["lift_right_n"].append(lr)
+        self.lift_n[0::2], self.lift_n[1::2] = ll, lr
         if t >= self.start_s - 1e-12:
             self.p = roll_rate_step(self.p, cl0, clp, self.pid.dt_s, self.table, self.inertia)
         return self.inner.step(reference_m, measurement_m)
@@ -112,9 +120,12 @@ class LinePlant:
     delay line is q_in - q_ex of the signed port flows, which counts exhaust as inflow: see
     the report of issue 15.)"""
 
-    def __init__(self, sim: CellSimulation):
+    def __init__(self, sim: CellSimulation, pressure_pa=None):
         self.sim = sim
         self.model = sim.model
+        #: None, or a function () -> (N,) of each simulation's skin pressure (Pa), written with the
+        #: valve signal every control period
+        self.pressure_pa = pressure_pa
         self.valve_actuators = sim.valve_actuators
         self.default_control_dt_s = sim.default_control_dt_s
         self.view_fields = sim.view_fields
@@ -131,6 +142,11 @@ class LinePlant:
             "line_mass_kg": lambda v: m0 + v.act[..., adr + 1],
             "tube_transit_kg": lambda v: h * v.plugin_state[..., sadr + 2:sadr + 2 + 2 * k].sum(axis=-1),
         })
+
+    def apply_input(self, view, values) -> None:
+        view.ctrl[:, list(self.valve_actuators)] = np.asarray(values)[:, None]
+        if self.pressure_pa is not None:
+            view.plugin_state[:, self.sim.skin_forces.slice] = np.asarray(self.pressure_pa())[:, None]
 
     def measurement(self, view):
         return self.sim.measurement(view)
@@ -202,11 +218,17 @@ def _cell_pid(p: Params, prm):
                                     c.filter_cutoff_hz, c.filter_order, c.integral_factor)
 
 
-def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch: _Schedule):
+def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch: _Schedule, wing: UavWing):
     """Every aircraft of the run in one batch: (cell histories, flight computer's columns)."""
     n = 2 * sch.n_air
     fc = FlightComputer(ctl.DisplacementController(pid, sensor, n=n), table, inertia, sch.a_len, sch.t0)
-    hs = loop.run_batch(LinePlant(sim), _batch(sim, n), np.repeat(sch.durations, 2), controller=fc,
+    pressure = None
+    if sim.skin_forces is not None:     # each cell's lift over its planform, on its skin
+        cp, chord, per_tip = wing.params.cell, wing.chord_m, wing.params.wing.cells_per_tip
+
+        def pressure():
+            return fc.lift_n / per_tip / (chord * (cp.span_rest_m + cp.active_rest_m * fc.strain))
+    hs = loop.run_batch(LinePlant(sim, pressure), _batch(sim, n), np.repeat(sch.durations, 2), controller=fc,
                         reference=sch.reference, record_every=1)
     return hs, fc.arrays()
 
@@ -369,8 +391,10 @@ def _notes(p: Params, base, flight, c, inertia: float, tau: float, slope: float,
         f"mid-stroke measurement), integral x {c.integral_factor:g}, {c.filter_cutoff_hz:g} Hz Butterworth.",
         f"Air loads: each cell's lift {air['cell_lift_min_n']:.2f}-{air['cell_lift_max_n']:.2f} N, normal to its "
         f"stroke; its component along the stroke is at most {air['air_load_stroke_bound_n']:.3f} N (peak pressure "
-        f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N, "
-        "so the reduced cell carries no aero force.",
+        f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N. "
+        + ("On the full skin (the default) the lift over each cell's planform is the uniform pressure on its FMC "
+           "every control period: it sags the skin, whose in-plane reaction acts on the PAMs."
+           if p.skin == "full" else "The reduced cell (skin = \"reduced\") carries no aero force."),
         "Bandwidth: the first sweep frequency where |Cl0 / Cl_cmd| leaves +/- 3 dB (python-control's and the "
         "spta-closed-loop convention); the PID's closed-loop peak (ZN, Tu ~ 30 ms) lifts the gain by ~2 dB "
         "before it falls, so the 45 and 90 deg phase-lag frequencies are reported beside it.",
@@ -392,10 +416,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     inertia = base.aircraft.roll_inertia_kg_m2
 
     prm = cell.load_params()
-    sim = CellSimulation(prm, skin="reduced")   # batched roll-step rollouts, unloaded: the fast one-tendon skin
+    sim = CellSimulation(prm, skin=p.skin)      # full: the lift acts on the skin (FlightComputer.lift_n)
     pid, sensor = _cell_pid(p, prm)
     sch = _Schedule(p, slope, sim.law.active_length_m)
-    hs, fa = _fly(sim, pid, sensor, table, inertia, sch)
+    hs, fa = _fly(sim, pid, sensor, table, inertia, sch, wing)
     r = _analyse(sch, fa, hs, sim.dt)
     air = _air_load(p, fa, wing, base.cell, hs[0], sch.t0)
     tau = roll_mode_time_constant_s(table, inertia, p.mean_strain)

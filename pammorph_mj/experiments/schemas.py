@@ -280,6 +280,7 @@ def _aero_and_xframe_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schem
         "table_grid": Num(2, 201, integer=True),
         "airspeed_m_s": Num(0.0, 60.0, unit="m/s (0: the cruise of data/aero.toml)"),
         "deflection_limit_mm": Num(0.0, 100.0, lo_open=True, unit="mm"),
+        "skin": Str(SKIN_MODELS),
     }),
     "span-morphing": Schema({
         "n_strains": Num(2, 1001, integer=True),
