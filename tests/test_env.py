@@ -18,8 +18,10 @@ class SpanTrackingEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
             yield np.array([v])
 
 
-def test_filling_extends_span_and_reward_is_minus_error():
-    env = SpanTrackingEnv(episode_steps=20, control_dt_s=0.005)
+@pytest.mark.parametrize("skin,kpa", [("full", 9.58), ("reduced", 0.0)])
+def test_filling_extends_span_and_reward_is_minus_error(skin, kpa):
+    env = SpanTrackingEnv(episode_steps=20, control_dt_s=0.005, skin=skin, skin_pressure_kpa=kpa)
+    assert env._sim.skin == skin
     ts = env.reset()
     span0 = ts.observation["span_m"][0]
     for _ in range(20):
@@ -27,6 +29,17 @@ def test_filling_extends_span_and_reward_is_minus_error():
     assert ts.observation["span_m"][0] > span0 + 0.02     # valve open to supply: the cell extends
     assert ts.last()
     assert ts.reward == -abs(ts.observation["span_m"][0] - env.target_span_m)
+    assert all(w == 0 for w in env._sim.warnings().values())
+
+
+def test_default_env_runs_the_loaded_full_skin():
+    env = SpanTrackingEnv(episode_steps=2, skin_pressure_kpa=9.58)
+    assert env._sim.skin == "full" and env._sim.quasi_static is not None
+    env.reset()
+    env.step(np.array([0.0]))
+    assert env._sim.skin_deflections()["rib_deflection_m"] > 0      # the load sags the skin
+    with pytest.raises(Exception, match="skin='reduced' carries no pressure"):
+        SpanTrackingEnv(skin="reduced", skin_pressure_kpa=1.0)
 
 
 @pytest.mark.parametrize("v", [-0.1, 10.5, float("nan")])

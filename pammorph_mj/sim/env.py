@@ -6,6 +6,9 @@ Action: valve voltage (1,) in [0, 10] V (outside: ParameterError, no clipping), 
 number of physics steps). Reward: -|span - target span| (m). Fixed episode length.
 The target span is drawn per episode from ``[target_min_strain, target_max_strain]`` with the
 environment's own seeded generator (deterministic for a given seed).
+The cell carries its full quasi-static skin (``skin="full"``, the default) under
+``skin_pressure_kpa`` (uniform, the §3.4.2 load is 9.58 kPa); ``skin="reduced"`` is the
+one-tendon skin (unloaded only), ~35x cheaper a step.
 """
 
 from __future__ import annotations
@@ -31,11 +34,12 @@ class SpanTrackingEnv(dm_env.Environment):
       supply_kpa: regulator pressure, kPa gauge.
       target_min_strain, target_max_strain: range of the episode's target strain.
       seed: generator seed.
+      skin: "full" (default) or "reduced"; skin_pressure_kpa: the load on the full skin.
     """
 
     def __init__(self, episode_steps: int = 200, control_dt_s: float = 0.005, supply_kpa: float = 650.0,
                  target_min_strain: float = 0.2, target_max_strain: float = 0.9, seed: int = 0,
-                 params: cell.CellParams | None = None):
+                 params: cell.CellParams | None = None, skin: str = "full", skin_pressure_kpa: float = 0.0):
         from pammorph_mj.physics.pam import pam_table_max_psig
         from pammorph_mj.core.inputs import Num, check_value, less_than
         top_kpa = round(float(units.pa_to_kpa_gauge(units.psig_to_pa(pam_table_max_psig("xframe")))), 1)
@@ -52,8 +56,13 @@ class SpanTrackingEnv(dm_env.Environment):
         except ParameterError as exc:
             raise ParameterError(f"{where}: {exc}") from None
         seed = check_value("seed", seed, Num(0, 2**63 - 1, integer=True), where)
-        # many short episodes: the fast one-tendon skin (no out-of-plane load in this task)
-        self._sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa), skin="reduced")
+        if skin not in ("full", "reduced"):
+            raise ParameterError(f"{where}: skin={skin!r} must be 'full' or 'reduced'")
+        skin_pressure_kpa = check_value("skin_pressure_kpa", skin_pressure_kpa, Num(0.0, 20.0, unit="kPa"), where)
+        if skin == "reduced" and skin_pressure_kpa:
+            raise ParameterError(f"{where}: skin='reduced' carries no pressure: skin_pressure_kpa must be 0")
+        self._sim = cell_sim.CellSimulation(params, units.kpa_gauge_to_pa(supply_kpa), skin=skin,
+                                            skin_pressure_pa=skin_pressure_kpa * 1e3)
         self._sub = control_substeps(self._sim.dt, control_dt_s)
         valve = self._sim.pneumatic_params.valve   # the valve's input range, pneumatics.toml [valve]
         self._signal_v = (float(valve.signal_min_v), float(valve.signal_max_v))
