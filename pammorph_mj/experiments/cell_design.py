@@ -84,6 +84,7 @@ class DesignSpace:
     n_gains: int
     refine: int
     relative_step: float
+    skin: str = "full"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -108,7 +109,14 @@ def load_design() -> DesignSpace:
     return DesignSpace(tuple(out), tuple(float(s) for s in c["deflection_strains"]),
                        float(c["min_adhesive_safety_factor"]), float(c["end_fitting_in"]),
                        float(e["supply_margin_kpa"]), int(e["cycles"]), float(e["sample_hz"]),
-                       int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]))
+                       int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]), _skin_choice(e))
+
+
+def _skin_choice(evaluation: dict) -> str:
+    skin = evaluation.get("skin", "full")
+    if skin not in ("full", "reduced"):
+        raise ParameterError(f"design.toml [evaluation] skin={skin!r} must be 'full' or 'reduced'")
+    return skin
 
 
 def thesis_design(space: DesignSpace) -> dict[str, Any]:
@@ -309,7 +317,7 @@ def ultimate_gain_batch(sim, prm: cell.CellParams, n_gains: int, refine: int) ->
 def air_and_tracking(space: DesignSpace, prm: cell.CellParams, supply_pa: float, reference: dict) -> dict:
     """The 1 Hz open-loop cycle (air drawn from the supply) and the closed-loop tracking error."""
     from pammorph_mj.sim.cell import CellSimulation
-    sim = CellSimulation(prm, supply_pa, skin="reduced")   # a design sweep: the fast one-tendon skin (unloaded)
+    sim = CellSimulation(prm, supply_pa, skin=space.skin)   # unloaded (design.toml [evaluation] skin)
     f = float(reference["freq_hz"])
     dur = space.cycles / f
     every = max(1, int(round(1.0 / (space.sample_hz * sim.dt))))
@@ -748,9 +756,9 @@ def _cell_static(space: DesignSpace, design: dict) -> ExperimentResult:
     from pammorph_mj import experiments
     from pammorph_mj.output import outcome
     exp = experiments.get("cell-static")
-    # the study reads the unloaded strains only (full and reduced skins agree to < 1e-7 unloaded,
-    # mjcf/cell/README.md): the fast one-tendon skin, no loaded curves
-    params = exp.resolve(True, {"skin": "reduced", "load_kpa": [0.0], **design_overrides(space, design)},
+    # the study reads the unloaded strains only: no loaded curves, the cell of design.toml
+    # [evaluation] skin
+    params = exp.resolve(True, {"skin": space.skin, "load_kpa": [0.0], **design_overrides(space, design)},
                          option="cell-design best")
     try:
         return exp.call(params, True)
