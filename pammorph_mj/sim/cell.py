@@ -208,8 +208,9 @@ class CellSimulation:
             self.skin_forces.set_pressure(self.data, self._skin_pressure)
         self.data.ctrl[self.line.supply_actuator] = self.pneumatic_params.valve.neutral_v
         mujoco.mj_forward(self.model, self.data)
-        if not np.array_equal(self.skin_forces.pressure(self.data) if self.skin_forces else (), self._built_pressure):
-            self._project()     # another pressure field than the home keyframe's
+        if self.quasi_static is not None and not np.array_equal(self.skin_forces.pressure(self.data),
+                                                                self._built_pressure):
+            self._project_from_flat()    # another pressure field than the home keyframe's
 
     def _project_home(self) -> None:
         """The quasi-static skin: the home keyframe's skin at its static equilibrium under the
@@ -218,10 +219,19 @@ class CellSimulation:
         if self.quasi_static is None:
             return
         m, d = self.model, self.data
+        self._flat_home_qpos = m.key_qpos[self.home_key].copy()
         mujoco.mj_resetDataKeyframe(m, d, self.home_key)
         mujoco.mj_forward(m, d)
         self._project()
         m.key_qpos[self.home_key] = d.qpos
+
+    def _project_from_flat(self) -> None:
+        """The home state's skin under the current pressure field, projected from the flat skin
+        as the keyframe was: the same field gives the same state bit for bit, whatever the build
+        pressure."""
+        self.data.qpos[:] = self._flat_home_qpos
+        mujoco.mj_forward(self.model, self.data)
+        self._project()
 
     def _project(self) -> None:
         """The quasi-static skin to equilibrium now (after a reset or a new pressure field)."""
@@ -233,9 +243,13 @@ class CellSimulation:
         vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset."""
         if self.skin_forces is None:
             raise ParameterError("skin='reduced' carries no pressure: use skin='full'")
+        at_home = (self.data.time == 0.0 and self.quasi_static is not None
+                   and np.array_equal(self.data.qpos, self.model.key_qpos[self.home_key]))
         self.skin_forces.set_pressure(self.data, pressure_pa)
         self._skin_pressure = np.array(pressure_pa, dtype=float)
         mujoco.mj_forward(self.model, self.data)
+        if at_home:      # at reset: the skin at its equilibrium under the new field
+            self._project_from_flat()
 
     def skin_deflections(self) -> dict:
         """Full skin: centre-rib and FMC relative deflection (m, downward positive)."""
