@@ -260,3 +260,16 @@ def test_viewer_shows_the_experiments_quasi_static_skin():
     assert all(w.number == 0 for w in d.warning)
     with pytest.raises(ParameterError, match="skin_pressure_kpa"):
         viewer.build("cell", 50.0)
+
+
+def test_a_projection_that_does_not_converge_stops_the_run():
+    # one Newton iteration cannot reach 1e-9 m from the flat skin under 9.58 kPa: the native
+    # solve flags it in the plugin state, the cell stops with the update and the iteration count
+    from pammorph_mj.core.errors import SimulationDiverged
+    prm = cell.load_params().replace(skin_full={"quasi_static_max_iterations": 1})
+    with pytest.raises(SimulationDiverged, match=r"quasi-static solve did not converge: update .* after 1 iterations"):
+        cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    sim.run(0.002, lambda t: 0.0)
+    d = sim.quasi_static.diagnostics(sim.data)
+    assert d["failed"] == 0 and d["update"] < prm.skin_full.quasi_static_tol_m and 1 <= d["iterations"] <= 30
