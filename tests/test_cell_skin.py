@@ -231,7 +231,7 @@ GOLDEN_PYTHON = Path(__file__).parent / "golden" / "cell_skin_quasi_static_pytho
 def test_native_projection_equals_the_python_projection():
     # the recorded run of the Python projection it replaced (numpy Newton on MuJoCo's residual,
     # every 0.5 ms step, 1 Hz square wave under 9.58 kPa): strain to 1e-6, deflections to 1e-4
-    # relative at every recorded instant (measured: 4.7e-7, 1.8e-6)
+    # relative at every recorded instant (measured: 9.4e-9, 3.8e-7)
     text = [ln for ln in GOLDEN_PYTHON.read_text().splitlines() if not ln.startswith("#")]
     ref = np.genfromtxt(text, delimiter=",", names=True)
     prm = cell.load_params()
