@@ -42,7 +42,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
-from pammorph_mj.core.inputs import Num
+from pammorph_mj.core.inputs import Num, Str
 from pammorph_mj.core.validation import load_toml
 from pammorph_mj.models import cell, skin_sample
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -110,14 +110,7 @@ def load_design() -> DesignSpace:
     return DesignSpace(tuple(out), tuple(float(s) for s in c["deflection_strains"]),
                        float(c["min_adhesive_safety_factor"]), float(c["end_fitting_in"]),
                        float(e["supply_margin_kpa"]), int(e["cycles"]), float(e["sample_hz"]),
-                       int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]), _skin_choice(e))
-
-
-def _skin_choice(evaluation: dict) -> str:
-    skin = evaluation.get("skin", "full")
-    if skin not in ("full", "reduced"):
-        raise ParameterError(f"design.toml [evaluation] skin={skin!r} must be 'full' or 'reduced'")
-    return skin
+                       int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]), str(e["skin"]))
 
 
 # design.toml [evaluation]: each key's allowed values (checked before any candidate is evaluated)
@@ -128,6 +121,7 @@ EVALUATION_SPECS = {
     "n_gains": Num(2, 200, integer=True),              # a bracket needs two gains
     "refine": Num(0, 10, integer=True),
     "relative_step": Num(0.0, 0.5, lo_open=True),      # a central difference needs a step
+    "skin": Str(("full", "reduced")),                  # the cell of the runs
 }
 
 
