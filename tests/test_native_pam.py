@@ -31,9 +31,6 @@ IN = units.in_to_m
 REL_TOL = 1e-9   # plugin vs reference, relative pressure error, every step
 
 
-@pytest.fixture(scope="module")
-def tables(tmp_path_factory):
-    return tmp_path_factory.mktemp("tables")
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +65,7 @@ def run_plugin(model, data, line, valve, n_steps, sub, pressures=True):
     return out
 
 
-def spta_case(tables, valve, duration_s, *, tube, params=None, p0=None, supply_pa=P90, spta_params=None,
+def spta_case(valve, duration_s, *, tube, params=None, p0=None, supply_pa=P90, spta_params=None,
               timestep_s=None, drop_dvolume=False, plugin_params=None, config=None):
     """(reference pressures, plugin pressures, reference plate x, plugin plate x).
 
@@ -81,7 +78,7 @@ def spta_case(tables, valve, duration_s, *, tube, params=None, p0=None, supply_p
     x0 = ref.data.qpos.copy()
     p_ref, x_ref = ref.run(duration_s, valve)
     spec = pa.spta_spec(sp, pneumatic_params=plugin_params or params, tube=tube, supply=supply_pa,
-                        timestep_s=ref.dt, directory=tables)
+                        timestep_s=ref.dt)
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     cfg = {**inst.config, **(config or {})}
     if drop_dvolume:   # the plugin takes dV/deps by finite differences of V, as PamTable does
@@ -158,28 +155,28 @@ def case_params(over):
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_spta_plugin_equals_reference(name, tables):
+def test_spta_plugin_equals_reference(name):
     valve, duration, tb, over, p0 = CASES[name]
     params = case_params(over)
-    ref, got, x_ref, x_got = spta_case(tables, valve, duration, tube=tb, params=params, p0=p0)
+    ref, got, x_ref, x_got = spta_case(valve, duration, tube=tb, params=params, p0=p0)
     assert np.ptp(ref) > 1e4, "the case must move the pressure"
     err = rel_err(ref, got)
     assert err <= REL_TOL, f"{name}: max relative pressure error {err:.3g}"
     assert np.max(np.abs(x_got - x_ref)) <= 1e-9 * max(np.ptp(x_ref), 1e-6)
 
 
-def test_port_4_reads_the_port_4_tables(tables, base):
+def test_port_4_reads_the_port_4_tables(base):
     """Port 4 of the plugin with the tables as they are equals port 2 of the reference with the
     port-2 and port-4 columns swapped (the 5/3 valve's other working port)."""
     a = base.areas
     swapped = dataclasses.replace(base, areas=pn.ValveAreas(a.voltage_v, a.in4, a.ex4, a.in2, a.ex2, a.deadband_v))
-    ref, got, _, _ = spta_case(tables, sine(15.0, 4.5), 0.06, tube=tube(3.0), params=swapped,
+    ref, got, _, _ = spta_case(sine(15.0, 4.5), 0.06, tube=tube(3.0), params=swapped,
                                plugin_params=base, config={"port": "4"})
     assert np.ptp(ref) > 1e5
     assert rel_err(ref, got) <= REL_TOL
 
 
-def test_measured_table_finite_difference_derivative(tables, tmp_path):
+def test_measured_table_finite_difference_derivative(tmp_path):
     """A table read from CSV without dV/deps: the plugin's np.gradient port equals PamTable's."""
     sp = spta.load_params()
     f_csv, v_csv = tmp_path / "f.csv", tmp_path / "v.csv"
@@ -187,11 +184,11 @@ def test_measured_table_finite_difference_derivative(tables, tmp_path):
     loaded = pam_mod.PamTable.from_csv(f_csv, v_csv)
     assert not np.array_equal(loaded.dvolume_deps_m3, sp.pam.table.dvolume_deps_m3)  # really differenced
     sp2 = dataclasses.replace(sp, pam=dataclasses.replace(sp.pam, table=loaded))
-    ref, got, _, _ = spta_case(tables, sine(12.0), 0.08, tube=tube(3.0), spta_params=sp2, drop_dvolume=True)
+    ref, got, _, _ = spta_case(sine(12.0), 0.08, tube=tube(3.0), spta_params=sp2, drop_dvolume=True)
     assert rel_err(ref, got) <= REL_TOL
 
 
-def test_cell_tee_two_pams_equals_reference(tables):
+def test_cell_tee_two_pams_equals_reference():
     """The cell: one valve port, a tee, two PAMs (shared pressure, summed volume, eta F each):
     CellSimulation (plugin, one loop) against the former Python coupling (tests/reference_coupling)."""
     sim = cell_sim.CellSimulation(skin="reduced")   # the reference coupling has the one skin tendon
@@ -215,14 +212,14 @@ def test_cell_tee_two_pams_equals_reference(tables):
                                                            rel=1e-12)
 
 
-def test_mass_conservation_and_energy_model_temperature(tables):
+def test_mass_conservation_and_energy_model_temperature():
     """Eq. 4 integrates the mass delivered; the energy model keeps P V = m R T_g exactly, and a
     closed line (neutral valve with zero leak) holds its mass."""
     params = case_params({"model": "energy"})
-    ref, got, _, _ = spta_case(tables, lambda t: 0.0, 0.03, tube=tube(3.0), params=params)
+    ref, got, _, _ = spta_case(lambda t: 0.0, 0.03, tube=tube(3.0), params=params)
     assert rel_err(ref, got) <= REL_TOL
     # temperature after an adiabatic fill is above the supply temperature (T_g = P V / (m R))
-    model = pa.spta_spec(pneumatic_params=params, tube=tube(3.0), directory=tables).compile()
+    model = pa.spta_spec(pneumatic_params=params, tube=tube(3.0)).compile()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
@@ -243,9 +240,9 @@ def test_mass_conservation_and_energy_model_temperature(tables):
 # --------------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def spta24(tables):
+def spta24():
     """The SPTA with a 24 in fv13 tube (delay line of 18 steps)."""
-    model = pa.spta_spec(tube=tube(24.0), directory=tables).compile()
+    model = pa.spta_spec(tube=tube(24.0)).compile()
     return model
 
 
@@ -286,7 +283,7 @@ def test_get_set_state_bit_identical(spta24):
         assert np.array_equal(get_state(m, d), traj[k]), f"step {k} differs after mj_setState"
 
 
-def test_batch_equals_serial_with_per_sim_supply(spta24, tables):
+def test_batch_equals_serial_with_per_sim_supply(spta24):
     m = spta24
     line = pa.PamLine(m)
     supplies = np.array([units.psig_to_pa(p) for p in (30.0, 60.0, 90.0, 45.0, 75.0)])
@@ -304,7 +301,7 @@ def test_batch_equals_serial_with_per_sim_supply(spta24, tables):
     batch_act = np.array(act)
     serial = []
     for i, ps in enumerate(supplies):
-        mi = pa.spta_spec(tube=tube(24.0), supply=float(ps), directory=tables).compile()
+        mi = pa.spta_spec(tube=tube(24.0), supply=float(ps)).compile()
         di = mujoco.MjData(mi)
         mujoco.mj_resetDataKeyframe(mi, di, 0)
         for k in range(nstep):
@@ -316,12 +313,12 @@ def test_batch_equals_serial_with_per_sim_supply(spta24, tables):
     assert len(set(np.round(batch_act[:, 0], 3))) == n
 
 
-def test_rollout_equals_serial_with_per_sim_supply(spta24, tables):
+def test_rollout_equals_serial_with_per_sim_supply(spta24):
     m = spta24
     line = pa.PamLine(m)
     models = []
     for p in (40.0, 90.0):
-        mi = pa.spta_spec(tube=tube(24.0), supply=units.psig_to_pa(p), directory=tables).compile()
+        mi = pa.spta_spec(tube=tube(24.0), supply=units.psig_to_pa(p)).compile()
         models.append(mi)
     d0 = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d0, 0)
@@ -344,9 +341,9 @@ def test_rollout_equals_serial_with_per_sim_supply(spta24, tables):
     assert line.pressure_pa(d0) == line.p0_pa
 
 
-def _fill_at(integrator, dt, tables, t_end=0.02):
+def _fill_at(integrator, dt, t_end=0.02):
     tb = pn.default_tube(0.4e-3 * pn.Air().speed_of_sound_m_s, "fv13")   # L/c = 0.4 ms: whole steps
-    spec = pa.spta_spec(tube=tb, timestep_s=dt, directory=tables)
+    spec = pa.spta_spec(tube=tb, timestep_s=dt)
     spec.option.integrator = integrator
     m = spec.compile()
     d = mujoco.MjData(m)
@@ -361,11 +358,11 @@ INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco
                "RK4": mujoco.mjtIntegrator.mjINT_RK4}
 
 
-def test_integrators_converge_to_one_fill(tables):
+def test_integrators_converge_to_one_fill():
     """Euler, implicitfast and RK4 approach one fill as dt halves, at first order (the valve
     flows and the delay line are first-order in dt for every integrator)."""
     dts = [1e-4, 5e-5, 2.5e-5, 1.25e-5]
-    res = {name: np.array([_fill_at(i, dt, tables) for dt in dts]) for name, i in INTEGRATORS.items()}
+    res = {name: np.array([_fill_at(i, dt) for dt in dts]) for name, i in INTEGRATORS.items()}
     # common limit: Richardson (order 1) on the finest pair of each, averaged
     limits = {name: 2 * r[-1] - r[-2] for name, r in res.items()}
     lim = np.mean(list(limits.values()), axis=0)
@@ -408,9 +405,9 @@ def test_two_threads_equal_sequential(spta24):
 # the spring plugin
 # --------------------------------------------------------------------------------------------
 
-def test_spring_plugin_equals_spring_force(tables):
+def test_spring_plugin_equals_spring_force():
     params = spta.load_params()
-    m = pa.spta_spec(params, directory=tables).compile()
+    m = pa.spta_spec(params).compile()
     d = mujoco.MjData(m)
     aid = m.actuator(spta.SPRING_ACTUATOR).id
     c = params.spring
@@ -432,12 +429,12 @@ def test_spring_plugin_equals_spring_force(tables):
     assert d.qfrc_actuator[0] == pytest.approx(f_pam - d.actuator_force[aid], rel=1e-12)
 
 
-def test_spring_plugin_on_a_tendon_and_no_python_per_step(tables):
+def test_spring_plugin_on_a_tendon_and_no_python_per_step():
     """The SPTA model steps without any Python callback: nothing is installed, and the plate
     lifts under pressure to the static equilibrium of Eq. 3."""
     assert mujoco.get_mjcb_control() is None
     params = spta.load_params()
-    m = pa.spta_spec(params, supply=P90, directory=tables).compile()
+    m = pa.spta_spec(params, supply=P90).compile()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.ctrl[0] = 0.0
@@ -451,8 +448,8 @@ def test_spring_plugin_on_a_tendon_and_no_python_per_step(tables):
 # configuration errors and the table files
 # --------------------------------------------------------------------------------------------
 
-def _compile_with(tables, **changes):
-    spec = pa.spta_spec(directory=tables)
+def _compile_with(**changes):
+    spec = pa.spta_spec()
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     cfg = dict(inst.config)
     for k, v in changes.items():
@@ -476,47 +473,63 @@ def _compile_with(tables, **changes):
     ({"force_scale": "1.5"}, r"attribute force_scale=1.5 is outside the allowed range \(0, 1\]"),
     ({"spool_tau": "-1"}, r"attribute spool_tau=-1 is outside the allowed range \[0, 1\] s"),
     ({"rest_length": None}, r"attribute rest_length is required"),
-    ({"valve_areas": "/nonexistent/areas.csv"}, r"attribute valve_areas: cannot open '/nonexistent/areas.csv'"),
+    ({"valve_areas": "/nonexistent/areas.csv"},
+     r"attribute valve_areas: '/nonexistent/areas.csv' is neither a <custom><text> element of the model nor a readable file"),
     ({"dynprm": [5e4] + [0] * 9}, r"dynprm\[0\] is the supply pressure .* outside the allowed range"),
     ({"actdim": 3}, r"actuator 'pam_pull' needs actdim=\"6\" \(got 3\)"),
-    ({"port": "3"}, r"attribute port=3 must be 2 or 4"),
+    ({"port": "3"}, r"attribute port='3' is not one of: 2, 4"),
 ])
-def test_bad_attributes_fail_compilation_naming_them(tables, changes, message):
+def test_bad_attributes_fail_compilation_naming_them(changes, message):
     with pytest.raises(ValueError, match=message):
-        _compile_with(tables, **changes)
+        _compile_with(**changes)
 
 
-def test_bad_spring_attribute(tables):
-    spec = pa.spta_spec(directory=tables)
+def test_bad_spring_attribute():
+    spec = pa.spta_spec()
     inst = [p for p in spec.plugins if p.plugin_name == plugins.SPRING_PLUGIN][0]
     inst.config = {**inst.config, "k_final": "1e9"}
     with pytest.raises(ValueError, match=r"pammorph.spring .*attribute k_final=1000000000 is outside"):
         spec.compile()
 
 
-def test_table_generator_round_trips(tables, base):
+def test_tables_inside_the_model_round_trip(base):
+    """The tables as the model's text elements read back to the same doubles."""
     table = spta.load_params().pam.table
-    paths = pa.write_pam_table(table, tables)
-    assert paths == pa.write_pam_table(table, tables)     # content-addressed: same files again
+    spec = pa.spta_spec()
+    model = spec.compile()
     for key, arr in (("pam_force", table.force_n), ("pam_volume", table.volume_m3),
                      ("pam_dvolume", table.dvolume_deps_m3)):
-        p, e, v = pam_mod.read_grid_csv(paths[key])
+        p, e, v = pam_mod.read_grid_text(pa.model_text(model, f"pam_line.{key}"))
         assert np.array_equal(p, table.p_pa) and np.array_equal(e, table.eps) and np.array_equal(v, arr)
-    areas = pn.ValveAreas.from_csv(pa.write_valve_areas(base.areas, tables), base.areas.deadband_v)
-    for name in ("voltage_v", "in2", "ex2", "in4", "ex4"):
-        assert np.array_equal(getattr(areas, name), getattr(base.areas, name))
+    line = pa.PamLine(model)
+    assert np.array_equal(line.table.force_n, table.force_n)
 
 
-def test_model_file_alone_describes_the_actuator(tables, tmp_path):
-    """The spec saved as MJCF recompiles (with its CSVs) to the same plugin configuration and
-    the same pressures (to the precision MjSpec.to_xml writes the mechanics' numbers with)."""
-    spec = pa.spta_spec(tube=tube(24.0), directory=tables)
-    # the plate's inertia sits on the triangle inequality (A + B = C), which the written
-    # decimals may break; it does not enter the slide's dynamics
-    spec.body("plate").inertia = [4e-4, 4e-4, 6e-4]
+def test_a_table_may_be_a_csv_file(tmp_path):
+    """An attribute naming no text element of the model is a CSV path (a hand-written model)."""
+    spec = pa.spta_spec()
+    inst = [p for p in spec.plugins if p.name == "pam_line"][0]
+    path = tmp_path / "areas.csv"
+    path.write_text(pa.model_text(spec.compile(), "pam_line.valve_areas"))
+    inst.config = {**inst.config, "valve_areas": str(path)}
+    spec.delete(spec.text("pam_line.valve_areas"))
+    m = spec.compile()
+    assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TEXT, "pam_line.valve_areas") < 0
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.ctrl[0] = 1.0
+    mujoco.mj_step(m, d, 300)
+    assert pa.PamLine(m).pressure_pa(d) > 2e5
+
+
+def test_model_file_alone_describes_the_actuator(tmp_path):
+    """The spec saved as exact MJCF recompiles, without any other file, to the same model:
+    same plugin configuration and tables, bit-identical steps."""
+    from pammorph_mj.models import model_files
+    spec = pa.spta_spec(tube=tube(24.0))
     m1 = spec.compile()
-    xml = spec.to_xml()
-    assert 'plugin="pammorph.pam"' in xml and "pam_force" in xml
+    xml = model_files.exact_xml(spec)
+    assert 'plugin="pammorph.pam"' in xml and 'name="pam_line.pam_force"' in xml
     (tmp_path / "spta_plugin.xml").write_text(xml)
     m2 = mujoco.MjModel.from_xml_path(str(tmp_path / "spta_plugin.xml"))
     out = []
@@ -525,16 +538,17 @@ def test_model_file_alone_describes_the_actuator(tables, tmp_path):
         mujoco.mj_resetDataKeyframe(m, d, 0)
         d.ctrl[0] = 1.0
         mujoco.mj_step(m, d, 300)
-        out.append(pa.PamLine(m).pressure_pa(d))
+        out.append((pa.PamLine(m).pressure_pa(d), d.qpos.copy(), d.act.copy()))
     assert np.array_equal(m1.plugin_attr, m2.plugin_attr)
-    # to_xml writes 6 significant digits: the supply in dynprm[0] is rounded (the config strings are not)
-    assert np.allclose(m1.actuator_dynprm, m2.actuator_dynprm, rtol=1e-6, atol=0) and m1.na == m2.na
-    assert out[0] == pytest.approx(out[1], rel=1e-6) and out[0] > 2e5
+    assert np.array_equal(m1.text_data, m2.text_data)
+    assert np.array_equal(m1.actuator_dynprm, m2.actuator_dynprm) and m1.na == m2.na
+    assert out[0][0] == out[1][0] and out[0][0] > 2e5
+    assert np.array_equal(out[0][1], out[1][1]) and np.array_equal(out[0][2], out[1][2])
 
 
-def test_plenum_supply_is_refused(tables):
+def test_plenum_supply_is_refused():
     spec = spta.build_spec()
     with pytest.raises(ParameterError, match="ideal supply only"):
         pa.add_pam_line(spec, ["pam"], params=pn.load_params(), tube=tube(3.0),
                         supply=pn.Supply(P90, kind="plenum"), table=spta.load_params().pam.table,
-                        rest_length_m=0.1, active_length_m=0.1, directory=tables)
+                        rest_length_m=0.1, active_length_m=0.1)

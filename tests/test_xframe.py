@@ -100,7 +100,7 @@ def test_every_element_named_and_home_is_the_18_deg_start(params):
 
 
 def test_xml_nominal_values_match_the_data_file(params):
-    raw = mujoco.MjModel.from_xml_path(str(xframe.resources.data_path("mjcf", "xframe", "scene.xml")))
+    raw = mujoco.MjModel.from_xml_path(str(xframe.resources.data_path("mjcf", "xframe", "parts", "scene.xml")))
     built = xframe.build_model(params)
     d_raw, d_built = mujoco.MjData(raw), mujoco.MjData(built)
     mujoco.mj_forward(raw, d_raw)

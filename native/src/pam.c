@@ -21,7 +21,7 @@
 // variables whose act_dot = (new - old) / h, so one Euler step sets them to the value the
 // reference computes; the delay line itself is shifted once per step in `advance`.
 //
-// Per physics step (the order of pammorph_mj.coupling.SptaSimulation and PneumaticLine.step):
+// Per physics step (the order of pammorph_mj.sim.coupling.SptaSimulation and PneumaticLine.step):
 //   actuator_act_dot (state at t_n): spool u_{n+1} = u_n + (cmd - u_n)(1 - exp(-h/tau));
 //     valve flows q(P_n, u_{n+1}); chamber flows c = q (k = 0) or the delay line's q_{n-k};
 //     dP/dt by Eq. 4 with V = sum V_j + V_tube and dV/dt = sum dV/deps_j deps_j/dt; dm/dt.
@@ -43,26 +43,69 @@
 
 #define PLUGIN_NAME "pammorph.pam"
 
-static const char* const kAttributes[] = {
+// The contract: every <config> attribute, and the line's MuJoCo state (native/README.md is
+// rendered from these two tables). Adding an attribute is one row here plus the line that reads it.
+static const pmAttr kAttrs[] = {
   // air (SPEC §1)
-  "gas_constant", "temperature", "gamma", "p_atm", "viscosity",
+  PM_NUMBER("gas_constant", "287.05", "1", "1e4", "[]", "J/(kg K)", "gas constant R"),
+  PM_NUMBER("temperature", "293.15", "150", "500", "[]", "K", "supply temperature T"),
+  PM_NUMBER("gamma", "1.4", "1", "2", "(]", "", "ratio of specific heats"),
+  PM_NUMBER("p_atm", "101325", "1e3", "2e5", "[]", "Pa", "exhaust (atmospheric) pressure"),
+  PM_NUMBER("viscosity", "1.81e-5", "1e-6", "1e-3", "[]", "Pa s", "dynamic viscosity mu (Eq. 14, 16)"),
   // orifice law (Eq. 5-7)
-  "orifice_law", "p_cr", "p_cr_leak", "iso_b", "iso_m", "iso_rho0",
+  PM_CHOICE("orifice_law", "continuous", "continuous|thesis|iso6358", "orifice flow law (pneumatics/orifice.py)"),
+  PM_NUMBER("p_cr", "0.3", "0", "1", "[)", "", "critical pressure ratio of the literal thesis law"),
+  PM_NUMBER("p_cr_leak", "0.1", "0", "1", "[)", "", "critical pressure ratio of the deadband leak"),
+  PM_NUMBER("iso_b", "0.3", "0", "1", "[)", "", "ISO 6358 critical ratio b"),
+  PM_NUMBER("iso_m", "0.5", "0.1", "2", "[]", "", "ISO 6358 subsonic exponent m"),
+  PM_NUMBER("iso_rho0", "1.185", "0.1", "10", "[]", "kg/m^3", "ISO 6358 reference density"),
   // chamber (Eq. 4)
-  "chamber_model", "alpha_in", "alpha_out", "alpha_volume", "p0",
+  PM_CHOICE("chamber_model", "eq4", "eq4|energy", "Eq. 4, or the adiabatic energy balance"),
+  PM_NUMBER("alpha_in", "1.4", "1", "1.4", "[]", "", "Eq. 4 inflow coefficient"),
+  PM_NUMBER("alpha_out", "1.0", "1", "1.4", "[]", "", "Eq. 4 outflow coefficient"),
+  PM_NUMBER("alpha_volume", "1.2", "1", "1.4", "[]", "", "Eq. 4 volume-change coefficient"),
+  PM_NUMBER("p0", "p_atm", "1e3", "2e6", "[]", "Pa", "absolute pressure of the reset state (act = 0)"),
   // valve (§2.3.5)
-  "valve_areas", "port", "deadband_low", "deadband_high", "neutral", "spool_tau",
+  PM_TABLE("valve_areas", NULL, "valve areas over the signal, CSV voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2 covering [0, 10] V"),
+  PM_CHOICE("port", "2", "2|4", "valve working port"),
+  PM_NUMBER("deadband_low", "4.3", "0", "10", "(]", "V", "lower end of the leak region"),
+  PM_NUMBER("deadband_high", "5.3", "deadband_low", "10", "()", "V", "upper end of the leak region"),
+  PM_NUMBER("neutral", "4.8", "0", "10", "[]", "V", "spool position at reset"),
+  PM_NUMBER("spool_tau", "0", "0", "1", "[]", "s", "first-order spool lag (0: none; datasheet 0.005)"),
   // tube (Eq. 13-17)
-  "tube_length", "tube_bore", "tube_loss", "inflow_regime", "exhaust_regime",
+  PM_NUMBER("tube_length", NULL, "0", "20", "[]", "m", "tube length, valve to chamber"),
+  PM_NUMBER("tube_bore", "0.00635", "1e-4", "0.05", "[]", "m", "tube bore"),
+  PM_CHOICE("tube_loss", "fv13", "none|fv7|fv13", "tube loss model (Eq. 14 or Eq. 15-17)"),
+  PM_CHOICE("inflow_regime", "turbulent", "laminar|turbulent", "fv13 friction law into the chamber"),
+  PM_CHOICE("exhaust_regime", "laminar", "laminar|turbulent", "fv13 friction law out of the chamber"),
   // PAM tables and geometry (§2.3.1, §2.3.3)
-  "pam_force", "pam_volume", "pam_dvolume", "rest_length", "active_length", "force_scale",
+  PM_TABLE("pam_force", NULL, "pull F(P, eps), N: grid CSV (p_abs_pa or p_gauge_psi, then the eps columns)"),
+  PM_TABLE("pam_volume", NULL, "volume V(P, eps), m^3, on the same grid"),
+  PM_TABLE("pam_dvolume", "", "dV/deps, m^3, on the same grid (absent: finite differences of V)"),
+  PM_NUMBER("rest_length", NULL, "0", "10", "(]", "m", "tendon length at eps = 0"),
+  PM_NUMBER("active_length", NULL, "0", "2", "(]", "m", "PAM active length L0: eps = (rest_length - tendon length) / L0"),
+  PM_NUMBER("force_scale", "1", "0", "1", "(]", "", "multiplies the pull (mechanism efficiency)"),
 };
-#define NATTR ((int)(sizeof(kAttributes) / sizeof(kAttributes[0])))
 
-static const char* const kLaws[] = {"continuous", "thesis", "iso6358", NULL};
-static const char* const kChambers[] = {"eq4", "energy", NULL};
-static const char* const kLosses[] = {"none", "fv7", "fv13", NULL};
-static const char* const kRegimes[] = {"laminar", "turbulent", NULL};
+// act of the instance's first actuator (in this order), then plugin_state
+static const pmStateRow kState[] = {
+  {"act", "1", "", "P - p0, Pa", "P = p0"},
+  {"act", "1", "", "m - m0, kg; m0 = p0 (sum V(p0, eps_j at qpos0) + V_tube) / (R T)",
+   "gas at p0 and the supply temperature in the qpos0 geometry"},
+  {"act", "1", "spool_tau > 0", "u - neutral, V: the effective spool signal", "spool at neutral"},
+  {"act", "2", "k >= 1", "q_in, q_ex, kg/s: this step's valve flows, handed to the delay line", "0"},
+  {"act", "2", "tube_loss = fv13", "g_in - 1, g_ex - 1: fv13 warm starts (m / m0)", "1"},
+  {"plugin_state", "1", "", "steps that ended with the pressure or a contraction outside the PAM table", "0"},
+  {"plugin_state", "1", "k >= 1", "ring index of the delay line", "0"},
+  {"plugin_state", "2 k", "k >= 1", "supply-side, then exhaust-side delay line (k values each), kg/s", "0"},
+};
+
+static const pmContract kContract = {
+  PLUGIN_NAME,
+  "one pneumatic line (supply -> valve port -> tube -> chamber) feeding 1..N PAM actuators",
+  kAttrs, (int)(sizeof(kAttrs) / sizeof(kAttrs[0])),
+  kState, (int)(sizeof(kState) / sizeof(kState[0])),
+};
 
 typedef struct {
   int np, ne;
@@ -117,9 +160,7 @@ static int uniform_grid(const double* x, int n) {
 static int read_grid(pmConfig* c, const char* attr, const char* path, double** p, double** e,
                      double** val, int* np_, int* ne) {
   pmCsv t;
-  char err[PM_ERRLEN];
-  if (!pm_csv_read(path, &t, err, sizeof(err))) {
-    pm_fail(c, "attribute %s: %s", attr, err);
+  if (!pm_table_csv(c, attr, path, &t)) {
     return 0;
   }
   int gauge = 0;
@@ -328,23 +369,23 @@ static int delay_steps(const pmGas* g, double length, double dt) {
 
 // everything nstate needs, without reading files
 static void parse_gas_tube(pmConfig* c, pmGas* g, pmTube* t) {
-  g->gas_constant = pm_num(c, "gas_constant", 287.05, 1.0, 1e4, 0, 0, "J/(kg K)");
-  g->temperature = pm_num(c, "temperature", 293.15, 150.0, 500.0, 0, 0, "K");
-  g->gamma = pm_num(c, "gamma", 1.4, 1.0, 2.0, 1, 0, "");
-  g->p_atm = pm_num(c, "p_atm", 101325.0, 1e3, 2e5, 0, 0, "Pa");
-  g->viscosity = pm_num(c, "viscosity", 1.81e-5, 1e-6, 1e-3, 0, 0, "Pa s");
-  g->law = pm_choice(c, "orifice_law", PM_LAW_CONTINUOUS, kLaws);
-  g->p_cr = pm_num(c, "p_cr", 0.3, 0.0, 1.0, 0, 1, "");
-  g->p_cr_leak = pm_num(c, "p_cr_leak", 0.1, 0.0, 1.0, 0, 1, "");
-  g->iso_b = pm_num(c, "iso_b", 0.3, 0.0, 1.0, 0, 1, "");
-  g->iso_m = pm_num(c, "iso_m", 0.5, 0.1, 2.0, 0, 0, "");
-  g->iso_rho0 = pm_num(c, "iso_rho0", 1.185, 0.1, 10.0, 0, 0, "kg/m^3");
+  g->gas_constant = pm_number(c, "gas_constant");
+  g->temperature = pm_number(c, "temperature");
+  g->gamma = pm_number(c, "gamma");
+  g->p_atm = pm_number(c, "p_atm");
+  g->viscosity = pm_number(c, "viscosity");
+  g->law = pm_pick(c, "orifice_law");
+  g->p_cr = pm_number(c, "p_cr");
+  g->p_cr_leak = pm_number(c, "p_cr_leak");
+  g->iso_b = pm_number(c, "iso_b");
+  g->iso_m = pm_number(c, "iso_m");
+  g->iso_rho0 = pm_number(c, "iso_rho0");
   pm_gas_derive(g);
-  t->length = pm_num(c, "tube_length", NAN, 0.0, 20.0, 0, 0, "m");
-  t->bore = pm_num(c, "tube_bore", 0.00635, 1e-4, 0.05, 0, 0, "m");
-  t->loss = pm_choice(c, "tube_loss", PM_LOSS_FV13, kLosses);
-  t->turb_into = pm_choice(c, "inflow_regime", 1, kRegimes);
-  t->turb_out = pm_choice(c, "exhaust_regime", 0, kRegimes);
+  t->length = pm_number(c, "tube_length");
+  t->bore = pm_number(c, "tube_bore");
+  t->loss = pm_pick(c, "tube_loss");
+  t->turb_into = pm_pick(c, "inflow_regime");
+  t->turb_out = pm_pick(c, "exhaust_regime");
 }
 
 static int state_size(int k) { return k >= 1 ? 2 + 2 * k : 1; }
@@ -359,39 +400,44 @@ static int act_size(const pmTube* t, int k, double spool_tau, int* iu, int* iq, 
   return n;
 }
 
+// the act layout for Python (pammorph_mj.models.pam_actuator.act_layout): returns K and writes
+// the offsets of the spool, the delayed flows and the fv13 warm starts (-1: absent)
+__attribute__((visibility("default"))) int pammorph_mj_pam_act_layout(double spool_tau, int k, int fv13,
+                                                                      int* offsets) {
+  pmTube t;
+  t.loss = fv13 ? PM_LOSS_FV13 : PM_LOSS_NONE;
+  return act_size(&t, k, spool_tau, offsets, offsets + 1, offsets + 2);
+}
+
 static pmLine* line_create(const mjModel* m, int instance, char* err) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  pm_config_init(&c, m, instance, &kContract);
   pmLine* L = (pmLine*)calloc(1, sizeof(pmLine));
   parse_gas_tube(&c, &L->gas, &L->tube);
-  L->energy = pm_choice(&c, "chamber_model", 0, kChambers);
-  L->alpha_in = pm_num(&c, "alpha_in", 1.4, 1.0, 1.4, 0, 0, "");
-  L->alpha_out = pm_num(&c, "alpha_out", 1.0, 1.0, 1.4, 0, 0, "");
-  L->alpha_volume = pm_num(&c, "alpha_volume", 1.2, 1.0, 1.4, 0, 0, "");
-  L->p0 = pm_num(&c, "p0", L->gas.p_atm, 1e3, 2e6, 0, 0, "Pa (absolute)");
-  double port = pm_num(&c, "port", 2, 2, 4, 0, 0, "(2 or 4)");
-  if (!c.err[0] && port != 2 && port != 4) pm_fail(&c, "attribute port=%g must be 2 or 4", port);
-  L->deadband_low = pm_num(&c, "deadband_low", 4.3, 0.0, 10.0, 1, 0, "V");
-  L->deadband_high = pm_num(&c, "deadband_high", 5.3, L->deadband_low, 10.0, 1, 1, "V");
-  L->neutral = pm_num(&c, "neutral", 4.8, 0.0, 10.0, 0, 0, "V");
-  L->spool_tau = pm_num(&c, "spool_tau", 0.0, 0.0, 1.0, 0, 0, "s");
-  L->rest_length = pm_num(&c, "rest_length", NAN, 0.0, 10.0, 1, 0, "m");
-  L->active_length = pm_num(&c, "active_length", NAN, 0.0, 2.0, 1, 0, "m");
-  L->force_scale = pm_num(&c, "force_scale", 1.0, 0.0, 1.0, 1, 0, "");
-  const char* areas = pm_str(&c, "valve_areas", 1);
-  const char* force = pm_str(&c, "pam_force", 1);
-  const char* volume = pm_str(&c, "pam_volume", 1);
-  const char* dvolume = pm_str(&c, "pam_dvolume", 0);
+  L->energy = pm_pick(&c, "chamber_model");
+  L->alpha_in = pm_number(&c, "alpha_in");
+  L->alpha_out = pm_number(&c, "alpha_out");
+  L->alpha_volume = pm_number(&c, "alpha_volume");
+  L->p0 = pm_number(&c, "p0");
+  int port = pm_pick(&c, "port") ? 4 : 2;
+  L->deadband_low = pm_number(&c, "deadband_low");
+  L->deadband_high = pm_number(&c, "deadband_high");
+  L->neutral = pm_number(&c, "neutral");
+  L->spool_tau = pm_number(&c, "spool_tau");
+  L->rest_length = pm_number(&c, "rest_length");
+  L->active_length = pm_number(&c, "active_length");
+  L->force_scale = pm_number(&c, "force_scale");
+  const char* areas = pm_text(&c, "valve_areas");
+  const char* force = pm_text(&c, "pam_force");
+  const char* volume = pm_text(&c, "pam_volume");
+  const char* dvolume = pm_text(&c, "pam_dvolume");
   double dt = m->opt.timestep;
 
   // valve area table (ValveAreas.from_csv format)
   if (!c.err[0]) {
     pmCsv t;
-    char e2[PM_ERRLEN];
     static const char* const expected[] = {"voltage_v", "in2_m2", "ex2_m2", "in4_m2", "ex4_m2"};
-    if (!pm_csv_read(areas, &t, e2, sizeof(e2))) {
-      pm_fail(&c, "attribute valve_areas: %s", e2);
-    } else {
+    if (pm_table_csv(&c, "valve_areas", areas, &t)) {
       int hdr = t.ncol == 5;
       for (int j = 0; hdr && j < 5; j++) hdr = !strcmp(t.header[j], expected[j]);
       if (!hdr) {
@@ -503,7 +549,7 @@ static pmLine* line_create(const mjModel* m, int instance, char* err) {
 
 static int pam_nstate(const mjModel* m, int instance) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  pm_config_init(&c, m, instance, &kContract);
   pmGas g;
   pmTube t;
   parse_gas_tube(&c, &g, &t);
@@ -658,6 +704,7 @@ static void pam_advance(const mjModel* m, mjData* d, int instance) {
 }
 
 void pm_register_pam(void) {
+  const char* const* names = pm_contract_add(&kContract);
   if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
     return;  // already registered (the library loaded twice under two paths)
   }
@@ -665,8 +712,8 @@ void pm_register_pam(void) {
   mjp_defaultPlugin(&plugin);
   plugin.name = PLUGIN_NAME;
   plugin.capabilityflags |= mjPLUGIN_ACTUATOR;
-  plugin.nattribute = NATTR;
-  plugin.attributes = kAttributes;
+  plugin.nattribute = kContract.nattr;
+  plugin.attributes = names;
   plugin.nstate = pam_nstate;
   plugin.init = pam_init;
   plugin.destroy = pam_destroy;

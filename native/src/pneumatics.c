@@ -1,5 +1,5 @@
-// Orifice and tube laws (thesis Eq. 5-7, 13-17), ported from pammorph_mj/pneumatics/scalar.py
-// and path_flow_scalar in pammorph_mj/pneumatics/line.py. Python's "x ** y" is pow(x, y),
+// Orifice and tube laws (thesis Eq. 5-7, 13-17), ported from pammorph_mj/physics/pneumatics/
+// (orifice.py, tubing.py) and path_flow in pammorph_mj/physics/pneumatics/line.py. Python's "x ** y" is pow(x, y),
 // min(a, b) is "b < a ? b : a" and max(a, b) is "b > a ? b : a": kept literally.
 #include "pneumatics.h"
 

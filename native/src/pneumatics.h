@@ -1,5 +1,5 @@
 // The valve-port -> tube -> chamber laws, one simulation in plain doubles: a line-for-line
-// port of pammorph_mj.pneumatics.scalar (orifice Eq. 5-7, tube Eq. 13-17) so that the native
+// port of pammorph_mj/physics/pneumatics/ (orifice Eq. 5-7, tube Eq. 13-17) so that the native
 // plugin reproduces the Python reference's floating-point operations.
 #ifndef PAMMORPH_NATIVE_PNEUMATICS_H_
 #define PAMMORPH_NATIVE_PNEUMATICS_H_

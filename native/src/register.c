@@ -10,7 +10,7 @@ mjPLUGIN_LIB_INIT(pammorph_mj_plugins) {
 }
 
 // the MuJoCo version whose headers the library was compiled against (mjVERSION_HEADER);
-// pammorph_mj.plugins refuses to load the library into another MuJoCo (the structs differ)
+// pammorph_mj.core.plugins refuses to load the library into another MuJoCo (the structs differ)
 __attribute__((visibility("default"))) int pammorph_mj_mujoco_version(void) {
   return mjVERSION_HEADER;
 }

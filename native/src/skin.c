@@ -41,10 +41,36 @@
 #define PLUGIN_NAME "pammorph.skin"
 #define PM_MAXTERM 16
 
-static const char* const kAttributes[] = {
-    "operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
-    "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-    "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width"};
+// The contract (native/README.md is rendered from it).
+static const pmAttr kAttrs[] = {
+  PM_TABLE("operator", "", "the K_e triplets, CSV term,row,col,value (any order)"),
+  PM_TABLE("joints", "", "the unknowns u: one slide or hinge joint name a line (required with operator)"),
+  PM_TEXT("exponents", "", "x_e: one pitch exponent per term, space-separated (1-16; required with operator)"),
+  PM_TEXT("tension_terms", "", "t_e: 0 or 1 per term, 1 for the terms scaled by N(p) (required with operator)"),
+  PM_NUMBER("pitch_ref", NULL, "0", "1", "(]", "m", "pitch the K_e were built at (required with operator)"),
+  PM_NUMBER("pitch_rest", "pitch_ref", "0", "1", "(]", "m", "pitch at strain 0"),
+  PM_NUMBER("n_cells", "1", "1", "1000", "[]", "", "cells between the pitch bodies"),
+  PM_TEXT("pitch_body_first", "", "first rib body: p = |y_last - y_first| / n_cells (absent: p = pitch_ref)"),
+  PM_TEXT("pitch_body_last", "", "last rib body"),
+  PM_NUMBER("tension_n0", "0", "-1e6", "1e6", "[]", "N/m", "FMC tension at the rest pitch, N(p) = n0 + k (p / pitch_rest - 1)"),
+  PM_NUMBER("tension_k", "0", "-1e7", "1e7", "[]", "N/m", "FMC tension rate k"),
+  PM_NUMBER("tension_ref", "1", "0", "1e7", "(]", "N/m", "tension N_ref the tension terms were built at"),
+  PM_TEXT("flex", "", "the 2-D flex carrying the follower pressure"),
+  PM_NUMBER("ntriangle", "0", "0", "1e7", "[]", "", "the flex's element count (= plugin_state size)"),
+  PM_NUMBER("pressure", "0", "-1e7", "1e7", "[]", "Pa", "pressure P_t of every triangle at reset"),
+  PM_NUMBER("pitch_reaction", "0", "0", "1", "[]", "", "1: geometrically nonlinear membrane, in-plane reaction on the pitch bodies"),
+  PM_NUMBER("fmc_width", "0", "0", "100", "[]", "m", "FMC width w (needed by pitch_reaction)"),
+};
+
+static const pmStateRow kState[] = {
+  {"plugin_state", "ntriangle", "", "pressure P_t on each flex triangle, Pa (an input, never integrated)", "pressure"},
+};
+
+static const pmContract kContract = {
+  PLUGIN_NAME, "the skin's out-of-plane forces: elastic operator and follower pressure (passive)",
+  kAttrs, (int)(sizeof(kAttrs) / sizeof(kAttrs[0])),
+  kState, (int)(sizeof(kState) / sizeof(kState[0])),
+};
 
 typedef struct {
   // operator: CSR per term on the n unknowns
@@ -106,9 +132,8 @@ static int parse_list(const char* s, double* out, int max) {
 }
 
 static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* S) {
-  FILE* fp = fopen(path, "r");
+  FILE* fp = pm_table_open(c, "joints", path);
   if (!fp) {
-    pm_fail(c, "joints: cannot open '%s'", path);
     return 0;
   }
   char line[512];
@@ -145,9 +170,7 @@ static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* 
 // operator CSV: term,row,col,value (rows sorted or not); builds one CSR per term
 static int read_operator(pmConfig* c, const char* path, pmSkin* S) {
   pmCsv t;
-  char err[PM_ERRLEN];
-  if (!pm_csv_read(path, &t, err, sizeof err)) {
-    pm_fail(c, "operator: %s", err);
+  if (!pm_table_csv(c, "operator", path, &t)) {
     return 0;
   }
   if (t.ncol != 4) {
@@ -196,16 +219,19 @@ static int read_operator(pmConfig* c, const char* path, pmSkin* S) {
 
 static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  pm_config_init(&c, m, instance, &kContract);
   pmSkin* S = (pmSkin*)calloc(1, sizeof(pmSkin));
   S->nbody = m->nbody;
   S->flex = -1;
   S->body_first = S->body_last = -1;
-  const char* op = pm_str(&c, "operator", 0);
+  const char* op = pm_text(&c, "operator");
   if (op) {
-    const char* joints = pm_str(&c, "joints", 1);
-    const char* ex = pm_str(&c, "exponents", 1);
-    const char* te = pm_str(&c, "tension_terms", 1);
+    const char* joints = pm_text(&c, "joints");
+    const char* ex = pm_text(&c, "exponents");
+    const char* te = pm_text(&c, "tension_terms");
+    if (!joints || !ex || !te) {
+      pm_fail(&c, "attributes joints, exponents and tension_terms are required with operator");
+    }
     double tt[PM_MAXTERM];
     if (!c.err[0]) {
       S->nterm = parse_list(ex, S->expo, PM_MAXTERM);
@@ -222,14 +248,14 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
         }
       }
     }
-    S->pitch_ref = pm_num(&c, "pitch_ref", NAN, 0.0, 1.0, 1, 0, "m");
-    S->pitch_rest = pm_num(&c, "pitch_rest", S->pitch_ref, 0.0, 1.0, 1, 0, "m");
-    S->ncell = (int)pm_num(&c, "n_cells", 1, 1, 1000, 0, 0, "");
-    S->n0 = pm_num(&c, "tension_n0", 0.0, -1e6, 1e6, 0, 0, "N/m");
-    S->kn = pm_num(&c, "tension_k", 0.0, -1e7, 1e7, 0, 0, "N/m");
-    S->nref = pm_num(&c, "tension_ref", 1.0, 0.0, 1e7, 1, 0, "N/m");
-    const char* b1 = pm_str(&c, "pitch_body_first", 0);
-    const char* b2 = pm_str(&c, "pitch_body_last", 0);
+    S->pitch_ref = pm_number(&c, "pitch_ref");
+    S->pitch_rest = pm_number(&c, "pitch_rest");
+    S->ncell = (int)pm_number(&c, "n_cells");
+    S->n0 = pm_number(&c, "tension_n0");
+    S->kn = pm_number(&c, "tension_k");
+    S->nref = pm_number(&c, "tension_ref");
+    const char* b1 = pm_text(&c, "pitch_body_first");
+    const char* b2 = pm_text(&c, "pitch_body_last");
     if (!c.err[0] && (b1 || b2)) {
       S->body_first = b1 ? mj_name2id(m, mjOBJ_BODY, b1) : -1;
       S->body_last = b2 ? mj_name2id(m, mjOBJ_BODY, b2) : -1;
@@ -240,20 +266,20 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
     }
     if (!c.err[0]) read_joints(&c, m, joints, S);
     if (!c.err[0]) read_operator(&c, op, S);
-    S->pitch_reaction = (int)pm_num(&c, "pitch_reaction", 0, 0, 1, 0, 0, "");
+    S->pitch_reaction = (int)pm_number(&c, "pitch_reaction");
     if (!c.err[0] && S->pitch_reaction && S->body_first < 0) {
       pm_fail(&c, "pitch_reaction=1 needs pitch_body_first and pitch_body_last");
     }
-    double width = pm_num(&c, "fmc_width", 0.0, 0.0, 100.0, 0, 0, "m");
+    double width = pm_number(&c, "fmc_width");
     if (!c.err[0] && S->pitch_reaction && !(width > 0.0)) pm_fail(&c, "pitch_reaction=1 needs fmc_width > 0");
     if (!c.err[0] && S->pitch_reaction) S->stretch_c = S->kn / (width * S->ncell * S->pitch_rest);
     S->ft = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->u = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->f = (double*)calloc(S->n ? S->n : 1, sizeof(double));
   }
-  const char* fl = pm_str(&c, "flex", 0);
-  S->ntri = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
-  S->p_default = pm_num(&c, "pressure", 0.0, -1e7, 1e7, 0, 0, "Pa");
+  const char* fl = pm_text(&c, "flex");
+  S->ntri = (int)pm_number(&c, "ntriangle");
+  S->p_default = pm_number(&c, "pressure");
   if (!c.err[0] && fl) {
     S->flex = mj_name2id(m, mjOBJ_FLEX, fl);
     if (S->flex < 0) {
@@ -282,8 +308,8 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
 
 static int skin_nstate(const mjModel* m, int instance) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
-  int n = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
+  pm_config_init(&c, m, instance, &kContract);
+  int n = (int)pm_number(&c, "ntriangle");
   return c.err[0] ? 0 : n;
 }
 
@@ -456,6 +482,7 @@ static void skin_compute(const mjModel* m, mjData* d, int instance, int capabili
 }
 
 void pm_register_skin(void) {
+  const char* const* names = pm_contract_add(&kContract);
   if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
     return;
   }
@@ -463,8 +490,8 @@ void pm_register_skin(void) {
   mjp_defaultPlugin(&plugin);
   plugin.name = PLUGIN_NAME;
   plugin.capabilityflags |= mjPLUGIN_PASSIVE;
-  plugin.nattribute = sizeof(kAttributes) / sizeof(kAttributes[0]);
-  plugin.attributes = kAttributes;
+  plugin.nattribute = kContract.nattr;
+  plugin.attributes = names;
   plugin.nstate = skin_nstate;
   plugin.init = skin_init;
   plugin.destroy = skin_destroy;

@@ -1,5 +1,5 @@
 // pammorph.spring: the SPTA's spring pack (thesis §2.3.2, Fig. 14; Eq. 3's F_s) as a stateless
-// actuator plugin, the three-piece curve of pammorph_mj.spta.SpringCurve:
+// actuator plugin, the three-piece curve of pammorph_mj.physics.spring.SpringCurve:
 //   s <= 0:                 F = 0 (a slack tension spring does not push)
 //   0 < s <= knee_start:    F = k_initial s
 //   knee_start < s <= knee_end: the slope falls linearly from k_initial to k_final
@@ -7,7 +7,7 @@
 // with s = L - slack_length, L the transmission length actuator_length / gear (the joint
 // position or the tendon length). The force is written as a pull: with gear -1 a positive
 // actuator force shortens the tendon (or moves the joint towards negative positions).
-// The arithmetic is that of Spta.spring_force_scalar (the coupling's per-step Python path).
+// The arithmetic is that of pammorph_mj.physics.spring.spring_force (the numpy reference).
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -19,8 +19,20 @@
 
 #define PLUGIN_NAME "pammorph.spring"
 
-static const char* const kAttributes[] = {"k_initial", "knee_start", "knee_end", "k_final",
-                                          "slack_length"};
+// The contract (native/README.md is rendered from it): the ranges of SpringCurve.__post_init__.
+static const pmAttr kAttrs[] = {
+  PM_NUMBER("k_initial", NULL, "0", "1e8", "(]", "N/m", "initial rate k_i"),
+  PM_NUMBER("knee_start", NULL, "0", "0.1", "[]", "m", "extension where the knee starts"),
+  PM_NUMBER("knee_end", NULL, "knee_start", "0.2", "(]", "m", "extension where the knee ends"),
+  PM_NUMBER("k_final", NULL, "0", "k_initial", "(]", "N/m", "final rate k_f"),
+  PM_NUMBER("slack_length", NULL, "-10", "10", "[]", "m", "transmission length at which the spring is slack"),
+};
+
+static const pmContract kContract = {
+  PLUGIN_NAME,
+  "the SPTA's three-piece spring pack, a stateless pull on a joint or a tendon",
+  kAttrs, (int)(sizeof(kAttrs) / sizeof(kAttrs[0])), NULL, 0,
+};
 
 typedef struct {
   double k1, k2, s1, s2, f2, a, slack;
@@ -31,14 +43,13 @@ static int spring_nstate(const mjModel* m, int instance) { return 0; }
 
 static int spring_init(const mjModel* m, mjData* d, int instance) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  pm_config_init(&c, m, instance, &kContract);
   pmSpring* S = (pmSpring*)calloc(1, sizeof(pmSpring));
-  // the ranges of SpringCurve.__post_init__
-  S->k1 = pm_num(&c, "k_initial", NAN, 0.0, 1e8, 1, 0, "N/m");
-  S->s1 = pm_num(&c, "knee_start", NAN, 0.0, 0.1, 0, 0, "m");
-  S->s2 = pm_num(&c, "knee_end", NAN, S->s1, 0.2, 1, 0, "m");
-  S->k2 = pm_num(&c, "k_final", NAN, 0.0, S->k1, 1, 0, "N/m");
-  S->slack = pm_num(&c, "slack_length", NAN, -10.0, 10.0, 0, 0, "m");
+  S->k1 = pm_number(&c, "k_initial");
+  S->s1 = pm_number(&c, "knee_start");
+  S->s2 = pm_number(&c, "knee_end");
+  S->k2 = pm_number(&c, "k_final");
+  S->slack = pm_number(&c, "slack_length");
   S->act = (int*)malloc(sizeof(int) * (m->nu ? m->nu : 1));
   for (int a = 0; a < m->nu && !c.err[0]; a++) {
     if (m->actuator_plugin[a] != instance) continue;
@@ -96,6 +107,7 @@ static void spring_compute(const mjModel* m, mjData* d, int instance, int capabi
 }
 
 void pm_register_spring(void) {
+  const char* const* names = pm_contract_add(&kContract);
   if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
     return;
   }
@@ -103,8 +115,8 @@ void pm_register_spring(void) {
   mjp_defaultPlugin(&plugin);
   plugin.name = PLUGIN_NAME;
   plugin.capabilityflags |= mjPLUGIN_ACTUATOR;
-  plugin.nattribute = sizeof(kAttributes) / sizeof(kAttributes[0]);
-  plugin.attributes = kAttributes;
+  plugin.nattribute = kContract.nattr;
+  plugin.attributes = names;
   plugin.nstate = spring_nstate;
   plugin.init = spring_init;
   plugin.destroy = spring_destroy;

@@ -13,15 +13,26 @@ plugins with MuJoCo:
 lock: a second call returns the path loaded first. A model using the plugins must also declare
 them (``<extension><plugin plugin="pammorph.pam"/></extension>``, or ``spec.activate_plugin``).
 
+Each plugin declares its contract once, in C (the ``kAttrs`` and ``kState`` tables of
+``native/src/<plugin>.c``): every ``<config>`` attribute with its kind, default, range, unit and a
+one-line description, and the blocks of MuJoCo state it keeps. :func:`contract` reads that table
+from the loaded library; the model builders, the runtime accessors and ``native/README.md`` use
+it, so no attribute name, default or range is restated in Python.
+
 The environment variable ``PAMMORPH_MJ_PLUGIN_LIBRARY`` names another build of the library.
 """
 
 from __future__ import annotations
 
+import ctypes
+import dataclasses
+import functools
+import json
 import os
 import sys
 import threading
 from pathlib import Path
+from typing import Sequence
 
 import mujoco
 
@@ -88,7 +99,6 @@ def register() -> Path:
 
 def _check_version(path: Path) -> None:
     """Refuses a library compiled against another MuJoCo than the one running."""
-    import ctypes
     try:
         built = int(ctypes.CDLL(str(path)).pammorph_mj_mujoco_version())
     except (OSError, AttributeError) as exc:
@@ -125,3 +135,190 @@ def _check_registered(path: Path) -> None:
         mujoco.MjModel.from_xml_string(_PROBE)
     except ValueError as exc:
         raise PluginUnavailable(f"{path} was loaded but its plugins are not registered ({exc})") from None
+
+
+# --------------------------------------------------------------------------------------------
+# The declared contracts
+# --------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Attribute:
+    """One ``<config>`` attribute as the plugin declares it (``pmAttr`` in native/src/common.h).
+
+    ``default`` is None for a required attribute, '' when absence switches a feature off, else
+    the value or the name of the attribute whose value is the default; ``lo``/``hi`` are numbers
+    or attribute names, ``bounds`` one of "[]", "(]", "[)", "()".
+    """
+
+    name: str
+    kind: str
+    default: str | None
+    lo: str | None
+    hi: str | None
+    bounds: str | None
+    choices: str | None
+    unit: str
+    doc: str
+
+    @property
+    def required(self) -> bool:
+        return self.default is None
+
+    @property
+    def choice_list(self) -> tuple[str, ...]:
+        return tuple(self.choices.split("|")) if self.choices else ()
+
+    def range_text(self) -> str:
+        """"[0, 20] m", "continuous, thesis, iso6358" or ''."""
+        if self.kind == "choice":
+            return ", ".join(self.choice_list)
+        if self.lo is None:
+            return ""
+        text = f"{self.bounds[0]}{self.lo}, {self.hi}{self.bounds[1]}"
+        return f"{text} {self.unit}" if self.unit else text
+
+
+@dataclasses.dataclass(frozen=True)
+class StateRow:
+    """One block of a plugin's MuJoCo state (``pmStateRow``)."""
+
+    where: str
+    size: str
+    when: str
+    what: str
+    reset: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Contract:
+    """A plugin's declared attributes (in registration order) and state blocks."""
+
+    plugin: str
+    summary: str
+    attributes: tuple[Attribute, ...]
+    state: tuple[StateRow, ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The attribute names in the order MuJoCo stores their values (``plugin_attr``)."""
+        return tuple(a.name for a in self.attributes)
+
+    def attribute(self, name: str) -> Attribute:
+        for a in self.attributes:
+            if a.name == name:
+                return a
+        raise KeyError(f"{self.plugin} declares no attribute {name!r}")
+
+    def raw_config(self, model: mujoco.MjModel, instance: int) -> dict[str, str]:
+        """The instance's ``<config>`` values as written ('' where absent), by name."""
+        start = int(model.plugin_attradr[instance])
+        end = int(model.plugin_attradr[instance + 1]) if instance + 1 < model.nplugin else model.npluginattr
+        values = bytes(model.plugin_attr[start:end]).decode().split("\0")
+        return {name: values[i] if i < len(values) else "" for i, name in enumerate(self.names)}
+
+    def config(self, model: mujoco.MjModel, instance: int) -> dict[str, float | str | None]:
+        """The instance's attributes as the plugin reads them: numbers as floats with the
+        declared defaults (references to other attributes resolved), choices and texts as
+        strings, None where absent and without a default."""
+        raw = self.raw_config(model, instance)
+        out: dict[str, float | str | None] = {}
+
+        def value(name: str):
+            if name in out:
+                return out[name]
+            a = self.attribute(name)
+            text = raw.get(name, "").strip() or a.default
+            if text is None or text == "":
+                out[name] = None if a.kind != "number" or text is None else 0.0
+            elif a.kind == "number":
+                try:
+                    out[name] = float(text)
+                except ValueError:
+                    out[name] = value(text)
+            else:
+                out[name] = text
+            return out[name]
+
+        for name in self.names:
+            value(name)
+        return out
+
+
+def _library() -> ctypes.CDLL:
+    return ctypes.CDLL(str(register()))
+
+
+@functools.lru_cache(maxsize=None)
+def contract(plugin: str) -> Contract:
+    """The contract that ``plugin`` (e.g. :data:`PAM_PLUGIN`) declares in the library."""
+    fn = _library().pammorph_mj_plugin_contract
+    fn.restype = ctypes.c_char_p
+    fn.argtypes = [ctypes.c_char_p]
+    text = fn(plugin.encode())
+    if text is None:
+        raise PluginUnavailable(f"the plugin library declares no plugin {plugin!r} "
+                                f"(it declares: {fn(None).decode()})")
+    doc = json.loads(text.decode())
+    return Contract(doc["plugin"], doc["summary"], tuple(Attribute(**a) for a in doc["attributes"]),
+                    tuple(StateRow(**r) for r in doc["state"]))
+
+
+def pam_act_layout(spool_tau_s: float, delay_steps: int, fv13: bool) -> tuple[int, int, int, int]:
+    """``pammorph.pam``'s act layout as the plugin computes it: (K, spool offset, delayed-flow
+    offset, fv13 warm-start offset), -1 where a block is absent."""
+    fn = _library().pammorph_mj_pam_act_layout
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_double, ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_int)]
+    offsets = (ctypes.c_int * 3)()
+    na = fn(float(spool_tau_s), int(delay_steps), int(bool(fv13)), offsets)
+    return int(na), int(offsets[0]), int(offsets[1]), int(offsets[2])
+
+
+# --------------------------------------------------------------------------------------------
+# The contract as documentation (native/README.md's tables)
+# --------------------------------------------------------------------------------------------
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def attribute_table(c: Contract) -> str:
+    """The Markdown table of a plugin's attributes, one row per declared attribute."""
+    rows = ["| key | kind | default | range | meaning |", "|---|---|---|---|---|"]
+    for a in c.attributes:
+        default = "required" if a.required else ("none" if a.default == "" else f"`{a.default}`"
+                                                  if a.default in c.names else a.default)
+        rng = a.range_text() or (a.unit if a.kind == "number" else "")
+        rows.append(f"| `{a.name}` | {a.kind} | {_cell(default)} | {_cell(rng)} | {_cell(a.doc)} |")
+    return "\n".join(rows) + "\n"
+
+
+def state_table(c: Contract) -> str:
+    """The Markdown table of a plugin's MuJoCo state blocks, in layout order."""
+    rows = ["| where | size | present when | quantity | at reset (state 0) |", "|---|---|---|---|---|"]
+    for r in c.state:
+        rows.append(f"| `{r.where}` | {r.size} | {_cell(r.when) or 'always'} | {_cell(r.what)} | {_cell(r.reset)} |")
+    return "\n".join(rows) + "\n"
+
+
+def _marker(plugin: str, what: str) -> tuple[str, str]:
+    return (f"<!-- generated from the {plugin} contract: {what} -->\n",
+            f"<!-- end of the {plugin} {what} -->\n")
+
+
+def render_readme(text: str, plugin_names: Sequence[str] = (PAM_PLUGIN, SPRING_PLUGIN, SKIN_PLUGIN)) -> str:
+    """``text`` (native/README.md) with every generated block replaced from the contracts.
+
+    A block is delimited by ``<!-- generated from the <plugin> contract: attributes|state -->``
+    and ``<!-- end of the <plugin> attributes|state -->``.
+    """
+    for plugin in plugin_names:
+        c = contract(plugin)
+        for what, body in (("attributes", attribute_table(c)), ("state", state_table(c))):
+            start, end = _marker(plugin, what)
+            i = text.find(start)
+            if i < 0:
+                continue
+            j = text.index(end, i)
+            text = text[:i + len(start)] + body + text[j:]
+    return text

@@ -1,6 +1,6 @@
 """The morphing cell (thesis §3.4.3, Fig. 78-79): x-frame + cell skin + one pneumatic line.
 
-Composition (``mjcf/cell/README.md``): :func:`build_spec` loads ``mjcf/cell/scene.xml`` and
+Composition (``mjcf/cell/README.md``): :func:`build_spec` loads ``mjcf/cell/parts/scene.xml`` and
 attaches the x-frame spec of :func:`pammorph_mj.models.xframe.build_spec` to its frame
 ``xframe_mount`` (prefix ``xf_``) with ``MjSpec.attach``. The x-frame's MTS crosshead servo is
 removed; the cell skin is one spatial tendon from the root fixture to the cap, a linear spring
@@ -344,9 +344,9 @@ def calibrate_efficiency(params: CellParams, table: pam_mod.PamTable, p_gauge_kp
 # --------------------------------------------------------------------------------------------
 
 def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa: float = 0.0,
-               scene: Path | str | None = None, directory: Path | str | None = None,
+               scene: Path | str | None = None,
                info: list | None = None) -> mujoco.MjSpec:
-    """The cell: ``mjcf/cell/scene.xml`` (including ``model.xml``) + the attached x-frame + the skin.
+    """The cell: ``mjcf/cell/parts/scene.xml`` (including ``parts/model.xml``) + the attached x-frame + the skin.
 
     Args:
       skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
@@ -358,14 +358,14 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
     if skin == "reduced" and skin_pressure_pa:
         raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='full')")
-    path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "scene.xml")
+    path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "parts", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     xp = params.xframe
     spec.option.timestep = params.numerics.timestep_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
 
-    # the x-frame's model (mjcf/xframe/model.xml), not its bench scene
-    child = xframe.build_spec(xp, scene=resources.data_path("mjcf", "xframe", "model.xml"))
+    # the x-frame's model (mjcf/xframe/parts/model.xml), not its bench scene
+    child = xframe.build_spec(xp, scene=resources.data_path("mjcf", "xframe", "parts", "model.xml"))
     child.option.timestep = params.numerics.timestep_s  # one step for both: no attach conflict
     child.delete(child.actuator(xframe.CROSSHEAD))   # no MTS: the skin loads the cap
     for key in list(child.keys):
@@ -403,7 +403,7 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         from pammorph_mj.models import cell_skin
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",
                                        cap_joint=PREFIX + "cap_slide", timestep_s=params.numerics.timestep_s,
-                                       pressure_pa=skin_pressure_pa, directory=directory)
+                                       pressure_pa=skin_pressure_pa)
         if info is not None:
             info.append(full)
     model = spec.compile()

@@ -107,7 +107,7 @@ def _chain_stiffness(lay: ss.SkinLayout, ops: ss.OutOfPlaneOperators, tension_n:
 
 
 def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body: str, cap_joint: str,
-                  timestep_s: float, pressure_pa: float = 0.0, directory=None) -> FullSkinInfo:
+                  timestep_s: float, pressure_pa: float = 0.0) -> FullSkinInfo:
     """Adds the full skin to the cell spec (x-frame attached, skin tendon not added).
 
     Args:
@@ -136,7 +136,7 @@ def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body
     so.add_skin_forces(spec, terms=terms, joints=joints, pitch_ref_m=lay.pitch, pitch_rest_m=lay.skin.rest_pitch_m,
                        n_cells=n, pitch_bodies=("rib_0", f"rib_{n}"), tension=tension, flex=FLEX,
                        ntriangle=ntri, pressure_pa=pressure_pa, pitch_reaction=params.skin_full.pitch_reaction,
-                       fmc_width_m=lay.skin.width_m, directory=directory)
+                       fmc_width_m=lay.skin.width_m)
     return _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s)
 
 

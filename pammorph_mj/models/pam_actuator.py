@@ -8,10 +8,10 @@ parameter objects (:class:`~pammorph_mj.physics.pneumatics.PneumaticParams`,
 SPTA's nonlinear spring. :func:`spta_spec` and :func:`cell_spec` are the SPTA and the cell with
 the plugins in place of their Python-driven motors: no Python runs per physics step.
 
-The plugin's parameters are MJCF ``<config>`` attributes (``native/README.md`` lists them); its
-tables are CSV files written here by :func:`write_pam_table` and :func:`write_valve_areas`,
-named by a hash of their content in :func:`table_dir`, so a model file (with those files)
-describes the actuator completely and a rebuild reuses them.
+The plugin's parameters are MJCF ``<config>`` attributes, declared once in the plugin's C
+contract (:func:`pammorph_mj.core.plugins.contract`; ``native/README.md`` lists them). Its
+tables are ``<custom><text>`` elements of the model, in the CSV formats the plugin reads
+(:func:`add_table`), so a saved model (XML or MJB) describes the actuator completely.
 
 Conventions of the plugin actuators:
 
@@ -28,9 +28,7 @@ Conventions of the plugin actuators:
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import io
-import os
 from pathlib import Path
 from typing import Sequence
 
@@ -43,46 +41,36 @@ from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_range
 
-# the plugin's attributes in the order of native/src/pam.c (model.plugin_attr holds the values
-# of an instance in this order)
-PAM_ATTRIBUTES = (
-    "gas_constant", "temperature", "gamma", "p_atm", "viscosity",
-    "orifice_law", "p_cr", "p_cr_leak", "iso_b", "iso_m", "iso_rho0",
-    "chamber_model", "alpha_in", "alpha_out", "alpha_volume", "p0",
-    "valve_areas", "port", "deadband_low", "deadband_high", "neutral", "spool_tau",
-    "tube_length", "tube_bore", "tube_loss", "inflow_regime", "exhaust_regime",
-    "pam_force", "pam_volume", "pam_dvolume", "rest_length", "active_length", "force_scale",
-)
-SPRING_ATTRIBUTES = ("k_initial", "knee_start", "knee_end", "k_final", "slack_length")
-TABLE_DIR_ENV = "PAMMORPH_MJ_TABLE_DIR"
-
 
 # --------------------------------------------------------------------------------------------
-# Table files
+# Tables inside the model
 # --------------------------------------------------------------------------------------------
 
-def table_dir(directory: Path | str | None = None) -> Path:
-    """Where table CSVs are written: ``directory``, ``$PAMMORPH_MJ_TABLE_DIR`` or
-    ``~/.cache/pammorph_mj/tables`` (created if needed)."""
-    if directory is None:
-        directory = os.environ.get(TABLE_DIR_ENV) or Path.home() / ".cache" / "pammorph_mj" / "tables"
-    path = Path(directory).expanduser().resolve()
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+def add_table(spec: mujoco.MjSpec, name: str, text: str) -> str:
+    """Adds (or replaces) the ``<custom><text name=...>`` element holding one table and returns
+    its name: a plugin attribute set to that name reads the table from the model."""
+    old = spec.text(name)
+    if old is not None:
+        spec.delete(old)
+    spec.add_text(name=name, data=text)
+    return name
 
 
-def _write_content(directory: Path, stem: str, text: str) -> Path:
-    """Writes ``text`` to ``<stem>-<sha256[:16]>.csv`` unless that file exists (atomic rename)."""
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    path = directory / f"{stem}-{digest}.csv"
-    if not path.exists():
-        tmp = directory / f".{path.name}.{os.getpid()}.{id(text)}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    return path
+def model_text(model: mujoco.MjModel, value: str) -> str:
+    """A table attribute's text: the model's ``<custom><text>`` of that name, else the file."""
+    tid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, value)
+    if tid >= 0:
+        start = int(model.text_adr[tid])
+        return bytes(model.text_data[start:start + int(model.text_size[tid]) - 1]).decode()
+    try:
+        return Path(value).read_text()
+    except OSError as exc:
+        raise ParameterError(f"{value!r} is neither a text element of the model nor a readable file ({exc})") from None
 
 
-def _grid_text(p_pa, eps, values) -> str:
+def grid_text(p_pa, eps, values) -> str:
+    """One PAM grid table as CSV (:func:`pammorph_mj.physics.pam.write_grid_csv`'s format,
+    absolute pascals, ``repr`` precision: every number reads back to the same double)."""
     buf = io.StringIO()
     buf.write(",".join(["p_abs_pa"] + [repr(float(x)) for x in eps]) + "\n")
     for p, row in zip(p_pa, values):
@@ -90,32 +78,27 @@ def _grid_text(p_pa, eps, values) -> str:
     return buf.getvalue()
 
 
-def write_pam_table(table: pam_mod.PamTable, directory: Path | str | None = None) -> dict[str, Path]:
-    """Writes a PAM table as the plugin's three CSV files (force, volume, dV/deps).
-
-    The format is :func:`pammorph_mj.physics.pam.write_grid_csv`'s (absolute pascals, ``repr``
-    precision, so every number reads back to the same double); the dV/deps file carries the
-    table's own derivative (analytic for a generated table), which the plugin would otherwise
-    take by the same finite differences as :class:`~pammorph_mj.physics.pam.PamTable`.
-
-    Returns:
-      ``{"pam_force": path, "pam_volume": path, "pam_dvolume": path}``.
-    """
-    d = table_dir(directory)
-    return {key: _write_content(d, key, _grid_text(table.p_pa, table.eps, values))
-            for key, values in (("pam_force", table.force_n), ("pam_volume", table.volume_m3),
-                                ("pam_dvolume", table.dvolume_deps_m3))}
-
-
-def write_valve_areas(areas: pn.ValveAreas, directory: Path | str | None = None) -> Path:
-    """Writes valve area tables in :meth:`ValveAreas.from_csv`'s format, ``repr`` precision."""
+def valve_areas_text(areas: pn.ValveAreas) -> str:
+    """Valve area tables in :meth:`ValveAreas.from_csv`'s format, ``repr`` precision."""
     from pammorph_mj.physics.pneumatics.valve import PATHS
     buf = io.StringIO()
     buf.write("voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2\n")
     cols = [areas.voltage_v] + [getattr(areas, p) for p in PATHS]
     for row in zip(*cols):
         buf.write(",".join(repr(float(x)) for x in row) + "\n")
-    return _write_content(table_dir(directory), "valve_areas", buf.getvalue())
+    return buf.getvalue()
+
+
+def add_pam_tables(spec: mujoco.MjSpec, name: str, table: pam_mod.PamTable) -> dict[str, str]:
+    """The PAM table as three text elements ``<name>.pam_force`` / ``.pam_volume`` /
+    ``.pam_dvolume`` (the table's own dV/deps: analytic for a generated table).
+
+    Returns:
+      ``{"pam_force": name, "pam_volume": name, "pam_dvolume": name}``.
+    """
+    return {key: add_table(spec, f"{name}.{key}", grid_text(table.p_pa, table.eps, values))
+            for key, values in (("pam_force", table.force_n), ("pam_volume", table.volume_m3),
+                                ("pam_dvolume", table.dvolume_deps_m3))}
 
 
 # --------------------------------------------------------------------------------------------
@@ -126,11 +109,11 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
-def pam_config(params: pn.PneumaticParams, tube: pn.Tube, table: pam_mod.PamTable, *,
-               rest_length_m: float, active_length_m: float, force_scale: float = 1.0,
-               p0_pa: float | None = None, port: int = 2,
-               directory: Path | str | None = None) -> dict[str, str]:
-    """The ``<config>`` attributes of one ``pammorph.pam`` instance.
+def pam_config(spec: mujoco.MjSpec, name: str, params: pn.PneumaticParams, tube: pn.Tube,
+               table: pam_mod.PamTable, *, rest_length_m: float, active_length_m: float,
+               force_scale: float = 1.0, p0_pa: float | None = None, port: int = 2) -> dict[str, str]:
+    """The ``<config>`` attributes of the ``pammorph.pam`` instance ``name``; its tables are
+    added to ``spec`` as text elements named ``<name>.<attribute>``.
 
     Args:
       params: air, orifice law, chamber law, valve spec and area tables.
@@ -141,7 +124,6 @@ def pam_config(params: pn.PneumaticParams, tube: pn.Tube, table: pam_mod.PamTabl
       force_scale: multiplies the pull (a mechanism efficiency, (0, 1]).
       p0_pa: the pressure of a reset state (default atmospheric).
       port: valve port, 2 or 4.
-      directory: where the CSVs go (:func:`table_dir`).
     """
     a, o, c, v = params.air, params.orifice, params.chamber, params.valve
     check_range("rest_length_m", rest_length_m, 0.0, 10.0, lo_open=True)
@@ -149,7 +131,6 @@ def pam_config(params: pn.PneumaticParams, tube: pn.Tube, table: pam_mod.PamTabl
     check_range("force_scale", force_scale, 0.0, 1.0, lo_open=True)
     if port not in (2, 4):
         raise ParameterError(f"port={port!r} must be 2 or 4")
-    paths = write_pam_table(table, directory)
     cfg = {
         "gas_constant": _num(a.gas_constant_j_per_kg_k), "temperature": _num(a.temperature_k),
         "gamma": _num(a.gamma), "p_atm": _num(a.p_atm_pa), "viscosity": _num(a.viscosity_pa_s),
@@ -157,17 +138,25 @@ def pam_config(params: pn.PneumaticParams, tube: pn.Tube, table: pam_mod.PamTabl
         "iso_m": _num(o.iso_m), "iso_rho0": _num(o.iso_rho0_kg_m3),
         "chamber_model": c.model, "alpha_in": _num(c.alpha_in), "alpha_out": _num(c.alpha_out),
         "alpha_volume": _num(c.alpha_volume), "p0": _num(a.p_atm_pa if p0_pa is None else p0_pa),
-        "valve_areas": str(write_valve_areas(params.areas, directory)), "port": str(port),
+        "valve_areas": add_table(spec, f"{name}.valve_areas", valve_areas_text(params.areas)),
+        "port": str(port),
         "deadband_low": _num(params.areas.deadband_v[0]), "deadband_high": _num(params.areas.deadband_v[1]),
         "neutral": _num(v.neutral_v), "spool_tau": _num(v.spool_time_constant_s),
         "tube_length": _num(tube.length_m), "tube_bore": _num(tube.bore_m), "tube_loss": tube.loss_model,
         "inflow_regime": tube.inflow_regime, "exhaust_regime": tube.exhaust_regime,
-        **{k: str(p) for k, p in paths.items()},
+        **add_pam_tables(spec, name, table),
         "rest_length": _num(rest_length_m), "active_length": _num(active_length_m),
         "force_scale": _num(force_scale),
     }
-    assert set(cfg) == set(PAM_ATTRIBUTES)
+    _check_names(plugins.PAM_PLUGIN, cfg)
     return cfg
+
+
+def _check_names(plugin: str, cfg: dict) -> None:
+    """Every key of ``cfg`` is declared by the plugin (a builder out of step fails here)."""
+    unknown = set(cfg) - set(plugins.contract(plugin).names)
+    if unknown:
+        raise ParameterError(f"{plugin} declares no attribute {', '.join(sorted(unknown))}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,17 +176,11 @@ class ActLayout:
 
 
 def act_layout(air: pn.Air, tube: pn.Tube, spool_tau_s: float, timestep_s: float) -> ActLayout:
-    """The state layout the plugin needs for this tube, spool and physics step."""
+    """The state layout the plugin needs for this tube, spool and physics step (the plugin's
+    own layout function; the delay k = rint(L / c / h), Eq. 13)."""
     k = int(np.rint(tube.length_m / air.speed_of_sound_m_s / timestep_s))
-    n = 2
-    spool = pending = guess = -1
-    if spool_tau_s > 0:
-        spool, n = n, n + 1
-    if k >= 1:
-        pending, n = n, n + 2
-    if tube.loss_model == "fv13":
-        guess, n = n, n + 2
-    return ActLayout(n, spool, pending, guess, k)
+    na, spool, pending, guess = plugins.pam_act_layout(spool_tau_s, k, tube.loss_model == "fv13")
+    return ActLayout(na, spool, pending, guess, k)
 
 
 # --------------------------------------------------------------------------------------------
@@ -213,8 +196,7 @@ def add_pam_line(spec: mujoco.MjSpec, tendons: Sequence[str], *, params: pn.Pneu
                  tube: pn.Tube, supply: pn.Supply | float, table: pam_mod.PamTable,
                  rest_length_m: float, active_length_m: float, force_scale: float = 1.0,
                  name: str = "pam_line", actuator_names: Sequence[str] | None = None,
-                 p0_pa: float | None = None, port: int = 2,
-                 directory: Path | str | None = None) -> list:
+                 p0_pa: float | None = None, port: int = 2) -> list:
     """Adds one ``pammorph.pam`` instance and one plugin actuator per tendon in ``tendons``.
 
     The PAMs on one line share its pressure; the chamber volume is the sum of theirs plus the
@@ -244,8 +226,8 @@ def add_pam_line(spec: mujoco.MjSpec, tendons: Sequence[str], *, params: pn.Pneu
     if len(names) != len(tendons):
         raise ParameterError(f"actuator_names: {len(names)} names for {len(tendons)} tendons")
     _activate(spec, plugins.PAM_PLUGIN)
-    cfg = pam_config(params, tube, table, rest_length_m=rest_length_m, active_length_m=active_length_m,
-                     force_scale=force_scale, p0_pa=p0_pa, port=port, directory=directory)
+    cfg = pam_config(spec, name, params, tube, table, rest_length_m=rest_length_m,
+                     active_length_m=active_length_m, force_scale=force_scale, p0_pa=p0_pa, port=port)
     instance = spec.add_plugin(name=name, plugin_name=plugins.PAM_PLUGIN, active=True)
     instance.config = cfg
     layout = act_layout(params.air, tube, params.valve.spool_time_constant_s, spec.option.timestep)
@@ -279,9 +261,11 @@ def add_spring(spec: mujoco.MjSpec, curve, slack_length_m: float, *, joint: str 
         raise ParameterError("give exactly one of joint= or tendon=")
     _activate(spec, plugins.SPRING_PLUGIN)
     instance = spec.add_plugin(name=f"{name}_instance", plugin_name=plugins.SPRING_PLUGIN, active=True)
-    instance.config = {"k_initial": _num(curve.k_initial_n_per_m), "knee_start": _num(curve.knee_start_m),
-                       "knee_end": _num(curve.knee_end_m), "k_final": _num(curve.k_final_n_per_m),
-                       "slack_length": _num(slack_length_m)}
+    cfg = {"k_initial": _num(curve.k_initial_n_per_m), "knee_start": _num(curve.knee_start_m),
+           "knee_end": _num(curve.knee_end_m), "k_final": _num(curve.k_final_n_per_m),
+           "slack_length": _num(slack_length_m)}
+    _check_names(plugins.SPRING_PLUGIN, cfg)
+    instance.config = cfg
     trn = mujoco.mjtTrn.mjTRN_JOINT if joint is not None else mujoco.mjtTrn.mjTRN_TENDON
     act = spec.add_actuator(name=name, target=joint if joint is not None else tendon, trntype=trn,
                             gear=[-1.0, 0, 0, 0, 0, 0])
@@ -293,15 +277,6 @@ def add_spring(spec: mujoco.MjSpec, curve, slack_length_m: float, *, joint: str 
 # --------------------------------------------------------------------------------------------
 # Runtime access by name
 # --------------------------------------------------------------------------------------------
-
-def plugin_config(model: mujoco.MjModel, instance: int, attributes: Sequence[str] = PAM_ATTRIBUTES) -> dict:
-    """The ``<config>`` values of a plugin instance (strings; '' where not given)."""
-    start = int(model.plugin_attradr[instance])
-    end = int(model.plugin_attradr[instance + 1]) if instance + 1 < model.nplugin else model.npluginattr
-    raw = bytes(model.plugin_attr[start:end]).decode()
-    values = raw.split("\0")
-    return dict(zip(attributes, values))
-
 
 class PamLine:
     """One ``pammorph.pam`` instance of a compiled model, found by its name.
@@ -317,23 +292,21 @@ class PamLine:
             raise ParameterError(f"no plugin instance named {name!r} in the model")
         self.name = name
         self.actuators = [a for a in range(model.nu) if model.actuator_plugin[a] == self.instance]
-        cfg = plugin_config(model, self.instance)
-        num = lambda k, d: float(cfg[k]) if cfg.get(k) else d
-        self.air = pn.Air(num("gas_constant", 287.05), num("temperature", 293.15), num("gamma", 1.4),
-                          num("p_atm", 101325.0), num("viscosity", 1.81e-5))
-        self.tube = pn.Tube(float(cfg["tube_length"]), num("tube_bore", 0.00635), cfg.get("tube_loss") or "fv13",
-                            cfg.get("inflow_regime") or "turbulent", cfg.get("exhaust_regime") or "laminar")
-        self.p0_pa = num("p0", self.air.p_atm_pa)
-        self.neutral_v = num("neutral", 4.8)
-        self.rest_length_m = float(cfg["rest_length"])
-        self.active_length_m = float(cfg["active_length"])
-        self.force_scale = num("force_scale", 1.0)
-        dvol = cfg.get("pam_dvolume") or None
-        f_p, f_e, f = pam_mod.read_grid_csv(cfg["pam_force"])
-        _, _, v = pam_mod.read_grid_csv(cfg["pam_volume"])
-        dv = pam_mod.read_grid_csv(dvol)[2] if dvol else None
-        self.table = pam_mod.PamTable(f_p, f_e, f, v, dv)
-        self.layout = act_layout(self.air, self.tube, num("spool_tau", 0.0), float(model.opt.timestep))
+        cfg = plugins.contract(plugins.PAM_PLUGIN).config(model, self.instance)
+        self.air = pn.Air(cfg["gas_constant"], cfg["temperature"], cfg["gamma"], cfg["p_atm"], cfg["viscosity"])
+        self.tube = pn.Tube(cfg["tube_length"], cfg["tube_bore"], cfg["tube_loss"], cfg["inflow_regime"],
+                            cfg["exhaust_regime"])
+        self.p0_pa = cfg["p0"]
+        self.neutral_v = cfg["neutral"]
+        self.rest_length_m = cfg["rest_length"]
+        self.active_length_m = cfg["active_length"]
+        self.force_scale = cfg["force_scale"]
+        grid = {k: pam_mod.read_grid_text(model_text(model, cfg[k]), cfg[k])
+                for k in ("pam_force", "pam_volume", "pam_dvolume") if cfg[k]}
+        f_p, f_e, f = grid["pam_force"]
+        dv = grid["pam_dvolume"][2] if "pam_dvolume" in grid else None
+        self.table = pam_mod.PamTable(f_p, f_e, f, grid["pam_volume"][2], dv)
+        self.layout = act_layout(self.air, self.tube, cfg["spool_tau"], float(model.opt.timestep))
         self.act_adr = int(model.actuator_actadr[self.actuators[0]])
         self.state_adr = int(model.plugin_stateadr[self.instance])
         self.tendons = [int(model.actuator_trnid[a, 0]) for a in self.actuators]
@@ -404,7 +377,7 @@ class PamLine:
 
 def spta_spec(spta_params=None, *, pneumatic_params: pn.PneumaticParams | None = None,
               tube: pn.Tube | None = None, supply: pn.Supply | float | None = None,
-              timestep_s: float | None = None, directory: Path | str | None = None) -> mujoco.MjSpec:
+              timestep_s: float | None = None) -> mujoco.MjSpec:
     """:func:`pammorph_mj.models.spta.build_spec` with ``pam_pull`` a ``pammorph.pam`` line (instance
     ``pam_line``) on tendon ``pam`` and ``spring_pull`` a ``pammorph.spring`` on ``plate_slide``.
 
@@ -428,7 +401,7 @@ def spta_spec(spta_params=None, *, pneumatic_params: pn.PneumaticParams | None =
     l0 = params.rest_length_m
     add_pam_line(spec, [spta.PAM_TENDON], params=pneumatic_params, tube=tube, supply=supply,
                  table=params.pam.table, rest_length_m=l0, active_length_m=l0,
-                 actuator_names=[spta.PAM_ACTUATOR], directory=directory)
+                 actuator_names=[spta.PAM_ACTUATOR])
     # s = x + extension_at_zero: slack at x = -extension_at_zero
     add_spring(spec, params.spring, -params.extension_at_zero_m, joint=spta.JOINT, name=spta.SPRING_ACTUATOR)
     key.qpos = [x_home]
@@ -453,8 +426,7 @@ def _home_act(spec: mujoco.MjSpec, key, qpos_home, p_pa: float, lines: Sequence[
 
 def cell_spec(cell_params=None, *, supply_pa: float | None = None,
               pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None,
-              timestep_s: float | None = None,
-              directory: Path | str | None = None, skin: str | None = None, skin_pressure_pa: float = 0.0,
+              timestep_s: float | None = None, skin: str | None = None, skin_pressure_pa: float = 0.0,
               info: list | None = None) -> mujoco.MjSpec:
     """:func:`pammorph_mj.models.cell.build_spec` with the two PAM motors replaced by one
     ``pammorph.pam`` line (instance ``pam_line``, the tee: shared pressure, summed volume),
@@ -474,7 +446,7 @@ def cell_spec(cell_params=None, *, supply_pa: float | None = None,
     table = table if table is not None else cell.pam_table()
     supply_pa = supply_pa if supply_pa is not None else units.kpa_gauge_to_pa(620.0)
     spec = cell.build_spec(params, skin=skin if skin is not None else cell.DEFAULT_SKIN, skin_pressure_pa=skin_pressure_pa,
-                           directory=directory, info=info)
+                           info=info)
     key = spec.key("home")
     qpos_home = list(key.qpos)    # read before the actuators change (deleting one clears the key)
     names = [cell.PREFIX + a for a in xframe.PAM_MOTORS]
@@ -484,7 +456,7 @@ def cell_spec(cell_params=None, *, supply_pa: float | None = None,
     add_pam_line(spec, [cell.PREFIX + t for t in xframe.PAM_TENDONS], params=pneumatic_params,
                  tube=params.pneumatics.tube(), supply=supply_pa, table=table,
                  rest_length_m=xp.geometry.actuator_length_start_m, active_length_m=xp.pam.active_length_m,
-                 force_scale=params.mechanism.efficiency, actuator_names=names, directory=directory)
+                 force_scale=params.mechanism.efficiency, actuator_names=names)
     key.qpos = qpos_home
     key.ctrl = [pneumatic_params.valve.neutral_v, 0.0]
     _home_act(spec, key, qpos_home, pneumatic_params.air.p_atm_pa, ["pam_line"])

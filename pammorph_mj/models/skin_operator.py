@@ -39,11 +39,6 @@ from pammorph_mj.physics import plate as skin_plate
 from pammorph_mj.physics.skin import load_materials
 
 SKIN_INSTANCE = "skin_forces"
-ATTRIBUTES = ("operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
-              "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-              "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width")
-
-
 @dataclasses.dataclass(frozen=True)
 class OperatorTerm:
     """One term ``(p / p_ref)^exponent [N / N_ref]^tension K`` of the skin stiffness."""
@@ -190,11 +185,7 @@ def nonlinear_membrane(terms: Sequence[OperatorTerm], u, pitch_m: float, pitch_r
     return -(f + neff * ft), e_lin + n * q + 0.5 * stretch_c * q * q, de + dn * q + neff * dq
 
 
-def _write(directory: Path, stem: str, text: str) -> Path:
-    return pam_actuator._write_content(directory, stem, text)
-
-
-def write_operator(terms: Sequence[OperatorTerm], directory: Path | str | None = None) -> Path:
+def operator_text(terms: Sequence[OperatorTerm]) -> str:
     """The terms as the plugin's CSV ``term,row,col,value`` (``repr`` precision)."""
     buf = io.StringIO()
     buf.write("term,row,col,value\n")
@@ -203,11 +194,7 @@ def write_operator(terms: Sequence[OperatorTerm], directory: Path | str | None =
         for i, j, v in zip(coo.row, coo.col, coo.data):
             if v != 0.0:
                 buf.write(f"{e},{int(i)},{int(j)},{float(v)!r}\n")
-    return _write(pam_actuator.table_dir(directory), "skin_operator", buf.getvalue())
-
-
-def write_joints(names: Sequence[str], directory: Path | str | None = None) -> Path:
-    return _write(pam_actuator.table_dir(directory), "skin_joints", "".join(f"{n}\n" for n in names))
+    return buf.getvalue()
 
 
 def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None = None,
@@ -215,8 +202,7 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
                     n_cells: int = 1, pitch_bodies: tuple[str, str] | None = None,
                     tension: TensionLaw | None = None, flex: str | None = None, ntriangle: int = 0,
                     pressure_pa: float = 0.0, pitch_reaction: bool = False, fmc_width_m: float = 0.0,
-                    name: str = SKIN_INSTANCE,
-                    directory: Path | str | None = None):
+                    name: str = SKIN_INSTANCE):
     """Adds one ``pammorph.skin`` instance to ``spec`` (and activates the plugin).
 
     Args:
@@ -236,7 +222,8 @@ def add_skin_forces(spec: mujoco.MjSpec, *, terms: Sequence[OperatorTerm] | None
     if terms:
         law = tension or TensionLaw(0.0, 0.0)
         cfg.update({
-            "operator": str(write_operator(terms, directory)), "joints": str(write_joints(joints, directory)),
+            "operator": pam_actuator.add_table(spec, f"{name}.operator", operator_text(terms)),
+            "joints": pam_actuator.add_table(spec, f"{name}.joints", "".join(f"{n}\n" for n in joints)),
             "exponents": " ".join(repr(float(t.exponent)) for t in terms),
             "tension_terms": " ".join("1" if t.tension else "0" for t in terms),
             "pitch_ref": repr(float(pitch_ref_m)), "pitch_rest": repr(float(pitch_rest_m or pitch_ref_m)),
@@ -267,7 +254,7 @@ class SkinForces:
             raise ParameterError(f"no pammorph.skin instance named {name!r}")
         self.state_adr = int(model.plugin_stateadr[self.instance])
         self.ntriangle = int(model.plugin_statenum[self.instance])
-        cfg = pam_actuator.plugin_config(model, self.instance, ATTRIBUTES)
+        cfg = plugins.contract(plugins.SKIN_PLUGIN).raw_config(model, self.instance)
         self.flex = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, cfg["flex"]) if cfg.get("flex") else -1
         self.triangles = (np.array(model.flex_elem[model.flex_elemdataadr[self.flex]:][:3 * self.ntriangle])
                           .reshape(-1, 3) if self.flex >= 0 else np.zeros((0, 3), int))

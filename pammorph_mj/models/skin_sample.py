@@ -505,7 +505,7 @@ def build_spec(lay: SkinLayout, mode: str = "out_of_plane", data: ModelData | No
     data = data or load_model_data()
     skin = lay.skin
     # shared settings (Euler, no gravity: the load is the applied pressure, radians)
-    spec = mujoco.MjSpec.from_file(str(resources.data_path("mjcf", "skin", "model.xml")))
+    spec = mujoco.MjSpec.from_file(str(resources.data_path("mjcf", "skin", "parts", "model.xml")))
     spec.modelname = f"skin_{skin.name}_{mode}"
     m_rows = lay.m if mode == "out_of_plane" else 0
     hy_rows = lay.pitch / (m_rows + 1)

@@ -1,7 +1,7 @@
 """The Single PAM Test Apparatus in MuJoCo: model building, named accessors, spring, statics.
 
 Thesis §2.2-2.3, Eq. 3: ``M x'' + F_f + F_s = F_p - W`` with x the plate (PAM) position,
-positive up = PAM contraction. The model is ``mjcf/spta/scene.xml``; the parameters of
+positive up = PAM contraction. The model is ``mjcf/spta/parts/scene.xml``; the parameters of
 ``pammorph_mj/data/spta.toml`` and of the PAM data file reach it through ``MjSpec``.
 
 * x = qpos of ``plate_slide``, 0 where the PAM has its rest active length L0, so the
@@ -174,7 +174,7 @@ def calibrate_spring_installation(params: SptaParams, p_pa: float, eps_target: f
 # --------------------------------------------------------------------------------------------
 
 def scene_path() -> Path:
-    return resources.data_path("mjcf", "spta", "scene.xml")
+    return resources.data_path("mjcf", "spta", "parts", "scene.xml")
 
 
 def _home_state(params: SptaParams) -> tuple[float, float, float]:
@@ -187,7 +187,7 @@ def _home_state(params: SptaParams) -> tuple[float, float, float]:
 
 
 def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
-    """Loads ``mjcf/spta/scene.xml`` and pushes ``params`` into it (see model.xml header)."""
+    """Loads ``mjcf/spta/parts/scene.xml`` and pushes ``params`` into it (see model.xml header)."""
     params = params if params is not None else load_params()
     spec = mujoco.MjSpec.from_file(str(scene_path()))
     mech = params.mechanics

@@ -17,7 +17,7 @@ and one across the outboard half. Then
 The thesis design is ``L_ap / (L/2) = 1`` (PAMs across the pinned ends), 18 deg start, L_y from
 3.5 in to 7 in at 100 % extension; one bay meets both (:class:`XFrameGeometry`).
 
-MuJoCo model: ``mjcf/xframe/scene.xml`` (including ``model.xml``), dimensions pushed in from
+MuJoCo model: ``mjcf/xframe/parts/scene.xml`` (including ``parts/model.xml``), dimensions pushed in from
 ``pammorph_mj/data/xframe.toml`` through :func:`build_spec`. :class:`XFrame` gives named
 accessors; :func:`hold` and :func:`quasi_static_sweep` find the static output force on a
 position-held cap for a known PAM pull; :func:`motion_direction` and
@@ -286,12 +286,12 @@ def _quat_z(angle_rad: float) -> list[float]:
 
 
 def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.MjSpec:
-    """Loads ``mjcf/xframe/scene.xml`` and sets every dimension and setting from ``params``.
+    """Loads ``mjcf/xframe/parts/scene.xml`` and sets every dimension and setting from ``params``.
 
     The linkage is built at its start angle, so the ``home`` keyframe (all joints at zero) is
     the 18 deg start of the thesis.
     """
-    path = Path(scene) if scene is not None else resources.data_path("mjcf", "xframe", "scene.xml")
+    path = Path(scene) if scene is not None else resources.data_path("mjcf", "xframe", "parts", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     g, s, n = params.geometry, params.structure, params.numerics
     half = 0.5 * g.leg_length_m

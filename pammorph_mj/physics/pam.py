@@ -46,6 +46,7 @@ newtons for force, cubic metres for volume. Rows and columns strictly increasing
 from __future__ import annotations
 
 import csv
+import io
 import dataclasses
 import math
 from pathlib import Path
@@ -489,10 +490,15 @@ def read_grid_csv(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     """Reads one grid table: (absolute pressures Pa, eps, values[np_, ne])."""
     path = Path(path)
     try:
-        with open(path, newline="") as fh:
-            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+        text = path.read_text()
     except FileNotFoundError:
         raise ParameterError(f"file not found: {path}") from None
+    return read_grid_text(text, str(path))
+
+
+def read_grid_text(text: str, path: str = "<text>") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`read_grid_csv` of the table's text (``path`` names it in messages)."""
+    rows = [r for r in csv.reader(io.StringIO(text)) if r and not r[0].lstrip().startswith("#")]
     if len(rows) < 3:
         raise ParameterError(f"{path}: need a header row and at least two pressure rows")
     label = rows[0][0].strip()

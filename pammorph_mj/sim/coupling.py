@@ -135,13 +135,12 @@ class SptaSimulation:
       physics_dt_s: overrides the model timestep (and ``plumbing.physics_dt_s``).
       supply: an ideal :class:`pn.Supply`, overrides ``supply_pa``; a plenum is refused (the plugin
         models an ideal regulator).
-      directory: where the plugin's table CSVs go (:func:`pammorph_mj.models.pam_actuator.table_dir`).
     """
 
     def __init__(self, supply_pa: float = psig_to_pa(90.0), *, spta: spta_mod.Spta | None = None,
                  pneumatic_params: pn.PneumaticParams | None = None,
                  plumbing: SptaPneumatics | None = None, tube: pn.Tube | None = None,
-                 physics_dt_s: float | None = None, supply: pn.Supply | None = None, directory=None):
+                 physics_dt_s: float | None = None, supply: pn.Supply | None = None):
         self.plumbing = plumbing if plumbing is not None else load_spta_pneumatics()
         self.spta = spta if spta is not None else spta_mod.Spta()
         dt = physics_dt_s if physics_dt_s is not None else self.plumbing.physics_dt_s
@@ -156,7 +155,7 @@ class SptaSimulation:
             raise ParameterError(f"supply.kind={self.supply.kind!r}: the SPTA simulation (native plugin) "
                                  "models an ideal regulator only")
         spec = pa.spta_spec(self.spta.params, pneumatic_params=self.pneumatic_params, tube=self.tube,
-                            supply=self.supply, timestep_s=self.dt, directory=directory)
+                            supply=self.supply, timestep_s=self.dt)
         self.model = spec.compile()
         self.line = pa.PamLine(self.model)
         self.data = mujoco.MjData(self.model)
