@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-browser look chromium bench golden clean
+.PHONY: demo test test-browser look chromium bench golden models clean
 
 $(STAMP): pyproject.toml constraints.txt native/CMakeLists.txt $(wildcard native/src/*)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -41,6 +41,11 @@ bench: $(STAMP)
 # regenerates the golden extension-vs-pressure curves under tests/golden/
 golden: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/python -m pammorph_mj.golden
+
+# regenerates mjcf/*/model.xml and scene.xml (the complete models, from the data files) and
+# native/README.md's attribute tables (from the plugins' C contracts)
+models: $(STAMP)
+	MUJOCO_GL=disable $(BIN)/pammorph models
 
 clean:
 	rm -rf $(VENV) runs

@@ -88,7 +88,10 @@ def _parser() -> argparse.ArgumentParser:
     from pammorph_mj import sweep
     sweep.add_sweep_parser(sub)
     view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
-    view.add_argument("model", help="spta, xframe, cell or skin")
+    view.add_argument("model", help="spta, xframe, cell, skin or pam_arm")
+    models = sub.add_parser("models", help="regenerate mjcf/*/model.xml, scene.xml and native/README.md's "
+                                           "tables from the data files and the plugin contracts")
+    models.add_argument("--check", action="store_true", help="write nothing; exit 1 if a file is out of date")
     return p
 
 
@@ -254,6 +257,9 @@ def _main(argv) -> int:
     if args.command == "sweep":
         from pammorph_mj import sweep
         return sweep.main_sweep(args)
+    if args.command == "models":
+        from pammorph_mj import model_files
+        return model_files.main(check=args.check)
     if args.id == "all":
         from pammorph_mj.output import blueprints, report
         base = args.out or Path("runs")

@@ -525,7 +525,7 @@ def test_a_table_may_be_a_csv_file(tmp_path):
 def test_model_file_alone_describes_the_actuator(tmp_path):
     """The spec saved as exact MJCF recompiles, without any other file, to the same model:
     same plugin configuration and tables, bit-identical steps."""
-    from pammorph_mj.models import model_files
+    from pammorph_mj import model_files
     spec = pa.spta_spec(tube=tube(24.0))
     m1 = spec.compile()
     xml = model_files.exact_xml(spec)

@@ -10,7 +10,7 @@ enum { PM_LOSS_NONE = 0, PM_LOSS_FV7, PM_LOSS_FV13 };
 typedef struct {
   // air (SPEC §1): R, T, gamma, p_atm, mu
   double gas_constant, temperature, gamma, p_atm, viscosity;
-  // derived as pammorph_mj.pneumatics.air.Air computes them
+  // derived as pammorph_mj.physics.pneumatics.air.Air computes them
   double rt;             // R T
   double speed_of_sound; // c = sqrt(gamma R T)
   double c2;             // sonic term C2 of Eq. 6

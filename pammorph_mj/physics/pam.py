@@ -498,7 +498,9 @@ def read_grid_csv(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def read_grid_text(text: str, path: str = "<text>") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`read_grid_csv` of the table's text (``path`` names it in messages)."""
-    rows = [r for r in csv.reader(io.StringIO(text)) if r and not r[0].lstrip().startswith("#")]
+    # blank lines, indentation and '#' comments are skipped, as the plugin's reader does
+    rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO(text))]
+    rows = [r for r in rows if any(r) and not r[0].startswith("#")]
     if len(rows) < 3:
         raise ParameterError(f"{path}: need a header row and at least two pressure rows")
     label = rows[0][0].strip()

@@ -38,6 +38,7 @@ class SkinSim:
     omega_lowest: float
     omega_max: float
     forces: skin_operator.SkinForces = None
+    spec: mujoco.MjSpec | None = None   # the spec the model was compiled from (its timestep included)
 
     @property
     def pressure_pa(self) -> float:
@@ -95,11 +96,12 @@ class SkinSim:
                             v0=np.ones(k.shape[0]))  # fixed start: deterministic reruns
         omega_max = math.sqrt(float(lam_max[0]))
         model.opt.timestep = dyn.courant * 2.0 / omega_max
+        spec.option.timestep = model.opt.timestep
         model_data = mujoco.MjData(model)
         jids = np.array([model.joint(n).id for n in names])
         q_index, dof_index = model.jnt_qposadr[jids], model.jnt_dofadr[jids]
         return cls(lay, model, model_data, ops, q_index, dof_index, skin_plate.grid_triangles(lay.nx, lay.ny),
-                   omega_lowest, omega_max, skin_operator.SkinForces(model))
+                   omega_lowest, omega_max, skin_operator.SkinForces(model), spec)
 
     def vertex_positions(self) -> np.ndarray:
         return np.array(self.data.flexvert_xpos)
