@@ -40,7 +40,8 @@ from pammorph_mj.sim.skin_sample import SkinSim
 VIEW_AZIMUTH_DEG = {"spta": 120.0, "xframe": -90.0, "cell": -90.0, "skin": -60.0}
 VIEW_ELEVATION_DEG = {"spta": -20.0, "xframe": -60.0, "cell": -60.0, "skin": -45.0}
 FOVY_DEG = 45.0           # MuJoCo's default camera field of view
-FILL = 0.8                # the framed geometry spans this fraction of the view's height
+FILL = 0.8                # the framed geometry spans this fraction of the view's height or width
+ASPECT = 1.5              # the view's width / height assumed (the viewer opens 2/3 of a 16:10 screen)
 
 
 def _spta() -> mujoco.MjSpec:
@@ -123,40 +124,50 @@ def exact_xml(spec: mujoco.MjSpec) -> str:
 # Framing
 # --------------------------------------------------------------------------------------------
 
-def geometry_box(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) corners of the visible geometry in the ``home`` keyframe (or qpos0): geoms
-    by their bounding spheres (planes left out) and flex vertices."""
+def visible_points(model: mujoco.MjModel) -> np.ndarray:
+    """World points of what the viewer shows in the ``home`` keyframe (or qpos0): the corners of
+    each visible geom's bounding box (groups 0-2, not transparent, planes left out) and the
+    flex vertices."""
     data = mujoco.MjData(model)
     if model.nkey:
         mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
-    solid = model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE
-    r = model.geom_rbound[solid][:, None]
-    pts_lo = [data.geom_xpos[solid] - r]
-    pts_hi = [data.geom_xpos[solid] + r]
+    shown = ((model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE) & (model.geom_group <= 2)
+             & (model.geom_rgba[:, 3] > 0))
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    pts = []
+    for g in np.flatnonzero(shown):
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        local = centre + signs * half
+        pts.append(data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T)
     if model.nflexvert:
-        pts_lo.append(data.flexvert_xpos)
-        pts_hi.append(data.flexvert_xpos)
-    return np.min(np.vstack(pts_lo), axis=0), np.max(np.vstack(pts_hi), axis=0)
+        pts.append(np.asarray(data.flexvert_xpos))
+    return np.vstack(pts)
 
 
 def framing(model: mujoco.MjModel, azimuth_deg: float, elevation_deg: float) -> dict:
     """``<statistic>`` centre and extent and the overview camera's pose that frame the model.
 
-    MuJoCo's free camera looks at ``center`` from 1.5 ``extent`` away (mjv_defaultFreeCamera):
-    extent is set so that the geometry's bounding sphere spans :data:`FILL` of the view.
+    The camera looks at the centre of the visible geometry from ``azimuth_deg`` /
+    ``elevation_deg`` (MuJoCo's convention) at the distance where the geometry's projection
+    spans :data:`FILL` of the view's height or width (aspect :data:`ASPECT`), whichever binds.
+    MuJoCo's viewer places its free camera 1.5 ``extent`` from ``center``
+    (``mjv_defaultFreeCamera``), so ``extent`` is that distance / 1.5.
     """
-    lo, hi = geometry_box(model)
-    center = 0.5 * (lo + hi)
-    radius = 0.5 * float(np.linalg.norm(hi - lo))
-    distance = radius / (FILL * math.tan(math.radians(FOVY_DEG) / 2.0))
-    extent = distance / 1.5
+    pts = visible_points(model)
+    center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
     forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     right = np.cross(forward, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
-    return {"center": center, "extent": extent, "pos": center - distance * forward,
+    rel = pts - center
+    tan_half = math.tan(math.radians(FOVY_DEG) / 2.0)
+    half_h = float(np.abs(rel @ up).max())
+    half_w = float(np.abs(rel @ right).max())
+    nearest = float(np.max(-(rel @ forward)))      # how far the geometry reaches towards the camera
+    distance = max(half_h / (FILL * tan_half), half_w / (FILL * tan_half * ASPECT)) + nearest
+    return {"center": center, "extent": distance / 1.5, "pos": center - distance * forward,
             "xyaxes": np.concatenate([right, up])}
 
 

@@ -79,7 +79,7 @@ def test_quick_valve_char_recovers_areas(tmp_path):
     assert summary["round_trip_max_rel_error"] < 0.02
 
 
-@pytest.mark.parametrize("name", ["spta", "xframe", "cell", "skin"])
+@pytest.mark.parametrize("name", ["spta", "xframe", "cell", "skin", "pam_arm"])
 def test_view_headless_is_one_line_and_exit_2(name, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -88,7 +88,7 @@ def test_view_headless_is_one_line_and_exit_2(name, monkeypatch, capsys):
     assert len(err.splitlines()) == 1 and "needs a display" in err and "compiled" in err
 
 
-@pytest.mark.parametrize("name", ["spta", "cell"])
+@pytest.mark.parametrize("name", ["spta", "cell", "pam_arm"])
 def test_viewer_models_carry_the_valve_plugin(name):
     """The viewer's sliders are valve voltages: the pneumatic apparatus carry pammorph.pam lines."""
     from pammorph_mj import viewer

@@ -4,8 +4,8 @@
   byte for byte from the data files (a stale file fails here: rerun ``make models``);
 * the XML-loaded model steps bit-identically to the model built in code;
 * the files load from any working directory with an empty HOME and only the plugin library
-  loaded (by ``import pammorph_mj`` or by path, without importing the package), and write
-  nothing there;
+  loaded (by ``import pammorph_mj``, by path, or by ``import mujoco`` alone through mujoco's
+  plugin entry point, as ``python -m mujoco.viewer`` does), and write nothing there;
 * the cell model is the full-skin cell with both of its plugins.
 """
 
@@ -85,7 +85,7 @@ _LOAD = """
 import os, sys, mujoco
 if sys.argv[1] == "path":
     mujoco.mj_loadPluginLibrary(sys.argv[2])
-else:
+elif sys.argv[1] == "import":
     import pammorph_mj
 for scene in sys.argv[3:]:
     m = mujoco.MjModel.from_xml_path(scene)
@@ -93,11 +93,12 @@ for scene in sys.argv[3:]:
     mujoco.mj_step(m, d, 20)
     assert not any(w.number for w in d.warning), scene
     print(os.path.basename(os.path.dirname(scene)), m.nplugin, m.nu)
-assert ("pammorph_mj" in sys.modules) == (sys.argv[1] == "import")
+if sys.argv[1] == "stock":
+    assert "pammorph_mj" in sys.modules   # loaded by mujoco's plugin entry point
 """
 
 
-@pytest.mark.parametrize("how", ["import", "path"])
+@pytest.mark.parametrize("how", ["import", "path", "stock"])
 def test_loads_from_any_folder_with_an_empty_home(tmp_path, how):
     home, cwd = tmp_path / "home", tmp_path / "elsewhere"
     home.mkdir()

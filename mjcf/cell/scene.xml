@@ -3,12 +3,12 @@
 <mujoco model="cell scene">
   <include file="model.xml"/>
 
-  <statistic center="0 0.0433884 -0.00882334" extent="0.682834"/>
+  <statistic center="0 0.0434 -0.005675" extent="0.257904"/>
   <visual>
     <global azimuth="-90" elevation="-60"/>
   </visual>
 
   <worldbody>
-    <camera name="overview" pos="0 0.555514 0.878204" xyaxes="-1 0 0 0 -0.866025 0.5"/>
+    <camera name="overview" pos="0 0.236828 0.329352" xyaxes="-1 0 0 0 -0.866025 0.5"/>
   </worldbody>
 </mujoco>

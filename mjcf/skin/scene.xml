@@ -3,12 +3,12 @@
 <mujoco model="skin scene">
   <include file="model.xml"/>
 
-  <statistic center="0 0.114 -0.003425" extent="0.439441"/>
+  <statistic center="0 0.114 -0.003425" extent="0.266677"/>
   <visual>
     <global azimuth="-60" elevation="-45"/>
   </visual>
 
   <worldbody>
-    <camera name="overview" pos="-0.233049 0.517652 0.462672" xyaxes="-0.866025 -0.5 0 0.353553 -0.612372 0.707107"/>
+    <camera name="overview" pos="-0.141427 0.358958 0.279429" xyaxes="-0.866025 -0.5 0 0.353553 -0.612372 0.707107"/>
   </worldbody>
 </mujoco>

@@ -3,12 +3,12 @@
 <mujoco model="spta scene">
   <include file="model.xml"/>
 
-  <statistic center="-0.100853 0 0.159487" extent="0.972368"/>
+  <statistic center="-0.04 0 0.20635" extent="0.599421"/>
   <visual>
     <global azimuth="120" elevation="-20"/>
   </visual>
 
   <worldbody>
-    <camera name="overview" pos="0.584442 -1.18697 0.658341" xyaxes="0.866025 0.5 0 -0.17101 0.296198 0.939693"/>
+    <camera name="overview" pos="0.382453 -0.731711 0.513871" xyaxes="0.866025 0.5 0 -0.17101 0.296198 0.939693"/>
   </worldbody>
 </mujoco>

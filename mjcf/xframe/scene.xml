@@ -3,12 +3,12 @@
 <mujoco model="xframe scene">
   <include file="model.xml"/>
 
-  <statistic center="0 0.0456058 0" extent="0.660943"/>
+  <statistic center="0 0.04645 0" extent="0.253544"/>
   <visual>
     <global azimuth="-90" elevation="-60"/>
   </visual>
 
   <worldbody>
-    <camera name="overview" pos="0 0.541313 0.85859" xyaxes="-1 0 0 0 -0.866025 0.5"/>
+    <camera name="overview" pos="0 0.236608 0.329363" xyaxes="-1 0 0 0 -0.866025 0.5"/>
   </worldbody>
 </mujoco>

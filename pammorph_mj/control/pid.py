@@ -106,7 +106,7 @@ class PIDParams:
       v_min, v_max: output saturation, V; None: the valve's input range (``[valve] signal_min_v``,
         ``signal_max_v``).
       direction: -1 or +1, sign of the action in the output (see the module docstring;
-        -1 for the lead's plant, where a lower voltage increases the displacement).
+        -1 for the SPTA, where a lower valve voltage fills the PAM and increases the displacement).
       antiwindup: "back-calculation", "clamping" or "none".
       tracking_tau_s: back-calculation tracking time, s; None picks ``sqrt(Ti Td)`` (PID) or
         ``Ti`` (PI), and never less than ``dt_s``.

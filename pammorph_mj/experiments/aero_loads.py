@@ -213,8 +213,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "Field: the 'net' surface (one sheet carrying the whole section pressure difference, lift pushes the "
         "skin up), on the full-skin cell's FMC mesh (active region between the bonded ends), re-evaluated each "
         f"{1e3 * p.field_update_s:g} ms from the mesh's current positions; the wing trimmed at both cells' "
-        f"unloaded 620 kPa strain ({strain0:.3f}). Deflection: magnitude (the air load lifts the skin, the lead "
-        "shot pushed it down).",
+        f"unloaded 620 kPa strain ({strain0:.3f}). Deflection: magnitude (the air load lifts the skin; the thesis's "
+        "lead-shot load pushed it down).",
         f"200 psf is {match['thesis_load_over_wing_loading']:.0f} x this UAV's wing loading; the closest condition "
         f"({closest['name']}) peaks at {match['closest_peak_over_200psf']:.3f}"
         " of it. None of the UAV's conditions corresponds to 200 psf: it is a manoeuvring load of a much heavier, "

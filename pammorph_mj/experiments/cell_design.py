@@ -1,4 +1,4 @@
-"""Experiment ``cell-design``: a multi-objective design optimisation of the morphing cell (issue 14).
+"""Experiment ``cell-design``: a multi-objective design optimisation of the morphing cell (thesis §1.3.3, §3.3-3.4).
 
 The thesis designed its cell by hand, one candidate at a time. Here NSGA-II (pymoo) searches the
 design variables of ``data/design.toml`` (x-frame start angle and bay length, PAM active length,

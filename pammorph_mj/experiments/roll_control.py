@@ -109,8 +109,7 @@ class LinePlant:
     ``line_mass_kg`` (gas in PAMs and tube, delivered) and ``tube_transit_kg`` (mass between the
     valve and the PAMs, the delay line's contents). Conservation: supply - exhaust flow
     integrated = change of line mass + tube transit. (The cell's own ``mdot_valve_kg_s`` with a
-    delay line is q_in - q_ex of the signed port flows, which counts exhaust as inflow: see
-    the report of issue 15.)"""
+    delay line is q_in - q_ex of the signed port flows, which counts exhaust as inflow.)"""
 
     def __init__(self, sim: CellSimulation):
         self.sim = sim

@@ -1,4 +1,4 @@
-"""Experiment ``span-morphing``: what the morphing wingtips do to the UAV wing (issue 15, item 3).
+"""Experiment ``span-morphing``: what the morphing wingtips do to the UAV wing (thesis §1.1, Fig. 1, §4.2; docs/aero.md).
 
 Thesis §1.1 and Fig. 1: span-morphing wingtips raise the aspect ratio in flight to cut induced
 drag, and differential span between the tips gives a rolling moment that might replace

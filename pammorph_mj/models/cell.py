@@ -226,7 +226,7 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
 SKIN_MODELS = ("full", "reduced")
-#: the skin every cell builder and CellSimulation use unless told: the full skin (issue 12);
+#: the skin every cell builder and CellSimulation use unless told: the full skin (mjcf/cell/README.md, "Full skin");
 #: fast studies pass "reduced"
 DEFAULT_SKIN = "full"
 

@@ -1,4 +1,4 @@
-"""Aerodynamics of the span-morphing wing (issue 15): atmosphere, section, lifting line, wing, loads.
+"""Aerodynamics of the span-morphing wing: atmosphere, section, lifting line, wing, loads.
 
 What each library gives: AeroSandbox the ISA atmosphere and the airfoil geometry, NeuralFoil the
 section's viscous coefficients and boundary-layer edge velocities (hence the chordwise

@@ -1,5 +1,5 @@
 """Roll of the span-morphing UAV: the wing's roll moment as a table of the two tip strains, and
-the airframe's one-degree-of-freedom roll (issue 15, item 4).
+the airframe's one-degree-of-freedom roll (docs/aero.md).
 
 The lifting line is linear in the angle-of-attack distribution, and a steady roll rate adds
 p y / V to it, so at a fixed root angle of attack the rolling-moment coefficient is exactly
