@@ -71,7 +71,7 @@ def pneumatic_line(n_batch: int, loss_model: str, steps: int = 400) -> float:
 def mujoco_step(model_name: str, steps: int = 2000) -> float:
     import mujoco
     from pammorph_mj.core import resources
-    model = mujoco.MjModel.from_xml_path(str(resources.data_path("mjcf", model_name, "scene.xml")))
+    model = mujoco.MjModel.from_xml_path(str(resources.data_path("mjcf", model_name, "parts", "scene.xml")))
     data = mujoco.MjData(model)
     return _per_call(lambda: mujoco.mj_step(model, data), steps)
 
