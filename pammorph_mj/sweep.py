@@ -34,9 +34,12 @@ once alone in a fresh process. The others finish and are kept; the sweep then en
 :class:`SweepIncomplete` (exit 3) naming the first failure, and a re-run retries only the failed
 points. SIGINT/SIGTERM stop the pool and its workers (each worker also exits by itself within
 about a second when the main process is gone). A Dask scheduler that cannot be reached within
-``connect_timeout_s`` (default 10 s), or that has no worker for ``worker_timeout_s`` (default
-60 s), ends the sweep with one line. A grid of more than :data:`CONFIRM_POINTS` points to run
-prints its size and an estimated time and runs only with ``--yes``.
+``connect_timeout_s`` (default 10 s; whatever answers at the address, :mod:`pammorph_mj.core.scheduler`),
+or that has no worker for ``worker_timeout_s`` (default 60 s), ends the sweep with one line. A
+grid of more than :data:`CONFIRM_POINTS` points to run prints its size and an estimated time and
+runs only with ``--yes``; that guard runs first, from the axes' lengths, before any point is
+expanded. Options the chosen executor would ignore (``--workers`` with ``--serial`` or
+``--scheduler``, the timeouts without ``--scheduler``) are refused.
 
 A sweep file is TOML::
 
@@ -152,6 +155,8 @@ def parse_grid_option(item: str) -> tuple[str, list]:
         parsed = tomllib.loads(f"v = [{values}]")["v"]
     except tomllib.TOMLDecodeError:
         parsed = [v.strip() for v in values.split(",")]
+    except ValueError:   # an integer past Python's 4300-digit limit
+        raise ParameterError(f"--grid {key}: a value has more than 4300 digits; give finite numbers") from None
     return key, parsed
 
 
@@ -455,11 +460,8 @@ def _execute_dask(todo, experiment_id, quick, scheduler, on_result, connect_time
     addr = scheduler.scheduler_address if hasattr(scheduler, "scheduler_address") else scheduler
     try:
         if own_client:
-            try:
-                client = distributed.Client(addr, timeout=connect_timeout_s)
-            except (OSError, TimeoutError) as exc:
-                raise ParameterError(f"--scheduler {addr}: no Dask scheduler answered within "
-                                     f"{connect_timeout_s:g} s ({type(exc).__name__}); no point was run") from None
+            from pammorph_mj.core import scheduler as dask_address
+            client = dask_address.connect(addr, connect_timeout_s)
         else:
             client = scheduler
             addr = getattr(client, "scheduler", None) and client.scheduler.address
@@ -606,6 +608,9 @@ def _check_executor(executor: str, workers, scheduler) -> None:
         raise ParameterError(f"workers={workers!r} must be an integer >= 1")
     if executor == "dask" and scheduler is None:
         raise ParameterError("executor 'dask' needs scheduler (an address tcp://HOST:PORT)")
+    if isinstance(scheduler, str):
+        from pammorph_mj.core import scheduler as dask_address
+        dask_address.check_address(scheduler)
 
 
 def _resolve_points(exp, experiment_id: str, quick: bool, overrides: list[dict]):
@@ -653,6 +658,24 @@ def _check_size(experiment_id: str, quick: bool, n_todo: int, n_grid: int, confi
                              f"roughly {_duration(est)}; more than {confirm_above}: add --yes to run it")
 
 
+def _check_size_first(experiment_id: str, quick: bool, grid: Mapping[str, Sequence], points_dir: Path,
+                      confirm_above: int | None, executor: str, workers) -> None:
+    """The size guard before any point is expanded or checked, in time independent of the grid:
+    the grid's size from its axes, less the point files already stored (each can spare at most
+    one point). What passes is checked again on the points actually to run."""
+    if confirm_above is None:
+        return
+    n_grid = math.prod(len(v) for v in grid.values())
+    if n_grid <= confirm_above:
+        return
+    try:
+        n_stored = sum(1 for e in os.scandir(points_dir) if e.name.endswith(".json")) if points_dir.is_dir() else 0
+    except OSError:
+        n_stored = 0
+    if n_grid - n_stored > confirm_above:
+        _check_size(experiment_id, quick, n_grid - n_stored, n_grid, confirm_above, executor, workers)
+
+
 def _raise_incomplete(experiment_id: str, failures: dict[str, str], pids: list[str], by_pid: dict,
                       n_finished: int, points_dir: Path):
     """SweepIncomplete naming the first failed point (grid order) and where the finished ones are."""
@@ -681,6 +704,7 @@ def _run_todo(todo: dict, records: dict, experiment_id: str, quick: bool, execut
             return
         rec = {"experiment": experiment_id, "quick": bool(quick), "overrides": by_pid[pid],
                "params": params_of[pid], "code_version": version, **data}
+        points_dir.mkdir(exist_ok=True)      # with the first finished point: a refused sweep leaves none
         _write_point(points_dir / f"{pid}.json", rec)
         records[pid] = rec
 
@@ -709,9 +733,17 @@ def _write_tables(columns: dict[str, list], out_dir: Path) -> tuple[Path, Path]:
     import pyarrow.parquet as pq
     csv_path = _write_csv(columns, out_dir / "sweep.csv")
     parquet_path = out_dir / "sweep.parquet"
+    from pammorph_mj.output.rundir import sync_dir
     tmp = out_dir / ".sweep.parquet.tmp"
-    pq.write_table(_arrow_table(columns), tmp)
-    os.replace(tmp, parquet_path)
+    try:
+        pq.write_table(_arrow_table(columns), tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, parquet_path)
+    except BaseException:   # a full disk: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
+    sync_dir(out_dir)
     return csv_path, parquet_path
 
 
@@ -758,12 +790,12 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
     metrics = list(metrics) if metrics else None
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"sweep-{experiment_id}"
 
+    _check_size_first(experiment_id, quick, grid, out_dir / POINTS, confirm_above, executor, workers)
     overrides = grid_points(grid)
     pids, by_pid, params_of = _resolve_points(exp, experiment_id, quick, overrides)
     _make_out_dir(out_dir)
     with FolderLock(out_dir):
         points_dir = out_dir / POINTS
-        points_dir.mkdir(exist_ok=True)
         records, todo = _stored_and_todo(points_dir, pids, overrides, params_of)
         _check_size(experiment_id, quick, len(todo), len(overrides), confirm_above, executor, workers)
         n_reused = len(records)
@@ -806,11 +838,22 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--yes", action="store_true",
                    help=f"run a grid of more than {CONFIRM_POINTS} points (otherwise its size and an estimate are printed)")
-    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S",
+    p.add_argument("--connect-timeout", type=float, default=None, metavar="S",
                    help=f"seconds to wait for the Dask scheduler (default {CONNECT_TIMEOUT_S:g})")
-    p.add_argument("--worker-timeout", type=float, default=WORKER_TIMEOUT_S, metavar="S",
+    p.add_argument("--worker-timeout", type=float, default=None, metavar="S",
                    help=f"seconds the Dask scheduler may go without workers (default {WORKER_TIMEOUT_S:g})")
     return p
+
+
+def _refuse_unused(args: argparse.Namespace) -> None:
+    """Options that the chosen executor would ignore are refused, naming what they need."""
+    if args.workers is not None and (args.serial or args.scheduler):
+        raise ParameterError(f"--workers {args.workers}: sizes the local process pool; "
+                             f"{'--serial' if args.serial else '--scheduler'} uses none")
+    for name in ("connect_timeout", "worker_timeout"):
+        if getattr(args, name, None) is not None and not args.scheduler:
+            raise ParameterError(f"--{name.replace('_', '-')}: applies to a Dask scheduler only; give --scheduler "
+                                 "tcp://HOST:PORT or drop it")
 
 
 def main_sweep(args: argparse.Namespace) -> int:
@@ -827,6 +870,7 @@ def main_sweep(args: argparse.Namespace) -> int:
         grid[key] = values
     if args.serial and args.scheduler:
         raise ParameterError("--serial and --scheduler exclude each other")
+    _refuse_unused(args)
     executor = "serial" if args.serial else ("dask" if args.scheduler else "process")
     metrics = list(args.metric) or spec.get("metrics")
     quick = bool(args.quick or spec.get("quick"))
@@ -839,8 +883,8 @@ def main_sweep(args: argparse.Namespace) -> int:
                     workers=args.workers, scheduler=args.scheduler, metrics=metrics,
                     progress=not args.no_progress,
                     confirm_above=None if getattr(args, "yes", False) else CONFIRM_POINTS,
-                    connect_timeout_s=getattr(args, "connect_timeout", CONNECT_TIMEOUT_S),
-                    worker_timeout_s=getattr(args, "worker_timeout", WORKER_TIMEOUT_S))
+                    connect_timeout_s=getattr(args, "connect_timeout", None) or CONNECT_TIMEOUT_S,
+                    worker_timeout_s=getattr(args, "worker_timeout", None) or WORKER_TIMEOUT_S)
     print(f"sweep {experiment_id}: {res.n_points} points ({res.n_computed} run, {res.n_reused} reused), "
           f"{len(res.columns) - len(res.grid_keys) - 1} metrics -> {res.csv_path}, {res.parquet_path} "
           f"({time.perf_counter() - t0:.1f} s)")

@@ -99,7 +99,7 @@
         <config key="pam_dvolume" value="pam_line.pam_dvolume"/>
         <config key="rest_length" value="0.27360606645488"/>
         <config key="active_length" value="0.2286"/>
-        <config key="force_scale" value="0.9681"/>
+        <config key="force_scale" value="1.0"/>
       </instance>
     </plugin>
   </extension>
@@ -687,11 +687,11 @@
   </deformable>
 
   <tendon>
-    <spatial name="xf_pam_inboard" class="xf_pam" springlength="0.27360606645488006">
+    <spatial name="xf_pam_inboard" class="xf_pam" solreffriction="0.001" solimpfriction="0.9999 0.9999" frictionloss="48" springlength="0.27360606645488006">
       <site site="xf_leg_a_pam_inboard"/>
       <site site="xf_leg_b_pam_inboard"/>
     </spatial>
-    <spatial name="xf_pam_outboard" class="xf_pam" springlength="0.27360606645488006">
+    <spatial name="xf_pam_outboard" class="xf_pam" solreffriction="0.001" solimpfriction="0.9999 0.9999" frictionloss="48" springlength="0.27360606645488006">
       <site site="xf_leg_b_pam_outboard"/>
       <site site="xf_leg_a_pam_outboard"/>
     </spatial>

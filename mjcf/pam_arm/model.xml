@@ -10,8 +10,8 @@
   tube, chamber); ctrl is its valve signal in volts (0 fills, 4.8 holds with the deadband leak,
   10 exhausts) and dynprm[0] its supply pressure, absolute Pa (90 psig here).
 
-  actdim="7": pressure and gas mass, the 5 ms spool lag, the 2-step tube delay (0.3 m at the
-  speed of sound over the 0.5 ms step) and the fv13 tube-loss warm starts. A wrong actdim fails
+  actdim="7": pressure and gas mass, the 5 ms spool lag, the tube delay line (0.3 m at the
+  speed of sound is 1.75 steps of 0.5 ms: 2 slots) and the fv13 tube-loss warm starts. A wrong actdim fails
   compilation naming the right one.
 
   Tables (<custom><text>, the CSV formats of native/README.md):

@@ -123,7 +123,7 @@
   </worldbody>
 
   <tendon>
-    <spatial name="pam" class="spta" width="0.0077469999999999995" rgba="0.9 0.75 0.2 1" springlength="0.13081">
+    <spatial name="pam" class="spta" solreffriction="0.0002" solimpfriction="0.9999 0.9999" frictionloss="31.6" width="0.0077469999999999995" rgba="0.9 0.75 0.2 1" springlength="0.13081">
       <site site="pam_top"/>
       <site site="pam_bottom"/>
     </spatial>

@@ -93,11 +93,11 @@
   </worldbody>
 
   <tendon>
-    <spatial name="pam_inboard" class="pam" springlength="0.27360606645488006">
+    <spatial name="pam_inboard" class="pam" solreffriction="0.001" solimpfriction="0.9999 0.9999" frictionloss="48" springlength="0.27360606645488006">
       <site site="leg_a_pam_inboard"/>
       <site site="leg_b_pam_inboard"/>
     </spatial>
-    <spatial name="pam_outboard" class="pam" springlength="0.27360606645488006">
+    <spatial name="pam_outboard" class="pam" solreffriction="0.001" solimpfriction="0.9999 0.9999" frictionloss="48" springlength="0.27360606645488006">
       <site site="leg_b_pam_outboard"/>
       <site site="leg_a_pam_outboard"/>
     </spatial>

@@ -162,7 +162,8 @@ def _check_names(plugin: str, cfg: dict) -> None:
 @dataclasses.dataclass(frozen=True)
 class ActLayout:
     """Where a line's state sits (native/src/pam.c): ``act`` offsets of the first actuator
-    (-1: absent) and the tube delay ``k`` in steps (plugin_state holds 1 + (1 + 2k if k else 0))."""
+    (-1: absent) and the tube delay line's slots ``k`` (tau / dt rounded up; plugin_state holds
+    2 + 2k values if k else 1)."""
 
     na: int
     spool: int
@@ -177,8 +178,10 @@ class ActLayout:
 
 def act_layout(air: pn.Air, tube: pn.Tube, spool_tau_s: float, timestep_s: float) -> ActLayout:
     """The state layout the plugin needs for this tube, spool and physics step (the plugin's
-    own layout function; the delay k = rint(L / c / h), Eq. 13)."""
-    k = int(np.rint(tube.length_m / air.speed_of_sound_m_s / timestep_s))
+    own layout function; the delay line's slots k = whole steps of tau / h, one more for a
+    fractional remainder, Eq. 13)."""
+    whole, frac = pn.split_delay(tube.length_m / air.speed_of_sound_m_s / timestep_s)
+    k = int(whole) + int(frac > 0)     # ring slots of the fractional delay line
     na, spool, pending, guess = plugins.pam_act_layout(spool_tau_s, k, tube.loss_model == "fv13")
     return ActLayout(na, spool, pending, guess, k)
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pammorph_mj.core import resources, units
+from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.validation import build, check_range, load_toml
 from pammorph_mj.physics.linkage import actuator_length, angle_from_active_length
@@ -173,6 +173,8 @@ class XFramePam:
       active_length_m: rest active (braided) length L0.
       braid_angle_rad: rest braid angle from the PAM axis.
       braid_diameter_m: rest braid diameter.
+      braid_frictionloss_n: dry (Coulomb) braid/bladder friction of each PAM, MuJoCo
+        ``frictionloss`` on its tendon (N; 0: none).
     """
 
     count: int
@@ -180,6 +182,7 @@ class XFramePam:
     active_length_m: float
     braid_angle_rad: float
     braid_diameter_m: float
+    braid_frictionloss_n: float = 0.0
 
     def __post_init__(self):
         if self.count != len(PAM_TENDONS):
@@ -189,6 +192,7 @@ class XFramePam:
         check_range("braid_angle_rad", self.braid_angle_rad, 0.0, NEUTRAL_BRAID_ANGLE_RAD,
                     lo_open=True, hi_open=True)
         check_range("braid_diameter_m", self.braid_diameter_m, 0.0, 0.2, lo_open=True)
+        check_range("braid_frictionloss_n", self.braid_frictionloss_n, 0.0, 1e3)
 
     @property
     def free_contraction(self) -> float:
@@ -285,6 +289,11 @@ def _quat_z(angle_rad: float) -> list[float]:
     return [math.cos(0.5 * angle_rad), 0.0, 0.0, math.sin(0.5 * angle_rad)]
 
 
+# [numerics] keys that only the x-frame's own bench model uses (the cell takes its own step and
+# has no crosshead servo)
+STANDALONE_NUMERICS = ("timestep_s", "crosshead_kp_n_m", "crosshead_kv_ns_m")
+
+
 def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.MjSpec:
     """Loads ``mjcf/xframe/parts/scene.xml`` and sets every dimension and setting from ``params``.
 
@@ -294,6 +303,9 @@ def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "xframe", "parts", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     g, s, n = params.geometry, params.structure, params.numerics
+    if scene is None:   # the x-frame on its own bench: its step and crosshead servo are the model's
+        for key in STANDALONE_NUMERICS:
+            overrides.mark("xframe", f"numerics.{key}", used=True)
     half = 0.5 * g.leg_length_m
     lap = g.attach_distance_m
     th0 = g.start_angle_rad
@@ -340,6 +352,13 @@ def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.
         eq.solimp = [n.pin_impedance, n.pin_impedance, 0.001, 0.5, 2.0]
     for name in PAM_MOTORS:
         spec.actuator(name).ctrlrange = [0.0, params.pam.max_tension_n]
+    for name in PAM_TENDONS:
+        # braid friction as a dry-friction constraint of the solver, as stiff as the pins
+        # (a softer one creeps under a held load below the friction force)
+        ten = spec.tendon(name)
+        ten.frictionloss = params.pam.braid_frictionloss_n
+        ten.solref_friction = [n.pin_timeconst_s, 1.0]
+        ten.solimp_friction = [n.pin_impedance, n.pin_impedance, 0.001, 0.5, 2.0]
     head = spec.actuator(CROSSHEAD)
     head.set_to_position(kp=n.crosshead_kp_n_m, kv=n.crosshead_kv_ns_m)
     head.ctrlrange = [-g.travel_m, 2.0 * g.travel_m]  # room for the servo offset F/kp
