@@ -1,8 +1,11 @@
-"""``pammorph view MODEL``: MuJoCo's interactive viewer on one of the package's models.
+"""``pammorph view MODEL``: MuJoCo's interactive viewer on one of the package's model files.
 
-The model is built as the experiments build it (parameters from the data files), with the
-``pammorph.pam`` plugin registered, so the control sliders of the viewer are the valve
-voltages and the PAMs fill and pull as you drag them; the skin sample is shown at a strain.
+The model is ``mjcf/MODEL/scene.xml``, the checked-in complete model (``pammorph models``
+generates it from the data files; ``pam_arm`` is written by hand), with the plugins registered:
+the control sliders of the SPTA, the cell and the PAM arm are the valve voltages, and the PAMs
+fill and pull as you drag them; the skin sample is shown at 50 % strain. The viewer opens framed
+on the model (the scene's ``<statistic>``; its camera ``overview`` is one ``]`` away), in the
+``home`` keyframe.
 The cell carries its full quasi-static skin, as the experiments run it (projected to its static
 equilibrium by the ``pammorph.skin`` plugin after every step), under the skin pressure of
 ``--skin-pressure-kpa`` and of the ``skin_pressure_kpa`` slider (a control with no force of its
@@ -16,56 +19,63 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 import mujoco
 
+from pammorph_mj.core import plugins, resources
 from pammorph_mj.core.errors import ParameterError
 
-MODELS = ("spta", "xframe", "cell", "skin")
+MODELS = ("spta", "xframe", "cell", "skin", "pam_arm")
 #: the cell's skin-pressure slider (kPa) and its range (the thesis's loads are 0-9.58 kPa)
 PRESSURE_CONTROL = "skin_pressure_kpa"
 PRESSURE_RANGE_KPA = (0.0, 20.0)
 
 
+def scene_path(name: str) -> Path:
+    """``mjcf/<name>/scene.xml`` of one of :data:`MODELS`."""
+    if name not in MODELS:
+        raise ParameterError(f"unknown model {name!r}; allowed: {', '.join(MODELS)}")
+    return resources.data_path("mjcf", name, "scene.xml")
+
+
+def load(name: str, skin_pressure_kpa: float = 0.0) -> tuple[mujoco.MjModel, mujoco.MjData, str]:
+    """(model, data in its ``home`` keyframe, path): the viewer's loader for ``name``. The cell
+    gets the skin-pressure slider, and its home keyframe is the static skin under
+    ``skin_pressure_kpa``."""
+    plugins.register()
+    path = scene_path(name)
+    model = _cell(path, skin_pressure_kpa) if name == "cell" else mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    return model, data, str(path)
+
+
 def build(name: str, skin_pressure_kpa: float = 0.0) -> mujoco.MjModel:
-    """The model ``name`` (one of :data:`MODELS`) as the package runs it: the SPTA and the cell
-    with their ``pammorph.pam`` line (ctrl = valve voltage), the x-frame on its test machine, the
-    skin sample on the ``pammorph.skin`` plugin at 50 % strain. The cell: its full skin under
-    ``skin_pressure_kpa`` (home keyframe at the projected static skin), with the pressure slider."""
-    from pammorph_mj.models import pam_actuator
-    if name == "spta":
-        return pam_actuator.spta_spec().compile()
-    if name == "xframe":
-        from pammorph_mj.models import xframe
-        return xframe.build_model(xframe.load_params())
-    if name == "cell":
-        return _cell(skin_pressure_kpa)
-    if name == "skin":
-        from pammorph_mj.models import skin_sample
-        from pammorph_mj.physics.skin import load_skin
-        from pammorph_mj.sim.skin_sample import SkinSim
-        lay = skin_sample.layout(load_skin("skin1"), 0.5, skin_sample.MeshParams())
-        return SkinSim.create(lay).model
-    raise ParameterError(f"unknown model {name!r}; allowed: {', '.join(MODELS)}")
+    """The model ``name`` (one of :data:`MODELS`) as the viewer shows it."""
+    return load(name, skin_pressure_kpa)[0]
 
 
-def _cell(skin_pressure_kpa: float) -> mujoco.MjModel:
+def _cell(path: Path, skin_pressure_kpa: float) -> mujoco.MjModel:
     from pammorph_mj.core.validation import check_range
-    from pammorph_mj.models import cell, cell_skin, pam_actuator, skin_operator
+    from pammorph_mj.models import cell, skin_operator
     check_range("skin_pressure_kpa", skin_pressure_kpa, *PRESSURE_RANGE_KPA)
-    spec = pam_actuator.cell_spec(skin="full", skin_pressure_pa=skin_pressure_kpa * 1e3)
+    spec = mujoco.MjSpec.from_file(str(path))
     key = spec.key("home")
     qpos, ctrl = list(key.qpos), list(key.ctrl)
     spec.add_actuator(name=PRESSURE_CONTROL, target=cell.PREFIX + "cap_slide", trntype=mujoco.mjtTrn.mjTRN_JOINT,
                       gainprm=[0.0] * 10, biasprm=[0.0] * 10, ctrlrange=list(PRESSURE_RANGE_KPA),
                       ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
     key.qpos, key.ctrl = qpos, ctrl + [float(skin_pressure_kpa)]
-    model = cell_skin.compiled(spec.compile())
+    model = spec.compile()
     skin = skin_operator.SkinForces(model)
     if skin.quasi_static:       # the home keyframe at the static skin under this pressure
         home = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, home)
+        skin.set_pressure(data, skin_pressure_kpa * 1e3)
         mujoco.mj_forward(model, data)
         message = skin.project(model, data)
         if message:
@@ -74,8 +84,9 @@ def _cell(skin_pressure_kpa: float) -> mujoco.MjModel:
     return model
 
 
-def _run_cell(model: mujoco.MjModel) -> None:
-    """The passive viewer stepping the cell in real time, the slider's pressure into the skin."""
+def _run_cell(model: mujoco.MjModel, ui: bool = True) -> None:
+    """The passive viewer stepping the cell in real time, the slider's pressure into the skin,
+    framed by the scene's ``<statistic>``."""
     import time
     import mujoco.viewer
     from pammorph_mj.models import skin_operator
@@ -84,7 +95,9 @@ def _run_cell(model: mujoco.MjModel) -> None:
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home"))
     mujoco.mj_forward(model, data)
-    with mujoco.viewer.launch_passive(model, data) as v:
+    with mujoco.viewer.launch_passive(model, data, show_left_ui=ui, show_right_ui=ui) as v:
+        with v.lock():
+            mujoco.mjv_defaultFreeCamera(model, v.cam)
         last = None
         while v.is_running():
             t0 = time.perf_counter()
@@ -104,8 +117,9 @@ def has_display() -> bool:
     return True
 
 
-def view(name: str, skin_pressure_kpa: float = 0.0) -> int:
-    """Opens the interactive viewer (blocking) and returns 0; headless: one line, returns 2."""
+def view(name: str, skin_pressure_kpa: float = 0.0, ui: bool = True) -> int:
+    """Opens the interactive viewer (blocking) and returns 0; headless: one line, returns 2.
+    ``ui=False`` hides the viewer's side panels (the 3-D view is then the whole window)."""
     model = build(name, skin_pressure_kpa)  # bad names and model errors are reported before any display check
     if not has_display():
         print(f"pammorph: view needs a display (DISPLAY is not set); model {name!r} compiled "
@@ -117,10 +131,12 @@ def view(name: str, skin_pressure_kpa: float = 0.0) -> int:
               f"({model.nq} qpos, {model.nu} controls)", file=sys.stderr)
         return 2
     if name == "cell":
-        _run_cell(model)
+        _run_cell(model, ui)
         return 0
     import mujoco.viewer
-    mujoco.viewer.launch(model)
+    # a loader that names the file: the viewer then frames the model by its <statistic>
+    # (given a bare MjModel it keeps its default camera, 2 m from the origin)
+    mujoco.viewer.launch(loader=lambda: load(name), show_left_ui=ui, show_right_ui=ui)
     return 0
 
 

@@ -1,5 +1,5 @@
 // The valve-port -> tube -> chamber laws, one simulation in plain doubles: a line-for-line
-// port of pammorph_mj.pneumatics.scalar (orifice Eq. 5-7, tube Eq. 13-17) so that the native
+// port of pammorph_mj/physics/pneumatics/ (orifice Eq. 5-7, tube Eq. 13-17) so that the native
 // plugin reproduces the Python reference's floating-point operations.
 #ifndef PAMMORPH_NATIVE_PNEUMATICS_H_
 #define PAMMORPH_NATIVE_PNEUMATICS_H_
@@ -10,7 +10,7 @@ enum { PM_LOSS_NONE = 0, PM_LOSS_FV7, PM_LOSS_FV13, PM_LOSS_ISOTHERMAL };
 typedef struct {
   // air (SPEC §1): R, T, gamma, p_atm, mu
   double gas_constant, temperature, gamma, p_atm, viscosity;
-  // derived as pammorph_mj.pneumatics.air.Air computes them
+  // derived as pammorph_mj.physics.pneumatics.air.Air computes them
   double rt;             // R T
   double speed_of_sound; // c = sqrt(gamma R T)
   double c2;             // sonic term C2 of Eq. 6
