@@ -327,7 +327,9 @@ def _assert_partial(out: Path, kind: str, expect_table=True):
     _no_leftovers(out)
 
 
-@pytest.mark.parametrize("sets", [["model.spta.mechanics.timestep_s=1e-3"], ["model.spta.mechanics.timestep_s=5e-4", "supplies_psig=[110.0]"]])
+# (the 1 ms step diverges on the smooth SPTA; the braid friction's dissipation would hold it, so off)
+@pytest.mark.parametrize("sets", [["model.spta.mechanics.timestep_s=1e-3", "model.spta.mechanics.pam_frictionloss_n=0.0"],
+                                  ["model.spta.mechanics.timestep_s=5e-4", "supplies_psig=[110.0]"]])
 def test_diverging_spta_run_keeps_its_history_and_exits_3(sets, tmp_path, capsys):
     out = tmp_path / "o"
     argv = ["run", "spta-open-loop", "--quick", "--out", str(out)]
