@@ -484,7 +484,9 @@ def test_signal_during_a_simulation_keeps_the_partial_run(sig, code, tmp_path):
 # ---------------------------------------------------------------------------------------------
 # 5. Sweeps
 
-DIVERGING_GRID = {"model.spta.mechanics.timestep_s": [1e-3, 2e-4], "freqs_hz": [[35.0]], "signals": [["sine"]]}
+# (the 1 ms step diverges on the smooth SPTA; the braid friction's dissipation would hold it, so off)
+DIVERGING_GRID = {"model.spta.mechanics.timestep_s": [1e-3, 2e-4], "model.spta.mechanics.pam_frictionloss_n": [0.0],
+                  "freqs_hz": [[35.0]], "signals": [["sine"]]}
 
 
 def _assert_one_diverged(exc_info, out):
