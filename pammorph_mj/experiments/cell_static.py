@@ -218,11 +218,13 @@ def load_tag(load_kpa: float) -> str:
 
 
 def hold_at_strain(sim: cell_sim.CellSimulation, known: list[tuple[float, float]], target: float,
-                   tol: float, max_holds: int) -> dict | None:
+                   tol: float, max_holds: int, approach_kpa: float | None = None) -> dict | None:
     """Holds ``sim`` at the supply that gives ``target`` strain: the pressure interpolated on the
     held (strain, p_gauge_kpa) points ``known`` (rising branch, monotone), held, added to ``known``,
     until the held strain is within ``tol`` (or ``max_holds`` holds). None when ``target`` lies
     outside the strains of ``known`` (the searched pressure range): never extrapolated.
+    ``approach_kpa``: held before each hold, so that every hold rises to its pressure from below
+    (the braid friction makes the held strain depend on the side it is approached from).
     Returns the last held point (:meth:`CellSimulation.hold_at_supply`)."""
     pts = sorted(known)
     if not pts[0][0] <= target <= pts[-1][0]:
@@ -230,6 +232,8 @@ def hold_at_strain(sim: cell_sim.CellSimulation, known: list[tuple[float, float]
     held = None
     for _ in range(max_holds):
         e, pk = zip(*pts)
+        if approach_kpa is not None:
+            sim.hold_at_supply(units.kpa_gauge_to_pa(approach_kpa))
         held = sim.hold_at_supply(units.kpa_gauge_to_pa(float(np.interp(target, e, pk))))
         pts = sorted(pts + [(held["strain"], held["p_gauge_kpa"])])
         if abs(held["strain"] - target) < tol:
@@ -262,7 +266,7 @@ def fig77_cases(prm: cell.CellParams, loads_kpa, strains, case_p_min_kpa: float,
             known.append((h["strain"], h["p_gauge_kpa"]))
         e_lo, e_hi = min(e for e, _ in known), max(e for e, _ in known)
         for target in strains:
-            held = hold_at_strain(sim, known, float(target), tol, max_holds)
+            held = hold_at_strain(sim, known, float(target), tol, max_holds, approach_kpa=case_p_min_kpa)
             row = {"load_kpa": q, "strain_target": float(target), "reached": held is not None}
             if held is None:
                 rib, rel = sample_solve(prm, float(target), q * 1e3)
