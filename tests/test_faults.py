@@ -515,7 +515,8 @@ def test_dask_sweep_with_one_diverging_point(tmp_path):
 
 def test_sweep_cli_with_a_failed_point_exits_3_in_one_line(tmp_path, capsys):
     code, _, err = _cli(["sweep", "spta-open-loop", "--quick", "--serial", "--no-progress", "--out", str(tmp_path),
-                         "--grid", "model.spta.mechanics.timestep_s=1e-3", "--grid", "freqs_hz=[35.0]", "--grid", 'signals=["sine"]'],
+                         "--grid", "model.spta.mechanics.timestep_s=1e-3", "--grid", "model.spta.mechanics.pam_frictionloss_n=0.0",
+                         "--grid", "freqs_hz=[35.0]", "--grid", 'signals=["sine"]'],
                         capsys)
     assert code == 3 and "1 of 1 points failed" in _one_line(err)
 
