@@ -347,9 +347,17 @@ def test_rollout_equals_serial_with_per_sim_supply(spta24, tables):
     assert line.pressure_pa(d0) == line.p0_pa
 
 
+def _frictionless_spta():
+    """The SPTA's parameters without the PAM's braid friction: the smooth model, for the
+    integrators' order and the frictionless static equilibrium (tests/test_braid_friction.py
+    checks the friction)."""
+    params = spta.load_params()
+    return dataclasses.replace(params, mechanics=dataclasses.replace(params.mechanics, pam_frictionloss_n=0.0))
+
+
 def _fill_at(integrator, dt, tables, t_end=0.02):
     tb = pn.default_tube(0.4e-3 * pn.Air().speed_of_sound_m_s, "fv13")   # L/c = 0.4 ms: whole steps
-    spec = pa.spta_spec(tube=tb, timestep_s=dt, directory=tables)
+    spec = pa.spta_spec(_frictionless_spta(), tube=tb, timestep_s=dt, directory=tables)
     spec.option.integrator = integrator
     m = spec.compile()
     d = mujoco.MjData(m)
@@ -439,7 +447,7 @@ def test_spring_plugin_on_a_tendon_and_no_python_per_step(tables):
     """The SPTA model steps without any Python callback: nothing is installed, and the plate
     lifts under pressure to the static equilibrium of Eq. 3."""
     assert mujoco.get_mjcb_control() is None
-    params = spta.load_params()
+    params = _frictionless_spta()
     m = pa.spta_spec(params, supply=P90, directory=tables).compile()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
