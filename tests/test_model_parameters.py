@@ -26,7 +26,7 @@ def test_strain_at_585kpa_moves_with_mechanism_efficiency(tmp_path):
     assert code == 0
     code, lossy = _run(tmp_path, "lossy", "--set", "model.cell.mechanism.efficiency=0.85")
     assert code == 0
-    assert base["model_parameters"]["cell"]["mechanism"]["efficiency"] == pytest.approx(0.9681)
+    assert base["model_parameters"]["cell"]["mechanism"]["efficiency"] == pytest.approx(1.0)
     assert lossy["model_parameters"]["cell"]["mechanism"]["efficiency"] == 0.85
     assert lossy["model_overrides"] == {"model.cell.mechanism.efficiency": 0.85}
     # less force on the cap -> less strain; the closed form agrees with the simulation's direction

@@ -151,10 +151,15 @@ class ScipyReference:
 
 def zero_length_tube_simulation(**kwargs):
     """An :class:`SptaSimulation` like the default but with a zero-length tube: no transport
-    delay (and no tube loss or volume), so the plugin simulation and the ODE have the same model."""
+    delay (and no tube loss or volume), and without the PAM's braid friction (the ODE has no dry
+    friction), so the plugin simulation and the ODE have the same model."""
     from pammorph_mj.sim import coupling
     plumbing = spta_mod.load_spta_pneumatics()
     plumbing = dataclasses.replace(plumbing, tube_length_in=0.0)
+    if "spta" not in kwargs:
+        prm = spta_mod.load_params()
+        kwargs["spta"] = spta_mod.Spta(dataclasses.replace(
+            prm, mechanics=dataclasses.replace(prm.mechanics, pam_frictionloss_n=0.0)))
     return coupling.SptaSimulation(plumbing=plumbing, **kwargs)
 
 
