@@ -2,6 +2,7 @@
 
     pammorph list
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...] [--model-parameters SUMMARY.json]
+                    [--workers N | --scheduler tcp://HOST:PORT] [--yes]     (the last three: cell-design)
     pammorph run all [--quick]            (then writes runs/index.md and runs/report.rrd)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
     pammorph view MODEL                   (MuJoCo's viewer on spta, xframe, cell or skin)
@@ -17,7 +18,8 @@ Exit status and what stays on disk:
 * 130 (SIGINT) / 143 (SIGTERM): interrupted; as for 3 when the interrupt came during the
   computation; an interrupt while writing leaves ``--out`` as it was.
 * 1: an unexpected internal error: one line (``PAMMORPH_TRACEBACK=1`` prints the traceback),
-  what was computed is kept as for 3.
+  what was computed is kept as for 3; or the outputs could not be written (a full disk): one
+  line, ``--out`` as it was.
 
 ``--set KEY=VALUE`` overrides an experiment parameter (``[params]`` of its definition) or a model
 parameter of the data files, ``model.FILE.SECTION.KEY`` (``--set model.cell.mechanism.efficiency=0.9``,
@@ -27,7 +29,14 @@ files it read (after overrides) in ``summary.json`` ``model_parameters``;
 ``--model-parameters SUMMARY.json`` reruns with exactly those values.
 
 ``--out`` is replaced whole and atomically (:mod:`pammorph_mj.output.rundir`): it holds the previous
-complete result or the new one, never a mix.
+complete result or the new one, never a mix, also after a power cut (fsync before and after the
+swap). It may not be the working folder or one of its parents; a symbolic link is followed (the
+link stays). ``--spawn`` opens the rerun viewer found beside this interpreter (or on ``PATH``)
+once the results are written; without one it is refused before anything is computed.
+
+Options and overrides that would have no effect are refused: ``--workers``/``--scheduler``/
+``--yes`` for an experiment without them, and a ``model.*`` override of a file (or a key) that
+the run did not use (that one after the run, which then writes nothing: exit 2).
 """
 
 from __future__ import annotations
@@ -83,6 +92,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="process pool size of an experiment that evaluates in parallel (cell-design)")
     run.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                      help="Dask scheduler of an experiment that evaluates in parallel (cell-design)")
+    run.add_argument("--yes", action="store_true",
+                     help="run a study larger than its size limit (cell-design max_evaluations)")
     run.add_argument("--model-parameters", type=Path, default=None, metavar="SUMMARY.json",
                      help="run with the model parameters recorded in a summary.json (--set wins)")
     from pammorph_mj import sweep
@@ -113,29 +124,63 @@ def _model_parameters_file(path) -> dict:
     try:
         with open(path) as fh:
             doc = json.load(fh)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _UsageError(f"--model-parameters {path}: cannot read it as JSON ({exc})") from None
+    except (OSError, ValueError) as exc:   # JSONDecodeError, UnicodeDecodeError, a 5000-digit integer
+        raise _UsageError(f"--model-parameters {path}: cannot read it as JSON ({_one_line(exc)[:200]})") from None
     mp = doc.get("model_parameters", doc) if isinstance(doc, dict) else None
     if not isinstance(mp, dict) or not all(isinstance(v, dict) for v in mp.values()):
         raise _UsageError(f"--model-parameters {path}: expected a summary.json with model_parameters "
                           "(file stem -> table)")
-    return overrides.from_model_parameters(mp)
+    _complete_record(path, mp)
+    from pammorph_mj.models import parameters
+    return parameters.check(overrides.from_model_parameters(mp), f"--model-parameters {path}")
+
+
+def _complete_record(path, mp: dict) -> None:
+    """Every table and key of a recorded model file is in the record: a deleted one would fall
+    back silently to the file's current value."""
+    from pammorph_mj.core import overrides
+    files = overrides.model_files()
+
+    def walk(doc, rec, where):
+        for key, value in doc.items():
+            if key not in rec:
+                kind = "table" if isinstance(value, dict) else "key"
+                raise _UsageError(f"--model-parameters {path}: the record of {where} lacks the {kind} {key!r} "
+                                  "that the file has (deleted?); a record holds every value of the files it read")
+            if isinstance(value, dict) and isinstance(rec[key], dict):
+                walk(value, rec[key], f"{where[:-1]}.{key}]" if where.endswith("]") else f"{where} [{key}]")
+
+    for stem, doc in mp.items():
+        if stem in files:
+            walk(overrides._raw(files[stem]), doc, f"{files[stem].parent.name}/{stem}.toml")
 
 
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def _keep(folder, result, spawn=False) -> bool:
+def _keep(folder, result) -> bool:
     """Writes ``result`` into the folder's temporary copy and swaps it in; False if a second
-    interrupt stopped the write (``--out`` then stays as it was)."""
+    interrupt or a failed write (a full disk) stopped it (``--out`` then stays as it was)."""
     from pammorph_mj.output import recording
     try:
-        recording.write_all(result, folder.fresh(), spawn=spawn)
+        recording.write_all(result, folder.fresh())
         folder.commit()
         return True
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, OSError):
         return False
+
+
+def _viewer(args):
+    """``--spawn``: the rerun viewer, found before any computation (exit 2 without one)."""
+    if not getattr(args, "spawn", False):
+        return None
+    from pammorph_mj.output import recording
+    viewer = recording.find_viewer()
+    if viewer is None:
+        raise _UsageError(f"--spawn: no rerun viewer beside {sys.executable} nor on PATH; "
+                          "install rerun-sdk, or run without --spawn and open recording.rrd later")
+    return viewer
 
 
 def _run_one(exp, args, out_dir: Path):
@@ -148,8 +193,18 @@ def _run_one(exp, args, out_dir: Path):
             if name not in exp.params:
                 raise _UsageError(f"--{name}: {exp.id} has no parallel evaluation")
             given[name] = value
+    if getattr(args, "workers", None) is not None and getattr(args, "scheduler", None) is not None:
+        raise _UsageError("--workers sizes the local pool, which --scheduler replaces: give one of them")
+    if getattr(args, "scheduler", None) is not None:
+        from pammorph_mj.core import scheduler
+        given["scheduler"] = scheduler.check_address(args.scheduler)
+    if getattr(args, "yes", False):                                # a size guard lifted (cell-design)
+        if "max_evaluations" not in exp.params:
+            raise _UsageError(f"--yes: {exp.id} has no size limit to lift")
+        given["max_evaluations"] = 0
     params = exp.resolve(args.quick, given)                        # every value checked first
     exp.load_runner()
+    viewer = _viewer(args)
     with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
         t0 = time.perf_counter()
         try:
@@ -181,7 +236,7 @@ def _run_one(exp, args, out_dir: Path):
         result.summary.setdefault("wall_time_s", wall)
         result.summary["complete"] = True
         try:
-            paths = recording.write_all(result, folder.tmp, spawn=args.spawn)
+            paths = recording.write_all(result, folder.tmp)
             for name, child in getattr(result, "children", {}).items():   # results of their own
                 child.summary.setdefault("complete", True)
                 paths += recording.write_all(child, folder.tmp / name)
@@ -189,7 +244,13 @@ def _run_one(exp, args, out_dir: Path):
         except KeyboardInterrupt as exc:
             raise _RunEnded(_interrupt_code(exc), f"{exp.id}: interrupted while writing; "
                                                   f"{folder.out} unchanged") from None
+        except OSError as exc:   # a full disk, a vanished folder: the previous result stays
+            raise _RunEnded(EXIT_ERROR, f"{exp.id}: cannot write the results ({exc.strerror or exc}"
+                                        f"{': ' + os.path.basename(exc.filename) if exc.filename else ''}); "
+                                        f"{folder.out} unchanged") from None
     print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s)")
+    if viewer is not None:                                         # the results are on disk first
+        recording.open_viewer(viewer, folder.out / "recording.rrd")
     return result
 
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
-from pammorph_mj.core import resources, units
+from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.models import xframe
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
@@ -385,6 +385,8 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     child = xframe.build_spec(xp, scene=resources.data_path("mjcf", "xframe", "model.xml"))
     child.option.timestep = params.numerics.timestep_s  # one step for both: no attach conflict
     child.delete(child.actuator(xframe.CROSSHEAD))   # no MTS: the skin loads the cap
+    for key in xframe.STANDALONE_NUMERICS:           # so xframe.toml's step and servo have no effect here
+        overrides.mark("xframe", f"numerics.{key}", used=False)
     for key in list(child.keys):
         child.delete(key)
     cap = child.body("cap")

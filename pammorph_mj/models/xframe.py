@@ -33,7 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pammorph_mj.core import resources, units
+from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.validation import build, check_range, load_toml
 from pammorph_mj.physics.linkage import actuator_length, angle_from_active_length
@@ -289,6 +289,11 @@ def _quat_z(angle_rad: float) -> list[float]:
     return [math.cos(0.5 * angle_rad), 0.0, 0.0, math.sin(0.5 * angle_rad)]
 
 
+# [numerics] keys that only the x-frame's own bench model uses (the cell takes its own step and
+# has no crosshead servo)
+STANDALONE_NUMERICS = ("timestep_s", "crosshead_kp_n_m", "crosshead_kv_ns_m")
+
+
 def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.MjSpec:
     """Loads ``mjcf/xframe/scene.xml`` and sets every dimension and setting from ``params``.
 
@@ -298,6 +303,9 @@ def build_spec(params: XFrameParams, scene: Path | str | None = None) -> mujoco.
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "xframe", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     g, s, n = params.geometry, params.structure, params.numerics
+    if scene is None:   # the x-frame on its own bench: its step and crosshead servo are the model's
+        for key in STANDALONE_NUMERICS:
+            overrides.mark("xframe", f"numerics.{key}", used=True)
     half = 0.5 * g.leg_length_m
     lap = g.attach_distance_m
     th0 = g.start_angle_rad
