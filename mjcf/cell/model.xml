@@ -63,6 +63,10 @@
         <config key="pressure" value="0.0"/>
         <config key="pitch_reaction" value="1"/>
         <config key="fmc_width" value="0.343"/>
+        <config key="quasi_static_tol" value="1e-09"/>
+        <config key="quasi_static_max_iter" value="30"/>
+        <config key="tangent_pitch_step" value="0.02"/>
+        <config key="chain" value="-24.36775453370844 4816.656624926914 99 10"/>
       </instance>
     </plugin>
     <plugin plugin="pammorph.pam">
