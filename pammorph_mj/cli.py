@@ -1,7 +1,10 @@
 """``pammorph``: the command line, a thin layer over the experiment catalogue.
 
     pammorph list
+    pammorph show ID                      (every parameter: default, quick value, unit, range; model files)
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...] [--model-parameters SUMMARY.json]
+                    [--format png,svg,pdf] [--quiet]
+    pammorph compare RUN_A RUN_B [--out DIR]   (figures that differ, and an overlay of their curves)
     pammorph run all [--quick]            (then writes runs/index.md and runs/report.rrd)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
     pammorph view MODEL                   (MuJoCo's viewer on spta, xframe, cell or skin)
@@ -71,7 +74,14 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pammorph", description="pammorph_mj experiments")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("list", help="name the experiments")
-    run = sub.add_parser("run", help="run an experiment into runs/ID/")
+    show = sub.add_parser("show", help="an experiment's parameters (default, quick, unit, range) and model files")
+    show.add_argument("id", help="experiment id")
+    cmp_ = sub.add_parser("compare", help="the figures two runs differ in, and an overlay of their curves")
+    cmp_.add_argument("run_a", type=Path, help="a run folder (runs/ID) or its summary.json")
+    cmp_.add_argument("run_b", type=Path, help="the other run")
+    cmp_.add_argument("--out", type=Path, default=None, help="overlay folder (default runs/compare-A-vs-B)")
+    cmp_.add_argument("--rtol", type=float, default=1e-9, help="relative change below which figures count as equal")
+    run = sub.add_parser("run", help="run an experiment into runs/ID/ (pammorph show ID: its parameters)")
     run.add_argument("id", help="experiment id, or 'all'")
     run.add_argument("--quick", action="store_true", help="reduced sizes, as the tests use")
     run.add_argument("--out", type=Path, default=None, help="output folder (default runs/ID)")
@@ -85,6 +95,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="Dask scheduler of an experiment that evaluates in parallel (cell-design)")
     run.add_argument("--model-parameters", type=Path, default=None, metavar="SUMMARY.json",
                      help="run with the model parameters recorded in a summary.json (--set wins)")
+    run.add_argument("--format", default="png", metavar="png,svg,pdf",
+                     help="figure file formats, comma-separated (default png)")
+    run.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     from pammorph_mj import sweep
     sweep.add_sweep_parser(sub)
     view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
@@ -126,6 +139,15 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _formats(text: str) -> tuple[str, ...]:
+    from pammorph_mj.output.recording import FORMATS
+    out = tuple(dict.fromkeys(f.strip().lower().lstrip(".") for f in str(text).split(",") if f.strip()))
+    bad = [f for f in out if f not in FORMATS]
+    if not out or bad:
+        raise _UsageError(f"--format {text!r}: allowed: a comma-separated list of {', '.join(FORMATS)}")
+    return out
+
+
 def _keep(folder, result, spawn=False) -> bool:
     """Writes ``result`` into the folder's temporary copy and swaps it in; False if a second
     interrupt stopped the write (``--out`` then stays as it was)."""
@@ -139,7 +161,18 @@ def _keep(folder, result, spawn=False) -> bool:
 
 
 def _run_one(exp, args, out_dir: Path):
-    from pammorph_mj.output import outcome, recording, rundir
+    from pammorph_mj.output import provenance
+    formats = _formats(getattr(args, "format", "png"))
+    with provenance.Progress(exp.id, quiet=getattr(args, "quiet", False)) as progress:
+        progress.stage("checking the parameters")
+        result, paths, folder = _run_checked(exp, args, out_dir, formats, progress)
+    print(f"{exp.id}: {len(paths)} files in {folder.out} ({provenance.process_wall_s():.1f} s wall, "
+          f"{result.summary.get('wall_time_s', 0.0):.1f} s computing)")
+    return result
+
+
+def _run_checked(exp, args, out_dir: Path, formats, progress):
+    from pammorph_mj.output import outcome, provenance, recording, rundir
     given = _model_parameters_file(getattr(args, "model_parameters", None))
     given.update(_parse_overrides(args.set))                       # --set wins over --model-parameters
     for name in ("workers", "scheduler"):                          # parallel evaluation (cell-design)
@@ -152,6 +185,7 @@ def _run_one(exp, args, out_dir: Path):
     exp.load_runner()
     with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
         t0 = time.perf_counter()
+        progress.stage("computing" + (" (quick)" if args.quick else ""))
         try:
             result = exp.call(params, args.quick)
         except SimulationDiverged as exc:
@@ -180,17 +214,17 @@ def _run_one(exp, args, out_dir: Path):
         wall = time.perf_counter() - t0
         result.summary.setdefault("wall_time_s", wall)
         result.summary["complete"] = True
+        result.summary["provenance"] = provenance.provenance(params, args.quick)
         try:
-            paths = recording.write_all(result, folder.tmp, spawn=args.spawn)
+            paths = recording.write_all(result, folder.tmp, spawn=args.spawn, formats=formats, stage=progress.stage)
             for name, child in getattr(result, "children", {}).items():   # results of their own
                 child.summary.setdefault("complete", True)
-                paths += recording.write_all(child, folder.tmp / name)
+                paths += recording.write_all(child, folder.tmp / name, formats=formats)
             folder.commit()
         except KeyboardInterrupt as exc:
             raise _RunEnded(_interrupt_code(exc), f"{exp.id}: interrupted while writing; "
                                                   f"{folder.out} unchanged") from None
-    print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s)")
-    return result
+    return result, paths, folder
 
 
 class _SigtermAsInterrupt:
@@ -242,12 +276,23 @@ def _main(argv) -> int:
     args = _parser().parse_args(argv)
     from pammorph_mj import experiments
     if args.command == "list":
-        for exp in experiments.catalogue(include_broken=True).values():
+        cat = list(experiments.catalogue(include_broken=True).values())
+        wid = max([len(e.id) for e in cat] + [2])
+        wth = max([len(e.thesis) for e in cat if e.broken is None] + [6])
+        print(f"{'id':{wid}s}  {'thesis':{wth}s}  what")
+        for exp in cat:
             if exp.broken is not None:
-                print(f"{exp.id:20s} BROKEN: {_one_line(exp.broken)}")
+                print(f"{exp.id:{wid}s}  BROKEN: {_one_line(exp.broken)}")
             else:
-                print(f"{exp.id:20s} {exp.thesis:24s} {exp.title}")
+                print(f"{exp.id:{wid}s}  {exp.thesis:{wth}s}  {exp.title}")
         return EXIT_OK
+    if args.command == "show":
+        from pammorph_mj import describe
+        print(describe.show(experiments.get(args.id)))
+        return EXIT_OK
+    if args.command == "compare":
+        from pammorph_mj import compare
+        return compare.main_compare(args)
     if args.command == "view":
         from pammorph_mj import viewer
         return viewer.view(args.model)

@@ -35,6 +35,7 @@ from pammorph_mj.output.results import TIME, ExperimentResult
 APP_ID = "pammorph_mj"
 TIMELINE = "sim_time"
 MAX_GRID_VIEWS = 6        # more views than this: one tab per figure
+SCENE_KINDS = ("scene", "colourbar")   # the views of the scene column
 #: width / height of the 3-D view: half of a 16:10 window beside the plots, less the viewer's bars
 SCENE_ASPECT = 0.8
 
@@ -59,6 +60,7 @@ class ViewSpec:
       contents: entity paths (with ``/**``) it shows.
       bounds: (x0, x1, y0, y1) visual bounds of a plot.
       camera: eye of a scene.
+      legend_corner: where a time-series view puts its legend (``top-right``, ...).
     """
 
     kind: str
@@ -68,23 +70,36 @@ class ViewSpec:
     contents: tuple[str, ...]
     bounds: tuple[float, float, float, float] | None = None
     camera: scene_view.Camera | None = None
+    legend_corner: str = "top-right"
 
 
 def plot_entity(root: str, fig_name: str, panel_title: str) -> str:
     return _join(root, "plots", fig_name, _slug(panel_title))
 
 
+def scene_title(result: ExperimentResult) -> str:
+    """The 3-D view's title: the case on screen."""
+    return f"3-D: {result.scene_caption or result.experiment_id}"
+
+
+def series_view_name(panel) -> str:
+    """A time-series view's title: the panel's title and its y quantity with unit (rerun's
+    time-series view draws no axis label of its own)."""
+    return f"{panel.title}: {panel.ylabel}" if panel.ylabel and panel.ylabel != panel.title else panel.title
+
+
 def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
-    """The views of ``result``'s blueprint, in order: the scene first, then every panel."""
+    """The views of ``result``'s blueprint, in order: the scene first (with the flat colour bar
+    of its skin deflection below it when the skin deflects), then every panel."""
     specs = []
     if result.scene is not None:
         lo, hi = scene_view.bounding_box(result.scene)
-        if scene_view.deforming_meshes(result.scene):  # the colour bar stands beside the parts
-            v, _, _, labels = scene_view.colour_bar(lo, hi, 1.0)
-            pts = np.vstack([v, [p for p, _ in labels]])
-            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
-        specs.append(ViewSpec("scene", "3-D scene", "", _join(root, "scene"), (_join(root, "scene") + "/**",),
+        specs.append(ViewSpec("scene", scene_title(result), "", _join(root, "scene"), (_join(root, "scene") + "/**",),
                               camera=scene_view.camera(lo, hi, aspect=SCENE_ASPECT)))
+        if scene_view.deforming_meshes(result.scene):
+            ent = _join(root, "scene_scale")
+            specs.append(ViewSpec("colourbar", "skin out-of-plane deflection |w|", "", ent, (ent + "/**",),
+                                  bounds=scene_view.FLAT_BAR_BOUNDS))
     for fig in result.figures:
         for panel in fig.panels:
             name = f"{fig.name}: {panel.title}"
@@ -94,15 +109,36 @@ def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
                 specs.append(ViewSpec("plot", name, fig.name, ent, (ent + "/**",), bounds=lay.bounds))
             else:
                 contents = tuple(_join(root, ln.table, ln.y) for ln in panel.lines)
-                specs.append(ViewSpec("timeseries", name, fig.name, root, contents))
+                specs.append(ViewSpec("timeseries", series_view_name(panel), fig.name, root, contents,
+                                      legend_corner=series_legend_corner(result, panel)))
     return specs
+
+
+def series_legend_corner(result: ExperimentResult, panel) -> str:
+    """The corner of a time-series panel its curves cross least (its legend goes there)."""
+    if len(panel.lines) < 2:
+        return "top-right"
+    cols = [(np.asarray(result.table(ln.table).columns[TIME], float),
+             np.asarray(result.table(ln.table).columns[ln.y], float)) for ln in panel.lines]
+    t = np.concatenate([c[0] for c in cols])
+    y = np.concatenate([c[1] for c in cols])
+    ok = np.isfinite(t) & np.isfinite(y)
+    if not ok.any():
+        return "top-right"
+    xa, ya = plotframe.linear_axis(float(t[ok].min()), float(t[ok].max())), plotframe.linear_axis(
+        float(y[ok].min()), float(y[ok].max()))
+    pts = [np.column_stack([plotframe.BOX_W * xa.to_unit(tt), plotframe.BOX_H * (1 - ya.to_unit(yy))])
+           for tt, yy in cols]
+    pts = np.vstack([plotframe._densify(p[np.all(np.isfinite(p), axis=1)]) for p in pts])
+    texts = [ln.label or ln.y for ln in panel.lines]
+    return plotframe.emptiest_corner(pts, texts, plotframe.LEGEND_CORNERS[:4])[0]
 
 
 def visible_views(specs: list[ViewSpec]) -> list[ViewSpec]:
     """The views on screen when the blueprint of ``specs`` opens (the first tab of tabbed
     figures), in reading order: the scene (left), then the panels row by row."""
-    scene = [s for s in specs if s.kind == "scene"]
-    panels = [s for s in specs if s.kind != "scene"]
+    scene = [s for s in specs if s.kind in SCENE_KINDS]
+    panels = [s for s in specs if s.kind not in SCENE_KINDS]
     if len(panels) > MAX_GRID_VIEWS:
         panels = [s for s in panels if s.figure == panels[0].figure]
     return scene + panels
@@ -118,12 +154,15 @@ def _view(spec: ViewSpec):
                                  line_grid=rrb.LineGrid3D(visible=False),
                                  eye_controls=rrb.EyeControls3D(kind="Orbital", position=c.position,
                                                                 look_target=c.look_target, eye_up=c.eye_up))
-    if spec.kind == "plot":
+    if spec.kind in ("plot", "colourbar"):
         x0, x1, y0, y1 = spec.bounds
         return rrb.Spatial2DView(name=spec.name, origin=spec.origin, contents=list(spec.contents), background=bg,
                                  visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]))
+    corner = {"top-right": rrb.Corner2D.RightTop, "top-left": rrb.Corner2D.LeftTop,
+              "bottom-right": rrb.Corner2D.RightBottom, "bottom-left": rrb.Corner2D.LeftBottom}[spec.legend_corner]
     return rrb.TimeSeriesView(name=spec.name, origin=spec.origin, contents=list(spec.contents),
-                              background=rrb.archetypes.PlotBackground(color=bg, show_grid=True))
+                              background=rrb.archetypes.PlotBackground(color=bg, show_grid=True),
+                              plot_legend=rrb.PlotLegend(corner=corner))
 
 
 def layout(specs: list[ViewSpec], titles: dict[str, str] | None = None, name: str | None = None):
@@ -132,8 +171,10 @@ def layout(specs: list[ViewSpec], titles: dict[str, str] | None = None, name: st
     import rerun.blueprint as rrb
 
     titles = titles or {}
-    scene = [_view(s) for s in specs if s.kind == "scene"]
-    panels = [s for s in specs if s.kind != "scene"]
+    scene = [_view(s) for s in specs if s.kind in SCENE_KINDS]
+    if len(scene) == 2:   # the 3-D view above its flat colour bar
+        scene = [rrb.Vertical(*scene, row_shares=[7, 1])]
+    panels = [s for s in specs if s.kind not in SCENE_KINDS]
     figures = list(dict.fromkeys(s.figure for s in panels))
 
     def grid(views, gname=None):
@@ -201,9 +242,30 @@ def log_plot(rec, entity: str, lay: plotframe.PlotLayout) -> None:
                                             show_labels=True), static=True)
 
 
+def _log_series_styles(rec, result: ExperimentResult, root: str) -> None:
+    """Each plotted time series gets its curve's name in words and its colour from the one
+    colour table the PNGs use."""
+    import rerun as rr
+
+    colours = plotframe.colour_table(result)
+    seen = set()
+    for fig in result.figures:
+        for panel in fig.panels:
+            if plotframe.is_curve_panel(result, panel):
+                continue
+            for ln in panel.lines:
+                if (ln.table, ln.y) in seen:
+                    continue
+                seen.add((ln.table, ln.y))
+                rec.log(_join(root, ln.table, ln.y), rr.SeriesLines(colors=[list(colours[(ln.table, ln.y)])],
+                                                                    names=[ln.label or ln.y], widths=[1.5]),
+                        static=True)
+
+
 def _log_tables(rec, result: ExperimentResult, root: str) -> None:
     import rerun as rr
 
+    _log_series_styles(rec, result, root)
     for table in result.tables:
         if not table.is_time_series or len(table) == 0:
             continue
@@ -225,15 +287,13 @@ def _log_scene(rec, scene, root: str, t_start: float | None = None) -> None:
                                            albedo_factor=scene_view.role_colour(ent)), static=True)
     deforming = scene_view.deforming_meshes(scene)
     z0 = {ent: np.asarray(scene.frames[0].meshes[ent][0])[:, 2] for ent in deforming}
-    if deforming:
-        lo, hi = scene_view.bounding_box(scene)
-        dmax = max(deforming.values())
-        v, t, col, labels = scene_view.colour_bar(lo, hi, dmax)
-        rec.log(f"{base}/deflection_scale/bar", rr.Mesh3D(vertex_positions=v, triangle_indices=t, vertex_colors=col),
+    if deforming:   # the colour scale, flat, in its own 2-D view under the 3-D one
+        image, labels = scene_view.flat_colour_bar(max(deforming.values()))
+        scale = _join(root, "scene_scale")
+        rec.log(f"{scale}/bar", rr.Image(image), static=True)
+        rec.log(f"{scale}/labels", rr.Points2D([p for p, _ in labels], labels=[t for _, t in labels],
+                                               colors=[list(plotframe.INK)], radii=0.01, show_labels=True),
                 static=True)
-        rec.log(f"{base}/deflection_scale/labels", rr.Points3D([p for p, _ in labels], labels=[s for _, s in labels],
-                                                               colors=[list(plotframe.INK)], radii=1e-5,
-                                                               show_labels=True), static=True)
     for k, frame in enumerate(scene.frames):
         # the first frame also stands at the start of the timeline (a time series may begin
         # before the scene's first frame), so the parts are drawn at every time

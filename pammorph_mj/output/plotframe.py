@@ -33,12 +33,52 @@ PAD = 0.04                         # data range padding, share of the span on ea
 TICK_LEN = 2.0
 LEGEND_ROW = 9.0                   # view units between legend rows
 LEGEND_CHARS = 48                  # longer legend texts are cut (the entity keeps the full label)
-#: Line colours (matplotlib's tab10 without grey), in the order of a panel's lines; a style that
-#: names a colour (``"k--"``) keeps it.
-PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-           (140, 86, 75), (227, 119, 194), (188, 189, 34), (23, 190, 207)]
+#: Line colours, in the order of a panel's lines: one table for the PNG (matplotlib) and the
+#: recording (rerun), so a curve has one colour in both. Dark, saturated colours far apart in
+#: CIELAB (every pair at least :data:`MIN_DELTA_E` apart, tested): readable on the paper
+#: background. A style that names a colour (``"k--"``) keeps it.
+PALETTE = [(31, 119, 180), (230, 97, 1), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+           (140, 86, 75), (227, 119, 194), (23, 190, 207), (188, 189, 34)]
+MIN_DELTA_E = 20.0
 _STYLE_COLOURS = {"k": (20, 20, 20), "r": (214, 39, 40), "b": (31, 119, 180), "g": (44, 160, 44),
                   "m": (227, 119, 194), "c": (23, 190, 207), "y": (188, 189, 34)}
+
+
+def lab(rgb) -> np.ndarray:
+    """CIELAB (D65) of sRGB colours ``rgb`` (0-255, [..., 3])."""
+    c = np.asarray(rgb, dtype=float) / 255.0
+    c = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    m = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+    xyz = c @ m.T / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > (6 / 29) ** 3, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
+    return np.stack([116 * f[..., 1] - 16, 500 * (f[..., 0] - f[..., 1]), 200 * (f[..., 1] - f[..., 2])], axis=-1)
+
+
+def delta_e(a, b) -> float:
+    """CIE76 colour difference of two sRGB colours."""
+    return float(np.linalg.norm(lab(a) - lab(b)))
+
+
+def colour_table(result: ExperimentResult) -> dict[tuple[str, str], tuple[int, int, int]]:
+    """One colour per plotted curve (table, column) over every panel of ``result``: a curve keeps
+    its colour in every panel and in both outputs, and the curves of one panel differ (a curve
+    first met in a panel takes the first palette colour no other curve of that panel has)."""
+    out: dict[tuple[str, str], tuple[int, int, int]] = {}
+    for fig in result.figures:
+        for panel in fig.panels:
+            taken = {out[(ln.table, ln.y)] for ln in panel.lines if (ln.table, ln.y) in out}
+            for i, ln in enumerate(panel.lines):
+                key = (ln.table, ln.y)
+                if key in out:
+                    continue
+                named = next((_STYLE_COLOURS[ch] for ch in ln.style if ch in _STYLE_COLOURS), None)
+                free = [c for c in PALETTE if c not in taken]
+                if named is not None and named not in taken:
+                    out[key] = named
+                else:
+                    out[key] = free[0] if free else PALETTE[i % len(PALETTE)]
+                taken.add(out[key])
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,7 +185,8 @@ def linear_axis(lo: float, hi: float, n: int = 5) -> Axis:
 
 
 def log_axis(lo: float, hi: float) -> Axis:
-    """Limits padded in log10 around positive data [lo, hi]; decades labelled, 2..9 as minor ticks."""
+    """Limits padded in log10 around positive data [lo, hi]; 1-2-5 values labelled (decades only over
+    more than ~3 decades), 2..9 as minor ticks."""
     if not (lo > 0 and math.isfinite(hi) and hi >= lo):
         lo, hi = 1.0, 10.0
     a, b = math.log10(lo), math.log10(hi)
@@ -156,17 +197,10 @@ def log_axis(lo: float, hi: float) -> Axis:
     decades = [10.0 ** k for k in range(math.ceil(a - 1e-9), math.floor(b + 1e-9) + 1)]
     minor = [m * 10.0 ** k for k in range(math.floor(a), math.ceil(b) + 1) for m in range(2, 10)
              if a <= math.log10(m * 10.0 ** k) <= b]
-    if len(decades) < 2:  # less than a decade shown: label 1-2-5 values too
+    if len(decades) < 2 or b - a <= 3.5:  # up to ~3 decades: label the 1-2-5 values too
         decades = sorted(set(decades) | {v for v in minor if round(v / 10 ** math.floor(math.log10(v))) in (2, 5)})
     labels = [f"{v:g}" for v in decades]
     return Axis(10 ** a, 10 ** b, True, tuple(decades), tuple(labels), tuple(minor))
-
-
-def _colour(style: str, index: int) -> tuple[int, int, int]:
-    for ch in style:
-        if ch in _STYLE_COLOURS:
-            return _STYLE_COLOURS[ch]
-    return PALETTE[index % len(PALETTE)]
 
 
 def _dashes(pts: np.ndarray, on: float, off: float) -> list[np.ndarray]:
@@ -241,6 +275,7 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
     vx = lambda v: BOX_W * xaxis.to_unit(v)  # noqa: E731
     vy = lambda v: BOX_H * (1.0 - yaxis.to_unit(v))  # noqa: E731
 
+    colours = colour_table(result)
     curves = []
     for i, (ln, x, y) in enumerate(data):
         pts = np.column_stack([vx(x), vy(y)])
@@ -256,7 +291,7 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
             else:
                 strips = [pts]
         mk = pts if (markers or len(pts) < 2) else np.empty((0, 2))
-        curves.append(Curve(ln.label or ln.y, _colour(ln.style, i), tuple(strips), mk, x, y, sym))
+        curves.append(Curve(ln.label or ln.y, colours[(ln.table, ln.y)], tuple(strips), mk, x, y, sym))
 
     frame = np.array([[0, 0], [BOX_W, 0], [BOX_W, BOX_H], [0, BOX_H], [0, 0]], dtype=float)
     marks, grid, text = [], [], []
@@ -275,22 +310,64 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
         text.append((-TICK_LEN - 3.0 - 2.2 * len(lab), y, lab))
     text.append((BOX_W / 2, BOX_H + 17.0, panel.xlabel + (" (log scale)" if panel.logx else "")))
     text.append((BOX_W / 2, -9.0, "\u2191 " + panel.ylabel))  # centred above the box: never cut off
-    # legend inside the box (labels are drawn at a fixed screen size, so rows below the plot
-    # would need a view-size guess): rows from the top, or from the bottom when the curves
-    # crowd the top band more, like matplotlib's loc="best" over two places
-    pts = np.vstack([np.vstack([*c.strips, c.markers]) if c.strips else c.markers for c in curves]
-                    + [np.empty((0, 2))]) if curves else np.empty((0, 2))
-    band = LEGEND_ROW * len(curves) + 6.0
-    top = int(np.count_nonzero(pts[:, 1] < band)) if len(pts) else 0
-    bottom = int(np.count_nonzero(pts[:, 1] > BOX_H - band)) if len(pts) else 0
-    legend = []
-    for k, c in enumerate(curves):
-        label = c.label if len(c.label) <= LEGEND_CHARS else c.label[:LEGEND_CHARS - 1] + "\u2026"
-        y = 6.0 + LEGEND_ROW * k if top <= bottom else BOX_H - 6.0 - LEGEND_ROW * (len(curves) - 1 - k)
-        legend.append((BOX_W / 2, y, f"{c.symbol}  {label}", c.colour))
+    legend = _legend(curves)
     bounds = (-30.0, BOX_W + 8.0, -17.0, BOX_H + 24.0)
     return PlotLayout(xaxis, yaxis, tuple(curves), frame, tuple(marks), tuple(grid), tuple(text),
                       tuple(legend), bounds)
+
+
+#: view units per character of a label (rerun draws labels at a fixed screen size; this is the
+#: width at the plot's usual on-screen scale, with some to spare)
+CHAR_W = 2.1
+
+
+def _densify(strip: np.ndarray, step: float = 1.0) -> np.ndarray:
+    """Points along a polyline at most ``step`` apart (a segment crossing a box has points in it)."""
+    if len(strip) < 2:
+        return strip
+    seg = np.linalg.norm(np.diff(strip, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, s[-1], max(2, int(s[-1] / step) + 1))
+    return np.column_stack([np.interp(t, s, strip[:, 0]), np.interp(t, s, strip[:, 1])])
+
+
+def legend_box(texts: list[str], corner: str) -> tuple[float, float, float, float]:
+    """(x0, y0, x1, y1) of a legend of ``texts`` in ``corner`` of the plot box (view units):
+    ``top-left``, ``top-right``, ``bottom-left``, ``bottom-right``, ``top-centre``, ``bottom-centre``."""
+    w = CHAR_W * max((len(t) for t in texts), default=0) + 4.0
+    h = LEGEND_ROW * len(texts) + 2.0
+    vert, horiz = corner.split("-")
+    x0 = {"left": 2.0, "right": BOX_W - 2.0 - w, "centre": 0.5 * (BOX_W - w)}[horiz]
+    y0 = 1.5 if vert == "top" else BOX_H - 1.5 - h
+    return x0, y0, x0 + w, y0 + h
+
+
+LEGEND_CORNERS = ("top-right", "top-left", "bottom-right", "bottom-left", "top-centre", "bottom-centre")
+
+
+def emptiest_corner(points: np.ndarray, texts: list[str], corners=LEGEND_CORNERS) -> tuple[str, int]:
+    """The legend corner over the fewest of ``points`` (view units), and that count; ties go
+    to the earlier of ``corners``."""
+    best = ("top-right", 1 << 60)
+    for corner in corners:
+        x0, y0, x1, y1 = legend_box(texts, corner)
+        n = int(np.count_nonzero((points[:, 0] >= x0) & (points[:, 0] <= x1) & (points[:, 1] >= y0)
+                                 & (points[:, 1] <= y1))) if len(points) else 0
+        if n < best[1]:
+            best = (corner, n)
+    return best
+
+
+def _legend(curves) -> tuple:
+    """Legend rows in the plot box's emptiest corner (a row's text is centred on its anchor)."""
+    texts = [f"{c.symbol}  " + (c.label if len(c.label) <= LEGEND_CHARS else c.label[:LEGEND_CHARS - 1] + "\u2026")
+             for c in curves]
+    pts = [_densify(s) for c in curves for s in c.strips] + [c.markers for c in curves]
+    pts = np.vstack(pts + [np.empty((0, 2))])
+    corner, _ = emptiest_corner(pts, texts)
+    x0, y0, x1, _ = legend_box(texts, corner)
+    return tuple((0.5 * (x0 + x1), y0 + 1.0 + LEGEND_ROW * (k + 0.5), t, c.colour)
+                 for k, (t, c) in enumerate(zip(texts, curves)))
 
 
 def is_curve_panel(result: ExperimentResult, panel: Panel) -> bool:

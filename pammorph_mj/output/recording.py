@@ -67,38 +67,78 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
-def write_png(result: ExperimentResult, fig: Figure, path: Path) -> Path:
+FORMATS = ("png", "svg", "pdf")
+
+
+def _wrap(text: str, width_in: float, fontsize: float) -> str:
+    """``text`` broken into lines that fit ``width_in`` inches at ``fontsize`` points."""
+    import textwrap
+    chars = max(20, int(width_in * 72 / (0.55 * fontsize)))
+    return "\n".join(textwrap.wrap(text, chars)) or text
+
+
+def _log_ticks(ax, values) -> None:
+    """1-2-5 ticks labelled on a log x axis over up to ~3 decades (decades only beyond)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    from pammorph_mj.output import plotframe
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size == 0:
+        return
+    axis = plotframe.log_axis(float(v.min()), float(v.max()))
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(FixedLocator(axis.ticks))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlim(axis.lo, axis.hi)
+
+
+def _draw_panel(ax, result: ExperimentResult, panel, colours, width_in: float) -> None:
+    xs = []
+    for line in panel.lines:
+        t = result.table(line.table)
+        colour = tuple(c / 255 for c in colours[(line.table, line.y)])
+        style = "".join(ch for ch in line.style if ch not in "kbgrcmyw") or "-"
+        ax.plot(t.columns[line.x], t.columns[line.y], style, color=colour, label=line.label or line.y,
+                markersize=4, linewidth=1.2)
+        xs.append(np.asarray(t.columns[line.x], dtype=float))
+    ax.set_title(_wrap(panel.title, width_in, 9), fontsize=9)
+    ax.set_xlabel(panel.xlabel)
+    ax.set_ylabel(panel.ylabel)
+    if panel.logx and xs:
+        _log_ticks(ax, np.concatenate(xs))
+    ax.grid(True, alpha=0.3)
+    if len(panel.lines) > 1:   # outside the plot box, never over the data
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
+
+
+def write_png(result: ExperimentResult, fig: Figure, path: Path, formats=("png",)) -> list[Path]:
+    """The figure as ``path`` with each of ``formats``' suffixes; colours from the one colour
+    table the recording uses (:func:`pammorph_mj.output.plotframe.colour_table`)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from pammorph_mj.output import plotframe
 
+    colours = plotframe.colour_table(result)
     n = len(fig.panels)
     ncols = max(1, min(fig.ncols, n))
     nrows = math.ceil(n / ncols)
-    f, axes = plt.subplots(nrows, ncols, figsize=(6.0 * ncols, 3.0 * nrows + 0.6), squeeze=False)
+    legend_w = 2.4 if any(len(p.lines) > 1 for p in fig.panels) else 0.0
+    f, axes = plt.subplots(nrows, ncols, figsize=((6.0 + legend_w) * ncols, 3.0 * nrows + 0.8), squeeze=False)
     for ax, panel in zip(axes.flat, fig.panels):
-        for line in panel.lines:
-            t = result.table(line.table)
-            ax.plot(t.columns[line.x], t.columns[line.y], line.style, label=line.label or line.y,
-                    markersize=4, linewidth=1.2)
-        ax.set_title(panel.title, fontsize=9)
-        ax.set_xlabel(panel.xlabel)
-        ax.set_ylabel(panel.ylabel)
-        if panel.logx:
-            from matplotlib.ticker import NullFormatter, ScalarFormatter
-            ax.set_xscale("log")
-            ax.xaxis.set_major_formatter(ScalarFormatter())
-            ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.grid(True, alpha=0.3)
-        if len(panel.lines) > 1:
-            ax.legend(fontsize=7)
+        _draw_panel(ax, result, panel, colours, 5.5)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
-    f.suptitle(fig.title, fontsize=11)
+    f.suptitle(_wrap(fig.title, (6.0 + legend_w) * ncols - 0.5, 11), fontsize=11)
     f.tight_layout()
-    f.savefig(path, dpi=110)
+    out = []
+    for fmt in formats:
+        target = Path(path).with_suffix("." + fmt)
+        f.savefig(target, dpi=110, bbox_inches="tight")
+        out.append(target)
     plt.close(f)
-    return path
+    return out
 
 
 def write_rrd(result: ExperimentResult, path: Path, spawn: bool = False) -> Path:
@@ -119,23 +159,36 @@ def write_rrd(result: ExperimentResult, path: Path, spawn: bool = False) -> Path
 
 
 def write_summary(result: ExperimentResult, path: Path) -> Path:
+    """``summary.json``: the named figures; ``notes`` for users (how the results read against the
+    thesis), ``internal_notes`` on how the model computes them."""
     data = dict(result.summary)
     data.setdefault("experiment", result.experiment_id)
     if result.notes:
         data["notes"] = list(result.notes)
+    if getattr(result, "internal_notes", None):
+        data["internal_notes"] = list(result.internal_notes)
     with open(path, "w") as fh:
         json.dump(to_jsonable(data), fh, indent=2, sort_keys=False)
         fh.write("\n")
     return path
 
 
-def write_all(result: ExperimentResult, out_dir: Path, spawn: bool = False) -> list[Path]:
-    """Writes every output of ``result`` into ``out_dir``; returns the paths written."""
+def write_all(result: ExperimentResult, out_dir: Path, spawn: bool = False, formats=("png",),
+              stage=None) -> list[Path]:
+    """Writes every output of ``result`` into ``out_dir``; returns the paths written.
+
+    ``formats``: the figure files (of :data:`FORMATS`); ``stage(name)``, if given, is called as
+    each kind of output starts (the run's progress lines)."""
+    stage = stage or (lambda name: None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    stage(f"writing {len(result.tables)} tables")
     paths = [write_csv(t, out_dir / f"{t.name}.csv") for t in result.tables]
     paths += [write_parquet(t, out_dir / f"{t.name}.parquet") for t in result.tables if t.parquet]
-    paths += [write_png(result, f, out_dir / f"{f.name}.png") for f in result.figures]
+    stage(f"drawing {len(result.figures)} figures ({', '.join(formats)})")
+    for f in result.figures:
+        paths += write_png(result, f, out_dir / f"{f.name}.png", formats)
     paths.append(write_summary(result, out_dir / "summary.json"))
+    stage("writing the rerun recording")
     paths.append(write_rrd(result, out_dir / "recording.rrd", spawn=spawn))
     return paths

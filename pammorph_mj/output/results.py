@@ -103,7 +103,12 @@ class ExperimentResult:
       summary: named figures written to ``summary.json`` (JSON-serialisable after numpy
         scalars/arrays are converted by the writer).
       scene: optional 3-D scene for rerun.
-      notes: free-text remarks written into ``summary.json`` under ``notes``.
+      notes: remarks for users (how the results read against the thesis, what a figure means),
+        written into ``summary.json`` under ``notes``.
+      internal_notes: remarks on how the model computes them (numerics, equivalences checked),
+        under ``internal_notes``.
+      scene_caption: what the 3-D scene shows (which case: open or closed loop, which load or
+        flight condition); the 3-D view's title.
       children: results of their own (name -> ExperimentResult), written by the CLI into
         sub-folders ``<out>/<name>/`` (cell-design's best designs run through cell-static).
     """
@@ -115,6 +120,8 @@ class ExperimentResult:
     scene: Scene | None = None
     notes: list[str] = dataclasses.field(default_factory=list)
     children: dict[str, "ExperimentResult"] = dataclasses.field(default_factory=dict)
+    internal_notes: list[str] = dataclasses.field(default_factory=list)
+    scene_caption: str = ""
 
     def __post_init__(self):
         names = [t.name for t in self.tables]

@@ -189,3 +189,20 @@ def colour_bar(lo, hi, max_abs_m: float, n: int = 9) -> tuple[np.ndarray, np.nda
     labels = [((x + 1.6 * w, y, float(z[k])), f"{1e3 * max_abs_m * k / (n - 1):.2f} mm") for k in (0, n // 2, n - 1)]
     labels.append(((x + 0.5 * w, y, float(z[-1]) + 0.12 * height), "out-of-plane deflection"))
     return verts, np.array(tris), colormap(u), labels
+
+
+#: visual bounds (x0, x1, y0, y1) of the flat colour bar's 2-D view, in its image's pixels
+FLAT_BAR_PX = (256, 14)
+FLAT_BAR_BOUNDS = (-40.0, 296.0, -16.0, 40.0)
+
+
+def flat_colour_bar(max_abs_m: float, n_labels: int = 5) -> tuple[np.ndarray, list]:
+    """The deflection scale as a flat image ([h, w, 3] uint8, left 0 to right ``max_abs_m``) and
+    its tick labels [((x, y) in image pixels, text), ...] under it, for a 2-D view in screen space."""
+    w, h = FLAT_BAR_PX
+    row = colormap(np.linspace(0.0, 1.0, w))
+    image = np.repeat(row[None, :, :], h, axis=0)
+    labels = [((w * k / (n_labels - 1), h + 9.0), f"{1e3 * max_abs_m * k / (n_labels - 1):.2f} mm")
+              for k in range(n_labels)]
+    labels.append(((0.5 * w, -8.0), "skin out-of-plane deflection |w|"))
+    return image, labels
