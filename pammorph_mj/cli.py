@@ -36,6 +36,7 @@ complete result or the new one, never a mix.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -260,6 +261,10 @@ def main(argv=None) -> int:
         except PammorphError as exc:
             print(f"pammorph: {_one_line(exc)}", file=sys.stderr)
             return getattr(exc, "exit_status", EXIT_USAGE)
+        except BrokenPipeError:   # the reader went away (| head): nothing more to say
+            with contextlib.suppress(OSError):
+                sys.stdout = open(os.devnull, "w")
+            return EXIT_OK
         except KeyboardInterrupt as exc:
             code = _interrupt_code(exc)
             print(f"pammorph: interrupted ({'SIGTERM' if code == EXIT_SIGTERM else 'SIGINT'})", file=sys.stderr)
@@ -272,7 +277,26 @@ def main(argv=None) -> int:
             return EXIT_ERROR
 
 
+def _run_help(argv) -> bool:
+    """``pammorph run ID --help``: the options, then the experiment's parameters."""
+    if len(argv) < 2 or argv[0] != "run" or not any(a in ("-h", "--help") for a in argv):
+        return False
+    ids = [a for a in argv[1:] if not a.startswith("-")]
+    if not ids or ids[0] == "all":
+        return False
+    from pammorph_mj import describe, experiments
+    exp = experiments.get(ids[0])
+    parser = _parser()
+    run = next(a for a in parser._subparsers._group_actions[0].choices.values() if a.prog.endswith(" run"))
+    print(run.format_help())
+    print(describe.show(exp))
+    return True
+
+
 def _main(argv) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if _run_help(argv):
+        return EXIT_OK
     args = _parser().parse_args(argv)
     from pammorph_mj import experiments
     if args.command == "list":

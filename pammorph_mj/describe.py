@@ -37,7 +37,7 @@ MODEL_FILES = {
     "xframe": ("pneumatics", "xframe"),
 }
 
-_SUFFIX_UNITS = (("_kpa", "kPa gauge"), ("_psig", "psig"), ("_psi", "psi"), ("_pa", "Pa"), ("_hz", "Hz"),
+_SUFFIX_UNITS = (("_v_m_s", "V/(m s)"), ("_v_s_m", "V s/m"), ("_v_m", "V/m"), ("_kpa", "kPa gauge"), ("_psig", "psig"), ("_psi", "psi"), ("_pa", "Pa"), ("_hz", "Hz"),
                  ("_ms", "ms"), ("_s", "s"), ("_mm", "mm"), ("_cm", "cm"), ("_m", "m"), ("_in", "in"),
                  ("_deg", "deg"), ("_n", "N"), ("_v", "V"), ("_pct", "%"), ("_m_s", "m/s"), ("_kg", "kg"))
 
@@ -46,7 +46,7 @@ def unit_of(name: str, spec) -> str:
     """The unit of parameter ``name``: its schema's, else its name's unit suffix, else '-'."""
     unit = getattr(spec, "unit", "") or getattr(getattr(spec, "item", None), "unit", "")
     if unit:
-        return unit
+        return unit.split("(")[0].strip() or unit
     for suffix, text in sorted(_SUFFIX_UNITS, key=lambda s: -len(s[0])):
         if name.endswith(suffix):
             return text
@@ -54,9 +54,14 @@ def unit_of(name: str, spec) -> str:
 
 
 def _range(spec) -> str:
+    """The allowed values without the unit (the unit's remark in brackets kept)."""
     text = spec.describe()
     unit = getattr(spec, "unit", "")
-    return text[: -len(unit) - 1].rstrip() if unit and text.endswith(" " + unit) else text
+    if unit and text.endswith(" " + unit):
+        text = text[: -len(unit) - 1].rstrip()
+        if "(" in unit:
+            text += " " + unit[unit.index("("):]
+    return text
 
 
 def toml_comments(path: Path) -> dict[str, str]:
@@ -90,10 +95,29 @@ def parameter_rows(exp) -> list[dict]:
     comments = toml_comments(exp.path)
     rows = []
     for key in list(full) + [k for k in quick if k not in full]:
-        spec = fields.get(key) or infer(full.get(key, quick.get(key)))
-        rows.append({"name": key, "default": full.get(key), "quick": quick.get(key), "unit": unit_of(key, spec),
-                     "range": _range(spec), "comment": comments.get(key, "")})
+        default = full[key] if key in full else _model_value(key)
+        spec = fields.get(key) or infer(default if default is not None else quick.get(key))
+        comment = comments.get(key, "") or ("model parameter; default from its data file" if key not in full else "")
+        rows.append({"name": key, "default": default, "quick": quick.get(key, default), "unit": unit_of(key, spec),
+                     "range": _range(spec), "comment": comment})
     return rows
+
+
+def _model_value(key: str):
+    """The data file's value of a ``model.FILE.SECTION.KEY`` name (None if it has none)."""
+    import tomllib
+    from pammorph_mj.core import overrides
+    parts = key.split(".")[1:]
+    path = overrides.model_files().get(parts[0]) if parts else None
+    if path is None:
+        return None
+    with open(path, "rb") as fh:
+        node = tomllib.load(fh)
+    for part in parts[1:]:
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
 
 
 def model_keys(stem: str) -> dict[str, list[str]]:
