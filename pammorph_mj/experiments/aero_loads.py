@@ -223,7 +223,8 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         "The full skin's loaded strain: the follower pressure pushes the cap out (mjcf/cell/README.md); at these "
         "air loads (~1/30 of 200 psf) it moves the strain by < 1e-3.",
     ]
-    return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes)
+    return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes,
+                            scene_caption=_scene_caption(rows, p))
 
 
 def _thesis_match(rows: list[dict], wing) -> tuple[dict, dict]:
@@ -245,6 +246,17 @@ def _thesis_match(rows: list[dict], wing) -> tuple[dict, dict]:
     return match, closest
 
 
+def _scene_caption(rows: list[dict], p) -> str:
+    """Which condition the 3-D view shows at which time."""
+    names = [_CONDITION_NAMES.get(r_["name"], r_["name"].replace("_", " ")) for r_ in rows] + ["200 psf (thesis)"]
+    return (f"FMC at 620 kPa, deflection x{p.scene_exaggeration:g}; "
+            + ", ".join(f"t={k} {n}" for k, n in enumerate(names)))
+
+
+#: how the figures name the conditions
+_CONDITION_NAMES = {"pullup_3g": "pull-up 3 g", "uniform_200psf": "200 psf (thesis)"}
+
+
 def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dict, p):
     """The conditions and chordwise tables and their figures."""
     names = [r_["name"] for r_ in rows] + ["uniform_200psf"]
@@ -261,21 +273,21 @@ def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dic
         "centre_deflection_mm": np.array([r_["centre_deflection_mm"] for r_ in allr]),
         "limit_mm": np.full(len(allr), p.deflection_limit_mm)})
     chord = Table("chordwise", pressure_cols)
+    cats = tuple(_CONDITION_NAMES.get(n, n.replace("_", " ")) for n in names)
     figs = [
         Figure("conditions", "Air loads on the wingtip cell vs the thesis's 200 psf test load (620 kPa)", (
-            Panel("peak pressure difference on the cell", "condition (" + ", ".join(
-                f"{i} {n}" for i, n in enumerate(names)) + ")", "kPa", (
-                Line("conditions", "condition", "peak_dp_kpa", "peak", "o-"),
-                Line("conditions", "condition", "mean_dp_kpa", "mean", "s--"))),
-            Panel("deflection (max over the FMC)", "condition", "mm", (
-                Line("conditions", "condition", "max_deflection_mm", "max |w|", "o-"),
-                Line("conditions", "condition", "limit_mm", "2.5 mm limit", "--"))),
-            Panel(f"strain at 620 kPa - unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
-                Line("conditions", "condition", "strain_change_1e3", style="o-"),)),
+            Panel("pressure difference on the cell", "condition", "pressure difference (kPa)", (
+                Line("conditions", "condition", "peak_dp_kpa", "peak", "o"),
+                Line("conditions", "condition", "mean_dp_kpa", "mean", "s")), logy=True, categories=cats),
+            Panel("deflection (max over the FMC)", "condition", "max |w| (mm)", (
+                Line("conditions", "condition", "max_deflection_mm", "max |w|", "o"),
+                Line("conditions", "condition", "limit_mm", "2.5 mm limit", "k--")), logy=True, categories=cats),
+            Panel(f"strain at 620 kPa minus unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
+                Line("conditions", "condition", "strain_change_1e3", "strain change", "o"),), categories=cats),
         ), ncols=3),
         Figure("chordwise", "Pressure difference across the cell at mid-span (settled, net field)", (
-            Panel("p_lower - p_upper", "x/c", "Pa", tuple(
-                Line("chordwise", "x_over_c", f"dp_pa_{r_['name']}", r_["name"]) for r_ in rows)),)),
+            Panel("p_lower - p_upper", "x/c", "pressure difference (Pa)", tuple(
+                Line("chordwise", "x_over_c", f"dp_pa_{r_['name']}", cats[k]) for k, r_ in enumerate(rows))),)),
     ]
     return table, chord, figs
 

@@ -195,7 +195,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     tables, figs = _outputs(runs, tune, skin, load_kpa, f)
     summary = _summary(prm, runs, tune, skin, load_kpa, dur - 1.0 / f)
     notes = _notes(sim.law, runs, tune, prm, skin, load_kpa, dur - 1.0 / f, int(params["tuning_cycles"]))
-    return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes)
+    return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes,
+                            scene_caption=f"closed loop, last cycle, {skin} skin"
+                            + (f", {load_kpa:g} kPa on the FMC" if load_kpa > 0.0 else ", unloaded"))
 
 
 def _tune(sim, prm, params, ref, every: int) -> dict:
@@ -250,30 +252,31 @@ def _outputs(runs: dict, tune: dict, skin: str, load_kpa: float, f: float) -> tu
     tables = [_table("open_loop", runs["open"]), _table("closed_loop", runs["closed"]), tuning]
     strain_lines = [Line("open_loop", "time_s", "strain", "open loop"),
                     Line("closed_loop", "time_s", "strain", "closed loop (ZN PID, variant)")]
-    error_lines = [Line("closed_loop", "time_s", "span_error_strain", "unloaded")]
+    error_lines = [Line("closed_loop", "time_s", "span_error_strain", "closed loop, unloaded")]
     if loaded is not None:
         tables += [_table("loaded", loaded["open"]), _table("loaded_closed_loop", loaded["closed"])]
         strain_lines += [Line("loaded", "time_s", "strain", f"open loop, {load_kpa:g} kPa on the FMC", "--"),
                          Line("loaded_closed_loop", "time_s", "strain", f"closed loop, {load_kpa:g} kPa", "--")]
-        error_lines.append(Line("loaded_closed_loop", "time_s", "span_error_strain", f"{load_kpa:g} kPa", "--"))
+        error_lines.append(Line("loaded_closed_loop", "time_s", "span_error_strain", f"closed loop, {load_kpa:g} kPa",
+                                "--"))
     strain_lines.append(Line("closed_loop", "time_s", "reference_strain", "reference", ":"))
     figs = [Figure("cycling", f"Morphing cell ({skin} skin) cycled at {f:g} Hz (open loop, closed loop"
                    + (f", {load_kpa:g} kPa load)" if loaded is not None else ")"), (
-        Panel("strain", "time (s)", "active-region strain", tuple(strain_lines)),
-        Panel("span error (closed loop)", "time (s)", "strain error", tuple(error_lines)),
-        Panel("PAM pressure", "time (s)", "kPa gauge", (
+        Panel("strain", "time (s)", "active-region strain (-)", tuple(strain_lines)),
+        Panel("span error (closed loop)", "time (s)", "span error, strain minus reference (-)", tuple(error_lines)),
+        Panel("PAM pressure", "time (s)", "PAM pressure (kPa gauge)", (
             Line("open_loop", "time_s", "p_gauge_kpa", "open loop"),
             Line("closed_loop", "time_s", "p_gauge_kpa", "closed loop"))),
-        Panel("valve flow", "time (s)", "g/s", (
+        Panel("valve flow", "time (s)", "valve mass flow (g/s)", (
             Line("open_loop", "time_s", "mdot_valve_g_s", "open loop"),
             Line("closed_loop", "time_s", "mdot_valve_g_s", "closed loop"))),
     ), ncols=2)]
     if loaded is not None and "rib_deflection_m" in loaded["open"].columns:
         figs.append(Figure("skin", f"Full skin under {load_kpa:g} kPa cycled at {f:g} Hz", (
-            Panel("centre-rib deflection (downward)", "time (s)", "mm", (
+            Panel("centre-rib deflection (downward)", "time (s)", "rib deflection (mm)", (
                 Line("loaded", "time_s", "rib_deflection_mm", "open loop"),
                 Line("loaded_closed_loop", "time_s", "rib_deflection_mm", "closed loop", "--"))),
-            Panel("FMC deflection mid-cell relative to its ribs", "time (s)", "mm", (
+            Panel("FMC deflection mid-cell relative to its ribs", "time (s)", "FMC deflection (mm)", (
                 Line("loaded", "time_s", "fmc_rel_deflection_mm", "open loop"),
                 Line("loaded_closed_loop", "time_s", "fmc_rel_deflection_mm", "closed loop", "--"))),
         ), ncols=2))
@@ -320,8 +323,8 @@ def _summary(prm, runs: dict, tune: dict, skin: str, load_kpa: float, last_start
                           f"{prm.control.filter_order} Butterworth filter"),
         "historical_reference": {"large_signal_ku_v_m": prm.control.large_signal_ku_v_m,
                                  "large_signal_tu_s": prm.control.large_signal_tu_s,
-                                 "provenance": "first cell-dynamic version (parent of ce330ef), from rest; "
-                                               "cell.toml [control]; not recomputed by this run"},
+                                 "provenance": "the first cell-dynamic model's large-step measurement from rest "
+                                               "(cell.toml [control]); not recomputed by this run"},
         "pid": {"kp_v_m": pid.kp, "ki_v_m_s": pid.ki, "kd_v_s_m": pid.kd, "filter_hz": sensor.filter_cutoff_hz},
         "open_loop_peak_pressure_kpa": float(units.pa_to_kpa_gauge(last.p_pa.max())),
         "mujoco_warnings": runs["warnings"],

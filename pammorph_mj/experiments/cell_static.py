@@ -57,6 +57,10 @@ from pammorph_mj.scene.frames import Scene
 THESIS_POINTS = ((585.0, 0.95), (620.0, 1.00))  # §3.4.3: 95 % at 585 kPa, 100 % at slightly over 620 kPa
 (P_LO_KPA, E_LO), (P_HI_KPA, E_HI) = THESIS_POINTS
 THESIS_LOSS_BELOW_LOSSLESS = 0.15   # §3.4.3: the measured cell sits ~15 % below its lossless prediction
+#: §3.4.2, Fig. 77: the 2.5 mm deflection tolerance; the FMC itself deflected less than 0.25 mm, and
+#: only one case (100 % strain, 200 psf, Skin #1) exceeded the tolerance (the measured values are
+#: in the figure only, not in the text)
+RIB_LIMIT_MM, THESIS_FMC_BOUND_MM = 2.5, 0.25
 
 
 def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarray:
@@ -230,7 +234,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         figures.append(case_figure)
     summary = _summary(prm, table, skin, loads, p_up, sweeps, red, cases, pred)
     notes = _notes(prm, summary, sweeps, loads, p_up, cases)
-    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes)
+    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes,
+                            scene_caption=f"PAM pressure stepped up and back down, {skin} skin, "
+                            + (f"{top:g} kPa on the FMC" if top > 0.0 else "unloaded"))
 
 
 def _predictions(prm, table, params) -> tuple[dict, dict]:
@@ -337,11 +343,20 @@ def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure
             Line("fig77", f"cell_strain_{t}", f"cell_{what}_{t}", f"{cell_lbl}, {q:g} kPa", "s"),
             Line("fig77", f"solve_strain_{t}", f"solve_{what}_{t}", f"{solve_lbl}, {q:g} kPa", last_dash)))
 
+    span = np.array([min(float(e) for e in case_strains), max(float(e) for e in case_strains)])
+    thesis = Table("fig77_thesis", {"strain": span, "limit_mm": np.full(2, RIB_LIMIT_MM),
+                                    "fmc_bound_mm": np.full(2, THESIS_FMC_BOUND_MM)})
+    exceeded = Table("fig77_thesis_exceeded", {"strain": np.array([1.0]), "rib_mm": np.array([RIB_LIMIT_MM])})
     figure = Figure("fig77", "Fig. 77 cases out of the cell: deflections vs strain per load", (
-        Panel("centre-rib deflection", "active-region strain", "mm", lines("rib_deflection_mm", "x--")),
-        Panel("FMC relative deflection", "active-region strain", "mm", lines("fmc_rel_deflection_mm", "x--")),
+        Panel("centre-rib deflection", "active-region strain", "deflection (mm)", lines("rib_deflection_mm", "x--") + (
+            Line("fig77_thesis", "strain", "limit_mm", "2.5 mm limit (§3.4.2)", "k--"),
+            Line("fig77_thesis_exceeded", "strain", "rib_mm",
+                 "thesis: above 2.5 mm only at 100 %, 9.58 kPa (Skin #1)", "^"))),
+        Panel("FMC relative deflection", "active-region strain", "deflection (mm)",
+              lines("fmc_rel_deflection_mm", "x--") + (
+                  Line("fig77_thesis", "strain", "fmc_bound_mm", "thesis: FMC below 0.25 mm", "k:"),)),
     ), ncols=2)
-    return [Table("fig77_cases", cols), Table("fig77", wide)], figure
+    return [Table("fig77_cases", cols), Table("fig77", wide), thesis, exceeded], figure
 
 
 def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None, cases: list, pred: dict) -> dict:
@@ -464,7 +479,7 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
         "(p dV/dL) and the operator's in-plane reaction (FMC stretch pull, stringers' geometric push) nets "
         "positive above strain ~0.3; below it the FMC's stretch pull wins and the loaded curve lies below. "
         "The expectation that the loaded curve lies below the unloaded one everywhere is not reproduced "
-        "(mjcf/cell/README.md, 'Full skin'; tests/test_cell_skin.py keeps it a strict xfail).")
+        "(mjcf/cell/README.md, 'Full skin').")
     notes.append(
         f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
         f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "

@@ -20,7 +20,7 @@ ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
   cell's stroke; its component along the stroke is bounded by the pressure times the skin's
   slope, reported as ``air_load_stroke_bound_n`` against the skin's own tension.
 
-Outputs: the achieved roll moment's bandwidth over the 1-5 Hz sweep (-3 dB of Cl0 against the
+Outputs: the achieved roll moment's bandwidth over the 1-60 Hz sweep (-3 dB of Cl0 against the
 command), the rise time of a step, the airframe's peak roll rate, the supply air per manoeuvre
 (step in and back out), and the mass balance of the lines (valve flow = change of line mass).
 """
@@ -36,6 +36,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj.core.validation import build, check_range
 from pammorph_mj.models import cell
+from pammorph_mj.output import bode
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.physics.aero.roll import (RollTable, roll_mode_time_constant_s, roll_rate_step,
                                            steady_roll_rate_rad_s)
@@ -288,7 +289,7 @@ def _summary(p: Params, sch: _Schedule, r: dict, fa: dict, air: dict, table: Rol
         "phase_lag_45_deg_hz": r["f45"],
         "phase_lag_90_deg_hz": r["f90"],
         "sweep": {"freq_hz": sch.freqs.tolist(), "gain_db": r["gain_db"].tolist(),
-                  "phase_deg": r["phase_deg"].tolist()},
+                  "phase_deg": bode.unwrap_lag(r["phase_deg"]).tolist()},
         "step": {"roll_moment_coefficient_command": sch.cl_step, "differential_strain": p.step_differential,
                  "steady_roll_rate_deg_s": p_ss, "roll_moment_n_m": float(table.roll_moment_n_m(sch.cl_step)),
                  "final_roll_moment_coefficient": float(fa["cl0"][r["sel_step"], 0][-1])},
@@ -324,32 +325,40 @@ def _tables(sch: _Schedule, r: dict, fa: dict, hs) -> list[Table]:
     sel_last = tc <= sch.durations[k_last]
     sine_tab = Table("sine_fastest", {"time_s": tc[sel_last][::every], "cl_command": cmd[sel_last, k_last][::every],
                                       "cl_achieved": fa["cl0"][sel_last, k_last][::every]})
-    bode_tab = Table("sweep", {"freq_hz": sch.freqs, "gain_db": r["gain_db"], "phase_deg": r["phase_deg"]})
+    bode_tab = Table("sweep", {"freq_hz": sch.freqs, "gain_db": r["gain_db"],
+                               "phase_deg": bode.unwrap_lag(r["phase_deg"])})
     return [step_tab, cells_tab, sine_tab, bode_tab]
 
 
-def _figures(fastest_hz: float) -> list[Figure]:
-    """The step manoeuvre (Cl, strains, roll rate, valve flow) and the sweep."""
-    return [
+def _figures(freqs_hz, r: dict) -> tuple[list[Table], list[Figure]]:
+    """The step manoeuvre (Cl, strains, roll rate, valve flow) and the sweep (gain, phase on a log
+    frequency axis with the +-3 dB and 45 deg points marked, the fastest sine); the marks' tables."""
+    lo, hi = float(freqs_hz[0]), float(freqs_hz[-1])
+    marks, gain_marks, phase_marks = bode.marks("sweep", freqs_hz, r["gain_db"], bode.unwrap_lag(r["phase_deg"]),
+                                                r["bw"], r["f45"])
+    return marks, [
         Figure("step", "Roll-moment step: differential extension of the two wingtip cells", (
-            Panel("roll-moment coefficient", "time (s)", "Cl", (
+            Panel("roll-moment coefficient", "time (s)", "roll-moment coefficient Cl (-)", (
                 Line("step", "time_s", "cl_command", "command", ":"),
                 Line("step", "time_s", "cl_achieved", "achieved (p = 0)"),
                 Line("step", "time_s", "cl_total", "with roll damping", "--"))),
-            Panel("cell strains", "time (s)", "strain", (
-                Line("step_cells", "time_s", "strain_left", "left"),
-                Line("step_cells", "time_s", "strain_right", "right"),
-                Line("step_cells", "time_s", "reference_left", "left ref", ":"),
-                Line("step_cells", "time_s", "reference_right", "right ref", ":"))),
-            Panel("roll rate", "time (s)", "deg/s", (Line("step", "time_s", "roll_rate_deg_s"),)),
-            Panel("valve flow", "time (s)", "g/s", (
-                Line("step_cells", "time_s", "mdot_left_g_s", "left"),
-                Line("step_cells", "time_s", "mdot_right_g_s", "right"))),
+            Panel("cell strains", "time (s)", "active-region strain (-)", (
+                Line("step_cells", "time_s", "strain_left", "left cell"),
+                Line("step_cells", "time_s", "strain_right", "right cell"),
+                Line("step_cells", "time_s", "reference_left", "left reference", ":"),
+                Line("step_cells", "time_s", "reference_right", "right reference", ":"))),
+            Panel("roll rate", "time (s)", "roll rate (deg/s)", (
+                Line("step", "time_s", "roll_rate_deg_s", "roll rate"),)),
+            Panel("valve flow", "time (s)", "valve mass flow (g/s)", (
+                Line("step_cells", "time_s", "mdot_left_g_s", "left valve"),
+                Line("step_cells", "time_s", "mdot_right_g_s", "right valve"))),
         ), ncols=2),
-        Figure("sweep", "Achieved roll moment / command, 1-5 Hz", (
-            Panel("gain", "frequency (Hz)", "dB", (Line("sweep", "freq_hz", "gain_db", style="o-"),)),
-            Panel("phase", "frequency (Hz)", "deg", (Line("sweep", "freq_hz", "phase_deg", style="o-"),)),
-            Panel(f"{fastest_hz:g} Hz", "time (s)", "Cl", (
+        Figure("sweep", f"Achieved roll moment / command, {lo:g}-{hi:g} Hz sweep", (
+            Panel(f"gain, {lo:g}-{hi:g} Hz", "frequency (Hz)", "gain (dB)",
+                  (Line("sweep", "freq_hz", "gain_db", "achieved / command", "o-"), *gain_marks), logx=True),
+            Panel(f"phase (unwrapped), {lo:g}-{hi:g} Hz", "frequency (Hz)", "phase (deg)",
+                  (Line("sweep", "freq_hz", "phase_deg", "achieved / command", "o-"), *phase_marks), logx=True),
+            Panel(f"fastest sine, {hi:g} Hz", "time (s)", "roll-moment coefficient Cl (-)", (
                 Line("sine_fastest", "time_s", "cl_command", "command", ":"),
                 Line("sine_fastest", "time_s", "cl_achieved", "achieved"))),
         ), ncols=3),
@@ -401,4 +410,5 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     tau = roll_mode_time_constant_s(table, inertia, p.mean_strain)
     summary = _summary(p, sch, r, fa, air, table, flight, inertia, tau, pid, sensor)
     notes = _notes(p, base, flight, prm.control, inertia, tau, slope, air)
-    return ExperimentResult("roll-control", _tables(sch, r, fa, hs), _figures(sch.freqs[-1]), summary, notes=notes)
+    marks, figures = _figures(sch.freqs, r)
+    return ExperimentResult("roll-control", _tables(sch, r, fa, hs) + marks, figures, summary, notes=notes)

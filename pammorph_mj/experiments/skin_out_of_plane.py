@@ -208,7 +208,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     summary = _summary(p, data, cases, cases_unc, val, conv, step_cost, exponent,
                        stringer_calibration_window(p, data), [check for check, _, _ in dynamic])
     return ExperimentResult("skin-out-of-plane", tables, [fig77, _dynamic_figure(p)], summary, scene=scene,
-                            notes=list(_NOTES))
+                            notes=list(_NOTES), scene_caption=(
+                                f"{p.dynamic_skins[0]} at {100 * p.dynamic_strain:g} % strain settling under "
+                                f"{p.dynamic_load_kpa:g} kPa" if p.dynamic_skins else ""))
 
 
 def fig77_cases(p: Params, data: sm.ModelData, calibrated_stringers: bool = True):

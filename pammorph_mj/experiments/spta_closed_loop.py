@@ -22,11 +22,15 @@ from scipy.optimize import brentq
 from pammorph_mj import control as ctl
 from pammorph_mj.sim import coupling
 from pammorph_mj.models import spta as spta_mod
+from pammorph_mj.output import bode as bode_marks
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import in_to_m, m_to_in, psig_to_pa
 from pammorph_mj.core.validation import check_range
 
 CONTROLLERS = ("PI", "PID")
+#: §2.5, Fig. 41 (PID, integral / 4): the corner frequency where lag and overshoot appear,
+#: "about 4 Hz" in the thesis's model and "7-8 Hz" on the physical system (7.5 drawn)
+THESIS_CORNER_HZ = {"model corner": 4.0, "experiment corner": 7.5}
 
 
 def _check(params):
@@ -161,12 +165,21 @@ def _bode(histories, params):
     tables = [Table("bode_" + kind.lower(), {
         "freq_hz": np.array([b["freq_hz"] for b in bode if b["controller"] == kind]),
         "gain_db": np.array([b["gain_db"] for b in bode if b["controller"] == kind]),
-        "phase_deg": np.array([b["phase_deg"] for b in bode if b["controller"] == kind])}) for kind in CONTROLLERS]
+        "phase_deg": bode_marks.unwrap_lag([b["phase_deg"] for b in bode if b["controller"] == kind]))})
+        for kind in CONTROLLERS]
+    gain_lines = [Line("bode_" + k.lower(), "freq_hz", "gain_db", label=k, style="o-") for k in CONTROLLERS]
+    phase_lines = [Line("bode_" + k.lower(), "freq_hz", "phase_deg", label=k, style="o-") for k in CONTROLLERS]
+    for i, (kind, t) in enumerate(zip(CONTROLLERS, list(tables))):
+        thesis = THESIS_CORNER_HZ if kind == "PID" else None
+        mt, mg, mp = bode_marks.marks(t.name, t.columns["freq_hz"], t.columns["gain_db"], t.columns["phase_deg"],
+                                      per[kind]["f_gain3db_hz"], per[kind]["f_phase45_hz"], thesis, band=i == 0,
+                                      who=kind)
+        tables += mt
+        gain_lines += mg
+        phase_lines += mp
     figure = Figure("bode", "Closed-loop displacement response, 0.1 in p-p (thesis Fig. 35, 41)", (
-        Panel("magnitude", "frequency (Hz)", "gain (dB)",
-              tuple(Line("bode_" + k.lower(), "freq_hz", "gain_db", label=k) for k in CONTROLLERS), logx=True),
-        Panel("phase", "frequency (Hz)", "phase (deg)",
-              tuple(Line("bode_" + k.lower(), "freq_hz", "phase_deg", label=k) for k in CONTROLLERS), logx=True)))
+        Panel("magnitude", "frequency (Hz)", "gain (dB)", tuple(gain_lines), logx=True),
+        Panel("phase (unwrapped)", "frequency (Hz)", "phase (deg)", tuple(phase_lines), logx=True)))
     return bode, per, tables, figure
 
 
@@ -303,4 +316,5 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     sp = plant.sim.spta
     return ExperimentResult("spta-closed-loop", tables + wave_tables + [rotor_table, butter_table],
                             [bode_fig, wave_fig, rotor_fig, butter_fig], summary,
-                            scene=spta_mod.scene(sp, scene_frames) if scene_frames else None, notes=notes)
+                            scene=spta_mod.scene(sp, scene_frames) if scene_frames else None, notes=notes,
+                            scene_caption=f"PID tracking the {float(params['scene_freq_hz']):g} Hz sine")

@@ -504,4 +504,5 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     summary.update(_force_summary(cp, p.geometry, int(params["mts_cycles"]), warn))
     tables = _kinematics_tables(k, p.geometry) + [_sweep_table(sw)] + _force_tables(cp, p.geometry)
     figures = _kinematics_figures() + [_force_figure(params["pressure_psig"])]
-    return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=list(_NOTES))
+    return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=list(_NOTES),
+                            scene_caption="slow kinematics sweep under a constant pull")

@@ -265,13 +265,19 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
         ok = np.isfinite(x) & np.isfinite(y)
         if panel.logx:
             ok &= x > 0
+        if panel.logy:
+            ok &= y > 0
         data.append((ln, x[ok], y[ok]))
     xs = np.concatenate([d[1] for d in data]) if data else np.empty(0)
     ys = np.concatenate([d[2] for d in data]) if data else np.empty(0)
     lo_x, hi_x = (float(xs.min()), float(xs.max())) if xs.size else (0.0, 1.0)
     lo_y, hi_y = (float(ys.min()), float(ys.max())) if ys.size else (0.0, 1.0)
-    xaxis = log_axis(lo_x, hi_x) if panel.logx else linear_axis(lo_x, hi_x)
-    yaxis = linear_axis(lo_y, hi_y)
+    if panel.categories:
+        n = len(panel.categories)
+        xaxis = Axis(-0.5, n - 0.5, False, tuple(float(i) for i in range(n)), tuple(panel.categories))
+    else:
+        xaxis = log_axis(lo_x, hi_x) if panel.logx else linear_axis(lo_x, hi_x)
+    yaxis = log_axis(lo_y, hi_y) if panel.logy else linear_axis(lo_y, hi_y)
     vx = lambda v: BOX_W * xaxis.to_unit(v)  # noqa: E731
     vy = lambda v: BOX_H * (1.0 - yaxis.to_unit(v))  # noqa: E731
 
@@ -303,13 +309,16 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
     for t in xaxis.minor:
         x = float(vx(t))
         marks.append(np.array([[x, BOX_H], [x, BOX_H + 0.6 * TICK_LEN]]))
+    for t in yaxis.minor:
+        y = float(vy(t))
+        marks.append(np.array([[-0.6 * TICK_LEN, y], [0.0, y]]))
     for t, lab in zip(yaxis.ticks, yaxis.tick_labels):
         y = float(vy(t))
         marks.append(np.array([[-TICK_LEN, y], [0.0, y]]))
         grid.append(np.array([[0.0, y], [BOX_W, y]]))
         text.append((-TICK_LEN - 3.0 - 2.2 * len(lab), y, lab))
     text.append((BOX_W / 2, BOX_H + 17.0, panel.xlabel + (" (log scale)" if panel.logx else "")))
-    text.append((BOX_W / 2, -9.0, "\u2191 " + panel.ylabel))  # centred above the box: never cut off
+    text.append((BOX_W / 2, -9.0, "\u2191 " + panel.ylabel + (" (log scale)" if panel.logy else "")))  # centred above the box: never cut off
     legend = _legend(curves)
     bounds = (-30.0, BOX_W + 8.0, -17.0, BOX_H + 24.0)
     return PlotLayout(xaxis, yaxis, tuple(curves), frame, tuple(marks), tuple(grid), tuple(text),

@@ -107,6 +107,11 @@ def _draw_panel(ax, result: ExperimentResult, panel, colours, width_in: float) -
     ax.set_ylabel(panel.ylabel)
     if panel.logx and xs:
         _log_ticks(ax, np.concatenate(xs))
+    if panel.logy:
+        ax.set_yscale("log")
+    if panel.categories:
+        ax.set_xticks(range(len(panel.categories)), panel.categories, fontsize=8)
+        ax.set_xlim(-0.5, len(panel.categories) - 0.5)
     ax.grid(True, alpha=0.3)
     if len(panel.lines) > 1:   # outside the plot box, never over the data
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)

@@ -78,6 +78,9 @@ class Panel:
     ylabel: str
     lines: tuple[Line, ...]
     logx: bool = False
+    logy: bool = False
+    #: a categorical x axis: line x values are the indices 0..n-1 of these names
+    categories: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
