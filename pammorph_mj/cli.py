@@ -164,10 +164,13 @@ def _keep(folder, result, spawn=False) -> bool:
 def _run_one(exp, args, out_dir: Path):
     from pammorph_mj.output import provenance
     formats = _formats(getattr(args, "format", "png"))
+    t0 = time.perf_counter()
     with provenance.Progress(exp.id, quiet=getattr(args, "quiet", False)) as progress:
         progress.stage("checking the parameters")
         result, paths, folder = _run_checked(exp, args, out_dir, formats, progress)
-    print(f"{exp.id}: {len(paths)} files in {folder.out} ({provenance.process_wall_s():.1f} s wall, "
+    # one run: the process's whole wall time (start-up and imports included); in `run all`, this one's
+    wall = provenance.process_wall_s() if getattr(args, "id", "") != "all" else time.perf_counter() - t0
+    print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s wall, "
           f"{result.summary.get('wall_time_s', 0.0):.1f} s computing)")
     return result
 

@@ -4,9 +4,13 @@
 the rerun web viewer once (``rerun --serve-web``), serves ``RUNS_DIR`` over HTTP, starts one
 headless Chromium (software rendering: SwiftShader through ANGLE, the only renderer that works on
 these machines) and opens every ``RUNS_DIR/<id>/recording.rrd`` in its own browser tab,
-``N`` tabs at a time. Each tab is watched over the DevTools protocol until the viewer has drawn
-the recording's views and the picture has stopped changing; that screenshot is saved as
-``<out>/<id>.png``.
+``N`` tabs at a time (at most the machine's cores). Each tab is watched over the DevTools
+protocol until the viewer itself reports the recording fully loaded (its Viewer Control state,
+``window._handle.viewer_state()``, read from the page: the recording is active, no data source is
+still waiting or loading, its views are listed) and its views are drawn; that screenshot is saved
+as ``<out>/<id>.png``, with what the page reported in ``<out>/look.json``. Time limits scale with
+the machine's load (:func:`load_factor`), and a view that does not load in time is opened once
+more in a fresh tab before it counts as failed.
 
 The views are found in a screenshot by their background: every view of our blueprints is drawn on
 :data:`pammorph_mj.output.plotframe.VIEW_BACKGROUND`, a colour the viewer's own panels never use, so each
@@ -156,6 +160,92 @@ def _browser(chromium: str, work: Path):
         yield endpoint
 
 
+CALL_TIMEOUT_S = 60.0      # one DevTools call on an idle machine (scaled by load_factor)
+
+
+def cores() -> int:
+    """CPUs this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def load_factor() -> float:
+    """How much slower than idle the machine is: 1-minute load average per core, at least 1."""
+    try:
+        return max(1.0, os.getloadavg()[0] / cores())
+    except OSError:
+        return 1.0
+
+
+def _varint(b: bytes, i: int) -> tuple[int, int]:
+    out = shift = 0
+    while True:
+        c = b[i]
+        i += 1
+        out |= (c & 0x7F) << shift
+        shift += 7
+        if c < 0x80:
+            return out, i
+
+
+def protobuf_fields(b: bytes) -> list[tuple[int, object]]:
+    """(field number, value) of one protobuf message: ints for varints, bytes otherwise."""
+    i, out = 0, []
+    while i < len(b):
+        key, i = _varint(b, i)
+        field, wire = key >> 3, key & 7
+        if wire == 0:
+            v, i = _varint(b, i)
+        elif wire == 1:
+            v, i = b[i:i + 8], i + 8
+        elif wire == 5:
+            v, i = b[i:i + 4], i + 4
+        elif wire == 2:
+            n, i = _varint(b, i)
+            v, i = b[i:i + n], i + n
+        else:
+            raise ValueError(f"protobuf wire type {wire}")
+        out.append((field, v))
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewerState:
+    """The parts of the viewer's ``GetStateResponse`` (Viewer Control API) this check reads.
+
+    Attributes:
+      recording: the active recording's id ("" before one is loaded).
+      pending: status lines of data sources still waiting or loading
+        ("Waiting for data on http://...").
+      views: (kind, name) of the views its blueprint shows (``TimeSeries``, ``Spatial2D``, ...).
+    """
+
+    recording: str
+    pending: tuple[str, ...]
+    views: tuple[tuple[str, str], ...]
+
+    @classmethod
+    def decode(cls, raw: bytes) -> "ViewerState":
+        rec, pending, views = "", [], []
+        for field, v in protobuf_fields(raw):
+            if field == 2 and isinstance(v, bytes):
+                rec = v.decode(errors="replace")
+            elif field == 7 and isinstance(v, bytes):
+                sub = dict(protobuf_fields(v))
+                pending.append(sub.get(2, b"").decode(errors="replace") or "loading")
+            elif field == 5 and isinstance(v, bytes):
+                sub = dict(protobuf_fields(v))
+                views.append((sub.get(2, b"").decode(errors="replace"), sub.get(3, b"").decode(errors="replace")))
+        return cls(rec, tuple(pending), tuple(dict.fromkeys(views)))
+
+    @property
+    def loaded(self) -> bool:
+        """The viewer holds the recording whole: active, nothing pending, views laid out."""
+        return bool(self.recording) and not self.pending and bool(self.views)
+
+
 class _Tab:
     """One page target over the DevTools protocol (synchronous websocket client)."""
 
@@ -179,7 +269,7 @@ class _Tab:
         self._id += 1
         ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
         while True:
-            msg = json.loads(ws.recv(timeout=120))
+            msg = json.loads(ws.recv(timeout=CALL_TIMEOUT_S * load_factor()))
             if msg.get("id") == self._id:
                 if "error" in msg:
                     raise RuntimeError(f"{method}: {msg['error']}")
@@ -193,6 +283,14 @@ class _Tab:
 
         data = self._call(self._ws, "Page.captureScreenshot", format="png")["data"]
         return np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGB"))
+
+    def viewer_state(self) -> "ViewerState | None":
+        """What the viewer reports about its recording (None before the app has started)."""
+        r = self._call(self._ws, "Runtime.evaluate", returnByValue=True, expression=(
+            "(() => { try { return window._handle ? Array.from(window._handle.viewer_state()) : null; }"
+            " catch (e) { return null; } })()"))
+        value = r.get("result", {}).get("value")
+        return None if value is None else ViewerState.decode(bytes(value))
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
@@ -292,31 +390,97 @@ def view_stats(img: np.ndarray, box) -> ViewStats:
                      colour_box=_span(coloured), edges_touched=int(edges))
 
 
-def _loaded(img: np.ndarray, n_views: int | None) -> bool:
+MIN_LEGEND_PX = 300        # a white box inside a view at least this large is a legend
+RING_PX = (2, 5)           # the band outside a legend box where a curve that runs under it shows
+
+
+def legend_boxes(img: np.ndarray, box) -> list[tuple[int, int, int, int]]:
+    """Legend boxes (x0, y0, x1, y1, in ``img`` pixels) drawn inside the view ``box``: rerun draws a
+    time-series legend as an opaque white, nearly rectangular box over the plot."""
+    from scipy import ndimage
+
+    x0, y0, x1, y1 = box
+    sub = img[y0:y1, x0:x1].astype(int)
+    white = sub.min(axis=2) >= 250
+    labels, _ = ndimage.label(white)
+    out = []
+    for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        h, w = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
+        if h * w >= MIN_LEGEND_PX and np.count_nonzero(labels[sl] == k) >= 0.8 * h * w and h < 0.9 * (y1 - y0):
+            out.append((x0 + sl[1].start, y0 + sl[0].start, x0 + sl[1].stop, y0 + sl[0].stop))
+    return out
+
+
+def curve_pixels_at_legend(img: np.ndarray, box) -> int:
+    """Coloured (curve) pixels in the band just outside the view's legend boxes: a curve cut off
+    at a legend's edge runs under it (0: the legend sits clear of every curve)."""
+    worst = 0
+    x0, y0, x1, y1 = box
+    a, b = RING_PX
+    sat = img.astype(int).max(axis=2) - img.astype(int).min(axis=2) >= 60
+    for lx0, ly0, lx1, ly1 in legend_boxes(img, box):
+        outer = np.zeros(img.shape[:2], bool)
+        inner = np.zeros(img.shape[:2], bool)
+        outer[max(ly0 - b, y0):min(ly1 + b, y1), max(lx0 - b, x0):min(lx1 + b, x1)] = True
+        inner[max(ly0 - a, y0):min(ly1 + a, y1), max(lx0 - a, x0):min(lx1 + a, x1)] = True
+        worst = max(worst, int(np.count_nonzero(sat & outer & ~inner)))
+    return worst
+
+
+def colour_present(img: np.ndarray, box, rgb, max_delta_e: float = 12.0) -> int:
+    """Pixels of the view ``box`` within ``max_delta_e`` (CIE76) of the colour ``rgb``."""
+    from pammorph_mj.output.plotframe import lab
+
+    x0, y0, x1, y1 = box
+    sub = img[y0:y1, x0:x1].reshape(-1, 3)
+    sat = sub.max(axis=1).astype(int) - sub.min(axis=1) >= 40
+    if not sat.any():
+        return 0
+    d = np.linalg.norm(lab(sub[sat]) - lab(np.asarray(rgb, float)), axis=1)
+    return int(np.count_nonzero(d <= max_delta_e))
+
+
+def _drawn(img: np.ndarray, n_views: int | None) -> bool:
     views = find_views(img)
     return bool(views) and (n_views is None or len(views) >= n_views)
 
 
-def screenshot_recordings(rrds: dict[str, Path], out_dir: Path, *, jobs: int = 4, n_views: dict | None = None,
-                          settle_s: float = 10.0, timeout_s: float = 240.0, poll_s: float = 5.0,
+@dataclasses.dataclass
+class _Open:
+    """One recording open in a tab."""
+
+    name: str
+    tab: "_Tab"
+    t0: float
+    limit_s: float
+    attempt: int
+    state: ViewerState | None = None
+    loaded_at: float | None = None
+    img: np.ndarray | None = None
+
+
+def screenshot_recordings(rrds: dict[str, Path], out_dir: Path, *, jobs: int = 2, n_views: dict | None = None,
+                          timeout_s: float = 240.0, poll_s: float = 3.0, retries: int = 1,
                           chromium: str | None = None) -> dict[str, Path]:
     """Opens each recording in the web viewer and saves ``<out_dir>/<name>.png``.
 
     Args:
       rrds: name -> recording file; all must lie under one common folder (it is served over HTTP).
-      out_dir: where the screenshots go.
-      jobs: tabs open at once.
-      n_views: name -> number of views its blueprint lays out; a screenshot counts as loaded only
-        when that many view regions are seen (without it: one).
-      settle_s: after the views appear, the picture must stay unchanged this long.
-      timeout_s: the last screenshot is kept after this long, loaded or not.
-      poll_s: seconds between screenshots of a tab.
+      out_dir: where the screenshots go; ``look.json`` there records, per recording, whether the
+        viewer reported it loaded, after how long, in how many attempts, and the views it listed.
+      jobs: tabs open at once (at most :func:`cores`).
+      n_views: name -> number of views its blueprint lays out; the screenshot is taken once the
+        viewer reports the recording loaded and that many view regions are drawn (without it: one).
+      timeout_s: a tab's time limit on an idle machine, scaled by :func:`load_factor` when the tab
+        opens; a recording not loaded by then is opened again (``retries`` times) in a fresh tab,
+        then its last screenshot is kept and marked not loaded.
+      poll_s: seconds between looks at a tab.
       chromium: the browser binary (default :func:`find_chromium`).
     Returns:
       name -> screenshot path.
     """
-    from PIL import Image
-
     chromium = chromium or find_chromium()
     if chromium is None:
         raise RuntimeError("no chromium on PATH (apt-get install -y chromium)")
@@ -324,45 +488,82 @@ def screenshot_recordings(rrds: dict[str, Path], out_dir: Path, *, jobs: int = 4
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {k: Path(v).resolve() for k, v in rrds.items()}
     root = Path(os.path.commonpath([p.parent for p in paths.values()]))
-    n_views = n_views or {}
-    done: dict[str, Path] = {}
+    jobs = max(1, min(jobs, cores()))
+    report: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="pammorph-look-") as tmp, _file_server(root) as files, \
             _viewer(Path(tmp)) as viewer, _browser(chromium, Path(tmp)) as endpoint:
-        pending = list(paths)
-        active: dict[str, dict] = {}
+        pending = [(name, 1) for name in paths]
+        active: dict[str, _Open] = {}
         while pending or active:
             while pending and len(active) < jobs:
-                name = pending.pop(0)
+                name, attempt = pending.pop(0)
                 tab = _Tab(endpoint)
                 rrd_url = files + "/" + quote(paths[name].relative_to(root).as_posix())
                 tab.navigate(f"{viewer}/?url={quote(rrd_url, safe='')}")
-                active[name] = {"tab": tab, "t0": time.monotonic(), "last": None, "since": None}
+                active[name] = _Open(name, tab, time.monotonic(), timeout_s * load_factor(), attempt)
             time.sleep(poll_s)
             for name in list(active):
-                st = active[name]
-                img = st["tab"].screenshot()
-                now = time.monotonic()
-                same = st["last"] is not None and st["last"].shape == img.shape and np.array_equal(st["last"], img)
-                if not _loaded(img, n_views.get(name)) or not same:
-                    st["since"] = None if not _loaded(img, n_views.get(name)) else (st["since"] if same else now)
-                st["last"] = img
-                finished = st["since"] is not None and now - st["since"] >= settle_s
-                if finished or now - st["t0"] > timeout_s:
-                    path = out_dir / f"{name}.png"
-                    Image.fromarray(img).save(path)
-                    done[name] = path
-                    st["tab"].close()
-                    del active[name]
-                    print(f"look: {name}: {path} after {now - st['t0']:.0f} s"
-                          + ("" if finished else " (timed out, not settled)"), flush=True)
-    return done
+                done = _poll(active[name], n_views or {}, out_dir, report, poll_s)
+                if done is None:
+                    continue
+                del active[name]
+                if done == "retry":
+                    pending.append((name, report[name]["attempts"] + 1))
+    (out_dir / "look.json").write_text(json.dumps(report, indent=1) + "\n")
+    return {name: Path(r["path"]) for name, r in report.items() if r.get("path")}
+
+
+def _poll(op: _Open, n_views: dict, out_dir: Path, report: dict, poll_s: float):
+    """One look at a tab: None (keep watching), "saved", or "retry"."""
+    from PIL import Image
+
+    now = time.monotonic()
+    try:
+        op.state = op.tab.viewer_state() or op.state
+        if op.state is not None and op.state.loaded and op.loaded_at is None:
+            op.loaded_at = now
+        # the screenshot once the viewer has had a frame to draw what it reported loaded
+        if op.loaded_at is not None and now - op.loaded_at >= poll_s:
+            op.img = op.tab.screenshot()
+            if _drawn(op.img, n_views.get(op.name)):
+                return _save(op, out_dir, report, loaded=True)
+    except (TimeoutError, OSError, RuntimeError) as exc:   # a DevTools call that timed out: the tab is gone
+        report[op.name] = {"attempts": op.attempt, "error": f"{type(exc).__name__}: {exc}"}
+        op.limit_s = -1.0
+    if now - op.t0 <= op.limit_s:
+        return None
+    if op.attempt <= 1:   # one more try, in a fresh tab
+        report[op.name] = {**report.get(op.name, {}), "attempts": op.attempt}
+        op.tab.close()
+        print(f"look: {op.name}: not loaded after {now - op.t0:.0f} s; opening it again", flush=True)
+        return "retry"
+    with contextlib.suppress(Exception):
+        op.img = op.tab.screenshot()
+    return _save(op, out_dir, report, loaded=False)
+
+
+def _save(op: _Open, out_dir: Path, report: dict, loaded: bool) -> str:
+    from PIL import Image
+
+    now = time.monotonic()
+    path = out_dir / f"{op.name}.png"
+    if op.img is not None:
+        Image.fromarray(op.img).save(path)
+    st = op.state
+    report[op.name] = {**report.get(op.name, {}), "path": str(path) if op.img is not None else None,
+                       "loaded": loaded, "attempts": op.attempt, "seconds": round(now - op.t0, 1),
+                       "time_limit_s": round(op.limit_s, 1), "recording": st.recording if st else "",
+                       "pending": list(st.pending) if st else [], "views": [list(v) for v in st.views] if st else []}
+    op.tab.close()
+    print(f"look: {op.name}: {path} after {now - op.t0:.0f} s" + ("" if loaded else " (NOT loaded)"), flush=True)
+    return "saved"
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m pammorph_mj.look", description=__doc__.splitlines()[0])
     p.add_argument("runs", type=Path, nargs="?", default=Path("runs"), help="folder of runs/<id>/recording.rrd")
     p.add_argument("--out", type=Path, default=None, help="screenshot folder (default RUNS/look)")
-    p.add_argument("--jobs", type=int, default=4, help="browser tabs at once")
+    p.add_argument("--jobs", type=int, default=cores(), help="browser tabs at once (at most the cores)")
     p.add_argument("--timeout", type=float, default=240.0, help="seconds before a tab's last picture is kept")
     args = p.parse_args(argv)
     rrds = {d.name: d / "recording.rrd" for d in sorted(args.runs.iterdir()) if (d / "recording.rrd").is_file()}

@@ -47,8 +47,13 @@ def test_every_curve_panel_is_a_plot_that_fills_its_view(quick_recordings, exp_i
     for fig, panel in panels:
         origin = blueprints.plot_entity("/", fig.name, panel.title)
         view = views[origin]
-        assert view["name"] == f"{fig.name}: {panel.title}"
+        assert view["name"] == panel.title
         x0, x1, y0, y1 = view["bounds"]
+        rows = [np.asarray(ents[e]["Points2D:positions"][0], dtype=float)[0, 1] for e in ents
+                if e.startswith(origin + "/") and e.endswith("/legend")]
+        if rows:   # the legend rows stand below the plot, outside the box: measure the plot above them
+            assert min(rows) > plotframe.BOX_H
+            y1 = min(rows) - plotframe.LEGEND_ROW
         curves = np.vstack([_points(c) for e, c in ents.items()
                             if e.startswith(origin + "/") and e.rsplit("/", 1)[1] in ("line", "markers")
                             and "/axes/" not in e])
@@ -61,18 +66,19 @@ def test_every_curve_panel_is_a_plot_that_fills_its_view(quick_recordings, exp_i
                  for t in ts]
         assert any(panel.xlabel in t for t in texts) and any(panel.ylabel in t for t in texts)
         legend = [e for e in ents if e.startswith(origin + "/") and e.endswith("/legend")]
-        assert len(legend) == len(panel.lines)
+        assert len(legend) == (len(panel.lines) if len(panel.lines) > 1 else 0)
 
 
-def _tick_fit(ents, origin, axis, log):
-    """(values, view coordinates) of the numeric tick labels of one axis of a logged plot."""
+def _tick_fit(ents, origin, axis, log, categories=()):
+    """(values, view coordinates) of the numeric tick labels of one axis of a logged plot (a
+    category's value is its index)."""
     comps = ents[origin + "/axes/text"]
     pos = np.asarray(comps["Points2D:positions"][0], dtype=float)
     labels = comps["Points2D:labels"][0]
     vals, coords = [], []
     for (px, py), lab in zip(pos, labels):
         try:
-            v = float(lab)
+            v = float(categories.index(lab)) if categories else float(lab)
         except ValueError:
             continue
         if axis == "x" and py > plotframe.BOX_H:
@@ -94,7 +100,8 @@ def test_tick_values_label_the_curves_truly(quick_recordings, exp_id):
         origin = blueprints.plot_entity("/", fig.name, panel.title)
         fits = {}
         for axis in ("x", "y"):
-            vals, coords = _tick_fit(ents, origin, axis, panel.logx and axis == "x")
+            log = panel.logx if axis == "x" else panel.logy
+            vals, coords = _tick_fit(ents, origin, axis, log, panel.categories if axis == "x" else ())
             assert len(vals) >= 2, (origin, axis)
             fits[axis] = np.polyfit(vals, coords, 1)
             assert np.max(np.abs(np.polyval(fits[axis], vals) - coords)) < 1e-3  # ticks evenly placed
@@ -104,6 +111,8 @@ def test_tick_values_label_the_curves_truly(quick_recordings, exp_id):
             x, y = np.asarray(c["x"], dtype=float), np.asarray(c["y"], dtype=float)
             if panel.logx:
                 x = np.log10(x)
+            if panel.logy:
+                y = np.log10(y)
             drawn = np.vstack([_points(ents[s]) for s in (e + "/line", e + "/markers") if s in ents])
             for k, data in ((0, x), (1, y)):
                 expect = np.polyval(fits["xy"[k]], [data.min(), data.max()])
@@ -192,5 +201,5 @@ def test_skin_is_coloured_by_its_deflection_on_one_scale(quick_recordings):
     expect = scene_view.colormap(dz / dz.max())
     assert np.max(np.abs(rgb.astype(int) - expect.astype(int))) <= 1
     assert len({tuple(c) for c in rgb}) > 10  # not one uniform colour
-    bar = ents["/scene/deflection_scale/labels"]["Points3D:labels"][0]
+    bar = blueprints.read_entities(out / "recording.rrd", "/scene_scale")["/scene_scale/labels"]["Points2D:labels"][0]
     assert any(f"{1e3 * dz.max():.2f} mm" == t for t in bar), bar

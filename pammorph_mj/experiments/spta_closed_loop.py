@@ -165,7 +165,7 @@ def _bode(histories, params):
     tables = [Table("bode_" + kind.lower(), {
         "freq_hz": np.array([b["freq_hz"] for b in bode if b["controller"] == kind]),
         "gain_db": np.array([b["gain_db"] for b in bode if b["controller"] == kind]),
-        "phase_deg": bode_marks.unwrap_lag([b["phase_deg"] for b in bode if b["controller"] == kind]))})
+        "phase_deg": bode_marks.unwrap_lag([b["phase_deg"] for b in bode if b["controller"] == kind])})
         for kind in CONTROLLERS]
     gain_lines = [Line("bode_" + k.lower(), "freq_hz", "gain_db", label=k, style="o-") for k in CONTROLLERS]
     phase_lines = [Line("bode_" + k.lower(), "freq_hz", "phase_deg", label=k, style="o-") for k in CONTROLLERS]

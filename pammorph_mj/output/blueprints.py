@@ -61,6 +61,7 @@ class ViewSpec:
       bounds: (x0, x1, y0, y1) visual bounds of a plot.
       camera: eye of a scene.
       legend_corner: where a time-series view puts its legend (``top-right``, ...).
+      y_range: a time-series view's y range (head room for its legend), None: rerun's own.
     """
 
     kind: str
@@ -71,6 +72,7 @@ class ViewSpec:
     bounds: tuple[float, float, float, float] | None = None
     camera: scene_view.Camera | None = None
     legend_corner: str = "top-right"
+    y_range: tuple[float, float] | None = None
 
 
 def plot_entity(root: str, fig_name: str, panel_title: str) -> str:
@@ -82,10 +84,14 @@ def scene_title(result: ExperimentResult) -> str:
     return f"3-D: {result.scene_caption or result.experiment_id}"
 
 
-def series_view_name(panel) -> str:
-    """A time-series view's title: the panel's title and its y quantity with unit (rerun's
-    time-series view draws no axis label of its own)."""
-    return f"{panel.title}: {panel.ylabel}" if panel.ylabel and panel.ylabel != panel.title else panel.title
+def series_view_name(panel, width: int = 42) -> str:
+    """A time-series view's title: its y quantity with unit (rerun's time-series view draws no axis
+    label of its own), after the panel's title when both fit in ``width`` characters."""
+    y, title = panel.ylabel.strip(), panel.title.strip()
+    if not y or y == title:
+        return title
+    both = f"{title}: {y}"
+    return both if len(both) <= width or not title else y
 
 
 def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
@@ -102,46 +108,71 @@ def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
                                   bounds=scene_view.FLAT_BAR_BOUNDS))
     for fig in result.figures:
         for panel in fig.panels:
-            name = f"{fig.name}: {panel.title}"
+            name = panel.title
             if plotframe.is_curve_panel(result, panel):
                 ent = plot_entity(root, fig.name, panel.title)
                 lay = plotframe.layout(result, panel)
                 specs.append(ViewSpec("plot", name, fig.name, ent, (ent + "/**",), bounds=lay.bounds))
             else:
                 contents = tuple(_join(root, ln.table, ln.y) for ln in panel.lines)
+                corner, y_range = series_legend(result, panel)
                 specs.append(ViewSpec("timeseries", series_view_name(panel), fig.name, root, contents,
-                                      legend_corner=series_legend_corner(result, panel)))
+                                      legend_corner=corner, y_range=y_range))
     return specs
 
 
-def series_legend_corner(result: ExperimentResult, panel) -> str:
-    """The corner of a time-series panel its curves cross least (its legend goes there)."""
+#: a time-series view's size on screen as the legend estimate assumes it (a 3 x 3 grid of a 1600 x
+#: 1000 window beside a scene), and rerun's legend geometry in pixels
+SERIES_VIEW_PX = (340.0, 250.0)
+SERIES_LEGEND_CHAR_PX, SERIES_LEGEND_ROW_PX, SERIES_LEGEND_PAD_PX = 7.0, 20.0, 36.0
+
+
+def series_legend(result: ExperimentResult, panel) -> tuple[str, tuple[float, float] | None]:
+    """Where a time-series view puts its legend: (corner, y range). The corner its curves cross
+    least; when every corner is crossed, the y range gets head room at the top for the legend
+    (rerun draws it inside the plot), as much as the legend's estimated height."""
     if len(panel.lines) < 2:
-        return "top-right"
+        return "top-right", None
     cols = [(np.asarray(result.table(ln.table).columns[TIME], float),
              np.asarray(result.table(ln.table).columns[ln.y], float)) for ln in panel.lines]
     t = np.concatenate([c[0] for c in cols])
     y = np.concatenate([c[1] for c in cols])
     ok = np.isfinite(t) & np.isfinite(y)
     if not ok.any():
-        return "top-right"
-    xa, ya = plotframe.linear_axis(float(t[ok].min()), float(t[ok].max())), plotframe.linear_axis(
-        float(y[ok].min()), float(y[ok].max()))
-    pts = [np.column_stack([plotframe.BOX_W * xa.to_unit(tt), plotframe.BOX_H * (1 - ya.to_unit(yy))])
-           for tt, yy in cols]
-    pts = np.vstack([plotframe._densify(p[np.all(np.isfinite(p), axis=1)]) for p in pts])
-    texts = [ln.label or ln.y for ln in panel.lines]
-    return plotframe.emptiest_corner(pts, texts, plotframe.LEGEND_CORNERS[:4])[0]
+        return "top-right", None
+    lo, hi = float(y[ok].min()), float(y[ok].max())
+    t_lo, t_hi = float(t[ok].min()), float(t[ok].max())
+    span_t, span_y = (t_hi - t_lo) or 1.0, (hi - lo) or 1.0
+    pts = np.vstack([plotframe._densify(np.column_stack([plotframe.BOX_W * (tt - t_lo) / span_t,
+                                                         plotframe.BOX_H * (1 - (yy - lo) / span_y)])[
+        np.isfinite(tt) & np.isfinite(yy)]) for tt, yy in cols])
+    names = [ln.label or ln.y for ln in panel.lines]
+    w = plotframe.BOX_W * (SERIES_LEGEND_CHAR_PX * max(map(len, names)) + SERIES_LEGEND_PAD_PX) / SERIES_VIEW_PX[0]
+    h = plotframe.BOX_H * (SERIES_LEGEND_ROW_PX * len(names) + 12.0) / SERIES_VIEW_PX[1]
+    best, count = "top-right", None
+    for corner in plotframe.LEGEND_CORNERS[:4]:
+        vert, horiz = corner.split("-")
+        x0 = 0.0 if horiz == "left" else plotframe.BOX_W - w
+        y0 = 0.0 if vert == "top" else plotframe.BOX_H - h
+        n = int(np.count_nonzero((pts[:, 0] >= x0) & (pts[:, 0] <= x0 + w) & (pts[:, 1] >= y0) & (pts[:, 1] <= y0 + h)))
+        if count is None or n < count:
+            best, count = corner, n
+    if count == 0:
+        return best, None
+    share = min(0.6, h / plotframe.BOX_H)          # of the view's height the legend needs
+    return "top-right", (lo - 0.03 * span_y, hi + span_y * (share / (1.0 - share) + 0.03))
 
 
 def visible_views(specs: list[ViewSpec]) -> list[ViewSpec]:
     """The views on screen when the blueprint of ``specs`` opens (the first tab of tabbed
-    figures), in reading order: the scene (left), then the panels row by row."""
-    scene = [s for s in specs if s.kind in SCENE_KINDS]
+    figures), in reading order: the scene (top left), the panels row by row, then the scene's
+    colour bar (bottom left, below every panel's top)."""
+    scene = [s for s in specs if s.kind == "scene"]
+    bar = [s for s in specs if s.kind == "colourbar"]
     panels = [s for s in specs if s.kind not in SCENE_KINDS]
     if len(panels) > MAX_GRID_VIEWS:
         panels = [s for s in panels if s.figure == panels[0].figure]
-    return scene + panels
+    return scene + panels + bar   # the colour bar, under the scene, is the lowest view
 
 
 def _view(spec: ViewSpec):
@@ -162,7 +193,8 @@ def _view(spec: ViewSpec):
               "bottom-right": rrb.Corner2D.RightBottom, "bottom-left": rrb.Corner2D.LeftBottom}[spec.legend_corner]
     return rrb.TimeSeriesView(name=spec.name, origin=spec.origin, contents=list(spec.contents),
                               background=rrb.archetypes.PlotBackground(color=bg, show_grid=True),
-                              plot_legend=rrb.PlotLegend(corner=corner))
+                              plot_legend=rrb.PlotLegend(corner=corner),
+                              axis_y=rrb.ScalarAxis(range=spec.y_range) if spec.y_range else None)
 
 
 def layout(specs: list[ViewSpec], titles: dict[str, str] | None = None, name: str | None = None):
@@ -237,9 +269,10 @@ def log_plot(rec, entity: str, lay: plotframe.PlotLayout) -> None:
                     static=True)
         # the data values beside the drawing: the selection and hover panels show them
         rec.log(ent, rr.AnyValues(x=c.x, y=c.y), static=True)
-        lx, ly, text, colour = lay.legend[i]
-        rec.log(f"{ent}/legend", rr.Points2D([[lx, ly]], labels=[text], colors=[list(colour)], radii=0.01,
-                                            show_labels=True), static=True)
+        if i < len(lay.legend):
+            lx, ly, text, colour = lay.legend[i]
+            rec.log(f"{ent}/legend", rr.Points2D([[lx, ly]], labels=[text], colors=[list(colour)], radii=0.01,
+                                                show_labels=True), static=True)
 
 
 def _log_series_styles(rec, result: ExperimentResult, root: str) -> None:

@@ -301,11 +301,14 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
 
     frame = np.array([[0, 0], [BOX_W, 0], [BOX_W, BOX_H], [0, BOX_H], [0, 0]], dtype=float)
     marks, grid, text = [], [], []
-    for t, lab in zip(xaxis.ticks, xaxis.tick_labels):
+    # category names longer than their slot alternate between two rows
+    slot = BOX_W / max(len(xaxis.ticks), 1)
+    stagger = bool(panel.categories) and any(CHAR_W * len(c) > slot for c in panel.categories)
+    for k, (t, lab) in enumerate(zip(xaxis.ticks, xaxis.tick_labels)):
         x = float(vx(t))
         marks.append(np.array([[x, BOX_H], [x, BOX_H + TICK_LEN]]))
         grid.append(np.array([[x, 0.0], [x, BOX_H]]))
-        text.append((x, BOX_H + TICK_LEN + 4.5, lab))
+        text.append((x, BOX_H + TICK_LEN + 4.5 + (CATEGORY_STAGGER if stagger and k % 2 else 0.0), lab))
     for t in xaxis.minor:
         x = float(vx(t))
         marks.append(np.array([[x, BOX_H], [x, BOX_H + 0.6 * TICK_LEN]]))
@@ -317,17 +320,20 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
         marks.append(np.array([[-TICK_LEN, y], [0.0, y]]))
         grid.append(np.array([[0.0, y], [BOX_W, y]]))
         text.append((-TICK_LEN - 3.0 - 2.2 * len(lab), y, lab))
-    text.append((BOX_W / 2, BOX_H + 17.0, panel.xlabel + (" (log scale)" if panel.logx else "")))
+    x_label_y = BOX_H + 17.0 + (CATEGORY_STAGGER if stagger else 0.0)
+    text.append((BOX_W / 2, x_label_y, panel.xlabel + (" (log scale)" if panel.logx else "")))
     text.append((BOX_W / 2, -9.0, "\u2191 " + panel.ylabel + (" (log scale)" if panel.logy else "")))  # centred above the box: never cut off
-    legend = _legend(curves)
-    bounds = (-30.0, BOX_W + 8.0, -17.0, BOX_H + 24.0)
+    legend = _legend(curves, x_label_y + LEGEND_ROW + 1.0) if len(curves) > 1 else ()
+    bottom = (legend[-1][1] + 0.6 * LEGEND_ROW) if legend else x_label_y + 7.0
+    bounds = (-30.0, BOX_W + 8.0, -17.0, bottom)
     return PlotLayout(xaxis, yaxis, tuple(curves), frame, tuple(marks), tuple(grid), tuple(text),
                       tuple(legend), bounds)
 
 
+CATEGORY_STAGGER = 8.0    # view units between the two rows of staggered category names
 #: view units per character of a label (rerun draws labels at a fixed screen size; this is the
 #: width at the plot's usual on-screen scale, with some to spare)
-CHAR_W = 2.1
+CHAR_W = 4.0
 
 
 def _densify(strip: np.ndarray, step: float = 1.0) -> np.ndarray:
@@ -367,16 +373,21 @@ def emptiest_corner(points: np.ndarray, texts: list[str], corners=LEGEND_CORNERS
     return best
 
 
-def _legend(curves) -> tuple:
-    """Legend rows in the plot box's emptiest corner (a row's text is centred on its anchor)."""
+def _legend(curves, top: float) -> tuple:
+    """Legend rows under the plot box, below the x-axis label (``top``: the first row's view y):
+    outside the box, so never over the data (a row's text is centred on its anchor)."""
     texts = [f"{c.symbol}  " + (c.label if len(c.label) <= LEGEND_CHARS else c.label[:LEGEND_CHARS - 1] + "\u2026")
              for c in curves]
-    pts = [_densify(s) for c in curves for s in c.strips] + [c.markers for c in curves]
-    pts = np.vstack(pts + [np.empty((0, 2))])
-    corner, _ = emptiest_corner(pts, texts)
-    x0, y0, x1, _ = legend_box(texts, corner)
-    return tuple((0.5 * (x0 + x1), y0 + 1.0 + LEGEND_ROW * (k + 0.5), t, c.colour)
-                 for k, (t, c) in enumerate(zip(texts, curves)))
+    return tuple((0.5 * BOX_W, top + LEGEND_ROW * k, t, c.colour) for k, (t, c) in enumerate(zip(texts, curves)))
+
+
+def legend_extent(lay: "PlotLayout") -> tuple[float, float, float, float] | None:
+    """(x0, y0, x1, y1) of a layout's legend in view units (None without one)."""
+    if not lay.legend:
+        return None
+    w = CHAR_W * max(len(t) for _, _, t, _ in lay.legend) + 4.0
+    xc = lay.legend[0][0]
+    return xc - 0.5 * w, lay.legend[0][1] - 0.5 * LEGEND_ROW - 1.0, xc + 0.5 * w, lay.legend[-1][1] + 0.5 * LEGEND_ROW + 1.0
 
 
 def is_curve_panel(result: ExperimentResult, panel: Panel) -> bool:

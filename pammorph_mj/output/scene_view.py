@@ -193,7 +193,7 @@ def colour_bar(lo, hi, max_abs_m: float, n: int = 9) -> tuple[np.ndarray, np.nda
 
 #: visual bounds (x0, x1, y0, y1) of the flat colour bar's 2-D view, in its image's pixels
 FLAT_BAR_PX = (256, 14)
-FLAT_BAR_BOUNDS = (-40.0, 296.0, -16.0, 40.0)
+FLAT_BAR_BOUNDS = (-40.0, 296.0, -8.0, 34.0)
 
 
 def flat_colour_bar(max_abs_m: float, n_labels: int = 5) -> tuple[np.ndarray, list]:
@@ -204,5 +204,4 @@ def flat_colour_bar(max_abs_m: float, n_labels: int = 5) -> tuple[np.ndarray, li
     image = np.repeat(row[None, :, :], h, axis=0)
     labels = [((w * k / (n_labels - 1), h + 9.0), f"{1e3 * max_abs_m * k / (n_labels - 1):.2f} mm")
               for k in range(n_labels)]
-    labels.append(((0.5 * w, -8.0), "skin out-of-plane deflection |w|"))
     return image, labels
