@@ -18,23 +18,21 @@ from pathlib import Path
 #: this table against the quick runs' records).
 MODEL_FILES = {
     "aero-loads": ("aero", "cell", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins", "xframe"),
-    "cell-design": ("cell", "design", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins",
-                    "xframe"),
+    "cell-design": ("cell", "design", "honeycomb", "laminates", "materials", "mujoco", "pam_spta", "pneumatics",
+                    "skins", "spta", "xframe"),
     "cell-dynamic": ("cell", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins", "xframe"),
     "cell-static": ("cell", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins", "xframe"),
     "fixed-volume": ("pneumatics",),
     "fmc-design": ("laminates", "materials"),
     "honeycomb-design": ("honeycomb", "materials"),
-    "roll-control": ("aero", "cell", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins",
-                     "xframe"),
+    "roll-control": ("aero", "cell", "honeycomb", "laminates", "materials", "pneumatics", "skins", "xframe"),
     "skin-in-plane": ("honeycomb", "laminates", "materials", "mujoco", "skins"),
     "skin-out-of-plane": ("honeycomb", "laminates", "materials", "mujoco", "skins"),
-    "span-morphing": ("aero", "cell", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins",
-                      "xframe"),
+    "span-morphing": ("aero",),
     "spta-closed-loop": ("pam_spta", "pneumatics", "spta", "spta_pneumatics"),
     "spta-open-loop": ("pam_spta", "pneumatics", "spta", "spta_pneumatics"),
     "valve-char": ("pneumatics",),
-    "xframe": ("pneumatics", "xframe"),
+    "xframe": ("honeycomb", "laminates", "materials", "skins", "xframe"),
 }
 
 _SUFFIX_UNITS = (("_v_m_s", "V/(m s)"), ("_v_s_m", "V s/m"), ("_v_m", "V/m"), ("_kpa", "kPa gauge"), ("_psig", "psig"), ("_psi", "psi"), ("_pa", "Pa"), ("_hz", "Hz"),

@@ -116,3 +116,153 @@ def test_a_parquet_table_round_trips(tmp_path):
     for k, v in cols.items():
         np.testing.assert_array_equal(back[k], v)
         np.testing.assert_array_equal(recording.read_csv(tmp_path / "pareto.csv")[k], v)
+
+
+def test_list_is_aligned(capsys):
+    assert cli.main(["list"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip()]
+    header = lines[0]
+    col_thesis, col_what = header.index("thesis"), header.index("what")
+    for line, exp in zip(lines[1:], experiments.catalogue().values()):
+        assert line.startswith(exp.id) and line[col_thesis:].startswith(exp.thesis)
+        assert line[col_what:] == exp.title
+
+
+def test_show_gives_every_parameter_with_default_quick_unit_and_range(capsys):
+    assert cli.main(["show", "cell-dynamic"]) == 0
+    out = capsys.readouterr().out
+    rows = {ln.split()[0]: ln for ln in out.splitlines() if ln.startswith("  ") and not ln.startswith("   ")}
+    exp = experiments.get("cell-dynamic")
+    for key in exp.parameters(True):
+        assert key in rows, key
+    assert rows["cycles"].split()[1:3] == ["4", "2"]                      # default, quick
+    assert " Hz " in rows["freq_hz"] and "(0, 20]" in rows["freq_hz"]   # unit, range
+    assert rows["supply_kpa"].split()[2] == "="                           # quick = default
+    assert "kPa gauge" in rows["supply_kpa"] and "(0, " in rows["supply_kpa"]
+    assert "cycles simulated" in out                                      # the definition's comment
+    assert "model.cell.control.kp_lo_v_m" in rows and "V/m" in rows["model.cell.control.kp_lo_v_m"]
+    assert "cell (" in out and "[control]" in out and "kp_lo_v_m" in out  # model files and their keys
+    # run ID --help: the options, then the same table
+    assert cli.main(["run", "cell-dynamic", "--help"]) == 0
+    helped = capsys.readouterr().out
+    assert "--quick" in helped and "--format" in helped and rows["cycles"] in helped
+
+
+def test_show_names_the_model_files_each_experiment_reads(quick_recordings):
+    from pammorph_mj import describe
+    for exp_id, (_, out) in quick_recordings.items():
+        read = set(json.loads((out / "summary.json").read_text())["model_parameters"])
+        assert read == set(describe.MODEL_FILES[exp_id]), exp_id
+
+
+PROCESS_WORDS = ("issue ", "parent of", "tests/", "xfail", "helper", "the lead", "commit ")
+
+
+def test_summaries_have_no_process_words(quick_recordings):
+    import re
+    for exp_id, (result, _) in quick_recordings.items():
+        texts = [t for t in result.notes + result.internal_notes] + [
+            str(v) for v in recording_leaves(result.summary)]
+        for text in texts:
+            low = text.lower()
+            assert not any(w in low for w in PROCESS_WORDS), (exp_id, text[:200])
+            assert not re.search(r"\b[0-9a-f]{7,40}\b", low) or "uuid" in low, (exp_id, text[:200])
+
+
+def recording_leaves(doc):
+    """Every string leaf of a summary (the model parameters and the run's record left out)."""
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            if k not in ("model_parameters", "provenance"):
+                yield from recording_leaves(v)
+    elif isinstance(doc, (list, tuple)):
+        for v in doc:
+            yield from recording_leaves(v)
+    elif isinstance(doc, str):
+        yield doc
+
+
+def test_provenance_formats_progress_and_compare(tmp_path, capsys):
+    a, b, cmp_dir = tmp_path / "a", tmp_path / "b", tmp_path / "cmp"
+    assert cli.main(["run", "xframe", "--quick", "--quiet", "--out", str(a), "--format", "png,svg,pdf"]) == 0
+    closing = capsys.readouterr().out
+    assert closing.startswith("xframe: ") and " s wall, " in closing   # the whole wall time
+    assert cli.main(["run", "xframe", "--quick", "--out", str(b), "--set",
+                     "model.xframe.pam.geometry.braid_angle_deg=27"]) == 0
+    capsys.readouterr()
+    prov = json.loads((a / "summary.json").read_text())["provenance"]
+    import mujoco
+    import platform
+    import pammorph_mj
+    assert prov["quick"] is True and prov["package_version"] == pammorph_mj.__version__
+    assert prov["mujoco_version"] == mujoco.__version__ and prov["python_version"] == platform.python_version()
+    assert prov["parameters"] == experiments.get("xframe").resolve(True)
+    assert "--format" in prov["command_line"] or prov["command_line"]
+    assert prov["git_commit"] is None or len(prov["git_commit"].split("+")[0]) == 40
+    for suffix in ("png", "svg", "pdf"):
+        assert (a / f"force_curve.{suffix}").stat().st_size > 1000
+    # compare: the braid angle changes the blocked force; same run: nothing differs
+    assert cli.main(["compare", str(a), str(b), "--out", str(cmp_dir)]) == 0
+    out = capsys.readouterr().out
+    sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
+    rel = (sb["blocked_force_n"] - sa["blocked_force_n"]) / sa["blocked_force_n"]
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("blocked_force_n "))
+    assert f"{100 * rel:+.3g} %" in line
+    assert "parameter model.xframe.pam.geometry.braid_angle_deg" not in out or "27" in out
+    assert (cmp_dir / "force_curve.png").is_file() and (cmp_dir / "recording.rrd").stat().st_size > 1000
+    assert cli.main(["compare", str(a), str(a), "--out", str(tmp_path / "same")]) == 0
+    assert "0 figures differ" in capsys.readouterr().out
+
+
+def test_progress_lines_only_on_a_terminal():
+    import io
+    from pammorph_mj.output import provenance
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty, pipe = Tty(), io.StringIO()
+    for stream, quiet in ((tty, False), (pipe, False), (Tty(), True)):
+        with provenance.Progress("x", quiet=quiet, stream=stream) as p:
+            p.stage("computing")
+            p.stage("writing")
+    assert "x: computing ..." in tty.getvalue() and "x: writing ..." in tty.getvalue()
+    assert pipe.getvalue() == ""
+    assert provenance.process_wall_s() > 0
+
+
+def test_bad_format_is_one_line(capsys, tmp_path):
+    assert cli.main(["run", "xframe", "--quick", "--format", "png,gif", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "--format" in err and "png, svg, pdf" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_license_matches_pyproject():
+    import tomllib
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    assert tomllib.loads((root / "pyproject.toml").read_text())["project"]["license"]["text"] == "Apache-2.0"
+    text = (root / "LICENSE").read_text()
+    assert "Apache License" in text and "Version 2.0, January 2004" in text and "END OF TERMS AND CONDITIONS" in text
+
+
+def test_the_examples_run(tmp_path, monkeypatch):
+    """The notebook (executed by nbclient, as a user's Jupyter would) and the script's sweep."""
+    import importlib.util
+    from pathlib import Path
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    monkeypatch.setenv("PAMMORPH_EXAMPLE_OUT", str(tmp_path / "nb"))
+    monkeypatch.setenv("MUJOCO_GL", "disable")
+    nb = nbformat.read(examples / "braid_angle_sweep.ipynb", as_version=4)
+    nbclient.NotebookClient(nb, timeout=-1, kernel_name="python3",
+                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    assert (tmp_path / "nb" / "braid_angle_sweep.png").stat().st_size > 1000
+    spec = importlib.util.spec_from_file_location("braid_angle_sweep", examples / "braid_angle_sweep.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    figures, curves = mod.sweep(tmp_path / "script", angles=(24.0, 26.0))
+    assert list(figures["braid_angle_deg"]) == [24.0, 26.0] and len(curves) > 10
+    assert figures["blocked_force_n"].iloc[0] > figures["blocked_force_n"].iloc[1]
+    assert mod.plot(figures, curves, tmp_path / "p.png").stat().st_size > 1000
