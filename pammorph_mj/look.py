@@ -33,6 +33,7 @@ import io
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -116,12 +117,22 @@ def _process(cmd: list[str], log: Path):
     try:
         yield proc
     finally:
-        proc.terminate()
+        # the whole process group: .venv/bin/rerun is a wrapper whose viewer is its child, and
+        # chromium runs a tree of processes
+        _signal_group(proc, signal.SIGTERM)
         try:
             proc.wait(10)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            _signal_group(proc, signal.SIGKILL)
             proc.wait()
+        time.sleep(0.5)
+        _signal_group(proc, signal.SIGKILL)   # children that outlived their parent
+
+
+def _signal_group(proc: subprocess.Popen, sig) -> None:
+    """Sends ``sig`` to the process group ``proc`` leads (it was started in a session of its own)."""
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, sig)
 
 
 def _rerun_binary() -> str:
