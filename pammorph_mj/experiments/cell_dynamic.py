@@ -273,10 +273,10 @@ def _outputs(runs: dict, tune: dict, skin: str, load_kpa: float, f: float) -> tu
     ), ncols=2)]
     if loaded is not None and "rib_deflection_m" in loaded["open"].columns:
         figs.append(Figure("skin", f"Full skin under {load_kpa:g} kPa cycled at {f:g} Hz", (
-            Panel("centre-rib deflection (downward)", "time (s)", "rib deflection (mm)", (
+            Panel("centre-rib deflection (downward)", "time (s)", "rib deflection, down (mm)", (
                 Line("loaded", "time_s", "rib_deflection_mm", "open loop"),
                 Line("loaded_closed_loop", "time_s", "rib_deflection_mm", "closed loop", "--"))),
-            Panel("FMC deflection mid-cell relative to its ribs", "time (s)", "FMC deflection (mm)", (
+            Panel("FMC deflection mid-cell relative to its ribs", "time (s)", "FMC deflection vs ribs (mm)", (
                 Line("loaded", "time_s", "fmc_rel_deflection_mm", "open loop"),
                 Line("loaded_closed_loop", "time_s", "fmc_rel_deflection_mm", "closed loop", "--"))),
         ), ncols=2))
