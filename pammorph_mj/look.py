@@ -402,6 +402,7 @@ def view_stats(img: np.ndarray, box) -> ViewStats:
 
 
 MIN_LEGEND_PX = 300        # a white box inside a view at least this large is a legend
+LEGEND_FILL = 0.6          # ... and at least this share of its bounding box white (the rest: its text)
 RING_PX = (2, 5)           # the band outside a legend box where a curve that runs under it shows
 
 
@@ -419,7 +420,7 @@ def legend_boxes(img: np.ndarray, box) -> list[tuple[int, int, int, int]]:
         if sl is None:
             continue
         h, w = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
-        if h * w >= MIN_LEGEND_PX and np.count_nonzero(labels[sl] == k) >= 0.8 * h * w and h < 0.9 * (y1 - y0):
+        if h * w >= MIN_LEGEND_PX and np.count_nonzero(labels[sl] == k) >= LEGEND_FILL * h * w and h < 0.9 * (y1 - y0):
             out.append((x0 + sl[1].start, y0 + sl[0].start, x0 + sl[1].stop, y0 + sl[0].stop))
     return out
 

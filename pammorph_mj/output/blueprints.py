@@ -123,16 +123,14 @@ def view_specs(result: ExperimentResult, root: str = "/") -> list[ViewSpec]:
 
 #: a time-series view's size on screen as the legend estimate assumes it (a 3 x 3 grid of a 1600 x
 #: 1000 window beside a scene), and rerun's legend geometry in pixels
-SERIES_VIEW_PX = (340.0, 250.0)
-SERIES_LEGEND_CHAR_PX, SERIES_LEGEND_ROW_PX, SERIES_LEGEND_PAD_PX = 7.0, 20.0, 36.0
+SERIES_VIEW_PX = (340.0, 230.0)
+SERIES_LEGEND_CHAR_PX, SERIES_LEGEND_ROW_PX, SERIES_LEGEND_PAD_PX, SERIES_LEGEND_MARGIN_PX = 7.0, 20.0, 36.0, 16.0
 
 
 def series_legend(result: ExperimentResult, panel) -> tuple[str, tuple[float, float] | None]:
     """Where a time-series view puts its legend: (corner, y range). The corner its curves cross
     least; when every corner is crossed, the y range gets head room at the top for the legend
     (rerun draws it inside the plot), as much as the legend's estimated height."""
-    if len(panel.lines) < 2:
-        return "top-right", None
     cols = [(np.asarray(result.table(ln.table).columns[TIME], float),
              np.asarray(result.table(ln.table).columns[ln.y], float)) for ln in panel.lines]
     t = np.concatenate([c[0] for c in cols])
@@ -148,7 +146,8 @@ def series_legend(result: ExperimentResult, panel) -> tuple[str, tuple[float, fl
         np.isfinite(tt) & np.isfinite(yy)]) for tt, yy in cols])
     names = [ln.label or ln.y for ln in panel.lines]
     w = plotframe.BOX_W * (SERIES_LEGEND_CHAR_PX * max(map(len, names)) + SERIES_LEGEND_PAD_PX) / SERIES_VIEW_PX[0]
-    h = plotframe.BOX_H * (SERIES_LEGEND_ROW_PX * len(names) + 12.0) / SERIES_VIEW_PX[1]
+    # with a margin: a curve passing within a few pixels of the box reads as running under it
+    h = plotframe.BOX_H * (SERIES_LEGEND_ROW_PX * len(names) + 12.0 + SERIES_LEGEND_MARGIN_PX) / SERIES_VIEW_PX[1]
     best, count = "top-right", None
     for corner in plotframe.LEGEND_CORNERS[:4]:
         vert, horiz = corner.split("-")
@@ -159,7 +158,7 @@ def series_legend(result: ExperimentResult, panel) -> tuple[str, tuple[float, fl
             best, count = corner, n
     if count == 0:
         return best, None
-    share = min(0.6, h / plotframe.BOX_H)          # of the view's height the legend needs
+    share = min(0.65, h / plotframe.BOX_H)          # of the view's height the legend needs
     return "top-right", (lo - 0.03 * span_y, hi + span_y * (share / (1.0 - share) + 0.03))
 
 
