@@ -49,11 +49,14 @@ def test_every_curve_panel_is_a_plot_that_fills_its_view(quick_recordings, exp_i
         view = views[origin]
         assert view["name"] == panel.title
         x0, x1, y0, y1 = view["bounds"]
-        rows = [np.asarray(ents[e]["Points2D:positions"][0], dtype=float)[0, 1] for e in ents
-                if e.startswith(origin + "/") and e.endswith("/legend")]
-        if rows:   # the legend rows stand below the plot, outside the box: measure the plot above them
-            assert min(rows) > plotframe.BOX_H
-            y1 = min(rows) - plotframe.LEGEND_ROW
+        rows = np.array([np.asarray(ents[e]["Points2D:positions"][0], dtype=float)[0] for e in ents
+                         if e.startswith(origin + "/") and e.endswith("/legend")]).reshape(-1, 2)
+        if len(rows):   # the legend stands outside the box, below or right of it: measure the plot beside it
+            if rows[:, 1].min() > plotframe.BOX_H:
+                y1 = rows[:, 1].min() - plotframe.LEGEND_ROW
+            else:
+                assert rows[:, 0].min() > plotframe.BOX_W
+                x1 = plotframe.BOX_W + 8.0
         curves = np.vstack([_points(c) for e, c in ents.items()
                             if e.startswith(origin + "/") and e.rsplit("/", 1)[1] in ("line", "markers")
                             and "/axes/" not in e])

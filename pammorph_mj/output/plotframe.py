@@ -324,12 +324,15 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
     text.append((BOX_W / 2, x_label_y, panel.xlabel + (" (log scale)" if panel.logx else "")))
     text.append((BOX_W / 2, -9.0, "\u2191 " + panel.ylabel + (" (log scale)" if panel.logy else "")))  # centred above the box: never cut off
     legend = _legend(curves, x_label_y + LEGEND_ROW + 1.0) if len(curves) > 1 else ()
-    bottom = (legend[-1][1] + 0.6 * LEGEND_ROW) if legend else x_label_y + 7.0
-    bounds = (-30.0, BOX_W + 8.0, -17.0, bottom)
+    below = bool(legend) and legend[0][1] > BOX_H
+    bottom = max([x_label_y + 7.0] + [y + 0.6 * LEGEND_ROW for _, y, _, _ in legend])
+    right = BOX_W + 8.0 if below or not legend else BOX_W + 8.0 + legend_width([t for _, _, t, _ in legend])
+    bounds = (-30.0, right, -17.0, bottom)
     return PlotLayout(xaxis, yaxis, tuple(curves), frame, tuple(marks), tuple(grid), tuple(text),
                       tuple(legend), bounds)
 
 
+LEGEND_ROWS_BELOW = 3       # more legend rows than this stand right of the box instead
 CATEGORY_STAGGER = 8.0    # view units between the two rows of staggered category names
 #: view units per character of a label (rerun draws labels at a fixed screen size; this is the
 #: width at the plot's usual on-screen scale, with some to spare)
@@ -374,11 +377,20 @@ def emptiest_corner(points: np.ndarray, texts: list[str], corners=LEGEND_CORNERS
 
 
 def _legend(curves, top: float) -> tuple:
-    """Legend rows under the plot box, below the x-axis label (``top``: the first row's view y):
-    outside the box, so never over the data (a row's text is centred on its anchor)."""
+    """Legend rows outside the plot box, so never over the data (a row's text is centred on its
+    anchor): up to :data:`LEGEND_ROWS_BELOW` rows under the box, below the x-axis label (``top``:
+    the first row's view y); more beside the box, right of it, from its top."""
     texts = [f"{c.symbol}  " + (c.label if len(c.label) <= LEGEND_CHARS else c.label[:LEGEND_CHARS - 1] + "\u2026")
              for c in curves]
-    return tuple((0.5 * BOX_W, top + LEGEND_ROW * k, t, c.colour) for k, (t, c) in enumerate(zip(texts, curves)))
+    if len(texts) <= LEGEND_ROWS_BELOW:
+        return tuple((0.5 * BOX_W, top + LEGEND_ROW * k, t, c.colour) for k, (t, c) in enumerate(zip(texts, curves)))
+    x = BOX_W + 6.0 + 0.5 * legend_width(texts)
+    return tuple((x, 4.0 + LEGEND_ROW * k, t, c.colour) for k, (t, c) in enumerate(zip(texts, curves)))
+
+
+def legend_width(texts) -> float:
+    """Estimated width of legend rows in view units."""
+    return CHAR_W * max((len(t) for t in texts), default=0) + 4.0
 
 
 def legend_extent(lay: "PlotLayout") -> tuple[float, float, float, float] | None:
