@@ -353,7 +353,7 @@ def _figures(freqs_hz, r: dict) -> tuple[list[Table], list[Figure]]:
                 Line("step_cells", "time_s", "mdot_left_g_s", "left valve"),
                 Line("step_cells", "time_s", "mdot_right_g_s", "right valve"))),
         ), ncols=2),
-        Figure("sweep", f"Achieved roll moment / command, {lo:g}-{hi:g} Hz sweep", (
+        Figure("sweep", f"Roll moment achieved / command, {lo:g}-{hi:g} Hz sweep", (
             Panel(f"gain, {lo:g}-{hi:g} Hz", "frequency (Hz)", "gain (dB)",
                   (Line("sweep", "freq_hz", "gain_db", "achieved / command", "o-"), *gain_marks), logx=True),
             Panel(f"phase (unwrapped), {lo:g}-{hi:g} Hz", "frequency (Hz)", "phase (deg)",

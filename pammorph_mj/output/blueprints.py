@@ -218,13 +218,29 @@ def layout(specs: list[ViewSpec], titles: dict[str, str] | None = None, name: st
     if len(panels) <= MAX_GRID_VIEWS:
         plots = grid([_view(s) for s in panels], name if not scene else None) if panels else None
     else:
-        plots = rrb.Tabs(*[grid([_view(s) for s in panels if s.figure == f], titles.get(f, f)) for f in figures],
+        names = tab_names(figures, titles)
+        plots = rrb.Tabs(*[grid([_view(s) for s in panels if s.figure == f], names[f]) for f in figures],
                          name=name if not scene else None)
     if scene and plots is not None:
         return rrb.Horizontal(*scene, plots, column_shares=[1, 1], name=name)
     if scene:
         return rrb.Horizontal(*scene, name=name)
     return plots
+
+
+#: characters the tab bar shows without scrolling (the plots' half of a 1600 px window)
+TAB_BAR_CHARS = 100
+
+
+def tab_names(figures: list[str], titles: dict[str, str]) -> dict[str, str]:
+    """One tab name per figure: its title when all titles fit the tab bar together; otherwise
+    titles that fit their share, and the figure's file name for the others, so no tab hides
+    behind the bar's scroll arrow."""
+    full = {f: titles.get(f, f) for f in figures}
+    if sum(len(t) + 4 for t in full.values()) <= TAB_BAR_CHARS:
+        return full
+    share = TAB_BAR_CHARS // max(len(figures), 1) - 4
+    return {f: t if len(t) <= share else f for f, t in full.items()}
 
 
 def blueprint(result: ExperimentResult, root: str = "/"):
