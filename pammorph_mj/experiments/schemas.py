@@ -24,7 +24,7 @@ from pammorph_mj.core.inputs import Bool, ListOf, Num, Schema, Str, TableOf, les
 from pammorph_mj.physics.pam import pam_table_max_psig
 
 SHAPES = ("sine", "triangle", "square")          # experiments/fixed_volume.py SHAPES
-LOSS_MODELS = ("none", "fv7", "fv13")            # pneumatics/tubing.py LOSS_MODELS
+LOSS_MODELS = ("none", "fv7", "fv13", "isothermal")   # pneumatics/tubing.py LOSS_MODELS
 ORIFICE_LAWS = ("continuous", "thesis", "iso6358")   # pneumatics/orifice.py LAWS
 TRANSVERSE = ("eq19", "eq27")                    # skin/laminate.py TRANSVERSE_LAWS
 SKIN_MODELS = ("full", "reduced")                # models/cell.py SKIN_MODELS
@@ -123,6 +123,7 @@ def _cell_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "workers": Num(0, 1024, integer=True),
         "scheduler": Str(),
         "cache_dir": Str(),
+        "max_evaluations": Num(0, 10**9, integer=True),
     }),
     "cell-dynamic": Schema({
         "supply_kpa": Num(**cell_supply, lo_open=True),
