@@ -359,6 +359,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     summary = _summary(prm, table, skin, loads, p_up, sweeps, red, cases, pred)
     notes = _notes(prm, summary, sweeps, loads, p_up, cases)
     return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes,
+                            internal_notes=_internal_notes(prm, summary),
                             scene_caption=f"PAM pressure stepped up and back down, {skin} skin, "
                             + (f"{top:g} kPa on the FMC" if top > 0.0 else "unloaded"))
 
@@ -453,6 +454,19 @@ def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[T
 _CASE_KEYS = ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_mm", "solve_strain",
               "solve_rib_deflection_mm", "solve_fmc_rel_deflection_mm", "rib_deflection_mm",
               "fmc_relative_deflection_mm")
+
+
+def _internal_notes(prm, summary: dict) -> list[str]:
+    """How the model computes the figures: the full skin's equivalence with the reduced one."""
+    if summary.get("reduced_vs_full_max_strain_difference") is None:
+        return []
+    return [
+        f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
+        f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
+        f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
+        f"{prm.numerics.equilibrium_pressure_pa:g} Pa) "
+        f"{summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
+        "the 11 cell tendons in series are the one-tendon law."]
 
 
 def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure]:
@@ -687,12 +701,6 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
         + "; the MuJoCo cell (uniform-grid skin, no rib tops, from its held points) "
         + ", ".join(f"{q} kPa {'none' if v is None else f'{v:.4f}'}" for q, v in cross_cell.items())
         + ". Below the cell's rest strain the crossing cannot be seen in a sweep.")
-    notes.append(
-        f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
-        f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
-        f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
-        f"{prm.numerics.equilibrium_pressure_pa:g} Pa) {summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
-        "the 11 cell tendons in series are the one-tendon law.")
     for c in cases:
         if not c["reached"]:
             notes.append(f"fig77_cases: {c['note']}.")
