@@ -325,14 +325,14 @@ def layout(result: ExperimentResult, panel: Panel) -> PlotLayout:
     text.append((BOX_W / 2, -9.0, "\u2191 " + panel.ylabel + (" (log scale)" if panel.logy else "")))  # centred above the box: never cut off
     legend = _legend(curves, x_label_y + LEGEND_ROW + 1.0) if len(curves) > 1 else ()
     below = bool(legend) and legend[0][1] > BOX_H
-    bottom = max([x_label_y + 7.0] + [y + 0.6 * LEGEND_ROW for _, y, _, _ in legend])
+    bottom = max([x_label_y + 7.0] + [y + 1.2 * LEGEND_ROW for _, y, _, _ in legend])
     right = BOX_W + 8.0 if below or not legend else BOX_W + 8.0 + legend_width([t for _, _, t, _ in legend])
     bounds = (-30.0, right, -17.0, bottom)
     return PlotLayout(xaxis, yaxis, tuple(curves), frame, tuple(marks), tuple(grid), tuple(text),
                       tuple(legend), bounds)
 
 
-LEGEND_ROWS_BELOW = 3       # more legend rows than this stand right of the box instead
+LEGEND_ROWS_BELOW = 4       # more legend rows than this stand right of the box instead
 CATEGORY_STAGGER = 8.0    # view units between the two rows of staggered category names
 #: view units per character of a label (rerun draws labels at a fixed screen size; this is the
 #: width at the plot's usual on-screen scale, with some to spare)
