@@ -40,7 +40,8 @@ def _points(comps):
 def test_every_curve_panel_is_a_plot_that_fills_its_view(quick_recordings, exp_id):
     result, out = quick_recordings[exp_id]
     rrd = out / "recording.rrd"
-    views = {v["origin"]: v for v in blueprints.read_views(rrd) if v["kind"] == "plot"}
+    views = {v["origin"]: v for v in blueprints.read_views(rrd)   # the scene's flat colour bar is a 2-D view too
+             if v["kind"] == "plot" and not v["origin"].endswith("/scene_scale")}
     panels = _curve_panels(result)
     assert len(views) == len(panels)
     ents = blueprints.read_entities(rrd, "/plots")
