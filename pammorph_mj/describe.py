@@ -27,7 +27,7 @@ MODEL_FILES = {
     "honeycomb-design": ("honeycomb", "materials"),
     "roll-control": ("aero", "cell", "honeycomb", "laminates", "materials", "pneumatics", "skins", "xframe"),
     "skin-in-plane": ("honeycomb", "laminates", "materials", "mujoco", "skins"),
-    "skin-out-of-plane": ("honeycomb", "laminates", "materials", "mujoco", "skins"),
+    "skin-out-of-plane": ("cell", "honeycomb", "laminates", "materials", "mujoco", "skins", "xframe"),
     "span-morphing": ("aero",),
     "spta-closed-loop": ("pam_spta", "pneumatics", "spta", "spta_pneumatics"),
     "spta-open-loop": ("pam_spta", "pneumatics", "spta", "spta_pneumatics"),
