@@ -76,6 +76,10 @@ DESIGN_SKIN_N_PER_M_AT_100PCT = 1050.0
 PIN_FRICTION_MU = 0.2
 PIN_RADIUS_M = 0.0015875
 PIN_ROTATIONS_PER_DTHETA = 10.0
+#: §3.4.2, Fig. 77: the 2.5 mm deflection tolerance; the FMC itself deflected less than 0.25 mm, and
+#: only one case (100 % strain, 200 psf, Skin #1) exceeded the tolerance (the measured values are
+#: in the figure only, not in the text)
+RIB_LIMIT_MM, THESIS_FMC_BOUND_MM = 2.5, 0.25
 
 
 def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarray:
@@ -358,7 +362,10 @@ def run(params: dict, quick: bool) -> ExperimentResult:
         figures.append(case_figure)
     summary = _summary(prm, table, skin, loads, p_up, sweeps, red, cases, pred)
     notes = _notes(prm, summary, sweeps, loads, p_up, cases)
-    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes)
+    return ExperimentResult("cell-static", tables, figures, summary, scene=sweeps[top]["scene"], notes=notes,
+                            internal_notes=_internal_notes(prm, summary),
+                            scene_caption=f"PAM pressure stepped up and back down, {skin} skin, "
+                            + (f"{top:g} kPa on the FMC" if top > 0.0 else "unloaded"))
 
 
 def _predictions(prm, table, params) -> tuple[dict, dict]:
@@ -453,6 +460,19 @@ _CASE_KEYS = ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_
               "fmc_relative_deflection_mm")
 
 
+def _internal_notes(prm, summary: dict) -> list[str]:
+    """How the model computes the figures: the full skin's equivalence with the reduced one."""
+    if summary.get("reduced_vs_full_max_strain_difference") is None:
+        return []
+    return [
+        f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
+        f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
+        f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
+        f"{prm.numerics.equilibrium_pressure_pa:g} Pa) "
+        f"{summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
+        "the 11 cell tendons in series are the one-tendon law."]
+
+
 def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure]:
     """The Fig. 77 cases: a long table, a wide one per load, and the cell-vs-solve figure."""
     cols = {k: np.array([np.nan if c[k] is None else float(c[k]) for c in cases])
@@ -474,13 +494,21 @@ def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure
             Line("fig77", f"solve_strain_{t}", f"solve_{what}_{t}", f"{solve_lbl}, {q:g} kPa", last_dash),
             Line("fig77", f"solve_strain_{t}", f"{converged}_{t}", f"{conv_lbl}, {q:g} kPa", "o:")))
 
+    span = np.array([min(float(e) for e in case_strains), max(float(e) for e in case_strains)])
+    thesis = Table("fig77_thesis", {"strain": span, "limit_mm": np.full(2, RIB_LIMIT_MM),
+                                    "fmc_bound_mm": np.full(2, THESIS_FMC_BOUND_MM)})
+    exceeded = Table("fig77_thesis_exceeded", {"strain": np.array([1.0]), "rib_mm": np.array([RIB_LIMIT_MM])})
     figure = Figure("fig77", "Fig. 77 cases out of the cell: deflections vs strain per load", (
-        Panel("centre-rib deflection", "active-region strain", "mm",
-              lines("rib_deflection_mm", "x--", "rib_deflection_mm")),
-        Panel("FMC relative deflection", "active-region strain", "mm",
-              lines("fmc_rel_deflection_mm", "x--", "fmc_relative_deflection_mm")),
+        Panel("centre-rib deflection", "active-region strain", "deflection (mm)",
+              lines("rib_deflection_mm", "x--", "rib_deflection_mm") + (
+                  Line("fig77_thesis", "strain", "limit_mm", "2.5 mm limit (§3.4.2)", "k--"),
+                  Line("fig77_thesis_exceeded", "strain", "rib_mm",
+                       "thesis: above 2.5 mm only at 100 %, 9.58 kPa (Skin #1)", "^"))),
+        Panel("FMC relative deflection", "active-region strain", "deflection (mm)",
+              lines("fmc_rel_deflection_mm", "x--", "fmc_relative_deflection_mm") + (
+                  Line("fig77_thesis", "strain", "fmc_bound_mm", "thesis: FMC below 0.25 mm", "k:"),)),
     ), ncols=2)
-    return [Table("fig77_cases", cols), Table("fig77", wide)], figure
+    return [Table("fig77_cases", cols), Table("fig77", wide), thesis, exceeded], figure
 
 
 def _converged_summary(prm, loads, sweeps: dict, cases: list, full: bool) -> dict:
@@ -677,12 +705,6 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
         + "; the MuJoCo cell (uniform-grid skin, no rib tops, from its held points) "
         + ", ".join(f"{q} kPa {'none' if v is None else f'{v:.4f}'}" for q, v in cross_cell.items())
         + ". Below the cell's rest strain the crossing cannot be seen in a sweep.")
-    notes.append(
-        f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
-        f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
-        f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
-        f"{prm.numerics.equilibrium_pressure_pa:g} Pa) {summary['reduced_vs_full_max_strain_difference_at_equal_pressure']:.2e}: "
-        "the 11 cell tendons in series are the one-tendon law.")
     for c in cases:
         if not c["reached"]:
             notes.append(f"fig77_cases: {c['note']}.")

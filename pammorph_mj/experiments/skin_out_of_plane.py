@@ -342,7 +342,9 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     tables += _fe_tables(fe_conv, fe_cases) + fe_fig_tables
     summary.update(_fe_summary(p, fe_conv, fe_cases, data))
     return ExperimentResult("skin-out-of-plane", tables, [fig77, fe_fig, _dynamic_figure(p)], summary, scene=scene,
-                            notes=list(_NOTES) + _fe_notes(summary))
+                            notes=list(_NOTES) + _fe_notes(summary), scene_caption=(
+                                f"{p.dynamic_skins[0]} at {100 * p.dynamic_strain:g} % strain settling under "
+                                f"{p.dynamic_load_kpa:g} kPa" if p.dynamic_skins else ""))
 
 
 def fig77_cases(p: Params, data: sm.ModelData, calibrated_stringers: bool = True):
