@@ -15,9 +15,17 @@ from pammorph_mj.sim import cell as cell_sim
 P_KPA = 300.0
 
 
+def _frictionless(prm):
+    import dataclasses
+    return dataclasses.replace(prm, xframe=dataclasses.replace(
+        prm.xframe, pam=dataclasses.replace(prm.xframe.pam, braid_frictionloss_n=0.0)))
+
+
 @pytest.fixture(scope="module")
 def held():
-    prm = cell.load_params()
+    # without the PAMs' braid friction, which would stop each hold anywhere inside its band (the
+    # skin's statics are compared here; tests/test_braid_friction.py checks the friction)
+    prm = _frictionless(cell.load_params())
     out = {}
     for key, skin, p in (("reduced", "reduced", 0.0), ("full", "full", 0.0), ("loaded", "full", 9580.0)):
         sim = cell_sim.CellSimulation(prm, skin=skin, skin_pressure_pa=p)
@@ -143,12 +151,8 @@ def _square_wave_cycle(prm, duration_s=1.0, every=20):
 
 def test_quasi_static_projection_reaches_the_settled_equilibrium(held):
     # the projection's equilibrium is the one the dynamic (mass-scaled) skin settles to: the
-    # held loaded cell (quasi-static) against the same hold with stiff_modes = implicit_diagonal;
-    # without the PAMs' braid friction, which would stop each hold anywhere inside its band
-    import dataclasses
+    # held loaded cell (quasi-static) against the same hold with stiff_modes = implicit_diagonal
     prm, _ = held
-    prm = dataclasses.replace(prm, xframe=dataclasses.replace(
-        prm.xframe, pam=dataclasses.replace(prm.xframe.pam, braid_frictionloss_n=0.0)))
     dyn = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": "implicit_diagonal"}), skin="full",
                                   skin_pressure_pa=9580.0)
     r_dyn = dyn.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
