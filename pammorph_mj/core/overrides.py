@@ -62,6 +62,19 @@ def _merge_mark(marks: dict, stem: str, section: str, used: bool) -> None:
     mine[section] = mine.get(section, False) or used
 
 
+def _file_value(path: Path | None, keys: list[str]):
+    """The value at ``keys`` in the model file ``path`` (as read, no overrides), or a sentinel."""
+    missing = object()
+    if path is None:
+        return missing
+    node: Any = _raw(path)
+    for part in keys:
+        if not isinstance(node, Mapping) or part not in node:
+            return missing
+        node = node[part]
+    return node
+
+
 def mark(stem: str, section: str, used: bool) -> None:
     """Declares, for the run being recorded, that a model read ``section`` (a table, or a dotted
     ``table.key``) of the model file ``stem`` without using it (``used=False``: the cell takes
@@ -74,9 +87,14 @@ def mark(stem: str, section: str, used: bool) -> None:
 
 def unread(experiment_id: str, model_overrides: Mapping[str, Any], record: Record) -> str | None:
     """The refusal of the first override that the run did not use (a file it never read, or a
-    section or key declared unused by every model that read it), or None."""
+    section or key declared unused by every model that read it), or None. An override that
+    restates the file's own value (a ``--model-parameters`` record holds every value of every
+    file read) changes nothing and is not refused."""
+    files = model_files()
     for key in sorted(model_overrides):
         stem, *path = key[len(PREFIX):].split(".")
+        if _file_value(files.get(stem), path) == model_overrides[key]:
+            continue
         if stem not in record:
             return f"{experiment_id} does not read model file {stem}: {key} would have no effect"
         marks = record.marks.get(stem, {})
