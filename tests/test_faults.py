@@ -40,6 +40,10 @@ from pammorph_mj.experiments import schemas
 REPO = Path(__file__).resolve().parents[1]
 PAMMORPH = [sys.executable, "-m", "pammorph_mj.cli"]
 ENV = {**os.environ, "MUJOCO_GL": "disable"}
+# A bound for what must end but may be slow on a loaded machine (writing a partial full run at
+# load 15 takes ~80 s): generous, since the faults it guards against (hangs) are unbounded.
+HANG_BOUND_S = 120.0
+WRITE_BOUND_S = 600.0
 
 
 def _cli(argv, capsys):
@@ -441,7 +445,7 @@ def test_sigkill_while_writing_leaves_the_previous_or_the_new_result(tmp_path):
     assert cli.main(["run", "fmc-design", "--quick", "--out", str(out), "--set", "n_angles=5"]) == 0
     t0 = time.perf_counter()
     p = _spawn(["run", "fmc-design", "--quick", "--out", str(out), "--set", "n_angles=9"])
-    p.communicate(timeout=120)
+    p.communicate(timeout=WRITE_BOUND_S)
     full = time.perf_counter() - t0
     rng = random.Random(13)
     seen = set()
@@ -450,7 +454,7 @@ def test_sigkill_while_writing_leaves_the_previous_or_the_new_result(tmp_path):
         p = _spawn(["run", "fmc-design", "--quick", "--out", str(out), "--set", f"n_angles={n}"])
         time.sleep(rng.uniform(0.55, 1.0) * full)    # most of the time goes into imports: aim late
         p.send_signal(signal.SIGKILL)
-        p.communicate(timeout=60)
+        p.communicate(timeout=HANG_BOUND_S)
         s = _summary(out)
         assert s["complete"] is True
         got = {k: v for k, v in _snapshot(out).items() if k.endswith((".csv", ".png"))}
@@ -467,12 +471,12 @@ def test_sigkill_while_writing_leaves_the_previous_or_the_new_result(tmp_path):
 def test_signal_during_a_simulation_keeps_the_partial_run(sig, code, tmp_path):
     out = tmp_path / "o"
     p = _spawn(["run", "spta-open-loop", "--out", str(out)])     # the full run takes minutes
-    deadline = time.time() + 60
+    deadline = time.time() + WRITE_BOUND_S
     while time.time() < deadline and not list(tmp_path.glob(".o.tmp-*")):
         time.sleep(0.1)       # the output folder is taken just before the computation starts
     time.sleep(1.0)
     p.send_signal(sig)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=WRITE_BOUND_S)                # the partial results take a while to write
     assert p.returncode == code, err
     assert "interrupted" in _one_line(err)
     s = _summary(out)
@@ -590,7 +594,7 @@ def test_scheduler_without_workers_ends_the_sweep(tmp_path):
         with pytest.raises(sweep.SweepAborted, match="no worker for 1.5 s"):
             sweep.run_sweep("fmc-design", {"n_angles": [5]}, quick=True, out_dir=tmp_path / "s", executor="dask",
                             scheduler=cluster.scheduler_address, worker_timeout_s=1.5)
-        assert time.perf_counter() - t0 < 15
+        assert time.perf_counter() - t0 < HANG_BOUND_S
 
 
 def test_a_dead_worker_does_not_lose_the_other_points(tmp_path):
@@ -599,7 +603,7 @@ def test_a_dead_worker_does_not_lose_the_other_points(tmp_path):
     killed = []
 
     def killer():
-        deadline = time.time() + 60
+        deadline = time.time() + WRITE_BOUND_S
         while time.time() < deadline and not killed:
             try:
                 servers = [c for c in me.children() if "forkserver" in " ".join(c.cmdline())]
@@ -624,7 +628,7 @@ def _sweep_children_gone(sig, tmp_path):
     p = _spawn(["sweep", "spta-open-loop", "--workers", "2", "--no-progress", "--out", str(tmp_path / "s"),
                 "--grid", "model.spta.mechanics.timestep_s=1e-4,0.5e-4", "--grid", "supplies_psig=[30.0]"])
     proc = psutil.Process(p.pid)
-    deadline = time.time() + 60
+    deadline = time.time() + WRITE_BOUND_S
     kids = []
     while time.time() < deadline and len(kids) < 3 and p.poll() is None:   # the forkserver and two workers
         time.sleep(0.2)
@@ -632,8 +636,8 @@ def _sweep_children_gone(sig, tmp_path):
     assert len(kids) >= 3, p.communicate()[1]
     time.sleep(0.5)
     p.send_signal(sig)
-    _, err = p.communicate(timeout=30)
-    gone, alive = psutil.wait_procs(kids, timeout=10)
+    _, err = p.communicate(timeout=HANG_BOUND_S)
+    gone, alive = psutil.wait_procs(kids, timeout=HANG_BOUND_S)
     assert not alive, f"workers still running after {sig!r}: {[k.pid for k in alive]}"
     return p.returncode, err
 
@@ -820,9 +824,6 @@ def test_parse_value_and_specs():
 # =============================================================================================
 # Timing: no assertion here depends on the machine's speed. Where a hang is the fault, the bound
 # is a minute or more for a one-second timeout (a hang is unbounded), so a loaded machine passes.
-
-HANG_BOUND_S = 120.0
-
 
 def _fmc(out, *extra):
     return ["run", "fmc-design", "--quick", "--out", str(out), *extra]
