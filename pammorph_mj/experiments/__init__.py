@@ -112,15 +112,17 @@ class Experiment:
                 check(out, origin)
         return out
 
-    def call(self, params: dict[str, Any], quick: bool = False):
+    def call(self, params: dict[str, Any], quick: bool = False, refuse_unused: bool = True):
         """Runs the runner on resolved ``params``: the ``model.*`` keys applied to the data files
         while it runs; the result's summary gets ``model_parameters`` (every model file read,
-        after overrides: file stem -> document)."""
+        after overrides: file stem -> document). A ``model.*`` key the run did not use is
+        refused (ParameterError) unless ``refuse_unused`` is False (a caller applying a whole
+        design, some of whose keys act elsewhere)."""
         exp_params, model = overrides.split(params)
         runner = self.load_runner()
         with overrides.applied(model) as read:
             result = runner(exp_params, quick)
-        refusal = overrides.unread(self.id, model, read)
+        refusal = overrides.unread(self.id, model, read) if refuse_unused else None
         if refusal:
             raise ParameterError(refusal)
         result.summary["model_parameters"] = {stem: read[stem] for stem in sorted(read)}

@@ -848,7 +848,7 @@ def _cell_static(space: DesignSpace, design: dict) -> ExperimentResult:
     # mjcf/cell/README.md): the fast one-tendon skin, no loaded curves
     params = exp.resolve(True, {"skin": "reduced", "load_kpa": [0.0], **design_overrides(space, design)},
                          option="cell-design best")
-    try:
-        return exp.call(params, True)
+    try:   # the design's skin-sample keys (mujoco.toml stringers) act on the study's own check only
+        return exp.call(params, True, refuse_unused=False)
     except SimulationDiverged as exc:   # kept as a failed result of its own; the study stands
         return outcome.failure_result("cell-static", exc, "diverged", params)
