@@ -1,8 +1,11 @@
 """``pammorph``: the command line, a thin layer over the experiment catalogue.
 
     pammorph list
+    pammorph show ID                      (every parameter: default, quick value, unit, range; model files)
     pammorph run ID [--quick] [--out DIR] [--spawn] [--set KEY=VALUE ...] [--model-parameters SUMMARY.json]
+                    [--format png,svg,pdf] [--quiet]
                     [--workers N | --scheduler tcp://HOST:PORT] [--yes]     (the last three: cell-design)
+    pammorph compare RUN_A RUN_B [--out DIR]   (figures that differ, and an overlay of their curves)
     pammorph run all [--quick]            (then writes runs/index.md and runs/report.rrd)
     pammorph sweep ID --grid KEY=V1,V2 ... [--workers N | --scheduler tcp://HOST:PORT | --serial]
     pammorph view MODEL                   (MuJoCo's viewer on spta, xframe, cell or skin)
@@ -42,6 +45,7 @@ the run did not use (that one after the run, which then writes nothing: exit 2).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -80,7 +84,14 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pammorph", description="pammorph_mj experiments")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("list", help="name the experiments")
-    run = sub.add_parser("run", help="run an experiment into runs/ID/")
+    show = sub.add_parser("show", help="an experiment's parameters (default, quick, unit, range) and model files")
+    show.add_argument("id", help="experiment id")
+    cmp_ = sub.add_parser("compare", help="the figures two runs differ in, and an overlay of their curves")
+    cmp_.add_argument("run_a", type=Path, help="a run folder (runs/ID) or its summary.json")
+    cmp_.add_argument("run_b", type=Path, help="the other run")
+    cmp_.add_argument("--out", type=Path, default=None, help="overlay folder (default runs/compare-A-vs-B)")
+    cmp_.add_argument("--rtol", type=float, default=1e-9, help="relative change below which figures count as equal")
+    run = sub.add_parser("run", help="run an experiment into runs/ID/ (pammorph show ID: its parameters)")
     run.add_argument("id", help="experiment id, or 'all'")
     run.add_argument("--quick", action="store_true", help="reduced sizes, as the tests use")
     run.add_argument("--out", type=Path, default=None, help="output folder (default runs/ID)")
@@ -96,10 +107,18 @@ def _parser() -> argparse.ArgumentParser:
                      help="run a study larger than its size limit (cell-design max_evaluations)")
     run.add_argument("--model-parameters", type=Path, default=None, metavar="SUMMARY.json",
                      help="run with the model parameters recorded in a summary.json (--set wins)")
+    run.add_argument("--format", default="png", metavar="png,svg,pdf",
+                     help="figure file formats, comma-separated (default png)")
+    run.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     from pammorph_mj import sweep
     sweep.add_sweep_parser(sub)
     view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
-    view.add_argument("model", help="spta, xframe, cell or skin")
+    view.add_argument("model", help="spta, xframe, cell, skin or pam_arm")
+    view.add_argument("--skin-pressure-kpa", type=float, default=0.0,
+                      help="cell: the pressure on the skin at start (kPa, 0-20; also a slider)")
+    models = sub.add_parser("models", help="regenerate mjcf/*/model.xml, scene.xml and native/README.md's "
+                                           "tables from the data files and the plugin contracts")
+    models.add_argument("--check", action="store_true", help="write nothing; exit 1 if a file is out of date")
     return p
 
 
@@ -159,6 +178,15 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _formats(text: str) -> tuple[str, ...]:
+    from pammorph_mj.output.recording import FORMATS
+    out = tuple(dict.fromkeys(f.strip().lower().lstrip(".") for f in str(text).split(",") if f.strip()))
+    bad = [f for f in out if f not in FORMATS]
+    if not out or bad:
+        raise _UsageError(f"--format {text!r}: allowed: a comma-separated list of {', '.join(FORMATS)}")
+    return out
+
+
 def _keep(folder, result) -> bool:
     """Writes ``result`` into the folder's temporary copy and swaps it in; False if a second
     interrupt or a failed write (a full disk) stopped it (``--out`` then stays as it was)."""
@@ -184,7 +212,21 @@ def _viewer(args):
 
 
 def _run_one(exp, args, out_dir: Path):
-    from pammorph_mj.output import outcome, recording, rundir
+    from pammorph_mj.output import provenance
+    formats = _formats(getattr(args, "format", "png"))
+    t0 = time.perf_counter()
+    with provenance.Progress(exp.id, quiet=getattr(args, "quiet", False)) as progress:
+        progress.stage("checking the parameters")
+        result, paths, folder = _run_checked(exp, args, out_dir, formats, progress)
+    # one run: the process's whole wall time (start-up and imports included); in `run all`, this one's
+    wall = provenance.process_wall_s() if getattr(args, "id", "") != "all" else time.perf_counter() - t0
+    print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s wall, "
+          f"{result.summary.get('wall_time_s', 0.0):.1f} s computing)")
+    return result
+
+
+def _run_checked(exp, args, out_dir: Path, formats, progress):
+    from pammorph_mj.output import outcome, provenance, recording, rundir
     given = _model_parameters_file(getattr(args, "model_parameters", None))
     given.update(_parse_overrides(args.set))                       # --set wins over --model-parameters
     for name in ("workers", "scheduler"):                          # parallel evaluation (cell-design)
@@ -207,6 +249,7 @@ def _run_one(exp, args, out_dir: Path):
     viewer = _viewer(args)
     with rundir.OutputFolder(out_dir) as folder:                   # --out usable and ours
         t0 = time.perf_counter()
+        progress.stage("computing" + (" (quick)" if args.quick else ""))
         try:
             result = exp.call(params, args.quick)
         except SimulationDiverged as exc:
@@ -235,11 +278,12 @@ def _run_one(exp, args, out_dir: Path):
         wall = time.perf_counter() - t0
         result.summary.setdefault("wall_time_s", wall)
         result.summary["complete"] = True
+        result.summary["provenance"] = provenance.provenance(params, args.quick)
         try:
-            paths = recording.write_all(result, folder.tmp)
+            paths = recording.write_all(result, folder.tmp, formats=formats, stage=progress.stage)
             for name, child in getattr(result, "children", {}).items():   # results of their own
                 child.summary.setdefault("complete", True)
-                paths += recording.write_all(child, folder.tmp / name)
+                paths += recording.write_all(child, folder.tmp / name, formats=formats)
             folder.commit()
         except KeyboardInterrupt as exc:
             raise _RunEnded(_interrupt_code(exc), f"{exp.id}: interrupted while writing; "
@@ -248,10 +292,9 @@ def _run_one(exp, args, out_dir: Path):
             raise _RunEnded(EXIT_ERROR, f"{exp.id}: cannot write the results ({exc.strerror or exc}"
                                         f"{': ' + os.path.basename(exc.filename) if exc.filename else ''}); "
                                         f"{folder.out} unchanged") from None
-    print(f"{exp.id}: {len(paths)} files in {folder.out} ({wall:.1f} s)")
     if viewer is not None:                                         # the results are on disk first
         recording.open_viewer(viewer, folder.out / "recording.rrd")
-    return result
+    return result, paths, folder
 
 
 class _SigtermAsInterrupt:
@@ -287,6 +330,10 @@ def main(argv=None) -> int:
         except PammorphError as exc:
             print(f"pammorph: {_one_line(exc)}", file=sys.stderr)
             return getattr(exc, "exit_status", EXIT_USAGE)
+        except BrokenPipeError:   # the reader went away (| head): nothing more to say
+            with contextlib.suppress(OSError):
+                sys.stdout = open(os.devnull, "w")
+            return EXIT_OK
         except KeyboardInterrupt as exc:
             code = _interrupt_code(exc)
             print(f"pammorph: interrupted ({'SIGTERM' if code == EXIT_SIGTERM else 'SIGINT'})", file=sys.stderr)
@@ -299,22 +346,55 @@ def main(argv=None) -> int:
             return EXIT_ERROR
 
 
+def _run_help(argv) -> bool:
+    """``pammorph run ID --help``: the options, then the experiment's parameters."""
+    if len(argv) < 2 or argv[0] != "run" or not any(a in ("-h", "--help") for a in argv):
+        return False
+    ids = [a for a in argv[1:] if not a.startswith("-")]
+    if not ids or ids[0] == "all":
+        return False
+    from pammorph_mj import describe, experiments
+    exp = experiments.get(ids[0])
+    parser = _parser()
+    run = next(a for a in parser._subparsers._group_actions[0].choices.values() if a.prog.endswith(" run"))
+    print(run.format_help())
+    print(describe.show(exp))
+    return True
+
+
 def _main(argv) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if _run_help(argv):
+        return EXIT_OK
     args = _parser().parse_args(argv)
     from pammorph_mj import experiments
     if args.command == "list":
-        for exp in experiments.catalogue(include_broken=True).values():
+        cat = list(experiments.catalogue(include_broken=True).values())
+        wid = max([len(e.id) for e in cat] + [2])
+        wth = max([len(e.thesis) for e in cat if e.broken is None] + [6])
+        print(f"{'id':{wid}s}  {'thesis':{wth}s}  what")
+        for exp in cat:
             if exp.broken is not None:
-                print(f"{exp.id:20s} BROKEN: {_one_line(exp.broken)}")
+                print(f"{exp.id:{wid}s}  BROKEN: {_one_line(exp.broken)}")
             else:
-                print(f"{exp.id:20s} {exp.thesis:24s} {exp.title}")
+                print(f"{exp.id:{wid}s}  {exp.thesis:{wth}s}  {exp.title}")
         return EXIT_OK
+    if args.command == "show":
+        from pammorph_mj import describe
+        print(describe.show(experiments.get(args.id)))
+        return EXIT_OK
+    if args.command == "compare":
+        from pammorph_mj import compare
+        return compare.main_compare(args)
     if args.command == "view":
         from pammorph_mj import viewer
-        return viewer.view(args.model)
+        return viewer.view(args.model, args.skin_pressure_kpa)
     if args.command == "sweep":
         from pammorph_mj import sweep
         return sweep.main_sweep(args)
+    if args.command == "models":
+        from pammorph_mj import model_files
+        return model_files.main(check=args.check)
     if args.id == "all":
         from pammorph_mj.output import blueprints, report
         base = args.out or Path("runs")

@@ -1,6 +1,8 @@
 """The cell with its full skin (skin sample model on the cell's ribs) against the reduced cell
 and the skin sample's static solution."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -141,8 +143,12 @@ def _square_wave_cycle(prm, duration_s=1.0, every=20):
 
 def test_quasi_static_projection_reaches_the_settled_equilibrium(held):
     # the projection's equilibrium is the one the dynamic (mass-scaled) skin settles to: the
-    # held loaded cell (quasi-static) against the same hold with stiff_modes = implicit_diagonal
+    # held loaded cell (quasi-static) against the same hold with stiff_modes = implicit_diagonal;
+    # without the PAMs' braid friction, which would stop each hold anywhere inside its band
+    import dataclasses
     prm, _ = held
+    prm = dataclasses.replace(prm, xframe=dataclasses.replace(
+        prm.xframe, pam=dataclasses.replace(prm.xframe.pam, braid_frictionloss_n=0.0)))
     dyn = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": "implicit_diagonal"}), skin="full",
                                   skin_pressure_pa=9580.0)
     r_dyn = dyn.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
@@ -221,3 +227,62 @@ def test_full_skin_cell_has_no_warnings_under_noisy_valve_input():
     h = sim.run(0.8, lambda t: float(volts[int(t / 0.002) % len(volts)]), record_every=20)
     assert all(v == 0 for v in sim.warnings().values())
     assert np.isfinite(h.rib_deflection_m).all() and np.ptp(h.strain) > 0.01
+
+
+GOLDEN_PYTHON = Path(__file__).parent / "golden" / "cell_skin_quasi_static_python.csv"
+
+
+def test_native_projection_equals_the_python_projection():
+    # the recorded run of the Python projection it replaced (numpy Newton on MuJoCo's residual,
+    # every 0.5 ms step, 1 Hz square wave under 9.58 kPa): strain to 1e-6, deflections to 1e-4
+    # relative at every recorded instant (measured: 9.4e-9, 3.8e-7)
+    text = [ln for ln in GOLDEN_PYTHON.read_text().splitlines() if not ln.startswith("#")]
+    ref = np.genfromtxt(text, delimiter=",", names=True)
+    prm = cell.load_params()
+    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim.reset()
+    dt = prm.numerics.timestep_s
+    h = sim.run(1.0, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=20, control_dt_s=dt)
+    np.testing.assert_allclose(h.time_s, ref["time_s"], rtol=0, atol=1e-12)
+    assert np.max(np.abs(h.strain - ref["strain"])) < 1e-6
+    assert np.ptp(ref["strain"]) > 0.5 and np.min(ref["rib_deflection_m"]) > 0
+    for ch in ("rib_deflection_m", "fmc_rel_deflection_m"):
+        assert np.max(np.abs(h[ch] / ref[ch] - 1.0)) < 1e-4, ch
+
+
+def test_viewer_shows_the_experiments_quasi_static_skin():
+    # `pammorph view cell --skin-pressure-kpa 9.58`: the home keyframe carries the same projected
+    # skin as the experiments' cell under 9.58 kPa, the pressure slider starts there and moves the
+    # plugin's input; stepping keeps the skin at its equilibrium without warnings
+    import mujoco
+    from pammorph_mj import viewer
+    from pammorph_mj.models import skin_operator
+    m = viewer.build("cell", 9.58)
+    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
+    np.testing.assert_array_equal(d.qpos, sim.data.qpos)
+    act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, viewer.PRESSURE_CONTROL)
+    assert d.ctrl[act] == 9.58 and m.actuator_ctrlrange[act].tolist() == list(viewer.PRESSURE_RANGE_KPA)
+    rib = int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "rib_5_z")])
+    assert d.qpos[rib] < -1e-5          # loaded: the ribs sag
+    skin = skin_operator.SkinForces(m)
+    skin.set_pressure(d, 0.0)
+    mujoco.mj_step(m, d, nstep=5)
+    assert abs(d.qpos[rib]) < 0.02 * abs(sim.data.qpos[rib])   # unloaded: gravity only (measured 0.6 %)
+    assert all(w.number == 0 for w in d.warning)
+    with pytest.raises(ParameterError, match="skin_pressure_kpa"):
+        viewer.build("cell", 50.0)
+
+
+def test_a_projection_that_does_not_converge_stops_the_run():
+    # one Newton iteration cannot reach 1e-9 m from the flat skin under 9.58 kPa: the native
+    # solve flags it in the plugin state, the cell stops with the update and the iteration count
+    from pammorph_mj.core.errors import SimulationDiverged
+    prm = cell.load_params().replace(skin_full={"quasi_static_max_iterations": 1})
+    with pytest.raises(SimulationDiverged, match=r"quasi-static solve did not converge: update .* after 1 iterations"):
+        cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    sim.run(0.002, lambda t: 0.0)
+    d = sim.quasi_static.diagnostics(sim.data)
+    assert d["failed"] == 0 and d["update"] < prm.skin_full.quasi_static_tol_m and 1 <= d["iterations"] <= 30

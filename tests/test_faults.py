@@ -332,7 +332,9 @@ def _assert_partial(out: Path, kind: str, expect_table=True):
     _no_leftovers(out)
 
 
-@pytest.mark.parametrize("sets", [["model.spta.mechanics.timestep_s=1e-3"], ["model.spta.mechanics.timestep_s=5e-4", "supplies_psig=[110.0]"]])
+# (the 1 ms step diverges on the smooth SPTA; the braid friction's dissipation would hold it, so off)
+@pytest.mark.parametrize("sets", [["model.spta.mechanics.timestep_s=1e-3", "model.spta.mechanics.pam_frictionloss_n=0.0"],
+                                  ["model.spta.mechanics.timestep_s=5e-4", "supplies_psig=[110.0]"]])
 def test_diverging_spta_run_keeps_its_history_and_exits_3(sets, tmp_path, capsys):
     out = tmp_path / "o"
     argv = ["run", "spta-open-loop", "--quick", "--out", str(out)]
@@ -487,7 +489,9 @@ def test_signal_during_a_simulation_keeps_the_partial_run(sig, code, tmp_path):
 # ---------------------------------------------------------------------------------------------
 # 5. Sweeps
 
-DIVERGING_GRID = {"model.spta.mechanics.timestep_s": [1e-3, 2e-4], "freqs_hz": [[35.0]], "signals": [["sine"]]}
+# (the 1 ms step diverges on the smooth SPTA; the braid friction's dissipation would hold it, so off)
+DIVERGING_GRID = {"model.spta.mechanics.timestep_s": [1e-3, 2e-4], "model.spta.mechanics.pam_frictionloss_n": [0.0],
+                  "freqs_hz": [[35.0]], "signals": [["sine"]]}
 
 
 def _assert_one_diverged(exc_info, out):
@@ -516,7 +520,8 @@ def test_dask_sweep_with_one_diverging_point(tmp_path):
 
 def test_sweep_cli_with_a_failed_point_exits_3_in_one_line(tmp_path, capsys):
     code, _, err = _cli(["sweep", "spta-open-loop", "--quick", "--serial", "--no-progress", "--out", str(tmp_path),
-                         "--grid", "model.spta.mechanics.timestep_s=1e-3", "--grid", "freqs_hz=[35.0]", "--grid", 'signals=["sine"]'],
+                         "--grid", "model.spta.mechanics.timestep_s=1e-3", "--grid", "model.spta.mechanics.pam_frictionloss_n=0.0",
+                         "--grid", "freqs_hz=[35.0]", "--grid", 'signals=["sine"]'],
                         capsys)
     assert code == 3 and "1 of 1 points failed" in _one_line(err)
 

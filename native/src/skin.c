@@ -37,38 +37,46 @@
 
 #include "common.h"
 #include "plugins.h"
+#include "skin.h"
 
 #define PLUGIN_NAME "pammorph.skin"
-#define PM_MAXTERM 16
+// The contract (native/README.md is rendered from it).
+static const pmAttr kAttrs[] = {
+  PM_TABLE("operator", "", "the K_e triplets, CSV term,row,col,value (any order)"),
+  PM_TABLE("joints", "", "the unknowns u: one slide or hinge joint name a line (required with operator)"),
+  PM_TEXT("exponents", "", "x_e: one pitch exponent per term, space-separated (1-16; required with operator)"),
+  PM_TEXT("tension_terms", "", "t_e: 0 or 1 per term, 1 for the terms scaled by N(p) (required with operator)"),
+  PM_NUMBER("pitch_ref", NULL, "0", "1", "(]", "m", "pitch the K_e were built at (required with operator)"),
+  PM_NUMBER("pitch_rest", "pitch_ref", "0", "1", "(]", "m", "pitch at strain 0"),
+  PM_NUMBER("n_cells", "1", "1", "1000", "[]", "", "cells between the pitch bodies"),
+  PM_TEXT("pitch_body_first", "", "first rib body: p = |y_last - y_first| / n_cells (absent: p = pitch_ref)"),
+  PM_TEXT("pitch_body_last", "", "last rib body"),
+  PM_NUMBER("tension_n0", "0", "-1e6", "1e6", "[]", "N/m", "FMC tension at the rest pitch, N(p) = n0 + k (p / pitch_rest - 1)"),
+  PM_NUMBER("tension_k", "0", "-1e7", "1e7", "[]", "N/m", "FMC tension rate k"),
+  PM_NUMBER("tension_ref", "1", "0", "1e7", "(]", "N/m", "tension N_ref the tension terms were built at"),
+  PM_TEXT("flex", "", "the 2-D flex carrying the follower pressure"),
+  PM_NUMBER("ntriangle", "0", "0", "1e7", "[]", "", "the flex's element count (= plugin_state size)"),
+  PM_NUMBER("pressure", "0", "-1e7", "1e7", "[]", "Pa", "pressure P_t of every triangle at reset"),
+  PM_NUMBER("pitch_reaction", "0", "0", "1", "[]", "", "1: geometrically nonlinear membrane, in-plane reaction on the pitch bodies"),
+  PM_NUMBER("fmc_width", "0", "0", "100", "[]", "m", "FMC width w (needed by pitch_reaction)"),
+  // the quasi-static projection (skin_qs.c)
+  PM_NUMBER("quasi_static_tol", "0", "0", "1e-3", "[]", "m", "largest Newton update at convergence; > 0 projects the unknowns to their static equilibrium after every step"),
+  PM_NUMBER("quasi_static_max_iter", "30", "1", "1000", "[]", "", "Newton iterations before the projection is reported as failed"),
+  PM_NUMBER("tangent_pitch_step", "0.02", "0", "1", "(]", "", "relative pitch step of the cached tangent's buckets"),
+  PM_TEXT("chain", "", "rib chain tension: 'preload_N stiffness_N_m first_unknown count'"),
+};
 
-static const char* const kAttributes[] = {
-    "operator", "joints", "exponents", "tension_terms", "pitch_ref", "pitch_rest", "n_cells",
-    "pitch_body_first", "pitch_body_last", "tension_n0", "tension_k", "tension_ref",
-    "flex", "ntriangle", "pressure", "pitch_reaction", "fmc_width"};
+static const pmStateRow kState[] = {
+  {"plugin_state", "ntriangle", "", "pressure P_t on each flex triangle, Pa (an input, never integrated)", "pressure"},
+  {"plugin_state", "4", "quasi_static_tol > 0", "the last projection's Newton iterations, last update (m, rad), "
+   "failed flag (1: not converged), exact-tangent factorizations", "0"},
+};
 
-typedef struct {
-  // operator: CSR per term on the n unknowns
-  int n, nterm;
-  int* qadr;   // [n] qpos address
-  int* dadr;   // [n] dof address
-  int *rowptr[PM_MAXTERM], *col[PM_MAXTERM];
-  double* val[PM_MAXTERM];
-  double expo[PM_MAXTERM];
-  int tens[PM_MAXTERM];
-  double pitch_ref, pitch_rest, n0, kn, nref;
-  int ncell, body_first, body_last;
-  int pitch_reaction;  // FMC tension from its arc length + -dE/dp on the pitch bodies
-  double stretch_c;    // k_n / (width n_cells pitch_rest): tension per unit membrane energy Q
-  double* ft;          // [n] scratch: sum of the tension terms' (g / N_ref) K_e u
-  double* u;   // [n] scratch
-  double* f;   // [n] scratch
-  // pressure
-  int flex, ntri;
-  double p_default;
-  double* cfrc;  // [nbody x 6] scratch
-  double* vx;    // [nvert x 3] scratch: the flex's vertex positions from its bodies' poses
-  int nbody;
-} pmSkin;
+static const pmContract kContract = {
+  PLUGIN_NAME, "the skin's out-of-plane forces: elastic operator and follower pressure (passive)",
+  kAttrs, (int)(sizeof(kAttrs) / sizeof(kAttrs[0])),
+  kState, (int)(sizeof(kState) / sizeof(kState[0])),
+};
 
 static void skin_free(pmSkin* S) {
   if (!S) return;
@@ -77,8 +85,10 @@ static void skin_free(pmSkin* S) {
     free(S->col[e]);
     free(S->val[e]);
   }
+  pm_skin_qs_free(S);
   free(S->qadr);
   free(S->dadr);
+  free(S->jnt);
   free(S->u);
   free(S->f);
   free(S->ft);
@@ -106,15 +116,15 @@ static int parse_list(const char* s, double* out, int max) {
 }
 
 static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* S) {
-  FILE* fp = fopen(path, "r");
+  FILE* fp = pm_table_open(c, "joints", path);
   if (!fp) {
-    pm_fail(c, "joints: cannot open '%s'", path);
     return 0;
   }
   char line[512];
   int cap = 64;
   S->qadr = (int*)malloc(sizeof(int) * cap);
   S->dadr = (int*)malloc(sizeof(int) * cap);
+  S->jnt = (int*)malloc(sizeof(int) * cap);
   while (fgets(line, sizeof line, fp)) {
     size_t k = strcspn(line, "\r\n");
     line[k] = '\0';
@@ -132,7 +142,9 @@ static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* 
       cap *= 2;
       S->qadr = (int*)realloc(S->qadr, sizeof(int) * cap);
       S->dadr = (int*)realloc(S->dadr, sizeof(int) * cap);
+      S->jnt = (int*)realloc(S->jnt, sizeof(int) * cap);
     }
+    S->jnt[S->n] = j;
     S->qadr[S->n] = m->jnt_qposadr[j];
     S->dadr[S->n] = m->jnt_dofadr[j];
     S->n++;
@@ -145,9 +157,7 @@ static int read_joints(pmConfig* c, const mjModel* m, const char* path, pmSkin* 
 // operator CSV: term,row,col,value (rows sorted or not); builds one CSR per term
 static int read_operator(pmConfig* c, const char* path, pmSkin* S) {
   pmCsv t;
-  char err[PM_ERRLEN];
-  if (!pm_csv_read(path, &t, err, sizeof err)) {
-    pm_fail(c, "operator: %s", err);
+  if (!pm_table_csv(c, "operator", path, &t)) {
     return 0;
   }
   if (t.ncol != 4) {
@@ -194,18 +204,47 @@ static int read_operator(pmConfig* c, const char* path, pmSkin* S) {
   return !c->err[0];
 }
 
+// the quasi-static projection's attributes (needs the operator): quasi_static_tol > 0 turns it on
+static void read_quasi_static(pmConfig* c, const mjModel* m, pmSkin* S) {
+  pmSkinQs* Q = &S->qs;
+  Q->tol = pm_number(c, "quasi_static_tol");
+  Q->max_iter = (int)pm_number(c, "quasi_static_max_iter");
+  double step = pm_number(c, "tangent_pitch_step");
+  Q->log_step = log1p(step);
+  Q->on = Q->tol > 0.0;
+  const char* chain = pm_text(c, "chain");
+  if (chain && !c->err[0]) {
+    double v[4];
+    if (parse_list(chain, v, 4) != 4 || v[2] != (int)v[2] || v[3] != (int)v[3] || v[2] < 0 || v[3] < 1) {
+      pm_fail(c, "attribute chain='%s' must be 'preload_N stiffness_N_m first_unknown count'", chain);
+    } else {
+      Q->chain_f0 = v[0];
+      Q->chain_k = v[1];
+      Q->chain_first = (int)v[2];
+      Q->chain_count = (int)v[3];
+    }
+  }
+  if (!c->err[0] && Q->on) {
+    char err[PM_ERRLEN];
+    if (!pm_skin_qs_setup(S, m, err, PM_ERRLEN)) pm_fail(c, "%s", err);
+  }
+}
+
 static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
+  pm_config_init(&c, m, instance, &kContract);
   pmSkin* S = (pmSkin*)calloc(1, sizeof(pmSkin));
   S->nbody = m->nbody;
   S->flex = -1;
   S->body_first = S->body_last = -1;
-  const char* op = pm_str(&c, "operator", 0);
+  const char* op = pm_text(&c, "operator");
   if (op) {
-    const char* joints = pm_str(&c, "joints", 1);
-    const char* ex = pm_str(&c, "exponents", 1);
-    const char* te = pm_str(&c, "tension_terms", 1);
+    const char* joints = pm_text(&c, "joints");
+    const char* ex = pm_text(&c, "exponents");
+    const char* te = pm_text(&c, "tension_terms");
+    if (!joints || !ex || !te) {
+      pm_fail(&c, "attributes joints, exponents and tension_terms are required with operator");
+    }
     double tt[PM_MAXTERM];
     if (!c.err[0]) {
       S->nterm = parse_list(ex, S->expo, PM_MAXTERM);
@@ -222,14 +261,14 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
         }
       }
     }
-    S->pitch_ref = pm_num(&c, "pitch_ref", NAN, 0.0, 1.0, 1, 0, "m");
-    S->pitch_rest = pm_num(&c, "pitch_rest", S->pitch_ref, 0.0, 1.0, 1, 0, "m");
-    S->ncell = (int)pm_num(&c, "n_cells", 1, 1, 1000, 0, 0, "");
-    S->n0 = pm_num(&c, "tension_n0", 0.0, -1e6, 1e6, 0, 0, "N/m");
-    S->kn = pm_num(&c, "tension_k", 0.0, -1e7, 1e7, 0, 0, "N/m");
-    S->nref = pm_num(&c, "tension_ref", 1.0, 0.0, 1e7, 1, 0, "N/m");
-    const char* b1 = pm_str(&c, "pitch_body_first", 0);
-    const char* b2 = pm_str(&c, "pitch_body_last", 0);
+    S->pitch_ref = pm_number(&c, "pitch_ref");
+    S->pitch_rest = pm_number(&c, "pitch_rest");
+    S->ncell = (int)pm_number(&c, "n_cells");
+    S->n0 = pm_number(&c, "tension_n0");
+    S->kn = pm_number(&c, "tension_k");
+    S->nref = pm_number(&c, "tension_ref");
+    const char* b1 = pm_text(&c, "pitch_body_first");
+    const char* b2 = pm_text(&c, "pitch_body_last");
     if (!c.err[0] && (b1 || b2)) {
       S->body_first = b1 ? mj_name2id(m, mjOBJ_BODY, b1) : -1;
       S->body_last = b2 ? mj_name2id(m, mjOBJ_BODY, b2) : -1;
@@ -240,20 +279,21 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
     }
     if (!c.err[0]) read_joints(&c, m, joints, S);
     if (!c.err[0]) read_operator(&c, op, S);
-    S->pitch_reaction = (int)pm_num(&c, "pitch_reaction", 0, 0, 1, 0, 0, "");
+    S->pitch_reaction = (int)pm_number(&c, "pitch_reaction");
     if (!c.err[0] && S->pitch_reaction && S->body_first < 0) {
       pm_fail(&c, "pitch_reaction=1 needs pitch_body_first and pitch_body_last");
     }
-    double width = pm_num(&c, "fmc_width", 0.0, 0.0, 100.0, 0, 0, "m");
+    double width = pm_number(&c, "fmc_width");
     if (!c.err[0] && S->pitch_reaction && !(width > 0.0)) pm_fail(&c, "pitch_reaction=1 needs fmc_width > 0");
     if (!c.err[0] && S->pitch_reaction) S->stretch_c = S->kn / (width * S->ncell * S->pitch_rest);
+    if (!c.err[0]) read_quasi_static(&c, m, S);
     S->ft = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->u = (double*)calloc(S->n ? S->n : 1, sizeof(double));
     S->f = (double*)calloc(S->n ? S->n : 1, sizeof(double));
   }
-  const char* fl = pm_str(&c, "flex", 0);
-  S->ntri = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
-  S->p_default = pm_num(&c, "pressure", 0.0, -1e7, 1e7, 0, 0, "Pa");
+  const char* fl = pm_text(&c, "flex");
+  S->ntri = (int)pm_number(&c, "ntriangle");
+  S->p_default = pm_number(&c, "pressure");
   if (!c.err[0] && fl) {
     S->flex = mj_name2id(m, mjOBJ_FLEX, fl);
     if (S->flex < 0) {
@@ -282,9 +322,10 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
 
 static int skin_nstate(const mjModel* m, int instance) {
   pmConfig c;
-  pm_config_init(&c, m, instance, PLUGIN_NAME);
-  int n = (int)pm_num(&c, "ntriangle", 0, 0, 1e7, 0, 0, "");
-  return c.err[0] ? 0 : n;
+  pm_config_init(&c, m, instance, &kContract);
+  int n = (int)pm_number(&c, "ntriangle");
+  int qs = pm_number(&c, "quasi_static_tol") > 0.0;
+  return c.err[0] ? 0 : n + (qs ? PM_QS_NSTATE : 0);
 }
 
 static int skin_init(const mjModel* m, mjData* d, int instance) {
@@ -305,13 +346,14 @@ static void skin_destroy(mjData* d, int instance) {
 
 static void skin_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {
   pmSkin* S = (pmSkin*)plugin_data;
-  int n = S ? S->ntri : skin_nstate(m, instance);
+  int n = skin_nstate(m, instance);
+  int ntri = S ? S->ntri : n;
   double p = S ? S->p_default : 0.0;
-  for (int i = 0; i < n; i++) plugin_state[i] = p;
+  for (int i = 0; i < n; i++) plugin_state[i] = i < ntri ? p : 0.0;
 }
 
 // the current rib pitch (m): the spanwise distance of the two pitch bodies over n_cells
-static double current_pitch(const mjModel* m, const mjData* d, const pmSkin* S) {
+double pm_skin_pitch(const mjModel* m, const mjData* d, const pmSkin* S) {
   if (S->body_first < 0) return S->pitch_ref;
   return fabs(d->xpos[3 * S->body_last + 1] - d->xpos[3 * S->body_first + 1]) / S->ncell;
 }
@@ -341,7 +383,7 @@ static void add_point_force(const mjModel* m, const mjData* d, double* cf, int b
 // N'(p) Q + (N + c Q) dQ/dp, the hy^x scalings in s_e' and dQ/dp = sum x_e Q_e / p.
 // Returns 1 if it wrote into cf.
 static int apply_operator(const mjModel* m, mjData* d, pmSkin* S, double* cf) {
-  double p = current_pitch(m, d, S);
+  double p = pm_skin_pitch(m, d, S);
   double ratio = p / S->pitch_ref;
   double tension = S->n0 + S->kn * (p / S->pitch_rest - 1.0);
   double dtension = S->kn / S->pitch_rest;
@@ -455,7 +497,35 @@ static void skin_compute(const mjModel* m, mjData* d, int instance, int capabili
   if (any) apply_spatial(m, d, cf);
 }
 
+// after the step's integration: the unknowns to their static equilibrium, their velocities to
+// the quasi-static ones (v + dz / timestep)
+static void skin_advance(const mjModel* m, mjData* d, int instance) {
+  pmSkin* S = (pmSkin*)d->plugin_data[instance];
+  if (!S || !S->qs.on) return;
+  mjtNum* state = d->plugin_state + m->plugin_stateadr[instance] + S->ntri;
+  pm_skin_qs_project(m, d, S, state, m->opt.timestep);
+}
+
+// Projects every quasi-static pammorph.skin instance of the model once (a state at rest: the
+// velocities are kept), e.g. after a reset and before a run. Returns the number of instances
+// that did not converge (their diagnostics are in plugin_state).
+__attribute__((visibility("default"))) int pm_skin_project(const mjModel* m, mjData* d) {
+  int failed = 0;
+  const mjpPlugin* self = mjp_getPlugin(PLUGIN_NAME, NULL);
+  for (int i = 0; i < m->nplugin; i++) {
+    if (mjp_getPluginAtSlot(m->plugin[i]) != self) continue;
+    pmSkin* S = (pmSkin*)d->plugin_data[i];
+    if (!S || !S->qs.on) continue;
+    mjtNum* state = d->plugin_state + m->plugin_stateadr[i] + S->ntri;
+    failed += !pm_skin_qs_project(m, d, S, state, 0.0);
+  }
+  // the derived fields of the projected state
+  mj_forward(m, d);
+  return failed;
+}
+
 void pm_register_skin(void) {
+  const char* const* names = pm_contract_add(&kContract);
   if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
     return;
   }
@@ -463,12 +533,13 @@ void pm_register_skin(void) {
   mjp_defaultPlugin(&plugin);
   plugin.name = PLUGIN_NAME;
   plugin.capabilityflags |= mjPLUGIN_PASSIVE;
-  plugin.nattribute = sizeof(kAttributes) / sizeof(kAttributes[0]);
-  plugin.attributes = kAttributes;
+  plugin.nattribute = kContract.nattr;
+  plugin.attributes = names;
   plugin.nstate = skin_nstate;
   plugin.init = skin_init;
   plugin.destroy = skin_destroy;
   plugin.reset = skin_reset;
   plugin.compute = skin_compute;
+  plugin.advance = skin_advance;
   mjp_registerPlugin(&plugin);
 }

@@ -1,4 +1,4 @@
-"""Experiment ``cell-design``: a multi-objective design optimisation of the morphing cell (issue 14).
+"""Experiment ``cell-design``: a multi-objective design optimisation of the morphing cell (thesis §1.3.3, §3.3-3.4).
 
 The thesis designed its cell by hand, one candidate at a time. Here NSGA-II (pymoo) searches the
 design variables of ``data/design.toml`` (x-frame start angle and bay length, PAM active length,
@@ -42,7 +42,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
-from pammorph_mj.core.inputs import Num
+from pammorph_mj.core.inputs import Num, Str
 from pammorph_mj.core.validation import load_toml
 from pammorph_mj.models import cell, skin_sample
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -85,6 +85,7 @@ class DesignSpace:
     n_gains: int
     refine: int
     relative_step: float
+    skin: str = "full"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -109,7 +110,7 @@ def load_design() -> DesignSpace:
     return DesignSpace(tuple(out), tuple(float(s) for s in c["deflection_strains"]),
                        float(c["min_adhesive_safety_factor"]), float(c["end_fitting_in"]),
                        float(e["supply_margin_kpa"]), int(e["cycles"]), float(e["sample_hz"]),
-                       int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]))
+                       int(e["n_gains"]), int(e["refine"]), float(e["relative_step"]), str(e["skin"]))
 
 
 # design.toml [evaluation]: each key's allowed values (checked before any candidate is evaluated)
@@ -120,6 +121,7 @@ EVALUATION_SPECS = {
     "n_gains": Num(2, 200, integer=True),              # a bracket needs two gains
     "refine": Num(0, 10, integer=True),
     "relative_step": Num(0.0, 0.5, lo_open=True),      # a central difference needs a step
+    "skin": Str(("full", "reduced")),                  # the cell of the runs
 }
 
 
@@ -339,7 +341,7 @@ def ultimate_gain_batch(sim, prm: cell.CellParams, n_gains: int, refine: int) ->
 def air_and_tracking(space: DesignSpace, prm: cell.CellParams, supply_pa: float, reference: dict) -> dict:
     """The 1 Hz open-loop cycle (air drawn from the supply) and the closed-loop tracking error."""
     from pammorph_mj.sim.cell import CellSimulation
-    sim = CellSimulation(prm, supply_pa, skin="reduced")   # a design sweep: the fast one-tendon skin (unloaded)
+    sim = CellSimulation(prm, supply_pa, skin=space.skin)   # unloaded (design.toml [evaluation] skin)
     f = float(reference["freq_hz"])
     dur = space.cycles / f
     every = max(1, int(round(1.0 / (space.sample_hz * sim.dt))))
@@ -844,9 +846,9 @@ def _cell_static(space: DesignSpace, design: dict) -> ExperimentResult:
     from pammorph_mj import experiments
     from pammorph_mj.output import outcome
     exp = experiments.get("cell-static")
-    # the study reads the unloaded strains only (full and reduced skins agree to < 1e-7 unloaded,
-    # mjcf/cell/README.md): the fast one-tendon skin, no loaded curves
-    params = exp.resolve(True, {"skin": "reduced", "load_kpa": [0.0], **design_overrides(space, design)},
+    # the study reads the unloaded strains only: no loaded curves, the cell of design.toml
+    # [evaluation] skin
+    params = exp.resolve(True, {"skin": space.skin, "load_kpa": [0.0], **design_overrides(space, design)},
                          option="cell-design best")
     try:   # the design's skin-sample keys (mujoco.toml stringers) act on the study's own check only
         return exp.call(params, True, refuse_unused=False)

@@ -3,7 +3,7 @@
 Thesis §1.1 (Fig. 1): differential span between the wingtips rolls the aircraft in place of
 ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
 
-* two reduced cells (left and right tip) are two simulations of one cell model in a
+* two cells (left and right tip) are two simulations of one cell model in a
   ``mujoco.batch.Batch`` (:func:`pammorph_mj.sim.loop.run_batch`), each with its valve and its
   PID: Ziegler-Nichols on the cell's mid-stroke ultimate gain (measured by cell-dynamic,
   ``cell_ku_v_m``/``cell_tu_s``) with the thesis's variant (integral / 4, 50 Hz Butterworth;
@@ -15,12 +15,14 @@ ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
   at those extensions and the current roll rate comes from the lifting line
   (:class:`~pammorph_mj.physics.aero.roll.RollTable`: Cl = Cl0(eps_L, eps_R) + Cl_p p b / 2V), and
   the airframe's one-degree-of-freedom roll I_xx p' = q S b Cl advances (exactly, Cl0 held);
-* the air load on each cell (its lift, from the same lifting line at its own extension) is
-  recorded. In the reduced cell it does not act on the mechanics: the load is normal to the
-  cell's stroke; its component along the stroke is bounded by the pressure times the skin's
+* the air load on each cell (its lift, from the same lifting line at its own extension) acts on
+  its full skin (``skin = "full"``, the default): every control period the cell's lift over its
+  planform area is the uniform pressure on its FMC (the plugin's pressure input), so the skin
+  sags and its in-plane reaction loads the PAMs. ``skin = "reduced"`` (one tendon) carries no
+  air load; the load's component along the stroke is bounded by the pressure times the skin's
   slope, reported as ``air_load_stroke_bound_n`` against the skin's own tension.
 
-Outputs: the achieved roll moment's bandwidth over the 1-5 Hz sweep (-3 dB of Cl0 against the
+Outputs: the achieved roll moment's bandwidth over the 1-60 Hz sweep (-3 dB of Cl0 against the
 command), the rise time of a step, the airframe's peak roll rate, the supply air per manoeuvre
 (step in and back out), and the mass balance of the lines (valve flow = change of line mass).
 """
@@ -36,6 +38,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj.core.validation import build, check_range
 from pammorph_mj.models import cell
+from pammorph_mj.output import bode
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.physics.aero.roll import (RollTable, roll_mode_time_constant_s, roll_rate_step,
                                            steady_roll_rate_rad_s)
@@ -58,6 +61,7 @@ class Params:
     table_grid: int = 11
     airspeed_m_s: float = 0.0        # 0: the cruise of data/aero.toml
     deflection_limit_mm: float = 2.5
+    skin: str = "full"
 
     def __post_init__(self):
         check_range("mean_strain", self.mean_strain, 0.1, 0.9)
@@ -79,11 +83,15 @@ class FlightComputer:
         self.p = np.zeros(self.n_aircraft)
         self.k = 0
         self.rows = {"time_s": [], "cl0": [], "cl": [], "roll_rate_rad_s": [], "lift_left_n": [], "lift_right_n": []}
+        #: each simulation's cell lift at the last control instant (N), left/right interleaved
+        self.lift_n = np.zeros(inner.n)
+        self.strain = np.zeros(inner.n)
 
     def step(self, reference_m, measurement_m):
         t = self.k * self.pid.dt_s
         self.k += 1
         strain = np.asarray(measurement_m, dtype=float) / self.a_len
+        self.strain = strain
         sl, sr = strain[0::2], strain[1::2]
         cl0, clp = self.table.coefficients(sl, sr)
         ll, lr = self.table.cell_lift_n(sl, sr)
@@ -94,6 +102,7 @@ class FlightComputer:
         r["roll_rate_rad_s"].append(self.p.copy())
         r["lift_left_n"].append(ll)
         r["lift_right_n"].append(lr)
+        self.lift_n[0::2], self.lift_n[1::2] = ll, lr
         if t >= self.start_s - 1e-12:
             self.p = roll_rate_step(self.p, cl0, clp, self.pid.dt_s, self.table, self.inertia)
         return self.inner.step(reference_m, measurement_m)
@@ -109,12 +118,14 @@ class LinePlant:
     ``line_mass_kg`` (gas in PAMs and tube, delivered) and ``tube_transit_kg`` (mass between the
     valve and the PAMs, the delay line's contents). Conservation: supply - exhaust flow
     integrated = change of line mass + tube transit. (The cell's own ``mdot_valve_kg_s`` with a
-    delay line is q_in - q_ex of the signed port flows, which counts exhaust as inflow: see
-    the report of issue 15.)"""
+    delay line is q_in - q_ex of the signed port flows, which counts exhaust as inflow.)"""
 
-    def __init__(self, sim: CellSimulation):
+    def __init__(self, sim: CellSimulation, pressure_pa=None):
         self.sim = sim
         self.model = sim.model
+        #: None, or a function () -> (N,) of each simulation's skin pressure (Pa), written with the
+        #: valve signal every control period
+        self.pressure_pa = pressure_pa
         self.valve_actuators = sim.valve_actuators
         self.default_control_dt_s = sim.default_control_dt_s
         self.view_fields = sim.view_fields
@@ -131,6 +142,11 @@ class LinePlant:
             "line_mass_kg": lambda v: m0 + v.act[..., adr + 1],
             "tube_transit_kg": lambda v: h * v.plugin_state[..., sadr + 2:sadr + 2 + 2 * k].sum(axis=-1),
         })
+
+    def apply_input(self, view, values) -> None:
+        view.ctrl[:, list(self.valve_actuators)] = np.asarray(values)[:, None]
+        if self.pressure_pa is not None:
+            view.plugin_state[:, self.sim.skin_forces.slice] = np.asarray(self.pressure_pa())[:, None]
 
     def measurement(self, view):
         return self.sim.measurement(view)
@@ -202,11 +218,17 @@ def _cell_pid(p: Params, prm):
                                     c.filter_cutoff_hz, c.filter_order, c.integral_factor)
 
 
-def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch: _Schedule):
+def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch: _Schedule, wing: UavWing):
     """Every aircraft of the run in one batch: (cell histories, flight computer's columns)."""
     n = 2 * sch.n_air
     fc = FlightComputer(ctl.DisplacementController(pid, sensor, n=n), table, inertia, sch.a_len, sch.t0)
-    hs = loop.run_batch(LinePlant(sim), _batch(sim, n), np.repeat(sch.durations, 2), controller=fc,
+    pressure = None
+    if sim.skin_forces is not None:     # each cell's lift over its planform, on its skin
+        cp, chord, per_tip = wing.params.cell, wing.chord_m, wing.params.wing.cells_per_tip
+
+        def pressure():
+            return fc.lift_n / per_tip / (chord * (cp.span_rest_m + cp.active_rest_m * fc.strain))
+    hs = loop.run_batch(LinePlant(sim, pressure), _batch(sim, n), np.repeat(sch.durations, 2), controller=fc,
                         reference=sch.reference, record_every=1)
     return hs, fc.arrays()
 
@@ -288,7 +310,7 @@ def _summary(p: Params, sch: _Schedule, r: dict, fa: dict, air: dict, table: Rol
         "phase_lag_45_deg_hz": r["f45"],
         "phase_lag_90_deg_hz": r["f90"],
         "sweep": {"freq_hz": sch.freqs.tolist(), "gain_db": r["gain_db"].tolist(),
-                  "phase_deg": r["phase_deg"].tolist()},
+                  "phase_deg": bode.unwrap_lag(r["phase_deg"]).tolist()},
         "step": {"roll_moment_coefficient_command": sch.cl_step, "differential_strain": p.step_differential,
                  "steady_roll_rate_deg_s": p_ss, "roll_moment_n_m": float(table.roll_moment_n_m(sch.cl_step)),
                  "final_roll_moment_coefficient": float(fa["cl0"][r["sel_step"], 0][-1])},
@@ -324,32 +346,40 @@ def _tables(sch: _Schedule, r: dict, fa: dict, hs) -> list[Table]:
     sel_last = tc <= sch.durations[k_last]
     sine_tab = Table("sine_fastest", {"time_s": tc[sel_last][::every], "cl_command": cmd[sel_last, k_last][::every],
                                       "cl_achieved": fa["cl0"][sel_last, k_last][::every]})
-    bode_tab = Table("sweep", {"freq_hz": sch.freqs, "gain_db": r["gain_db"], "phase_deg": r["phase_deg"]})
+    bode_tab = Table("sweep", {"freq_hz": sch.freqs, "gain_db": r["gain_db"],
+                               "phase_deg": bode.unwrap_lag(r["phase_deg"])})
     return [step_tab, cells_tab, sine_tab, bode_tab]
 
 
-def _figures(fastest_hz: float) -> list[Figure]:
-    """The step manoeuvre (Cl, strains, roll rate, valve flow) and the sweep."""
-    return [
+def _figures(freqs_hz, r: dict) -> tuple[list[Table], list[Figure]]:
+    """The step manoeuvre (Cl, strains, roll rate, valve flow) and the sweep (gain, phase on a log
+    frequency axis with the +-3 dB and 45 deg points marked, the fastest sine); the marks' tables."""
+    lo, hi = float(freqs_hz[0]), float(freqs_hz[-1])
+    marks, gain_marks, phase_marks = bode.marks("sweep", freqs_hz, r["gain_db"], bode.unwrap_lag(r["phase_deg"]),
+                                                r["bw"], r["f45"])
+    return marks, [
         Figure("step", "Roll-moment step: differential extension of the two wingtip cells", (
-            Panel("roll-moment coefficient", "time (s)", "Cl", (
+            Panel("roll-moment coefficient", "time (s)", "roll-moment coefficient Cl (-)", (
                 Line("step", "time_s", "cl_command", "command", ":"),
                 Line("step", "time_s", "cl_achieved", "achieved (p = 0)"),
                 Line("step", "time_s", "cl_total", "with roll damping", "--"))),
-            Panel("cell strains", "time (s)", "strain", (
-                Line("step_cells", "time_s", "strain_left", "left"),
-                Line("step_cells", "time_s", "strain_right", "right"),
-                Line("step_cells", "time_s", "reference_left", "left ref", ":"),
-                Line("step_cells", "time_s", "reference_right", "right ref", ":"))),
-            Panel("roll rate", "time (s)", "deg/s", (Line("step", "time_s", "roll_rate_deg_s"),)),
-            Panel("valve flow", "time (s)", "g/s", (
-                Line("step_cells", "time_s", "mdot_left_g_s", "left"),
-                Line("step_cells", "time_s", "mdot_right_g_s", "right"))),
+            Panel("cell strains", "time (s)", "active-region strain (-)", (
+                Line("step_cells", "time_s", "strain_left", "left cell"),
+                Line("step_cells", "time_s", "strain_right", "right cell"),
+                Line("step_cells", "time_s", "reference_left", "left reference", ":"),
+                Line("step_cells", "time_s", "reference_right", "right reference", ":"))),
+            Panel("roll rate", "time (s)", "roll rate (deg/s)", (
+                Line("step", "time_s", "roll_rate_deg_s", "roll rate"),)),
+            Panel("valve flow", "time (s)", "valve mass flow (g/s)", (
+                Line("step_cells", "time_s", "mdot_left_g_s", "left valve"),
+                Line("step_cells", "time_s", "mdot_right_g_s", "right valve"))),
         ), ncols=2),
-        Figure("sweep", "Achieved roll moment / command, 1-5 Hz", (
-            Panel("gain", "frequency (Hz)", "dB", (Line("sweep", "freq_hz", "gain_db", style="o-"),)),
-            Panel("phase", "frequency (Hz)", "deg", (Line("sweep", "freq_hz", "phase_deg", style="o-"),)),
-            Panel(f"{fastest_hz:g} Hz", "time (s)", "Cl", (
+        Figure("sweep", f"Roll moment achieved / command, {lo:g}-{hi:g} Hz sweep", (
+            Panel(f"gain, {lo:g}-{hi:g} Hz", "frequency (Hz)", "gain (dB)",
+                  (Line("sweep", "freq_hz", "gain_db", "achieved / command", "o-"), *gain_marks), logx=True),
+            Panel(f"phase (unwrapped), {lo:g}-{hi:g} Hz", "frequency (Hz)", "phase (deg)",
+                  (Line("sweep", "freq_hz", "phase_deg", "achieved / command", "o-"), *phase_marks), logx=True),
+            Panel(f"fastest sine, {hi:g} Hz", "time (s)", "roll-moment coefficient Cl (-)", (
                 Line("sine_fastest", "time_s", "cl_command", "command", ":"),
                 Line("sine_fastest", "time_s", "cl_achieved", "achieved"))),
         ), ncols=3),
@@ -369,8 +399,10 @@ def _notes(p: Params, base, flight, c, inertia: float, tau: float, slope: float,
         f"mid-stroke measurement), integral x {c.integral_factor:g}, {c.filter_cutoff_hz:g} Hz Butterworth.",
         f"Air loads: each cell's lift {air['cell_lift_min_n']:.2f}-{air['cell_lift_max_n']:.2f} N, normal to its "
         f"stroke; its component along the stroke is at most {air['air_load_stroke_bound_n']:.3f} N (peak pressure "
-        f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N, "
-        "so the reduced cell carries no aero force.",
+        f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N. "
+        + ("On the full skin (the default) the lift over each cell's planform is the uniform pressure on its FMC "
+           "every control period: it sags the skin, whose in-plane reaction acts on the PAMs."
+           if p.skin == "full" else "The reduced cell (skin = \"reduced\") carries no aero force."),
         "Bandwidth: the first sweep frequency where |Cl0 / Cl_cmd| leaves +/- 3 dB (python-control's and the "
         "spta-closed-loop convention); the PID's closed-loop peak (ZN, Tu ~ 30 ms) lifts the gain by ~2 dB "
         "before it falls, so the 45 and 90 deg phase-lag frequencies are reported beside it.",
@@ -392,13 +424,14 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     inertia = base.aircraft.roll_inertia_kg_m2
 
     prm = cell.load_params()
-    sim = CellSimulation(prm, skin="reduced")   # batched roll-step rollouts, unloaded: the fast one-tendon skin
+    sim = CellSimulation(prm, skin=p.skin)      # full: the lift acts on the skin (FlightComputer.lift_n)
     pid, sensor = _cell_pid(p, prm)
     sch = _Schedule(p, slope, sim.law.active_length_m)
-    hs, fa = _fly(sim, pid, sensor, table, inertia, sch)
+    hs, fa = _fly(sim, pid, sensor, table, inertia, sch, wing)
     r = _analyse(sch, fa, hs, sim.dt)
     air = _air_load(p, fa, wing, base.cell, hs[0], sch.t0)
     tau = roll_mode_time_constant_s(table, inertia, p.mean_strain)
     summary = _summary(p, sch, r, fa, air, table, flight, inertia, tau, pid, sensor)
     notes = _notes(p, base, flight, prm.control, inertia, tau, slope, air)
-    return ExperimentResult("roll-control", _tables(sch, r, fa, hs), _figures(sch.freqs[-1]), summary, notes=notes)
+    marks, figures = _figures(sch.freqs, r)
+    return ExperimentResult("roll-control", _tables(sch, r, fa, hs) + marks, figures, summary, notes=notes)

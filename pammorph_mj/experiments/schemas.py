@@ -198,6 +198,11 @@ def _skin_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schema]:
         "dynamic_rows_between_ribs": Num(1, 17, integer=True),
         "step_cost_meshes": ListOf(ListOf(Num(1, 65, integer=True), min_len=2, max_len=2)),
         "step_cost_steps": Num(1, 100000, integer=True),
+        "convergence_strain": Num(0.0, 1.5),
+        "convergence_load_kpa": Num(0.0, 100.0, lo_open=True, unit="kPa"),
+        "cell_pressure_kpa": Num(0.0, 700.0, lo_open=True, unit="kPa gauge"),
+        "crossing_strains": ListOf(Num(0.0, 1.5), min_len=2),
+        "mesh_error_goal": Num(0.0, 1.0, lo_open=True),
     }),
     }
 
@@ -281,6 +286,7 @@ def _aero_and_xframe_schemas(spta_supply, cell_supply, top_x) -> dict[str, Schem
         "table_grid": Num(2, 201, integer=True),
         "airspeed_m_s": Num(0.0, 60.0, unit="m/s (0: the cruise of data/aero.toml)"),
         "deflection_limit_mm": Num(0.0, 100.0, lo_open=True, unit="mm"),
+        "skin": Str(SKIN_MODELS),
     }),
     "span-morphing": Schema({
         "n_strains": Num(2, 1001, integer=True),
