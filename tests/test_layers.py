@@ -1,7 +1,7 @@
 """The package's layers run one way: nothing imports what stands above it.
 
 Ranks (lower may not import higher): core < physics, scene < control < models < sim < output
-< experiments < the top-level tools (cli, sweep, golden, model_files). Every import statement of every module
+< experiments < the top-level tools (cli, sweep, golden, viewer, look, model_files, compare, describe). Every import statement of every module
 is checked, including imports inside functions, so a lazy import cannot hide an upward edge.
 """
 
@@ -25,7 +25,7 @@ RANK = {
     "sim": 4,
     "output": 5,
     "experiments": 6,
-    "cli": 7, "sweep": 7, "golden": 7, "viewer": 7, "look": 7, "model_files": 7, "__init__": 7,
+    "cli": 7, "sweep": 7, "golden": 7, "viewer": 7, "look": 7, "model_files": 7, "compare": 7, "describe": 7, "__init__": 7,
 }
 
 

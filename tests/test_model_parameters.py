@@ -11,7 +11,9 @@ from pammorph_mj import cli, experiments
 from pammorph_mj.core import overrides
 from pammorph_mj.core.errors import ParameterError
 
-VOLATILE = {"wall_time_s", "real_time_factor", "model_overrides"}
+# a run's own record: its wall time, and the command line and start time of its provenance
+VOLATILE = {"wall_time_s", "real_time_factor", "model_overrides", "provenance"}
+STABLE_PROVENANCE = ("quick", "package_version", "mujoco_version", "numpy_version", "python_version")
 
 
 def _run(tmp_path, name, *argv):
@@ -71,6 +73,8 @@ def test_model_parameters_round_trip_reproduces_the_run_bit_for_bit(tmp_path):
     assert again["model_parameters"] == first["model_parameters"]
     for key in set(first) - VOLATILE:
         assert again[key] == first[key], key
+    for key in STABLE_PROVENANCE:
+        assert again["provenance"][key] == first["provenance"][key], key
     # and the recorded values are what the run used, not the data files'
     assert again["strain_at_585kpa"] == first["strain_at_585kpa"]
 

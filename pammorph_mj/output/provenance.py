@@ -60,12 +60,11 @@ def _version(module: str) -> str | None:
 
 def provenance(params: Mapping[str, Any], quick: bool, argv: list[str] | None = None) -> dict[str, Any]:
     """The ``provenance`` record of a run of ``params`` (``quick``: the reduced sizes)."""
-    import pammorph_mj
     return {
         "parameters": dict(params),
         "quick": bool(quick),
         "command_line": list(sys.argv if argv is None else argv),
-        "package_version": pammorph_mj.__version__,
+        "package_version": _version("pammorph_mj"),
         "git_commit": git_commit(),
         "mujoco_version": _version("mujoco"),
         "rerun_version": _version("rerun-sdk"),
