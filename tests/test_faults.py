@@ -996,6 +996,22 @@ def test_write_atomic_leaves_no_tmp_on_a_failed_write(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_the_run_all_report_on_a_full_disk_leaves_no_file(tmp_path, monkeypatch):
+    # runs/report.rrd is encoded in memory and written in one piece: a full disk raises (the
+    # run-all loop reports it) and leaves neither the report nor a temporary file
+    import errno
+    from pammorph_mj.output import blueprints
+
+    report = blueprints.ReportRecording(tmp_path / blueprints.REPORT_RRD)
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError):
+        report.close()
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_sweep_parquet_leaves_no_tmp_on_a_failed_write(tmp_path, monkeypatch):
     import errno
     import pyarrow.parquet as pq

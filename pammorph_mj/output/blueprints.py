@@ -396,8 +396,11 @@ REPORT_RRD = "report.rrd"
 class ReportRecording:
     """``runs/report.rrd``: every experiment of a ``run all`` under ``/<id>``, one tab each.
 
-    Experiments are logged as they finish (:meth:`add`), so results need not stay in memory;
-    :meth:`close` sends the blueprint that lays out all of them.
+    Experiments are logged as they finish (:meth:`add`), so their results need not stay in
+    memory; the recording is encoded in memory (rerun's file writer, which can hang on a full
+    disk, is not used) and :meth:`close` sends the blueprint that lays out all of them, then
+    writes the file in one piece: a temporary file renamed over ``path``, removed if the write
+    fails (ENOSPC), so a failed report leaves no file that looks complete.
     """
 
     def __init__(self, path: Path | str):
@@ -406,7 +409,7 @@ class ReportRecording:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._rec = rr.RecordingStream(app_id("report"), recording_id="report")
-        self._rec.save(self.path)
+        self._memory = self._rec.memory_recording()
         self._tabs = []
 
     def add(self, result: ExperimentResult) -> None:
@@ -423,8 +426,10 @@ class ReportRecording:
         self._rec.send_blueprint(_wrap(rrb.Tabs(*self._tabs, name="experiments")), make_active=True,
                                  make_default=True)
         self._rec.flush()
+        data = self._memory.drain_as_bytes()
         self._rec.disconnect()
-        return self.path
+        from pammorph_mj.output import rundir
+        return rundir.write_atomic(self.path, data)
 
 
 # --------------------------------------------------------------------------------------------
