@@ -324,6 +324,12 @@ def sync_tree(folder: Path) -> None:
         sync_dir(Path(root))
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: Path, data: bytes) -> Path:
     """Writes one file through a temporary sibling and ``os.replace``: complete or absent, and
     on the disk (file and folder fsync'ed) when it returns. A failed write (a full disk)
@@ -331,6 +337,7 @@ def write_atomic(path: Path, data: bytes) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())        # the mode open() would give (mkstemp's is 0600)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
