@@ -25,7 +25,7 @@ MODEL_FILES = {
     "fixed-volume": ("pneumatics",),
     "fmc-design": ("laminates", "materials"),
     "honeycomb-design": ("honeycomb", "materials"),
-    "roll-control": ("aero", "cell", "honeycomb", "laminates", "materials", "pneumatics", "skins", "xframe"),
+    "roll-control": ("aero", "cell", "honeycomb", "laminates", "materials", "mujoco", "pneumatics", "skins", "xframe"),
     "skin-in-plane": ("honeycomb", "laminates", "materials", "mujoco", "skins"),
     "skin-out-of-plane": ("cell", "honeycomb", "laminates", "materials", "mujoco", "skins", "xframe"),
     "span-morphing": ("aero",),

@@ -687,7 +687,9 @@ def test_a_broken_definition_is_listed_and_the_others_run(kind, text, fragment, 
     path.write_text(text)
     code, out, err = _cli(["list"], capsys)
     assert code == 0 and not err
-    lines = {ln.split()[0]: ln for ln in out.splitlines()}
+    header, *rows = out.splitlines()          # the column heads, then one line an experiment
+    assert header.split()[0] == "id"
+    lines = {ln.split()[0]: ln for ln in rows}
     assert "BROKEN" in lines["fmc-design"] and len(lines) == len(list(defs.glob("*.toml")))
     if fragment:
         assert fragment in lines["fmc-design"]

@@ -220,9 +220,12 @@ def _check_screenshot(name, kinds, shot, page, result, root):
             if plotframe.delta_e(ca, cb) < MIN_DELTA_E:
                 problems.append(f"{where}: {la.label or la.y!r} and {lb.label or lb.y!r} differ by "
                                 f"Delta E {plotframe.delta_e(ca, cb):.0f} < {MIN_DELTA_E:g}")
-        drawn = sum(look.colour_present(img, box, c) >= MIN_COLOUR_PX for c in set(colours))
-        if drawn < min(2, len(set(colours))):
-            problems.append(f"{where}: {drawn} of its {len(set(colours))} curve colours are on screen")
+        # look.colour_present sees chromatic pixels only (the grey frame and text are not curves):
+        # a black reference line (a limit) is left out of the count
+        chromatic = {c for c in colours if max(c) - min(c) >= 40}
+        drawn = sum(look.colour_present(img, box, c) >= MIN_COLOUR_PX for c in chromatic)
+        if drawn < min(2, len(chromatic)):
+            problems.append(f"{where}: {drawn} of its {len(chromatic)} chromatic curve colours are on screen")
         if spec.kind == "timeseries":
             if look.curve_pixels_at_legend(img, box) > 0:
                 problems.append(f"{where}: a legend box sits over a curve "

@@ -23,15 +23,20 @@ def test_open_loop_summary(summaries):
     for c in s["cases"]:
         assert c["displacement_pp_in"] > 0.0
         assert c["p_max_gauge_kpa"] > c["p_min_gauge_kpa"]
-    # the dynamic run settles where the statics say (3 % at 90 psig, SPEC §1)
-    assert s["steady_strain_90psig"] == pytest.approx(s["steady_strain_90psig_static"], abs=5e-4)
+    # the dynamic run settles where the statics say (3 % at 90 psig, SPEC §1, without friction):
+    # inside the band where the braid friction holds the plate (Eq. 3 with +-F_c)
+    lo, hi = s["steady_90psig"]["static_band"]
+    assert lo < s["steady_strain_90psig_static"] < hi
+    assert lo - 1e-4 <= s["steady_strain_90psig"] <= hi + 1e-4
     assert (d / "recording.rrd").exists() and list(d.glob("*.png"))
 
 
 def test_closed_loop_summary(summaries):
     s, d = summaries["spta-closed-loop"]
-    # the steady 90 psig strain of the closed-loop run's plant is the statics' ~3 %
-    assert s["steady_strain_90psig"] == pytest.approx(s["steady_90psig"]["static"], abs=5e-4)
+    # the steady 90 psig strain of the closed-loop run's plant: inside the braid friction's band
+    # around the statics' ~3 %
+    lo, hi = s["steady_90psig"]["static_band"]
+    assert lo - 1e-4 <= s["steady_strain_90psig"] <= hi + 1e-4
     assert 0.025 < s["steady_strain_90psig"] < 0.035
     for k in ("ku", "tu_s", "kp", "ki", "kd"):
         assert s["zn"][k] > 0.0

@@ -76,6 +76,36 @@ static double residual(const fv13Ctx* x, double m) {
   return m - (pu > pd ? pm_mass_flow(x->g, x->area, pu, pd, x->leak) : 0.0);
 }
 
+static double fv13_residual(const void* x, double m) { return residual((const fv13Ctx*)x, m); }
+
+// The bracketed Illinois (modified regula falsi) iteration for a root of f(ctx, .) in [lo, hi],
+// f(lo) = g_lo < 0 < f(hi) = g_hi: at most n_iter steps, until |f| <= tol_abs. Returns the last
+// iterate (hi when n_iter <= 0). The fv13 and isothermal tube flows share it (tubing.py's
+// _fv13_illinois).
+static double illinois(double (*f)(const void*, double), const void* ctx, double lo, double g_lo,
+                       double hi, double g_hi, double tol_abs, int n_iter) {
+  double m = hi;
+  int side = 0;
+  for (int it = 0; it < n_iter; it++) {
+    double denom = g_hi - g_lo;
+    m = denom != 0 ? (lo * g_hi - hi * g_lo) / denom : 0.5 * (lo + hi);
+    double gm = f(ctx, m);
+    if (fabs(gm) <= tol_abs) break;
+    if (gm > 0) {
+      hi = m;
+      g_hi = gm;
+      if (side == 1) g_lo *= 0.5;
+      side = 1;
+    } else {
+      lo = m;
+      g_lo = gm;
+      if (side == -1) g_hi *= 0.5;
+      side = -1;
+    }
+  }
+  return m;
+}
+
 double pm_fv13_flow(const pmGas* g, double area, double p_u, double p_d, double length,
                     double bore, int tube_upstream, int turbulent, int leak, double guess) {
   const double tol = 1e-11;
@@ -101,7 +131,6 @@ double pm_fv13_flow(const pmGas* g, double area, double p_u, double p_d, double 
   if (fabs(g_hi) <= tol * m0) {
     return m0;
   }
-  double m = hi, gm = g_hi;
   int it = 0;
   // warm start: secant from the previous step's solution (as the reference, guess given)
   double x0 = py_min(py_max(guess, 0.0), 1.0) * m0;
@@ -126,28 +155,7 @@ double pm_fv13_flow(const pmGas* g, double area, double p_u, double p_d, double 
     return x1;
   }
   // bracketed Illinois iteration on [0, m0]
-  int side = 0;
-  while (it < max_iter) {
-    it++;
-    double denom = g_hi - g_lo;
-    m = denom != 0 ? (lo * g_hi - hi * g_lo) / denom : 0.5 * (lo + hi);
-    gm = residual(&x, m);
-    if (fabs(gm) <= tol * m0) {
-      break;
-    }
-    if (gm > 0) {
-      hi = m;
-      g_hi = gm;
-      if (side == 1) g_lo *= 0.5;
-      side = 1;
-    } else {
-      lo = m;
-      g_lo = gm;
-      if (side == -1) g_hi *= 0.5;
-      side = -1;
-    }
-  }
-  return m;
+  return illinois(fv13_residual, &x, lo, g_lo, hi, g_hi, tol * m0, max_iter - it);
 }
 
 //------------------------------------ isothermal tube (tubing.py) -------------------------------
@@ -254,6 +262,8 @@ static double iso_residual(const isoCtx* x, double m) {
   return m - (pu > pd ? pm_mass_flow(x->g, x->area, pu, pd, x->leak) : 0.0);
 }
 
+static double iso_residual_v(const void* x, double m) { return iso_residual((const isoCtx*)x, m); }
+
 double pm_iso_flow(const pmGas* g, double area, double p_u, double p_d, double length,
                    double bore, int tube_upstream, int leak) {
   const double tol = 1e-11;
@@ -273,26 +283,7 @@ double pm_iso_flow(const pmGas* g, double area, double p_u, double p_d, double l
   }
   double g_hi = iso_residual(&x, hi);
   if (g_hi <= tol * m0) return hi;      // converged, or the tube is choked: it passes hi
-  double lo = 0.0, g_lo = -hi, m = hi;
-  int side = 0;
-  for (int it = 0; it < max_iter; it++) {
-    double denom = g_hi - g_lo;
-    m = denom != 0 ? (lo * g_hi - hi * g_lo) / denom : 0.5 * (lo + hi);
-    double gm = iso_residual(&x, m);
-    if (fabs(gm) <= tol * m0) break;
-    if (gm > 0) {
-      hi = m;
-      g_hi = gm;
-      if (side == 1) g_lo *= 0.5;
-      side = 1;
-    } else {
-      lo = m;
-      g_lo = gm;
-      if (side == -1) g_hi *= 0.5;
-      side = -1;
-    }
-  }
-  return m;
+  return illinois(iso_residual_v, &x, 0.0, -hi, hi, g_hi, tol * m0, max_iter);
 }
 
 double pm_path_flow(const pmGas* g, const pmTube* t, double area, double p_res, double p_ch,

@@ -48,11 +48,17 @@ def _name(shape, freq, psig, flow):
 
 
 def steady_strain(psig: float, dt: float, hold_s: float, spta=None) -> dict:
-    """Valve at 0 V for hold_s from rest: simulated PAM strain and pressure vs the statics."""
+    """Valve at 0 V for hold_s from rest: simulated PAM strain and pressure vs the statics:
+    ``static`` without the braid friction (Eq. 3), ``static_band`` the strains between which the
+    friction can hold the plate (its ends: the plate last rising, last falling), where a hold
+    that overshoots on filling stops."""
     sim = coupling.SptaSimulation(psig_to_pa(psig), spta=spta, physics_dt_s=dt)
     h = sim.steady_state(0.0, hold_s)
-    static = spta_mod.static_strain(sim.supply.pressure_pa, sim.spta.params)
-    return {"simulated": float(h.eps[-1]), "static": float(static),
+    prm, p_pa = sim.spta.params, sim.supply.pressure_pa
+    static = spta_mod.static_strain(p_pa, prm)
+    band = [spta_mod.static_equilibrium_with_friction(p_pa, prm, rising) / prm.rest_length_m
+            for rising in (True, False)]
+    return {"simulated": float(h.eps[-1]), "static": float(static), "static_band": [float(b) for b in band],
             "p_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[-1])), "hold_s": hold_s}
 
 

@@ -102,7 +102,7 @@ class SkinPlacement:
     Attributes:
       tip: "right" or "left".
       cell_index: which cell of the tip (0 = inboard-most).
-      leading_edge_x_m: the leading edge's mesh x; chord_sign: +1 if mesh x grows towards the
+      leading_edge_x_m: its leading edge's mesh x; chord_sign: +1 if mesh x grows towards the
         trailing edge, -1 otherwise.
       inboard_edge_y_m: mesh y of the cell's inboard edge; mesh y grows outboard.
       surface: "net", "upper" or "lower" (see the module docstring).
