@@ -53,12 +53,12 @@ class QuasiStatic:
     """
 
     tol_m: float
-    max_iterations: int = 30
-    tangent_pitch_step: float = 0.02
-    chain_preload_n: float = 0.0
-    chain_stiffness_n_m: float = 0.0
-    chain_first: int = 0
-    chain_count: int = 0
+    max_iterations: int
+    tangent_pitch_step: float
+    chain_preload_n: float
+    chain_stiffness_n_m: float
+    chain_first: int
+    chain_count: int
 
     def config(self) -> dict[str, str]:
         cfg = {"quasi_static_tol": repr(float(self.tol_m)), "quasi_static_max_iter": str(int(self.max_iterations)),
