@@ -701,7 +701,7 @@ def test_a_broken_definition_is_listed_and_the_others_run(kind, text, fragment, 
 
 
 def test_schema_choices_match_the_modules():
-    from pammorph_mj.experiments.fixed_volume import SHAPES
+    from pammorph_mj.control.signals import SHAPES
     from pammorph_mj.physics.pneumatics import LAWS, LOSS_MODELS
     from pammorph_mj.physics.skin.laminate import TRANSVERSE_LAWS
     assert schemas.SHAPES == SHAPES and schemas.LOSS_MODELS == LOSS_MODELS
@@ -1671,7 +1671,7 @@ def test_the_quick_spta_batch_with_one_cycle_does_not_diverge_and_equals_single_
 
 def test_the_chamber_above_the_supply_is_compression_not_the_valve():
     from pammorph_mj.core.units import psig_to_pa
-    from pammorph_mj.experiments.fixed_volume import valve_signal
+    from pammorph_mj.control.signals import valve_signal
     from pammorph_mj.sim import coupling
     supply = psig_to_pa(90.0)
     peaks = {}

@@ -1,11 +1,43 @@
-"""Reference signals (sine, 4-blade rotor) and frequency-response figures (Bode points, corners)."""
+"""Reference signals (sine, 4-blade rotor), open-loop valve signals (sine, triangle, square about
+the valve's neutral) and frequency-response figures (Bode points, corners)."""
 
 from __future__ import annotations
 import math
 import numpy as np
+from scipy import signal as sps
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_range
 from pammorph_mj.control.pid import INCH_M
+from pammorph_mj.physics.pneumatics import load_valve_spec
+from pammorph_mj.physics.pneumatics.valve import check_voltage
+
+
+# ---------------------------------------------------------------------------------------------
+# Open-loop valve signals (§2.3.7-2.3.8, Fig. 21-27, 31-33)
+
+SHAPES = ("sine", "triangle", "square")
+
+
+def waveform(shape: str, phase):
+    """Unit waveform in [-1, 1] of the given shape at phase 2 pi f t; all start rising from 0."""
+    if shape == "sine":
+        return np.sin(phase)
+    if shape == "triangle":
+        return sps.sawtooth(phase + np.pi / 2, width=0.5)
+    if shape == "square":
+        return sps.square(phase)
+    raise ParameterError(f"signal {shape!r} is not one of {list(SHAPES)}")
+
+
+def valve_signal(shape, freq_hz, amplitude_v, t, valve=None):
+    """The valve's neutral (4.8 V) minus amplitude x waveform: the first half-cycle opens port 2
+    to the supply. ``valve``: a :class:`~pammorph_mj.physics.pneumatics.ValveSpec` (default
+    ``pneumatics.toml [valve]``).
+
+    Raises ParameterError if the signal leaves the valve's input range (amplitude too large)."""
+    valve = valve if valve is not None else load_valve_spec()
+    u = valve.neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t)
+    return check_voltage(u, valve, f"valve signal (neutral {valve.neutral_v:g} V - amplitude {amplitude_v:g} V)")
 
 
 # ---------------------------------------------------------------------------------------------

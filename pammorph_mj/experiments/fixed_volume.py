@@ -10,40 +10,14 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy import signal as sps
 
+from pammorph_mj.control.signals import SHAPES, waveform
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core.errors import ParameterError
-from pammorph_mj.physics.pneumatics.valve import check_voltage
 from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import in3_to_m3, in_to_m, pa_to_kpa_gauge, psig_to_pa
 from pammorph_mj.core.validation import check_choice, check_range
-
-SHAPES = ("sine", "triangle", "square")
-
-
-def waveform(shape: str, phase):
-    """Unit waveform in [-1, 1] of the given shape at phase 2 pi f t; all start rising from 0."""
-    if shape == "sine":
-        return np.sin(phase)
-    if shape == "triangle":
-        return sps.sawtooth(phase + np.pi / 2, width=0.5)
-    if shape == "square":
-        return sps.square(phase)
-    raise ParameterError(f"signal {shape!r} is not one of {list(SHAPES)}")
-
-
-def valve_signal(shape, freq_hz, amplitude_v, t, valve=None):
-    """The valve's neutral (4.8 V) minus amplitude x waveform: the first half-cycle opens port 2
-    to the supply. ``valve``: a :class:`~pammorph_mj.physics.pneumatics.ValveSpec` (default
-    ``pneumatics.toml [valve]``).
-
-    Raises ParameterError if the signal leaves the valve's input range (amplitude too large)."""
-    from pammorph_mj.physics.pneumatics import load_valve_spec
-    valve = valve if valve is not None else load_valve_spec()
-    u = valve.neutral_v - amplitude_v * waveform(shape, 2 * np.pi * freq_hz * t)
-    return check_voltage(u, valve, f"valve signal (neutral {valve.neutral_v:g} V - amplitude {amplitude_v:g} V)")
 
 
 def rise_time_10_90(t, p, t0, t1):

@@ -23,7 +23,7 @@ from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.inputs import Bool, ListOf, Num, Schema, Str, TableOf, less_than, rule
 from pammorph_mj.physics.pam import pam_table_max_psig
 
-SHAPES = ("sine", "triangle", "square")          # experiments/fixed_volume.py SHAPES
+SHAPES = ("sine", "triangle", "square")          # control/signals.py SHAPES
 LOSS_MODELS = ("none", "fv7", "fv13", "isothermal")   # pneumatics/tubing.py LOSS_MODELS
 ORIFICE_LAWS = ("continuous", "thesis", "iso6358")   # pneumatics/orifice.py LAWS
 TRANSVERSE = ("eq19", "eq27")                    # skin/laminate.py TRANSVERSE_LAWS

@@ -306,8 +306,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     rotor_table, rotor_fig, rotor = _rotor(plant, gains, params, pp)
     butter_table, butter_fig, butter = _butterworth(plant, histories, gains, params, pp)
 
-    from pammorph_mj.experiments.spta_open_loop import steady_strain
-    steady = steady_strain(params["supply_psig"], plant.sim.dt, float(params["steady_hold_s"]))
+    steady = coupling.steady_strain(params["supply_psig"], plant.sim.dt, float(params["steady_hold_s"]))
     summary = _summary(plant, params, quick, steady, ug, gains, bode, per, rotor, butter)
     notes = [
         "Displacement is measured from rest (PAM at atmospheric pressure); references oscillate about mid-stroke.",

@@ -5,7 +5,8 @@ loop (:class:`pammorph_mj.sim.coupling.SptaSimulation`, or a batch of them) from
 atmospheric PAM pressure. Per case
 the summary gives the peak-to-peak plate displacement and the PAM pressure range over the last
 cycle; ``steady_strain_90psig`` is the PAM strain after holding the valve fully open at 90 psig,
-next to the static equilibrium of :func:`pammorph_mj.models.spta.static_strain`.
+next to the static equilibrium of :func:`pammorph_mj.models.spta.static_strain`
+(:func:`pammorph_mj.sim.coupling.steady_strain`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pammorph_mj.sim import batch as batch_mod, coupling
 
 from pammorph_mj.models import spta as spta_mod
 from pammorph_mj.core.errors import ParameterError
-from pammorph_mj.experiments.fixed_volume import SHAPES, valve_signal
+from pammorph_mj.control.signals import SHAPES, valve_signal
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import m_to_in, pa_to_kpa_gauge, psig_to_pa
 from pammorph_mj.core.validation import check_choice, check_range
@@ -45,21 +46,6 @@ def physics_dt_s() -> float:
 
 def _name(shape, freq, psig, flow):
     return f"{shape}_{freq:g}hz_{psig:g}psig_{flow}"
-
-
-def steady_strain(psig: float, dt: float, hold_s: float, spta=None) -> dict:
-    """Valve at 0 V for hold_s from rest: simulated PAM strain and pressure vs the statics:
-    ``static`` without the braid friction (Eq. 3), ``static_band`` the strains between which the
-    friction can hold the plate (its ends: the plate last rising, last falling), where a hold
-    that overshoots on filling stops."""
-    sim = coupling.SptaSimulation(psig_to_pa(psig), spta=spta, physics_dt_s=dt)
-    h = sim.steady_state(0.0, hold_s)
-    prm, p_pa = sim.spta.params, sim.supply.pressure_pa
-    static = spta_mod.static_strain(p_pa, prm)
-    band = [spta_mod.static_equilibrium_with_friction(p_pa, prm, rising) / prm.rest_length_m
-            for rising in (True, False)]
-    return {"simulated": float(h.eps[-1]), "static": float(static), "static_band": [float(b) for b in band],
-            "p_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[-1])), "hold_s": hold_s}
 
 
 def _cases(params):
@@ -165,7 +151,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     tables, cases = _case_outputs(combos, histories, params["flow_amplitudes_v"])
     tables.append(_cases_table(cases))
 
-    steady = steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
+    steady = coupling.steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
     tube = spta_mod.load_spta_pneumatics().tube()   # the plumbing every case (single or batched) uses
     summary = {
         "cases": cases,

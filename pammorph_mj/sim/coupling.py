@@ -39,7 +39,7 @@ from pammorph_mj.models import pam_actuator as pa
 from pammorph_mj.models import spta as spta_mod
 from pammorph_mj.models.spta import SptaPneumatics, load_spta_pneumatics
 from pammorph_mj.core.errors import ParameterError
-from pammorph_mj.core.units import psig_to_pa
+from pammorph_mj.core.units import pa_to_kpa_gauge, psig_to_pa
 from pammorph_mj.core.validation import check_range
 from pammorph_mj.sim import loop
 
@@ -262,3 +262,18 @@ class SptaSimulation:
     def steady_state(self, voltage_v: float = 0.0, duration_s: float = 0.3) -> SptaHistory:
         """Holds a constant valve signal (default 0 V: port 2 fully open to the supply)."""
         return self.run(duration_s, lambda t: voltage_v, record_every=max(1, int(round(1e-3 / self.dt))))
+
+
+def steady_strain(psig: float, dt: float, hold_s: float, spta=None) -> dict:
+    """Valve at 0 V for hold_s from rest: simulated PAM strain and pressure vs the statics:
+    ``static`` without the braid friction (Eq. 3), ``static_band`` the strains between which the
+    friction can hold the plate (its ends: the plate last rising, last falling), where a hold
+    that overshoots on filling stops."""
+    sim = SptaSimulation(psig_to_pa(psig), spta=spta, physics_dt_s=dt)
+    h = sim.steady_state(0.0, hold_s)
+    prm, p_pa = sim.spta.params, sim.supply.pressure_pa
+    static = spta_mod.static_strain(p_pa, prm)
+    band = [spta_mod.static_equilibrium_with_friction(p_pa, prm, rising) / prm.rest_length_m
+            for rising in (True, False)]
+    return {"simulated": float(h.eps[-1]), "static": float(static), "static_band": [float(b) for b in band],
+            "p_gauge_kpa": float(pa_to_kpa_gauge(h.p_pa[-1])), "hold_s": hold_s}
