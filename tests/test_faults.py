@@ -1292,7 +1292,8 @@ def test_cell_design_refuses_a_large_study_before_any_evaluation(sets, tmp_path,
 def test_cell_design_yes_lifts_the_limit_and_is_refused_elsewhere(tmp_path, capsys):
     from pammorph_mj.experiments import cell_design
     space = cell_design.load_design()
-    params = {"pop_size": 1000, "n_gen": 1000, "sensitivity": True, "workers": 2, "max_evaluations": 0}
+    params = experiments.get("cell-design").parameter_set(True, {"pop_size": 1000, "n_gen": 1000, "sensitivity": True,
+                                                                 "workers": 2, "max_evaluations": 0})
     cell_design._check_size(space, params)                               # 0: no limit
     n = cell_design.n_evaluations(space, params)
     assert n == 1 + 1000 * 1000 + sum(len(v.choices) - 1 if v.categorical else 2 for v in space.variables)
@@ -1647,9 +1648,7 @@ def test_a_simulation_past_its_own_end_cannot_fail_the_batch():
 
 def _spta_quick_cases():
     from pammorph_mj.experiments import spta_open_loop as so
-    params = experiments.get("spta-open-loop").resolve(True, {"cycles": 1})
-    exp_params = {k: v for k, v in params.items() if not k.startswith("model.")}
-    return so._cases(exp_params)
+    return so._cases(experiments.get("spta-open-loop").parameter_set(True, {"cycles": 1}))
 
 
 def test_the_quick_spta_batch_with_one_cycle_does_not_diverge_and_equals_single_runs():

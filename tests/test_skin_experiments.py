@@ -69,7 +69,9 @@ def test_cli_writes_summary(tmp_path):
 
 def test_unknown_parameter_is_refused_by_name():
     from pammorph_mj.core.errors import ParameterError
-    from pammorph_mj.experiments import fmc_design
 
-    with pytest.raises(ParameterError, match="'angle_mx_deg'"):
-        fmc_design.run({"angle_mx_deg": 30.0}, quick=True)
+    with pytest.raises(ParameterError, match="unknown parameter 'angle_mx_deg'"):
+        get("fmc-design").parameter_set(True, {"angle_mx_deg": 30.0})
+    params = get("fmc-design").parameter_set(True)
+    with pytest.raises(ParameterError, match="fmc-design: no parameter 'angle_mx_deg'; parameters: .*'angle_max_deg'"):
+        params.angle_mx_deg

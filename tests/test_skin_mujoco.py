@@ -136,13 +136,16 @@ def test_in_plane_model_compiles_and_steps_without_warnings():
 
 def test_calibrated_stringers_meet_thesis_criterion_for_skin1():
     # §3.4.2: of Skin #1's cases only 100 % strain at 9.58 kPa exceeds 2.5 mm
-    from pammorph_mj.experiments.skin_out_of_plane import Params, fig77_cases
+    from pammorph_mj.experiments import get
+    from pammorph_mj.experiments.skin_out_of_plane import fig77_cases
     data = sm.load_model_data()
-    cases, _ = fig77_cases(Params(skins=("skin1",)), data, calibrated_stringers=True)
+    exp = get("skin-out-of-plane")
+    cases, _ = fig77_cases(exp.parameter_set(False, {"skins": ["skin1"]}), data, calibrated_stringers=True)
     over = [(c["strain"], c["load_kpa"]) for c in cases if c["rib_deflection_mm"] > 2.5]
     assert over == [(1.0, 9.58)]
     # and the uncalibrated skins.toml stringers do not (many cases over)
-    unc, _ = fig77_cases(Params(skins=("skin1",), strains=(0.66,), loads_kpa=(9.58,)), data, False)
+    unc, _ = fig77_cases(exp.parameter_set(False, {"skins": ["skin1"], "strains": [0.66], "loads_kpa": [9.58]}),
+                         data, False)
     assert unc[0]["rib_deflection_mm"] > 2.5
 
 
@@ -176,8 +179,9 @@ def test_quick_experiment_writes_summary(tmp_path):
 
 
 def test_skin_in_plane_experiment_simulated_curve_within_5pct_of_budget():
-    from pammorph_mj.experiments import skin_in_plane
-    res = skin_in_plane.run({"n_strains": 3, "simulated_samples": 3}, quick=True)
+    from pammorph_mj.experiments import get, skin_in_plane
+    params = get("skin-in-plane").parameter_set(False, {"n_strains": 3, "simulated_samples": 3})
+    res = skin_in_plane.run(params, quick=True)
     err = res.summary["simulated_vs_budget_max_rel_error"]
     assert set(err) == {"skin1", "skin2"}
     assert all(e < 0.05 for e in err.values())

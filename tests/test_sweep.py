@@ -62,7 +62,7 @@ def test_resume_after_a_failed_point_runs_only_that_point(tmp_path, monkeypatch)
     calls, crashed = [], []
 
     def flaky(params, quick):  # the ("fmc1", 20.0) point crashes on its first attempt only
-        calls.append((params["laminate"], params["angle_max_deg"]))
+        calls.append((params.laminate, params.angle_max_deg))
         if calls[-1] == ("fmc1", 20.0) and not crashed:
             crashed.append(True)
             raise RuntimeError("simulated crash")

@@ -206,6 +206,99 @@ def infer(default) -> Spec:
     return Any_()
 
 
+class UnknownParameter(ParameterError, AttributeError):
+    """A parameter name that a parameter set does not have (an AttributeError too, so
+    ``getattr(p, name, default)`` and ``hasattr`` work)."""
+
+
+class FrozenTable(dict):
+    """A table value of :class:`Parameters`: a dict (JSON-serialisable as one) that refuses changes."""
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("a parameter table is frozen; copy it with dict(...) to change it")
+
+    __setitem__ = __delitem__ = update = pop = popitem = clear = setdefault = __ior__ = _refuse
+
+    def __reduce__(self):
+        return (type(self), (dict(self),))
+
+
+def _frozen(value):
+    """Lists become tuples and tables :class:`FrozenTable`, recursively."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    if isinstance(value, Mapping):
+        return FrozenTable({k: _frozen(v) for k, v in value.items()})
+    return value
+
+
+def _thawed(value):
+    if isinstance(value, tuple):
+        return [_thawed(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _thawed(v) for k, v in value.items()}
+    return value
+
+
+class Parameters:
+    """The checked parameters of one run, as a runner receives them: attribute access
+    (``p.supply_psig``), frozen (lists as tuples, tables as :class:`FrozenTable`), and an
+    unknown name refused with the name and the set's own names.
+
+    Built by :meth:`Schema.parameters` from values the schema has checked, so each field's type
+    and range are the schema's and its default the definition's; nothing restates them.
+    """
+
+    __slots__ = ("_owner", "_values")
+
+    def __init__(self, owner: str, values: Mapping[str, Any]):
+        object.__setattr__(self, "_owner", owner)
+        object.__setattr__(self, "_values", {k: _frozen(v) for k, v in values.items()})
+
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        values = object.__getattribute__(self, "_values")
+        if name not in values:
+            raise UnknownParameter(f"{object.__getattribute__(self, '_owner')}: no parameter {name!r}; "
+                                   f"parameters: {sorted(values)}")
+        return values[name]
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"{self._owner}: parameters are frozen (cannot set {name!r})")
+
+    def __delattr__(self, name):
+        raise AttributeError(f"{self._owner}: parameters are frozen (cannot delete {name!r})")
+
+    def __dir__(self):
+        return sorted(self._values)
+
+    def __eq__(self, other):
+        return isinstance(other, Parameters) and (self._owner, self._values) == (other._owner, other._values)
+
+    def __hash__(self):
+        return hash((self._owner, tuple(self._values)))
+
+    def __repr__(self):
+        inner = ", ".join(f"{k}={v!r}" for k, v in self._values.items())
+        return f"Parameters({self._owner}: {inner})"
+
+    def __reduce__(self):
+        return (type(self), (self._owner, self.as_dict()))
+
+    @property
+    def owner(self) -> str:
+        """Whose parameters these are (an experiment id)."""
+        return self._owner
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._values)
+
+    def as_dict(self) -> dict[str, Any]:
+        """A plain, mutable copy (lists and dicts again), e.g. for a summary."""
+        return {k: _thawed(v) for k, v in self._values.items()}
+
+
 Rule = Callable[[Mapping[str, Any]], None]
 
 
@@ -248,6 +341,16 @@ class Schema:
                 msg = str(exc)
                 raise ParameterError(f"{prefix}: {msg}" if prefix and not msg.startswith(prefix) else msg) from None
         return out
+
+    def parameters(self, owner: str, values: Mapping[str, Any], names) -> Parameters:
+        """The typed parameter set of checked ``values`` (what :meth:`validate` returned): exactly
+        the fields ``names`` (a definition's own), none missing, none extra."""
+        missing = sorted(set(names) - set(values))
+        extra = sorted(set(values) - set(names))
+        if missing or extra:
+            bad, why = (missing[0], "is missing") if missing else (extra[0], "is not a parameter")
+            raise UnknownParameter(f"{owner}: {bad!r} {why}; parameters: {sorted(names)}")
+        return Parameters(owner, values)
 
 
 def rule(*fields: str):

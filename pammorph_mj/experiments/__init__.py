@@ -12,8 +12,11 @@ A definition names its runner and its parameters::
     [quick]           # overrides of [params] for --quick (tests)
     ...
 
-The runner is called as ``run(params: dict, quick: bool) -> ExperimentResult``, with parameters
-already checked against :mod:`pammorph_mj.experiments.schemas` (types, ranges, cross-field rules).
+The runner is called as ``run(params: Parameters, quick: bool) -> ExperimentResult``:
+``params`` is a :class:`~pammorph_mj.core.inputs.Parameters` (attribute access, frozen, an
+unknown name refused by name) holding exactly the definition's ``[params]`` names, their values
+checked against :mod:`pammorph_mj.experiments.schemas` (types, ranges, cross-field rules). A
+default is stated once, in the TOML, and a range once, in the schema.
 
 A definition that cannot be read or whose values fail those checks does not break the
 catalogue: it is kept as a :class:`BrokenExperiment` that ``pammorph list`` names with its error,
@@ -30,7 +33,10 @@ from typing import Any, Callable
 
 from pammorph_mj.core import overrides, resources
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.core.validation import load_toml
+from pammorph_mj.experiments import schemas
+from pammorph_mj.models import parameters as model_parameters
 
 _RUNNER_FORMAT = "package.module:function"
 
@@ -86,8 +92,6 @@ class Experiment:
         accepted beside the definition's own and checked against the data files; they come
         back in the returned dict, after the experiment's parameters, sorted.
         """
-        from pammorph_mj.experiments import schemas
-        from pammorph_mj.models import parameters as model_parameters
         params, model = overrides.split(self.parameters(quick))
         given = dict(user_overrides or {})
         for key, value in given.items():
@@ -112,16 +116,28 @@ class Experiment:
                 check(out, origin)
         return out
 
+    def typed(self, params: dict[str, Any]) -> Parameters:
+        """The runner's parameter object of resolved ``params`` (their ``model.*`` keys aside):
+        the definition's own names, each value as the schema checked it."""
+        exp_params, _ = overrides.split(params)
+        names = [k for k in self.params if k != "model"]
+        return schemas.schema(self.id).parameters(self.id, exp_params, names)
+
+    def parameter_set(self, quick: bool = False, user_overrides: dict[str, Any] | None = None) -> Parameters:
+        """What the runner of ``pammorph run ID [--quick] [--set ...]`` receives (no model keys)."""
+        return self.typed(self.resolve(quick, user_overrides))
+
     def call(self, params: dict[str, Any], quick: bool = False, refuse_unused: bool = True):
         """Runs the runner on resolved ``params``: the ``model.*`` keys applied to the data files
         while it runs; the result's summary gets ``model_parameters`` (every model file read,
         after overrides: file stem -> document). A ``model.*`` key the run did not use is
         refused (ParameterError) unless ``refuse_unused`` is False (a caller applying a whole
         design, some of whose keys act elsewhere)."""
-        exp_params, model = overrides.split(params)
+        typed = self.typed(params)
+        _, model = overrides.split(params)
         runner = self.load_runner()
         with overrides.applied(model) as read:
-            result = runner(exp_params, quick)
+            result = runner(typed, quick)
         refusal = overrides.unread(self.id, model, read) if refuse_unused else None
         if refusal:
             raise ParameterError(refusal)
@@ -150,7 +166,7 @@ class BrokenExperiment:
     def _refuse(self, *args, **kwargs):
         raise ParameterError(f"experiment {self.id!r} is broken: {self.broken}")
 
-    parameters = resolve = run = load_runner = _refuse
+    parameters = resolve = typed = parameter_set = call = run = load_runner = _refuse
 
 
 def _flat_model(table: dict[str, Any]) -> dict[str, Any]:

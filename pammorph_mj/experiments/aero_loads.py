@@ -21,14 +21,13 @@ The field's integral over the mesh is checked against the lifting line's lift on
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
 from pammorph_mj.core import units
 from pammorph_mj.core.units import PSF_PA
-from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.models.cell import SKIN_BOND_M
 from pammorph_mj.models.cell import load_params as load_cell_params
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -40,26 +39,6 @@ from pammorph_mj.scene.frames import Scene, SceneFrame
 from pammorph_mj.sim.cell import CellSimulation
 
 THESIS_PSF = 200.0
-
-
-@dataclasses.dataclass(frozen=True)
-class Params:
-    supply_kpa: float = 620.0
-    uniform_kpa: float = 9.58
-    deflection_limit_mm: float = 2.5
-    climb_airspeed_m_s: float = 14.0
-    climb_angle_deg: float = 8.0
-    pullup_airspeed_m_s: float = 25.0
-    pullup_load_factor: float = 3.0
-    gust_velocity_m_s: float = 4.0
-    field_update_s: float = 0.001
-    scene_exaggeration: float = 1.0
-
-    def __post_init__(self):
-        check_range("supply_kpa", self.supply_kpa, 0.0, 700.0)
-        check_range("uniform_kpa", self.uniform_kpa, 0.0, 50.0)
-        check_range("pullup_load_factor", self.pullup_load_factor, 1.0, 6.0)
-        check_range("gust_velocity_m_s", self.gust_velocity_m_s, 0.0, 20.0)
 
 
 def pratt_gust_load_factor_increment(wing: UavWing, flight: FlightCondition, gust_m_s: float) -> dict:
@@ -76,7 +55,7 @@ def pratt_gust_load_factor_increment(wing: UavWing, flight: FlightCondition, gus
             "load_factor_increment": rho * flight.airspeed_m_s * cla * kg * gust_m_s / (2.0 * ws)}
 
 
-def conditions(wing: UavWing, p: Params) -> tuple[dict, dict]:
+def conditions(wing: UavWing, p: Parameters) -> tuple[dict, dict]:
     cr = wing.params.cruise
     gust = pratt_gust_load_factor_increment(wing, cr.flight, p.gust_velocity_m_s)
     out = {
@@ -118,7 +97,7 @@ def _mesh_span_lift_n(field: CellPressureField, strain: float, y_lo_m: float, y_
     return float(field.flight.dynamic_pressure_pa * 0.5 * (y_hi_m - y_lo_m) * np.sum(w * sol.lift_per_span_over_q_m(y)))
 
 
-def _hold(prm, supply_pa, field_fn, p: Params):
+def _hold(prm, supply_pa, field_fn, p: Parameters):
     """Full-skin cell held at the supply with a field; returns (measures, pressures, positions)."""
     sim = CellSimulation(prm, supply_pa, skin="full", skin_pressure_pa=0.0)
     z_rest = sim.data.flexvert_xpos[:, 2].copy()
@@ -155,8 +134,8 @@ def _measures(sim, r, w, pr, pos):
     }
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    p = build(Params, dict(params), "aero-loads [params]")
+def run(params: Parameters, quick: bool) -> ExperimentResult:
+    p = params
     base = load_params()
     wing = UavWing(base)
     prm = load_cell_params()

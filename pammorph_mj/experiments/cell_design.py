@@ -42,7 +42,7 @@ import numpy as np
 from pammorph_mj import control as ctl
 from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
-from pammorph_mj.core.inputs import Num, Str
+from pammorph_mj.core.inputs import Num, Parameters, Str
 from pammorph_mj.core.validation import load_toml
 from pammorph_mj.models import cell, skin_sample
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -658,22 +658,22 @@ CONNECT_TIMEOUT_S = 10.0      # a Dask scheduler must answer within this (as the
 TYPICAL_EVALUATION_S = 5.0    # rough wall time of one evaluation on one core, for the size refusal only
 
 
-def n_evaluations(space: DesignSpace, params: Mapping[str, Any]) -> int:
+def n_evaluations(space: DesignSpace, params: Parameters) -> int:
     """The most evaluations a study asks for: the thesis design, NSGA-II's pop_size per
     generation, and the sensitivity's two steps per real variable and one per other choice."""
-    sens = sum(len(v.choices) - 1 if v.categorical else 2 for v in space.variables) if params["sensitivity"] else 0
-    return 1 + int(params["pop_size"]) * int(params["n_gen"]) + sens
+    sens = sum(len(v.choices) - 1 if v.categorical else 2 for v in space.variables) if params.sensitivity else 0
+    return 1 + int(params.pop_size) * int(params.n_gen) + sens
 
 
-def _check_size(space: DesignSpace, params: Mapping[str, Any]) -> None:
+def _check_size(space: DesignSpace, params: Parameters) -> None:
     """A study of more than ``max_evaluations`` evaluations is refused before any is computed
     (``--yes`` or ``max_evaluations = 0`` lifts the limit)."""
-    limit = int(params.get("max_evaluations", 0))
+    limit = int(params.max_evaluations)
     n = n_evaluations(space, params)
     if limit and n > limit:
-        lanes = max(1, int(params["workers"]))
+        lanes = max(1, int(params.workers))
         hours = TYPICAL_EVALUATION_S * n / lanes / 3600.0
-        raise ParameterError(f"cell-design: {n} evaluations (pop_size {params['pop_size']} x n_gen {params['n_gen']} "
+        raise ParameterError(f"cell-design: {n} evaluations (pop_size {params.pop_size} x n_gen {params.n_gen} "
                              f"+ thesis design + sensitivity), roughly {hours:.1f} h; more than max_evaluations="
                              f"{limit}: add --yes to run it")
 
@@ -704,21 +704,21 @@ def _connect(value: str):
     return scheduler.connect(addr, CONNECT_TIMEOUT_S, "--scheduler")
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     space = load_design()
     _check_size(space, params)
-    cache = _cache_folder(params["cache_dir"])
+    cache = _cache_folder(params.cache_dir)
     reference = cell_dynamic_reference()
     settings = {"reference": reference, "model": overrides.active(),
                 "space": dataclasses.asdict(space)}
-    client = _connect(params["scheduler"])
-    ev = Evaluator(settings, cache, int(params["workers"]), client)
+    client = _connect(params.scheduler)
+    ev = Evaluator(settings, cache, int(params.workers), client)
     t0 = time.perf_counter()
     try:
         base = thesis_design(space)
         base_rec = ev([base])[0]
-        history = optimise(space, ev, int(params["pop_size"]), int(params["n_gen"]), int(params["seed"]))
-        sens = sensitivity(space, ev, base, base_rec) if params["sensitivity"] else []
+        history = optimise(space, ev, int(params.pop_size), int(params.n_gen), int(params.seed))
+        sens = sensitivity(space, ev, base, base_rec) if params.sensitivity else []
     finally:
         ev.close()
         if client is not None:
@@ -810,8 +810,8 @@ def present(space, base, base_rec, history, sens, ev, wall, params) -> Experimen
         "pareto_extremes": {o: {"min": min(r["objectives"][o] for r in par), "max": max(r["objectives"][o] for r in par)}
                             for o in OBJECTIVES} if par else {},
         "sensitivity": sens,
-        "optimiser": {"algorithm": "NSGA-II (pymoo)", "pop_size": int(params["pop_size"]),
-                      "n_gen": int(params["n_gen"]), "seed": int(params["seed"])},
+        "optimiser": {"algorithm": "NSGA-II (pymoo)", "pop_size": int(params.pop_size),
+                      "n_gen": int(params.n_gen), "seed": int(params.seed)},
         "study_wall_time_s": wall,
     }
     notes = [

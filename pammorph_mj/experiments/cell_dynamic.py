@@ -32,6 +32,7 @@ from pammorph_mj.models import cell
 from pammorph_mj.sim import cell as cell_sim
 
 from pammorph_mj.core import units
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj import control as ctl
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.scene.frames import Scene
@@ -179,23 +180,23 @@ class _Clock:
         return out
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
-    supply = units.kpa_gauge_to_pa(float(params["supply_kpa"]))
-    f = float(params["freq_hz"])
-    dur = int(params["cycles"]) / f
-    every = max(1, int(round(1.0 / (float(params["sample_hz"]) * prm.numerics.timestep_s))))
-    skin = str(params["skin"])
-    load_kpa = float(params["load_kpa"])
+    supply = units.kpa_gauge_to_pa(float(params.supply_kpa))
+    f = float(params.freq_hz)
+    dur = int(params.cycles) / f
+    every = max(1, int(round(1.0 / (float(params.sample_hz) * prm.numerics.timestep_s))))
+    skin = str(params.skin)
+    load_kpa = float(params.load_kpa)
     sim = cell_sim.CellSimulation(prm, supply, skin=skin)
     clock = _Clock(sim)
     sim.reset()
     open_h = clock(lambda: sim.run(dur, square_valve(f), record_every=every))
-    lo, hi = float(params["ref_min_strain"]), float(params["ref_max_strain"])
+    lo, hi = float(params.ref_min_strain), float(params.ref_max_strain)
     ref = lambda t: lo + (hi - lo) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f * t))
     tune = _tune(sim, prm, params, ref, every)
     pid, sensor = tune["pid"], tune["sensor"]
-    scene_rec = cell_sim.SceneRecorder(float(params["scene_frame_s"]))
+    scene_rec = cell_sim.SceneRecorder(float(params.scene_frame_s))
 
     def scene_last_cycle(s_):
         if float(s_.data.time) >= dur - 1.0 / f - 1e-9:
@@ -214,7 +215,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     scene = Scene(static_meshes=cell_sim.scene_static(runs["scene_sim"].model), frames=scene_rec.frames)
     tables, figs = _outputs(runs, tune, skin, load_kpa, f)
     summary = _summary(prm, runs, tune, skin, load_kpa, dur - 1.0 / f)
-    notes = _notes(sim.law, runs, tune, prm, skin, load_kpa, dur - 1.0 / f, int(params["tuning_cycles"]))
+    notes = _notes(sim.law, runs, tune, prm, skin, load_kpa, dur - 1.0 / f, int(params.tuning_cycles))
     return ExperimentResult("cell-dynamic", tables, figs, summary, scene=scene, notes=notes,
                             scene_caption=f"closed loop, last cycle, {skin} skin"
                             + (f", {load_kpa:g} kPa on the FMC" if load_kpa > 0.0 else ", unloaded"))
@@ -223,21 +224,21 @@ def run(params: dict, quick: bool) -> ExperimentResult:
 def _tune(sim, prm, params, ref, every: int) -> dict:
     """The mid-stroke ultimate gain and the candidate tunings, each tracked for tuning_cycles
     (the last one evaluated); the chosen one is ZN on the measured Ku, Tu."""
-    f = float(params["freq_hz"])
+    f = float(params.freq_hz)
     t0 = time.perf_counter()
-    u = mid_stroke_ultimate_gain(sim, prm, float(params["zn_rtol"]))
-    tc = int(params["tuning_cycles"])
+    u = mid_stroke_ultimate_gain(sim, prm, float(params.zn_rtol))
+    tc = int(params.tuning_cycles)
     chosen_pid, sensor = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "ZN", prm)
     cands = {}
-    if params.get("tuning_reference_candidates", True):
+    if params.tuning_reference_candidates:
         # historical reference Ku/Tu (cell.toml [control]): not measured in this run
         cands["zn_large_signal_historical"] = pid_from_ultimate(prm.control.large_signal_ku_v_m,
                                                                 prm.control.large_signal_tu_s, "ZN", prm)
         cands["tyreus_luyben_mid"] = pid_from_ultimate(u["ku_v_m"], u["tu_s"], "TL", prm)
-    for scale in params["gain_scales"]:
+    for scale in params.gain_scales:
         g = chosen_pid.replace(kp=scale * chosen_pid.kp, ki=scale * chosen_pid.ki, kd=scale * chosen_pid.kd)
         cands[f"zn_mid_x{scale:g}"] = (g, sensor)
-    if params.get("tuning_reference_candidates", True):
+    if params.tuning_reference_candidates:
         kp0 = prm.control.p_only_kp_v_m
         cands[f"p_only_{kp0:g}"] = (ctl.PIDParams(kp=kp0, ki=0.0, kd=0.0, dt_s=prm.pneumatics.control_dt_s), sensor)
     rows = []

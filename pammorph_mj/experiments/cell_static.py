@@ -57,6 +57,7 @@ from pammorph_mj.models import skin_sample as ss
 from pammorph_mj.sim import cell as cell_sim
 
 from pammorph_mj.core import units
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.physics import linkage
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -332,15 +333,15 @@ def fig77_cases(prm: cell.CellParams, loads_kpa, strains, case_p_min_kpa: float,
     return cases
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
     table = cell.pam_table()
-    skin = str(params["skin"])
+    skin = str(params.skin)
     full = skin == "full"
-    loads = [float(q) for q in params["load_kpa"]]
+    loads = [float(q) for q in params.load_kpa]
     top = max(loads)
-    p_up = pressures_up(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["n_points"]))
-    frame_s = float(params["scene_frame_s"])
+    p_up = pressures_up(float(params.p_min_kpa), float(params.p_max_kpa), int(params.n_points))
+    frame_s = float(params.scene_frame_s)
     sweeps = {q: sweep(prm, p_up, scene_frame_s=frame_s if q == top else None, skin=skin,
                        skin_pressure_pa=1e3 * q) for q in loads}
     red = sweep(prm, p_up, skin="reduced") if full else None
@@ -348,16 +349,16 @@ def run(params: dict, quick: bool) -> ExperimentResult:
     if full:     # the Fig. 77 cases out of the cell (loads > 0)
         branches = {q: (w["sim"], [(e, pk) for e, pk, u in zip(w["strain"], w["p_gauge_kpa"], w["up"]) if u])
                     for q, w in sweeps.items()}
-        cases = fig77_cases(prm, loads, params["case_strains"], float(params["case_p_min_kpa"]),
-                            float(params["case_p_max_kpa"]), float(params["case_strain_tol"]),
-                            int(params["case_max_holds"]), branches)
+        cases = fig77_cases(prm, loads, params.case_strains, float(params.case_p_min_kpa),
+                            float(params.case_p_max_kpa), float(params.case_strain_tol),
+                            int(params.case_max_holds), branches)
     pred, demand = _predictions(prm, table, params)
     tables, figures = _fig79_outputs(sweeps[0.0], pred, demand, skin)
     loaded_table, loaded_figure = _loaded_outputs(sweeps, red, loads, skin)
     tables.insert(1, loaded_table)
     figures.append(loaded_figure)
     if cases:
-        case_tables, case_figure = _fig77_outputs(cases, loads, params["case_strains"])
+        case_tables, case_figure = _fig77_outputs(cases, loads, params.case_strains)
         tables += case_tables
         figures.append(case_figure)
     summary = _summary(prm, table, skin, loads, p_up, sweeps, red, cases, pred)
@@ -371,7 +372,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
 def _predictions(prm, table, params) -> tuple[dict, dict]:
     """The closed form on a fine pressure grid (calibrated eta and lossless), and Fig. 79b's PAM
     force the skin asks for at each strain (skin force / Eq. 1 / n)."""
-    grid = np.linspace(float(params["p_min_kpa"]), float(params["p_max_kpa"]), int(params["prediction_points"]))
+    grid = np.linspace(float(params.p_min_kpa), float(params.p_max_kpa), int(params.prediction_points))
     pred = {"p_gauge_kpa": grid, "strain_calibrated": [], "strain_lossless": [], "pam_force_lossless_n": [],
             "strain_up_friction": [], "strain_down_friction": []}
     law = cell.skin_law(prm)

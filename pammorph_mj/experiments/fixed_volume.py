@@ -13,11 +13,10 @@ import numpy as np
 
 from pammorph_mj.control.signals import SHAPES, waveform
 from pammorph_mj.physics import pneumatics as pn
-from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import in3_to_m3, in_to_m, pa_to_kpa_gauge, psig_to_pa
-from pammorph_mj.core.validation import check_choice, check_range
+from pammorph_mj.core.inputs import Parameters
 
 
 def rise_time_10_90(t, p, t0, t1):
@@ -38,24 +37,6 @@ def rise_time_10_90(t, p, t0, t1):
     return float(cross(i90, p90) - cross(i10, p10))
 
 
-def _check(params):
-    check_range("vessel_volume_in3", params["vessel_volume_in3"], 0.1, 1000.0)
-    check_range("supply_psig", params["supply_psig"], 1.0, 145.0)
-    check_range("tube_lengths_in", params["tube_lengths_in"], 0.0, 500.0)
-    check_range("freqs_hz", params["freqs_hz"], 0.01, 200.0)
-    check_range("dt_s", params["dt_s"], 1e-7, 1e-3)
-    for m in params["loss_models"]:
-        check_choice("loss_models", m, pn.LOSS_MODELS)
-    for s in params["signals"]:
-        check_choice("signals", s, SHAPES)
-    for k, v in params["flow_amplitudes_v"].items():
-        # the neutral 4.8 V (data/pneumatics.toml) minus/plus the amplitude must stay in 0-10 V
-        check_range(f"flow_amplitudes_v.{k}", v, 0.0, 4.8)
-    for f in params["freqs_hz"]:
-        if str(float(f)) not in params["cycles"]:
-            raise ParameterError(f"cycles has no entry for frequency {f} (keys: {sorted(params['cycles'])})")
-
-
 def _batch_signal(prm, combos, flows, freq):
     """The valve signals of one frequency's batch: each case's shape and flow amplitude."""
     shapes = [s for (_, _, s, _) in combos]
@@ -74,13 +55,13 @@ def _batch_signal(prm, combos, flows, freq):
 
 def _simulate(params, prm, supply, volume, dt, record_every):
     """Every case, one numpy batch per frequency: (per-case figures, time series by case)."""
-    flows = params["flow_amplitudes_v"]
+    flows = params.flow_amplitudes_v
     cases, series = [], {}
-    for freq in params["freqs_hz"]:
-        combos = list(itertools.product(params["tube_lengths_in"], params["loss_models"], params["signals"], flows))
+    for freq in params.freqs_hz:
+        combos = list(itertools.product(params.tube_lengths_in, params.loss_models, params.signals, flows))
         tubes = [pn.default_tube(in_to_m(L), model) for (L, model, _, _) in combos]
         sig = _batch_signal(prm, combos, flows, freq)
-        n_cycles = int(params["cycles"][str(float(freq))])
+        n_cycles = int(params.cycles[str(float(freq))])
         duration = n_cycles / freq
         hist = simulate_vessel(prm, tubes, supply, volume, sig, duration, dt, len(combos), record_every)
         mb = hist.mass_balance_rel_error()
@@ -110,7 +91,7 @@ def _series_tables(params, series) -> list[Table]:
     for (L, shape, freq, flow) in keys:
         name = f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"
         cols = {}
-        for model in params["loss_models"]:
+        for model in params.loss_models:
             t, u, p, q = series[(L, model, shape, freq, flow)]
             cols.setdefault("time_s", t)
             cols.setdefault("voltage_v", u)
@@ -122,22 +103,22 @@ def _series_tables(params, series) -> list[Table]:
 
 def _pressure_figures(params) -> list[Figure]:
     """One figure per signal shape: the vessel pressure of every tube, frequency and flow, fv7 vs fv13."""
-    flows = params["flow_amplitudes_v"]
+    flows = params.flow_amplitudes_v
     figures = []
-    for shape in params["signals"]:
+    for shape in params.signals:
         panels = []
-        for L in params["tube_lengths_in"]:
-            for freq in params["freqs_hz"]:
+        for L in params.tube_lengths_in:
+            for freq in params.freqs_hz:
                 for flow in flows:
                     name = f"{shape}_{freq:g}hz_{flow}_tube{L:g}in"
                     lines = tuple(Line(name, "time_s", f"p_gauge_kpa_{m}", label=m, style=_STYLES.get(m, "-."))
-                                  for m in params["loss_models"])
+                                  for m in params.loss_models)
                     panels.append(Panel(f"{L:g} in tube, {freq:g} Hz, {flow} flow", "time (s)",
                                         "vessel pressure (kPa gauge)", lines))
         figures.append(Figure(f"pressure_{shape}", f"Fixed 15 in^3 vessel, {shape} valve signal, "
-                              f"{params['supply_psig']:g} psig supply: {' vs '.join(params['loss_models'])} "
+                              f"{params.supply_psig:g} psig supply: {' vs '.join(params.loss_models)} "
                               "(thesis Fig. 22-27: fv7 and fv13)",
-                              tuple(panels), ncols=len(params["freqs_hz"]) * len(flows)))
+                              tuple(panels), ncols=len(params.freqs_hz) * len(flows)))
     return figures
 
 
@@ -147,7 +128,7 @@ _STYLES = {"fv13": "-", "fv7": "--", "isothermal": ":"}
 def _isothermal_vs_fv13(params, series) -> dict | None:
     """max |P_isothermal - P_fv13| (kPa) over each series with both models, and the largest; None
     when the run has not both models."""
-    if not {"fv13", "isothermal"} <= set(params["loss_models"]):
+    if not {"fv13", "isothermal"} <= set(params.loss_models):
         return None
     per = {}
     for (L, model, shape, freq, flow), (t, _, p, _) in series.items():
@@ -175,7 +156,7 @@ def _fv7_factors(params, prm, supply) -> dict:
     return {f"{L:g}in": {"p_d_200kpa_abs": float(pn.fv7_factor(2e5, in_to_m(L), pn.default_tube(0.0).bore_m, air)),
                          "p_d_supply": float(pn.fv7_factor(supply.pressure_pa, in_to_m(L),
                                                            pn.default_tube(0.0).bore_m, air))}
-            for L in params["tube_lengths_in"]}
+            for L in params.tube_lengths_in}
 
 
 _NOTES = (
@@ -188,14 +169,13 @@ _NOTES = (
 )
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
+def run(params: Parameters, quick: bool = False) -> ExperimentResult:
     """Every case in batches per frequency, then the time series, pressure figures and case table."""
-    _check(params)
-    prm = pn.load_params(law=params["orifice_law"])
-    supply = pn.Supply(psig_to_pa(params["supply_psig"]))
-    volume = in3_to_m3(params["vessel_volume_in3"])
-    dt = float(params["dt_s"])
-    record_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+    prm = pn.load_params(law=params.orifice_law)
+    supply = pn.Supply(psig_to_pa(params.supply_psig))
+    volume = in3_to_m3(params.vessel_volume_in3)
+    dt = float(params.dt_s)
+    record_every = max(1, int(round(1.0 / (params.record_hz * dt))))
     cases, series = _simulate(params, prm, supply, volume, dt, record_every)
     tables = _series_tables(params, series) + [_cases_table(cases)]
     iso = _isothermal_vs_fv13(params, series)

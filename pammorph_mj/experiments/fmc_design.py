@@ -16,22 +16,10 @@ import numpy as np
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.physics.skin import load_laminate
 from pammorph_mj.physics.skin import laminate as clpt
-from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.core.inputs import Parameters
 
 LAWS = clpt.TRANSVERSE_LAWS
 COUPON_ANGLES_DEG = (0.0, 10.0, 20.0)  # §3.2.2: the three coupons
-
-
-@dataclasses.dataclass(frozen=True)
-class Params:
-    laminate: str = "coupon_00"
-    angle_max_deg: float = 30.0
-    n_angles: int = 61
-    fmcs: tuple[str, ...] = ("fmc1", "fmc2", "fmc3")
-
-    def __post_init__(self):
-        check_range("angle_max_deg", self.angle_max_deg, 1.0, 90.0)
-        check_range("n_angles", self.n_angles, 2, 10001)
 
 
 def _balanced(lam, angle_deg):
@@ -46,8 +34,8 @@ def _balanced(lam, angle_deg):
     return dataclasses.replace(lam, plies=tuple(plies))
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "fmc-design [params]")
+def run(params: Parameters, quick: bool) -> ExperimentResult:
+    p = params
     base = load_laminate(p.laminate)
     angles = np.linspace(0.0, p.angle_max_deg, p.n_angles)
     cols = {"angle_deg": angles}

@@ -8,7 +8,6 @@ FEM's 1.5 % at 30 % compression (Fig. 67).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -18,23 +17,10 @@ from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Ta
 from pammorph_mj.physics.skin import honeycomb as hcm
 from pammorph_mj.physics.skin import load_honeycomb
 from pammorph_mj.physics.skin.materials import load_honeycomb_sweep
-from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.core.inputs import Parameters
 
 
-@dataclasses.dataclass(frozen=True)
-class Params:
-    cell: str = "vb14"
-    n_angles: int = 93
-    global_strain_max: float = 0.5
-    n_strains: int = 101
-
-    def __post_init__(self):
-        check_range("n_angles", self.n_angles, 2, 10001)
-        check_range("global_strain_max", self.global_strain_max, 0.01, 1.0)
-        check_range("n_strains", self.n_strains, 3, 10001)
-
-
-def _fig62(cell, sweep, p: Params) -> tuple[Table, float]:
+def _fig62(cell, sweep, p: Parameters) -> tuple[Table, float]:
     """Fig. 62: E1/E0 over the geometrically valid angles at the cell's t, h, c: (table, smallest
     non-intersecting angle in deg)."""
     t, h, c = cell.member_thickness_m, cell.cell_height_m, cell.cell_width_m
@@ -79,9 +65,9 @@ def _figures(cell) -> list[Figure]:
     ]
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     """E1/E0 over the valid and the tested angles, and the local strain of a bending member."""
-    p = build(Params, params, "honeycomb-design [params]")
+    p = params
     cell = load_honeycomb(p.cell)
     sweep = load_honeycomb_sweep()
     t, h, c = cell.member_thickness_m, cell.cell_height_m, cell.cell_width_m

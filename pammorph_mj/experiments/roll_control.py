@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from pammorph_mj import control as ctl
-from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.models import cell
 from pammorph_mj.output import bode
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
@@ -45,29 +45,6 @@ from pammorph_mj.physics.aero.roll import (RollTable, roll_mode_time_constant_s,
 from pammorph_mj.physics.aero.wing import UavWing, load_params
 from pammorph_mj.sim import loop
 from pammorph_mj.sim.cell import CellSimulation
-
-
-@dataclasses.dataclass(frozen=True)
-class Params:
-    cell_ku_v_m: float = 293.0
-    cell_tu_s: float = 0.0299
-    mean_strain: float = 0.5
-    pre_hold_s: float = 0.6
-    step_differential: float = 0.6
-    step_hold_s: float = 0.5
-    sine_differential: float = 0.3
-    sine_freqs_hz: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0, 5.0)
-    sine_cycles: int = 4
-    table_grid: int = 11
-    airspeed_m_s: float = 0.0        # 0: the cruise of data/aero.toml
-    deflection_limit_mm: float = 2.5
-    skin: str = "full"
-
-    def __post_init__(self):
-        check_range("mean_strain", self.mean_strain, 0.1, 0.9)
-        check_range("step_differential", self.step_differential, 0.0, 1.6, lo_open=True)
-        check_range("sine_differential", self.sine_differential, 0.0, 1.6, lo_open=True)
-        check_range("sine_cycles", self.sine_cycles, 3, 100)
 
 
 class FlightComputer:
@@ -181,7 +158,7 @@ class _Schedule:
     """The run's aircraft and their commands: [0] the step manoeuvre (in at ``pre_hold_s``, back
     out after ``step_hold_s``), [1:] one sine per sweep frequency (a 0.25 s ramp into each)."""
 
-    def __init__(self, p: Params, slope: float, active_length_m: float):
+    def __init__(self, p: Parameters, slope: float, active_length_m: float):
         self.p, self.slope, self.a_len = p, slope, active_length_m
         self.freqs = np.asarray(p.sine_freqs_hz, dtype=float)
         self.n_air = 1 + self.freqs.size
@@ -210,7 +187,7 @@ class _Schedule:
         return ref * self.a_len
 
 
-def _cell_pid(p: Params, prm):
+def _cell_pid(p: Parameters, prm):
     """The cells' PID: ZN on the measured ultimate gain, in the thesis's experimental variant."""
     c = prm.control
     gains = ctl.ziegler_nichols(p.cell_ku_v_m, p.cell_tu_s, c.zn_kind)
@@ -262,7 +239,7 @@ def _sweep_response(sch: _Schedule, tc, cmd, cl0):
     return np.array(gain_db), np.array(phase_deg)
 
 
-def _air_load(p: Params, fa: dict, wing: UavWing, cp, hl, t0: float) -> dict:
+def _air_load(p: Parameters, fa: dict, wing: UavWing, cp, hl, t0: float) -> dict:
     """The cells' lift range, the bound on its component along the stroke, and the skin's tension."""
     lifts = np.concatenate([fa["lift_left_n"].ravel(), fa["lift_right_n"].ravel()])
     cell_area = wing.chord_m * (cp.span_rest_m + cp.active_rest_m * p.mean_strain)
@@ -294,7 +271,7 @@ def _analyse(sch: _Schedule, fa: dict, hs, dt_phys: float) -> dict:
             "f45": ctl.f_phase45_hz(sch.freqs, phase_deg, 45.0), "f90": ctl.f_phase45_hz(sch.freqs, phase_deg, 90.0)}
 
 
-def _summary(p: Params, sch: _Schedule, r: dict, fa: dict, air: dict, table: RollTable, flight,
+def _summary(p: Parameters, sch: _Schedule, r: dict, fa: dict, air: dict, table: RollTable, flight,
              inertia: float, tau: float, pid, sensor) -> dict:
     """The headline figures: bandwidth, rise time, roll rate, air per manoeuvre, and their context."""
     p_ss = math.degrees(steady_roll_rate_rad_s(table, p.mean_strain - p.step_differential / 2,
@@ -386,7 +363,7 @@ def _figures(freqs_hz, r: dict) -> tuple[list[Table], list[Figure]]:
     ]
 
 
-def _notes(p: Params, base, flight, c, inertia: float, tau: float, slope: float, air: dict) -> list[str]:
+def _notes(p: Parameters, base, flight, c, inertia: float, tau: float, slope: float, air: dict) -> list[str]:
     """The airframe, the command mapping, the PID, the air loads, and the definitions used."""
     return [
         f"Airframe (data/aero.toml, chosen): {base.aircraft.mass_kg:g} kg, I_xx {inertia:g} kg m^2, "
@@ -411,9 +388,9 @@ def _notes(p: Params, base, flight, c, inertia: float, tau: float, slope: float,
     ]
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     """Both wingtip cells of every aircraft of the run in one batch, then the roll figures."""
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "roll-control [params]")
+    p = params
     base = load_params()
     wing = UavWing(base)
     flight = base.cruise.flight

@@ -50,8 +50,23 @@ def _spta_record_rate(p: dict, origin) -> None:
                              f"1/timestep_s of spta.toml [mechanics] = {1.0 / dt:g} Hz")
 
 
+def _valve_char_voltages(p: dict, origin) -> None:
+    """Fill voltages below the valve's lower deadband edge less its closing margin, exhaust
+    voltages above the upper edge plus the margin (pneumatics.toml [valve], as overridden for
+    this run): each opens the one port fully to one side."""
+    from pammorph_mj.physics.pneumatics import load_valve_spec
+    v = load_valve_spec()
+    for key, lo, hi in (("fill_voltages_port2_v", 0.0, v.deadband_low_v - v.closing_margin_v),
+                        ("exhaust_voltages_port2_v", v.deadband_high_v + v.closing_margin_v, 10.0)):
+        bad = [u for u in p[key] if not lo <= u <= hi]
+        if bad:
+            raise ParameterError(f"{origin(key)}: {key}={p[key]!r} has {bad[0]!r} outside [{lo:g}, {hi:g}] V "
+                                 "(the valve's deadband edge and closing margin, pneumatics.toml [valve])")
+
+
 #: rules that need the model's data files (with the run's model parameters applied)
-MODEL_RULES = {"spta-open-loop": (_spta_record_rate,), "spta-closed-loop": (_spta_record_rate,)}
+MODEL_RULES = {"spta-open-loop": (_spta_record_rate,), "spta-closed-loop": (_spta_record_rate,),
+               "valve-char": (_valve_char_voltages,)}
 
 
 @rule("cycles", "freqs_hz")

@@ -17,7 +17,6 @@ n = n0 + k lambda (lambda^2 - 1) / 2 with lambda = 1 + strain (SPEC §3), 3x k a
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 
@@ -26,7 +25,7 @@ from pammorph_mj.sim import skin_sample as skin_sim
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.physics.skin import budget, load_laminate, load_skin
 from pammorph_mj.physics.skin.budget import PARTS
-from pammorph_mj.core.validation import build, check_choice, check_range
+from pammorph_mj.core.inputs import Parameters
 
 N_PER_CM = 1e-2  # N/m -> N/cm
 
@@ -34,28 +33,7 @@ N_PER_CM = 1e-2  # N/m -> N/cm
 THESIS_BOND_FORCE_N_PER_M = 10.5e2
 
 
-@dataclasses.dataclass(frozen=True)
-class Params:
-    skins: tuple[str, ...] = ("skin1", "skin2")
-    cell_skin: str = "cell_skin"
-    fmcs: tuple[str, ...] = ("fmc1", "fmc2", "fmc3")
-    strip_width_mm: float = 51.0
-    strain_max: float = 1.0
-    n_strains: int = 101
-    transverse: str = "eq27"
-    design_margin: float = 0.15
-    simulated_samples: int = 21
-
-    def __post_init__(self):
-        check_range("strip_width_mm", self.strip_width_mm, 1.0, 1000.0)
-        check_range("strain_max", self.strain_max, 0.01, 2.0)
-        check_range("n_strains", self.n_strains, 2, 100001)
-        check_choice("transverse", self.transverse, {"eq19", "eq27"})
-        check_range("design_margin", self.design_margin, 0.0, 1.0)
-        check_range("simulated_samples", self.simulated_samples, 2, 1001)
-
-
-def _fmc_strips(p: Params, strain):
+def _fmc_strips(p: Parameters, strain):
     """Fig. 58: the FMC strips pulled spanwise (CLPT, free strip): (table, figure, summary)."""
     cols = {"strain": strain}
     lines = []
@@ -75,7 +53,7 @@ def _fmc_strips(p: Params, strain):
     return Table("fig58_fmc", cols), fig, fmc_summary
 
 
-def _skin_budgets(p: Params, strain):
+def _skin_budgets(p: Parameters, strain):
     """Fig. 74: each part's force per width of every skin.
 
     Returns (tables, panels, force per width at 100 % [N/cm], shares [%], stiffnesses [N/cm])."""
@@ -99,7 +77,7 @@ def _skin_budgets(p: Params, strain):
     return tables, panels, per_skin, shares, stiff
 
 
-def _simulated_stretch(p: Params):
+def _simulated_stretch(p: Parameters):
     """Fig. 73: the MuJoCo rib chain stretched quasi-statically, beside the budget and a StVK flex.
 
     Returns (tables, figure, max relative error against the budget per skin)."""
@@ -127,7 +105,7 @@ def _simulated_stretch(p: Params):
     return tables, fig, sim_err
 
 
-def _share_table(p: Params, shares: dict) -> tuple[Table, Panel]:
+def _share_table(p: Parameters, shares: dict) -> tuple[Table, Panel]:
     """Fig. 74: the stiffness shares of the parts, one column per skin."""
     idx = np.arange(len(PARTS), dtype=float)
     share_cols = {"part_index": idx}
@@ -138,7 +116,7 @@ def _share_table(p: Params, shares: dict) -> tuple[Table, Panel]:
     return Table("fig74_shares", share_cols), panel
 
 
-def _cell_skin(p: Params, strain):
+def _cell_skin(p: Parameters, strain):
     """Fig. 50, skin side: the force the cell skin requires over its stroke.
 
     Returns (table, figure, the cell skin, its summary)."""
@@ -167,7 +145,7 @@ def _cell_skin(p: Params, strain):
     return table, fig, cell, summary
 
 
-def _adhesive_check(p: Params) -> tuple[float, dict]:
+def _adhesive_check(p: Parameters) -> tuple[float, dict]:
     """§3.3.4: the thesis's bond force on the first skin's adhesive, and each skin's own at 100 %.
 
     Returns (the thesis case's safety factor, the check's summary)."""
@@ -211,9 +189,9 @@ def _notes(stiffness_ratio: float) -> list[str]:
     ]
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     """FMC strips, skin budgets, the MuJoCo stretch, the cell skin's required force, the bond check."""
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "skin-in-plane [params]")
+    p = params
     strain = np.linspace(0.0, p.strain_max, p.n_strains)
     fmc_table, fmc_fig, fmc_summary = _fmc_strips(p, strain)
     budget_tables, panels, per_skin, shares, stiff = _skin_budgets(p, strain)

@@ -33,36 +33,10 @@ from pammorph_mj.physics import plate as skin_plate
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.scene.frames import Scene, SceneFrame
 from pammorph_mj.physics.skin import load_skin
-from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.core.inputs import Parameters
 
 KPA = 1e3
 MM = 1e3  # m -> mm
-
-
-@dataclasses.dataclass(frozen=True)
-class Params:
-    skins: tuple = ("skin1", "skin2")
-    strains: tuple = (0.0, 0.25, 0.66, 1.0)
-    loads_kpa: tuple = (1.92, 4.79, 9.58)
-    limit_mm: float = 2.5
-    dynamic_skins: tuple = ("skin1", "skin2")
-    dynamic_strain: float = 0.25
-    dynamic_load_kpa: float = 9.58
-    dynamic_chord_vertices: int = 9
-    dynamic_rows_between_ribs: int = 3
-    # step-cost benchmark: (chord vertices, rows between ribs) meshes and steps timed on each
-    step_cost_meshes: tuple = ((3, 1), (5, 3), (9, 3), (17, 5))
-    step_cost_steps: int = 300
-    # the converged (finite-element, rib tops bonded) model: its mesh study on the cell's skin
-    convergence_strain: float = 1.0
-    convergence_load_kpa: float = 9.58
-    cell_pressure_kpa: float = 620.0
-    crossing_strains: tuple = (0.0, 0.1, 0.3, 0.6, 1.0)
-    mesh_error_goal: float = 0.02
-
-    def __post_init__(self):
-        check_range("strains", self.strains, 0.0, 1.5)
-        check_range("loads_kpa", self.loads_kpa, 0.0, 100.0)
 
 
 def plate_validation(vertices: int, data: sm.ModelData | None = None) -> dict:
@@ -86,7 +60,7 @@ def plate_validation(vertices: int, data: sm.ModelData | None = None) -> dict:
     return {"vertices": n, "w_centre_m": float(w_c), "w_kirchhoff_m": w_k, "rel_error": float(w_c / w_k - 1.0)}
 
 
-def _fig77_outputs(p: Params, cases: list) -> tuple[list[Table], Figure]:
+def _fig77_outputs(p: Parameters, cases: list) -> tuple[list[Table], Figure]:
     """Fig. 77: the centre rib's deflection against strain, one table and panel per skin."""
     tables, panels = [], []
     for name in p.skins:
@@ -104,7 +78,7 @@ def _fig77_outputs(p: Params, cases: list) -> tuple[list[Table], Figure]:
                           ncols=len(panels))
 
 
-def _skin_mesh_convergence(p: Params, data: sm.ModelData, rows=(1, 3, 5, 7)) -> list:
+def _skin_mesh_convergence(p: Parameters, data: sm.ModelData, rows=(1, 3, 5, 7)) -> list:
     """(rib, FMC relative) deflections [m] of the first skin at the stiffest-to-resolve case
     (top strain, top load) for each number of spanwise rows between ribs."""
     skin1 = load_skin(p.skins[0])
@@ -116,7 +90,7 @@ def _skin_mesh_convergence(p: Params, data: sm.ModelData, rows=(1, 3, 5, 7)) -> 
     return conv
 
 
-def _dynamic_check(p: Params, data: sm.ModelData, name: str, record: bool):
+def _dynamic_check(p: Parameters, data: sm.ModelData, name: str, record: bool):
     """One skin on the experiment mesh run to rest in MuJoCo, beside the static solve.
 
     Returns (the check's summary, its time-series table, its scene if ``record`` else None)."""
@@ -145,7 +119,7 @@ def _dynamic_check(p: Params, data: sm.ModelData, name: str, record: bool):
     return check, table, (_scene(sim, dyn_lay, res, p.dynamic_load_kpa * KPA) if record else None)
 
 
-def _dynamic_figure(p: Params) -> Figure:
+def _dynamic_figure(p: Parameters) -> Figure:
     """Each dynamic check's settle against the static solve."""
     return Figure("dynamic_settle", "MuJoCo run to rest (dynamic relaxation, pseudo-time)", tuple(
         Panel(f"{name}: centre rib", "pseudo-time [s]", "deflection [mm]", (
@@ -187,7 +161,7 @@ THESIS_FMC_REL_MAX_MM = 0.25
 THESIS_OVER_LIMIT = (("skin1", 1.0, 9.58),)
 
 
-def _convergence_row(s: int, p: Params, prm, table, lay) -> dict:
+def _convergence_row(s: int, p: Parameters, prm, table, lay) -> dict:
     """One refinement of the converged model on the cell skin: rib and FMC relative sag at the
     study's strain and load, the end-pull change there, the loaded strain at the cell pressure
     (static cell budget) and the loaded/unloaded crossing strain."""
@@ -207,7 +181,7 @@ def _convergence_row(s: int, p: Params, prm, table, lay) -> dict:
 CONVERGED_QUANTITIES = ("rib_mm", "fmc_rel_mm", "end_pull_change_n", "strain_at_cell_pressure", "crossing_strain")
 
 
-def fe_mesh_convergence(p: Params) -> dict:
+def fe_mesh_convergence(p: Parameters) -> dict:
     """The converged model's mesh study (skin/mujoco.toml [fe_mesh] study_subdivisions) on the
     cell skin: rows, the observed order and Richardson value of every quantity from the three
     finest meshes, and the default mesh's error against that value."""
@@ -236,7 +210,7 @@ def fe_mesh_convergence(p: Params) -> dict:
                      "cell_pressure_kpa": p.cell_pressure_kpa}}
 
 
-def fig77_fe_cases(p: Params, data: sm.ModelData) -> list[dict]:
+def fig77_fe_cases(p: Parameters, data: sm.ModelData) -> list[dict]:
     """Every (skin, strain, load) case of the converged model (rib tops bonded, default FE mesh)
     beside the uniform-grid model (the MuJoCo skin's operator, no rib tops) and the thesis."""
     out = []
@@ -258,7 +232,7 @@ def fig77_fe_cases(p: Params, data: sm.ModelData) -> list[dict]:
     return out
 
 
-def _fe_figure(p: Params, fe_cases: list) -> tuple[list[Table], Figure]:
+def _fe_figure(p: Parameters, fe_cases: list) -> tuple[list[Table], Figure]:
     """The converged model's rib and FMC relative deflection against strain, per skin and load,
     with the thesis's 2.5 mm rib limit and 0.25 mm FMC bound."""
     tables, panels = [], []
@@ -306,10 +280,9 @@ _NOTES = (
 )
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     """Fig. 77 cases (both stringer models), the plate and mesh checks, the MuJoCo settles, the step cost."""
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()},
-              "skin-out-of-plane [params]")
+    p = params
     data = sm.load_model_data()
     cases, cols = fig77_cases(p, data, calibrated_stringers=True)
     cases_unc, cols_unc = fig77_cases(p, data, calibrated_stringers=False)
@@ -347,7 +320,7 @@ def run(params: dict, quick: bool) -> ExperimentResult:
                                 f"{p.dynamic_load_kpa:g} kPa" if p.dynamic_skins else ""))
 
 
-def fig77_cases(p: Params, data: sm.ModelData, calibrated_stringers: bool = True):
+def fig77_cases(p: Parameters, data: sm.ModelData, calibrated_stringers: bool = True):
     """Static centre-rib and FMC deflections of every (skin, strain, load) case."""
     cases, cols = [], {k: [] for k in ("skin_index", "strain", "load_kpa", "rib_deflection_mm",
                                        "fmc_rel_deflection_mm", "limit_mm")}
@@ -372,7 +345,7 @@ def _rib_deflection_with_stringers(skin, strain, load_pa, diameter_m, data):
     return sm.measures(lay, w, ribs)[0]
 
 
-def stringer_calibration_window(p: Params, data: sm.ModelData, tol_m: float = 1e-5) -> dict:
+def stringer_calibration_window(p: Parameters, data: sm.ModelData, tol_m: float = 1e-5) -> dict:
     """Stringer diameters for which only Skin #1's top-strain, top-load case exceeds the limit.
 
     Bisection (deflection falls monotonically with diameter) for the diameter at which the
@@ -403,7 +376,7 @@ def stringer_calibration_window(p: Params, data: sm.ModelData, tol_m: float = 1e
             "chosen_inside": bool(d_lo * 1e3 < data.stringers.diameter_mm < d_hi * 1e3)}
 
 
-def _step_cost(skin, mesh: sm.MeshParams, p: Params, data: sm.ModelData) -> dict:
+def _step_cost(skin, mesh: sm.MeshParams, p: Parameters, data: sm.ModelData) -> dict:
     """Wall-clock cost of one :meth:`SkinSim.step` (MuJoCo + our forces) at a mesh [us]."""
     lay = sm.layout(skin, p.dynamic_strain, mesh)
     sim = skin_sim.SkinSim.create(lay, data)
@@ -465,7 +438,7 @@ def fe_plate_validation(data: sm.ModelData | None = None) -> dict:
                 pv.pressure_pa, a, d[0, 0]) - 1)}
 
 
-def _fe_summary(p: Params, conv: dict, fe_cases: list, data) -> dict:
+def _fe_summary(p: Parameters, conv: dict, fe_cases: list, data) -> dict:
     over = [(c["skin"], c["strain"], c["load_kpa"]) for c in fe_cases if c["model_rib_over_limit"]]
     return {
         "mesh_convergence": conv["rows"],

@@ -18,13 +18,11 @@ ailerons. The UAV, its cruise and its aileron are the chosen values of ``data/ae
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
-from pammorph_mj.core.errors import ParameterError
-from pammorph_mj.core.validation import build, check_range
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.physics import plate
 from pammorph_mj.physics.aero import section as sec_mod
@@ -36,31 +34,11 @@ from pammorph_mj.core.units import PSF_PA
 THESIS_LOADS_PSF = (40.0, 100.0, 200.0)  # §3.4.2
 
 
-@dataclasses.dataclass(frozen=True)
-class Params:
-    n_strains: int = 21
-    cells_per_tip: tuple[int, ...] = (1, 2, 3)
-    n_differential: int = 21
-    n_aileron: int = 21
-    mesh_chord_vertices: int = 35
-    mesh_span_vertices: int = 15
-
-    def __post_init__(self):
-        check_range("n_strains", self.n_strains, 2, 1001)
-        check_range("n_differential", self.n_differential, 3, 1001)
-        check_range("n_aileron", self.n_aileron, 3, 1001)
-        check_range("cells_per_tip", self.cells_per_tip, 1, 5)
-        if not self.cells_per_tip:
-            raise ParameterError("cells_per_tip must name at least one count (1-5 cells per tip)")
-        check_range("mesh_chord_vertices", self.mesh_chord_vertices, 3, 401)
-        check_range("mesh_span_vertices", self.mesh_span_vertices, 2, 401)
-
-
 def _wing(base, cells: int) -> UavWing:
     return UavWing(base.replace(wing={"cells_per_tip": int(cells)}))
 
 
-def _extension(base, p: Params):
+def _extension(base, p: Parameters):
     flight = base.cruise.flight
     strains = np.linspace(0.0, base.cell.max_strain, p.n_strains)
     cols = {"strain": strains}
@@ -95,7 +73,7 @@ def _extension(base, p: Params):
     return Table("extension", cols), per_cells
 
 
-def _roll(base, p: Params):
+def _roll(base, p: Parameters):
     flight = base.cruise.flight
     d = np.linspace(-1.0, 1.0, p.n_differential)
     cols = {"differential_strain": d}
@@ -122,7 +100,7 @@ def _roll(base, p: Params):
     return Table("roll", cols), per_cells
 
 
-def _aileron(base, p: Params):
+def _aileron(base, p: Parameters):
     flight = base.cruise.flight
     w = _wing(base, base.wing.cells_per_tip)
     dmax = base.aileron.max_deflection_deg
@@ -165,7 +143,7 @@ def _span_loading(base):
     return Table("span_loading", cols)
 
 
-def _cell_field(base, p: Params):
+def _cell_field(base, p: Parameters):
     flight = base.cruise.flight
     w = _wing(base, base.wing.cells_per_tip)
     field = CellPressureField(w, flight)
@@ -231,7 +209,7 @@ def _section_summary(base, sec) -> dict:
     }
 
 
-def _figures(p: Params) -> list[Figure]:
+def _figures(p: Parameters) -> list[Figure]:
     """Extension, roll (differential extension vs ailerons), span loading and the cell's chordwise load."""
     return [
         Figure("extension", "Symmetric wingtip extension at cruise (trimmed to lift = weight)", tuple(
@@ -292,9 +270,9 @@ def _notes(law: str) -> list[str]:
     ]
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     """Extension, roll, ailerons, span loading and the cell's pressure field at cruise."""
-    p = build(Params, {k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()}, "span-morphing [params]")
+    p = params
     base = load_params()
     flight = base.cruise.flight
     w0 = UavWing(base)

@@ -25,26 +25,12 @@ from pammorph_mj.models import spta as spta_mod
 from pammorph_mj.output import bode as bode_marks
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import in_to_m, m_to_in, psig_to_pa
-from pammorph_mj.core.validation import check_range
+from pammorph_mj.core.inputs import Parameters
 
 CONTROLLERS = ("PI", "PID")
 #: §2.5, Fig. 41 (PID, integral / 4): the corner frequency where lag and overshoot appear,
 #: "about 4 Hz" in the thesis's model and "7-8 Hz" on the physical system (7.5 drawn)
 THESIS_CORNER_HZ = {"model corner": 4.0, "experiment corner": 7.5}
-
-
-def _check(params):
-    check_range("supply_psig", params["supply_psig"], 1.0, 120.0)
-    check_range("operating_fraction", params["operating_fraction"], 0.05, 0.95)
-    check_range("peak_to_peak_in", params["peak_to_peak_in"], 0.0, 0.3, lo_open=True)
-    check_range("sweep_freqs_hz", params["sweep_freqs_hz"], 0.01, 200.0)
-    check_range("waveform_freqs_hz", params["waveform_freqs_hz"], 0.01, 200.0)
-    check_range("fit_periods", params["fit_periods"], 1, 100)
-    check_range("settle_s", params["settle_s"], 0.0, 10.0)
-    check_range("integral_factor", params["integral_factor"], 0.0, 10.0)
-    dt = float(spta_mod.load_params().mechanics.timestep_s)   # the model's physics step
-    check_range("record_hz", params["record_hz"], 10.0, 1.0 / dt)
-    check_range("zn_step_in", params["zn_step_in"], 0.0, 0.2, lo_open=True)
 
 
 def _control_dt_s() -> float:
@@ -56,16 +42,16 @@ class _Plant:
     """The coupled simulation at the operating point: runs that start from the same state."""
 
     def __init__(self, params):
-        self.sim = coupling.SptaSimulation(psig_to_pa(params["supply_psig"]))   # the model's step
+        self.sim = coupling.SptaSimulation(psig_to_pa(params.supply_psig))   # the model's step
         sp = self.sim.spta
         supply = self.sim.supply.pressure_pa
         x_full = spta_mod.static_equilibrium(supply, sp.params) - self.sim.x_home_m
-        self.x_mid = params["operating_fraction"] * x_full
+        self.x_mid = params.operating_fraction * x_full
         p_atm = self.sim.p_atm_pa
         self.p_mid = brentq(lambda p: spta_mod.static_equilibrium(p, sp.params) - self.sim.x_home_m - self.x_mid,
                             p_atm, supply, xtol=1e-6)
         self.control_dt = _control_dt_s()
-        self.record_every = max(1, int(round(1.0 / (params["record_hz"] * self.sim.dt))))
+        self.record_every = max(1, int(round(1.0 / (params.record_hz * self.sim.dt))))
 
     def run(self, controller, reference, duration_s, record_every=None, **kw):
         self.sim.reset(self.p_mid)
@@ -80,10 +66,10 @@ def _sine_reference(x_mid, pp, f):
 
 
 def _controller(kind, gains, params, cutoff_hz=None):
-    pid = ctl.PIDParams.from_gains(gains, _control_dt_s(), derivative_tau_s=params["derivative_tau_s"])
-    pid, sensor = ctl.experimental_variant(pid, cutoff_hz=cutoff_hz or params["filter_cutoff_hz"],
-                                           order=params["filter_order"],
-                                           integral_factor=params["integral_factor"])
+    pid = ctl.PIDParams.from_gains(gains, _control_dt_s(), derivative_tau_s=params.derivative_tau_s)
+    pid, sensor = ctl.experimental_variant(pid, cutoff_hz=cutoff_hz or params.filter_cutoff_hz,
+                                           order=params.filter_order,
+                                           integral_factor=params.integral_factor)
     return ctl.DisplacementController(pid, sensor)
 
 
@@ -98,10 +84,10 @@ def _sweep(plant, gains, params, pp, planner=None):
     from pammorph_mj.sim import batch as batch_mod
     x_mid = plant.x_mid
     jobs = []
-    for f in params["sweep_freqs_hz"]:
-        n_fit = 1 if f < 1.0 else int(params["fit_periods"])
+    for f in params.sweep_freqs_hz:
+        n_fit = 1 if f < 1.0 else int(params.fit_periods)
         for kind in CONTROLLERS:
-            jobs.append((kind, float(f), params["settle_s"] + n_fit / f))
+            jobs.append((kind, float(f), params.settle_s + n_fit / f))
     groups = (planner or batch_mod.plan_batches)([j[2] for j in jobs])
     out = {}
     for group in groups:
@@ -132,16 +118,16 @@ def _sweep(plant, gains, params, pp, planner=None):
 
 def _ziegler_nichols(plant, params):
     """1. The ultimate gain and period of a P-only loop stepped about mid-stroke, and the ZN gains."""
-    step = in_to_m(params["zn_step_in"])
+    step = in_to_m(params.zn_step_in)
     x_mid = plant.x_mid
 
     def simulate(kp):
         con = ctl.DisplacementController(ctl.PIDParams(kp=kp, ki=0.0, kd=0.0, dt_s=_control_dt_s()))
-        h = plant.run(con, lambda t: x_mid + step, params["zn_duration_s"], record_every=1)
+        h = plant.run(con, lambda t: x_mid + step, params.zn_duration_s, record_every=1)
         return h.time_s, h.displacement_m
 
-    ug = ctl.ultimate_gain(simulate, params["zn_kp_lo"], params["zn_kp_hi"], rtol=params["zn_rtol"],
-                           discard_s=params["zn_discard_s"])
+    ug = ctl.ultimate_gain(simulate, params.zn_kp_lo, params.zn_kp_hi, rtol=params.zn_rtol,
+                           discard_s=params.zn_discard_s)
     return ug, {k: ctl.ziegler_nichols(ug.ku, ug.tu_s, k) for k in CONTROLLERS}
 
 
@@ -150,10 +136,10 @@ def _bode(histories, params):
 
     Returns (rows, per-controller frequencies, tables, figure)."""
     bode = []
-    for f in params["sweep_freqs_hz"]:
+    for f in params.sweep_freqs_hz:
         for kind in CONTROLLERS:
             h = histories[(kind, float(f))]
-            g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, f, discard_s=params["settle_s"])
+            g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, f, discard_s=params.settle_s)
             bode.append({"controller": kind, "freq_hz": float(f), "gain_db": g, "phase_deg": ph})
     per = {}
     for kind in CONTROLLERS:
@@ -191,19 +177,19 @@ def _waveforms(plant, histories, gains, params, pp):
     x_mid = plant.x_mid
     sp = plant.sim.spta
     scene_frames, tables, wave_panels = [], [], []
-    for f in params["waveform_freqs_hz"]:
+    for f in params.waveform_freqs_hz:
         cols = {}
         for kind in CONTROLLERS:
             h = histories.get((kind, float(f)))
-            record_scene = kind == "PID" and float(f) == float(params["scene_freq_hz"])
+            record_scene = kind == "PID" and float(f) == float(params.scene_freq_hz)
             if h is None or record_scene:
                 con = _controller(kind, gains[kind], params)
                 kw = {}
                 if record_scene:
-                    every = max(1, int(round(1.0 / (params["scene_frame_hz"] * plant.sim.dt))))
+                    every = max(1, int(round(1.0 / (params.scene_frame_hz * plant.sim.dt))))
                     kw = {"on_sample": lambda s: scene_frames.append(spta_mod.scene_frame(sp, s.data)),
                           "sample_every": every}
-                h = plant.run(con, _sine_reference(x_mid, pp, f), params["settle_s"] + max(2, params["fit_periods"]) / f,
+                h = plant.run(con, _sine_reference(x_mid, pp, f), params.settle_s + max(2, params.fit_periods) / f,
                               **kw)
             cols.setdefault("time_s", h.time_s)
             cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
@@ -225,14 +211,14 @@ def _waveforms(plant, histories, gains, params, pp):
 def _rotor(plant, gains, params, pp):
     """4. The 4-blade rotor input (Fig. 40): (table, figure, RMS tracking error per controller, in)."""
     x_mid = plant.x_mid
-    f0 = float(params["rotor_fundamental_hz"])
+    f0 = float(params.rotor_fundamental_hz)
     rotor = {}
     cols = {}
     for kind in CONTROLLERS:
         con = _controller(kind, gains[kind], params)
         ref = lambda t: float(ctl.rotor_reference(t, pp, f0, x_mid))
-        h = plant.run(con, ref, params["settle_s"] + params["rotor_periods"] / f0)
-        sel = h.time_s >= params["settle_s"]
+        h = plant.run(con, ref, params.settle_s + params.rotor_periods / f0)
+        sel = h.time_s >= params.settle_s
         rotor[kind] = float(m_to_in(np.sqrt(np.mean((h.displacement_m[sel] - h.reference_m[sel]) ** 2))))
         cols.setdefault("time_s", h.time_s)
         cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
@@ -248,15 +234,15 @@ def _butterworth(plant, histories, gains, params, pp):
     """5. The PID with each sensor Butterworth cutoff at ``butterworth_freq_hz`` (Fig. 46), the
     sweep's run reused at the experiment's own cutoff: (table, figure, gain and phase per cutoff)."""
     x_mid = plant.x_mid
-    fb = float(params["butterworth_freq_hz"])
+    fb = float(params.butterworth_freq_hz)
     cols = {}
     butter = {}
-    for cut in params["butterworth_cutoffs_hz"]:
-        h = histories.get(("PID", fb)) if float(cut) == float(params["filter_cutoff_hz"]) else None
+    for cut in params.butterworth_cutoffs_hz:
+        h = histories.get(("PID", fb)) if float(cut) == float(params.filter_cutoff_hz) else None
         if h is None:
             con = _controller("PID", gains["PID"], params, cutoff_hz=cut)
-            h = plant.run(con, _sine_reference(x_mid, pp, fb), params["settle_s"] + max(1, params["fit_periods"]) / fb)
-        g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, fb, discard_s=params["settle_s"])
+            h = plant.run(con, _sine_reference(x_mid, pp, fb), params.settle_s + max(1, params.fit_periods) / fb)
+        g, ph = ctl.bode_point(h.time_s, h.reference_m, h.displacement_m, fb, discard_s=params.settle_s)
         butter[f"{cut:g}hz"] = {"gain_db": g, "phase_deg": ph}
         cols.setdefault("time_s", h.time_s)
         cols.setdefault("reference_in", m_to_in(h.reference_m - x_mid))
@@ -266,7 +252,7 @@ def _butterworth(plant, histories, gains, params, pp):
         Panel("butterworth", "time (s)", "displacement about mid-stroke (in)",
               (Line("butterworth", "time_s", "reference_in", label="reference", style="k--"),)
               + tuple(Line("butterworth", "time_s", f"pid_{c:g}hz_in", label=f"{c:g} Hz")
-                      for c in params["butterworth_cutoffs_hz"])),))
+                      for c in params.butterworth_cutoffs_hz)),))
     return Table("butterworth", {k: v[:n] for k, v in cols.items()}), figure, butter
 
 
@@ -281,8 +267,8 @@ def _summary(plant, params, quick, steady, ug, gains, bode, per, rotor, butter) 
                "kp": gains["PID"].kp, "ki": gains["PID"].ki, "kd": gains["PID"].kd,
                "units": "V/m, V/(m s), V s/m; kp/ki/kd are the ZN PID gains before the experimental variant",
                "PI": vars(gains["PI"]), "PID": vars(gains["PID"])},
-        "controllers_used": {k: {"kp": gains[k].kp, "ki": gains[k].ki * params["integral_factor"], "kd": gains[k].kd,
-                                 "filter_cutoff_hz": params["filter_cutoff_hz"], "filter_order": params["filter_order"]}
+        "controllers_used": {k: {"kp": gains[k].kp, "ki": gains[k].ki * params.integral_factor, "kd": gains[k].kd,
+                                 "filter_cutoff_hz": params.filter_cutoff_hz, "filter_order": params.filter_order}
                              for k in CONTROLLERS},
         "bode": bode,
         **per,
@@ -294,11 +280,10 @@ def _summary(plant, params, quick, steady, ug, gains, bode, per, rotor, butter) 
     }
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
+def run(params: Parameters, quick: bool = False) -> ExperimentResult:
     """Ziegler-Nichols, the Bode sweep, waveforms, rotor input and Butterworth comparison at mid-stroke."""
-    _check(params)
     plant = _Plant(params)
-    pp = in_to_m(params["peak_to_peak_in"])
+    pp = in_to_m(params.peak_to_peak_in)
     ug, gains = _ziegler_nichols(plant, params)
     histories = _sweep(plant, gains, params, pp)
     bode, per, tables, bode_fig = _bode(histories, params)
@@ -306,7 +291,7 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     rotor_table, rotor_fig, rotor = _rotor(plant, gains, params, pp)
     butter_table, butter_fig, butter = _butterworth(plant, histories, gains, params, pp)
 
-    steady = coupling.steady_strain(params["supply_psig"], plant.sim.dt, float(params["steady_hold_s"]))
+    steady = coupling.steady_strain(params.supply_psig, plant.sim.dt, float(params.steady_hold_s))
     summary = _summary(plant, params, quick, steady, ug, gains, bode, per, rotor, butter)
     notes = [
         "Displacement is measured from rest (PAM at atmospheric pressure); references oscillate about mid-stroke.",
@@ -316,4 +301,4 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
     return ExperimentResult("spta-closed-loop", tables + wave_tables + [rotor_table, butter_table],
                             [bode_fig, wave_fig, rotor_fig, butter_fig], summary,
                             scene=spta_mod.scene(sp, scene_frames) if scene_frames else None, notes=notes,
-                            scene_caption=f"PID tracking the {float(params['scene_freq_hz']):g} Hz sine")
+                            scene_caption=f"PID tracking the {float(params.scene_freq_hz):g} Hz sine")

@@ -18,25 +18,10 @@ import numpy as np
 from pammorph_mj.sim import batch as batch_mod, coupling
 
 from pammorph_mj.models import spta as spta_mod
-from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.control.signals import SHAPES, valve_signal
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import m_to_in, pa_to_kpa_gauge, psig_to_pa
-from pammorph_mj.core.validation import check_choice, check_range
-
-
-def _check(params):
-    for s in params["signals"]:
-        check_choice("signals", s, SHAPES)
-    check_range("freqs_hz", params["freqs_hz"], 0.01, 100.0)
-    check_range("supplies_psig", params["supplies_psig"], 1.0, 120.0)
-    for k, v in params["flow_amplitudes_v"].items():
-        check_range(f"flow_amplitudes_v.{k}", v, 0.0, 4.8)
-    check_range("cycles", params["cycles"], 1, 1000)
-    check_range("record_hz", params["record_hz"], 10.0, 1.0 / physics_dt_s())
-    check_range("steady_hold_s", params["steady_hold_s"], 0.01, 10.0)
-    if not params["signals"] or not params["freqs_hz"]:
-        raise ParameterError("signals and freqs_hz must not be empty")
+from pammorph_mj.core.inputs import Parameters
 
 
 def physics_dt_s() -> float:
@@ -50,11 +35,11 @@ def _name(shape, freq, psig, flow):
 
 def _cases(params):
     """Every (signal, frequency, supply, flow) case: (combos, durations in whole cycles, valve signals)."""
-    flows = params["flow_amplitudes_v"]
-    combos = list(itertools.product(params["signals"], params["freqs_hz"], params["supplies_psig"], flows))
+    flows = params.flow_amplitudes_v
+    combos = list(itertools.product(params.signals, params.freqs_hz, params.supplies_psig, flows))
     durations = []
     for shape, freq, psig, flow in combos:
-        duration = max(params["cycles"] / freq, params["min_duration_s"])
+        duration = max(params.cycles / freq, params.min_duration_s)
         durations.append(float(np.ceil(duration * freq) / freq))   # whole cycles
     signals = [lambda t, shape=shape, freq=freq, amp=float(flows[flow]):
                float(valve_signal(shape, freq, amp, np.asarray(t))) for shape, freq, _, flow in combos]
@@ -114,12 +99,12 @@ def _case_outputs(combos, histories, flows):
 
 def _figures(params) -> list[Figure]:
     """One figure per (signal, supply): PAM force, displacement and pressure at each frequency."""
-    flows = params["flow_amplitudes_v"]
+    flows = params.flow_amplitudes_v
     figures = []
-    for shape in params["signals"]:
-        for psig in params["supplies_psig"]:
+    for shape in params.signals:
+        for psig in params.supplies_psig:
             panels = []
-            for freq in params["freqs_hz"]:
+            for freq in params.freqs_hz:
                 for col, label in (("pam_force_n", "PAM force (N)"), ("displacement_in", "displacement (in)"),
                                    ("p_gauge_kpa", "PAM pressure (kPa gauge)")):
                     lines = tuple(Line(_name(shape, freq, psig, fl), "time_s", col, label=f"{fl} flow")
@@ -140,18 +125,17 @@ def _cases_table(cases) -> Table:
     return Table("cases", case_cols)
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
+def run(params: Parameters, quick: bool = False) -> ExperimentResult:
     """Every case from rest, then the steady strain at 90 psig."""
-    _check(params)
     dt = physics_dt_s()
-    rec_every = max(1, int(round(1.0 / (params["record_hz"] * dt))))
+    rec_every = max(1, int(round(1.0 / (params.record_hz * dt))))
     model = spta_mod.Spta()
     combos, durations, signals = _cases(params)
     histories = _simulate(combos, durations, signals, model, dt, rec_every)
-    tables, cases = _case_outputs(combos, histories, params["flow_amplitudes_v"])
+    tables, cases = _case_outputs(combos, histories, params.flow_amplitudes_v)
     tables.append(_cases_table(cases))
 
-    steady = coupling.steady_strain(90.0, dt, float(params["steady_hold_s"]), spta=model)
+    steady = coupling.steady_strain(90.0, dt, float(params.steady_hold_s), spta=model)
     tube = spta_mod.load_spta_pneumatics().tube()   # the plumbing every case (single or batched) uses
     summary = {
         "cases": cases,

@@ -14,26 +14,21 @@ from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.physics.pneumatics.characterisation import characterise, synthetic_histories
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import in3_to_m3, pa_to_kpa_gauge, psig_to_pa
-from pammorph_mj.core.validation import check_range
+from pammorph_mj.core.inputs import Parameters
 
 
-def run(params: dict, quick: bool = False) -> ExperimentResult:
-    check_range("vessel_volume_in3", params["vessel_volume_in3"], 0.1, 1000.0)
-    check_range("supply_psig", params["supply_psig"], 1.0, 145.0)
-    check_range("noise_pa", params["noise_pa"], 0.0, 1e4)
+def run(params: Parameters, quick: bool = False) -> ExperimentResult:
     prm = pn.load_params()
-    p_s = psig_to_pa(params["supply_psig"])
-    vol = in3_to_m3(params["vessel_volume_in3"])
-    fill_v = np.array(params["fill_voltages_port2_v"], float)
-    ex_v = np.array(params["exhaust_voltages_port2_v"], float)
-    check_range("fill_voltages_port2_v", fill_v, 0.0, prm.valve.deadband_low_v - prm.valve.closing_margin_v)
-    check_range("exhaust_voltages_port2_v", ex_v, prm.valve.deadband_high_v + prm.valve.closing_margin_v, 10.0)
+    p_s = psig_to_pa(params.supply_psig)
+    vol = in3_to_m3(params.vessel_volume_in3)
+    fill_v = np.array(params.fill_voltages_port2_v, float)
+    ex_v = np.array(params.exhaust_voltages_port2_v, float)
     # port 4 is the mirror image: it fills where port 2 exhausts and vice versa
     runs = [(2, "in", fill_v), (2, "ex", ex_v), (4, "in", ex_v), (4, "ex", fill_v)]
     tables, rows, errors = [], [], {}
     for k, (port, direction, volts) in enumerate(runs):
-        t, p = synthetic_histories(prm, port, direction, volts, p_s, vol, params["duration_s"], params["dt_s"],
-                                   noise_pa=params["noise_pa"], seed=params["seed"] + k)
+        t, p = synthetic_histories(prm, port, direction, volts, p_s, vol, params.duration_s, params.dt_s,
+                                   noise_pa=params.noise_pa, seed=params.seed + k)
         fits = characterise(prm, port, direction, volts, t, p, p_s, vol)
         truth = prm.areas.area(f"{direction}{port}", volts)
         got = np.array([f.area_m2 for f in fits])
@@ -68,5 +63,5 @@ def run(params: dict, quick: bool = False) -> ExperimentResult:
                Figure("histories", "Synthetic fixed-vessel histories used for the fit (thesis Fig. 19)",
                       tuple(hist_panels), 2)]
     summary = {"max_rel_error": errors, "round_trip_max_rel_error": max(errors.values()), "fits": rows,
-               "noise_pa": params["noise_pa"], "quick": quick}
+               "noise_pa": params.noise_pa, "quick": quick}
     return ExperimentResult("valve-char", tables, figures, summary)

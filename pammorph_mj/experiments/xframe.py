@@ -32,6 +32,7 @@ from pammorph_mj.sim import xframe as xframe_sim
 
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.scene.meshes import box_mesh
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.scene.frames import Scene, SceneFrame
@@ -390,21 +391,21 @@ def _kinematics_figures() -> list[Figure]:
     ]
 
 
-def _constant_pressure(xf: xframe.XFrame, p: xframe.XFrameParams, params: dict, warn: dict) -> dict:
+def _constant_pressure(xf: xframe.XFrame, p: xframe.XFrameParams, params: Parameters, warn: dict) -> dict:
     """(b) the MTS cycles and (c) the free extension at ``pressure_psig``, with the Fig. 50 check:
     the cell skin's required force (skin budget, pammorph_mj.physics.skin) against the x-frame's
     available force, both at the same fraction of their 100 % extension. Adds the MuJoCo warnings
     of both to ``warn``."""
     g = p.geometry
-    pull, eps_free = pam_pull_at(units.psig_to_pa(float(params["pressure_psig"])))
+    pull, eps_free = pam_pull_at(units.psig_to_pa(float(params.pressure_psig)))
     x_zero = zero_force_displacement(p, eps_free)
-    fc = mts_cycles(xf, pull, x_zero, int(params["force_curve_points"]), float(params["settle_s"]),
-                    int(params["mts_cycles"]))
+    fc = mts_cycles(xf, pull, x_zero, int(params.force_curve_points), float(params.settle_s),
+                    int(params.mts_cycles))
     _add_warnings(warn, xf.warnings())
-    k_skin = float(params["skin_force_full_n"]) / g.travel_m
+    k_skin = float(params.skin_force_full_n) / g.travel_m
     skin = k_skin * fc["displacement_m"]
-    fe = free_extension(p, pull, k_skin, float(params["ramp_s"]), float(params["hold_s"]),
-                        float(params["sweep_sample_hz"]))
+    fe = free_extension(p, pull, k_skin, float(params.ramp_s), float(params.hold_s),
+                        float(params.sweep_sample_hz))
     _add_warnings(warn, fe["warnings"])
     from pammorph_mj.physics.skin import budget as skin_budget, load_skin
     cell = load_skin("cell_skin")
@@ -492,21 +493,21 @@ _NOTES = (
 )
 
 
-def run(params: dict, quick: bool) -> ExperimentResult:
+def run(params: Parameters, quick: bool) -> ExperimentResult:
     """Runs (a) kinematics, the slow sweep, and (b)/(c) at ``pressure_psig``."""
     p = xframe.load_params()
     # (a) checks the linkage against Eq. 1-2: without the PAMs' braid friction, which (b)/(c) have
     xf = xframe.XFrame(dataclasses.replace(p, pam=dataclasses.replace(p.pam, braid_frictionloss_n=0.0)))
-    k = kinematics(xf, int(params["kinematics_points"]), float(params["kinematics_pull_n"]),
-                   float(params["settle_s"]))
+    k = kinematics(xf, int(params.kinematics_points), float(params.kinematics_pull_n),
+                   float(params.settle_s))
     warn = dict(xf.warnings())
-    sw, scene = slow_sweep(xf, float(params["kinematics_pull_n"]), float(params["sweep_duration_s"]),
-                           float(params["sweep_sample_hz"]), float(params["scene_frame_hz"]))
+    sw, scene = slow_sweep(xf, float(params.kinematics_pull_n), float(params.sweep_duration_s),
+                           float(params.sweep_sample_hz), float(params.scene_frame_hz))
     _add_warnings(warn, xf.warnings())
     summary = _kinematics_summary(p, k, sw, warn)
     cp = _constant_pressure(xframe.XFrame(p), p, params, warn)
-    summary.update(_force_summary(cp, p.geometry, int(params["mts_cycles"]), warn))
+    summary.update(_force_summary(cp, p.geometry, int(params.mts_cycles), warn))
     tables = _kinematics_tables(k, p.geometry) + [_sweep_table(sw)] + _force_tables(cp, p.geometry)
-    figures = _kinematics_figures() + [_force_figure(params["pressure_psig"])]
+    figures = _kinematics_figures() + [_force_figure(params.pressure_psig)]
     return ExperimentResult("xframe", tables, figures, summary, scene=scene, notes=list(_NOTES),
                             scene_caption="slow kinematics sweep under a constant pull")
