@@ -51,7 +51,13 @@ import sys
 import time
 from pathlib import Path
 
+from pammorph_mj import compare, sweep, viewer
+from pammorph_mj.core import overrides, scheduler
 from pammorph_mj.core.errors import PammorphError, SimulationDiverged, Terminated
+from pammorph_mj.core.inputs import parse_value
+from pammorph_mj.models import parameters
+from pammorph_mj.output import blueprints, outcome, provenance, recording, report, rundir
+from pammorph_mj.output.recording import FORMATS
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED = 0, 1, 2, 3
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -110,7 +116,6 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--format", default="png", metavar="png,svg,pdf",
                      help="figure file formats, comma-separated (default png)")
     run.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    from pammorph_mj import sweep
     sweep.add_sweep_parser(sub)
     view = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model (needs a display)")
     view.add_argument("model", help="spta, xframe, cell, skin or pam_arm")
@@ -123,7 +128,6 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _parse_overrides(items):
-    from pammorph_mj.core.inputs import parse_value
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -139,7 +143,6 @@ def _model_parameters_file(path) -> dict:
     if path is None:
         return {}
     import json
-    from pammorph_mj.core import overrides
     try:
         with open(path) as fh:
             doc = json.load(fh)
@@ -150,14 +153,12 @@ def _model_parameters_file(path) -> dict:
         raise _UsageError(f"--model-parameters {path}: expected a summary.json with model_parameters "
                           "(file stem -> table)")
     _complete_record(path, mp)
-    from pammorph_mj.models import parameters
     return parameters.check(overrides.from_model_parameters(mp), f"--model-parameters {path}")
 
 
 def _complete_record(path, mp: dict) -> None:
     """Every table and key of a recorded model file is in the record: a deleted one would fall
     back silently to the file's current value."""
-    from pammorph_mj.core import overrides
     files = overrides.model_files()
 
     def walk(doc, rec, where):
@@ -179,7 +180,6 @@ def _one_line(text: str) -> str:
 
 
 def _formats(text: str) -> tuple[str, ...]:
-    from pammorph_mj.output.recording import FORMATS
     out = tuple(dict.fromkeys(f.strip().lower().lstrip(".") for f in str(text).split(",") if f.strip()))
     bad = [f for f in out if f not in FORMATS]
     if not out or bad:
@@ -190,7 +190,6 @@ def _formats(text: str) -> tuple[str, ...]:
 def _keep(folder, result) -> bool:
     """Writes ``result`` into the folder's temporary copy and swaps it in; False if a second
     interrupt or a failed write (a full disk) stopped it (``--out`` then stays as it was)."""
-    from pammorph_mj.output import recording
     try:
         recording.write_all(result, folder.fresh())
         folder.commit()
@@ -203,7 +202,6 @@ def _viewer(args):
     """``--spawn``: the rerun viewer, found before any computation (exit 2 without one)."""
     if not getattr(args, "spawn", False):
         return None
-    from pammorph_mj.output import recording
     viewer = recording.find_viewer()
     if viewer is None:
         raise _UsageError(f"--spawn: no rerun viewer beside {sys.executable} nor on PATH; "
@@ -212,7 +210,6 @@ def _viewer(args):
 
 
 def _run_one(exp, args, out_dir: Path):
-    from pammorph_mj.output import provenance
     formats = _formats(getattr(args, "format", "png"))
     t0 = time.perf_counter()
     with provenance.Progress(exp.id, quiet=getattr(args, "quiet", False)) as progress:
@@ -226,7 +223,6 @@ def _run_one(exp, args, out_dir: Path):
 
 
 def _run_checked(exp, args, out_dir: Path, formats, progress):
-    from pammorph_mj.output import outcome, provenance, recording, rundir
     given = _model_parameters_file(getattr(args, "model_parameters", None))
     given.update(_parse_overrides(args.set))                       # --set wins over --model-parameters
     for name in ("workers", "scheduler"):                          # parallel evaluation (cell-design)
@@ -238,7 +234,6 @@ def _run_checked(exp, args, out_dir: Path, formats, progress):
     if getattr(args, "workers", None) is not None and getattr(args, "scheduler", None) is not None:
         raise _UsageError("--workers sizes the local pool, which --scheduler replaces: give one of them")
     if getattr(args, "scheduler", None) is not None:
-        from pammorph_mj.core import scheduler
         given["scheduler"] = scheduler.check_address(args.scheduler)
     if getattr(args, "yes", False):                                # a size guard lifted (cell-design)
         if "max_evaluations" not in exp.params:
@@ -353,7 +348,7 @@ def _run_help(argv) -> bool:
     ids = [a for a in argv[1:] if not a.startswith("-")]
     if not ids or ids[0] == "all":
         return False
-    from pammorph_mj import describe, experiments
+    from pammorph_mj import describe, experiments   # the catalogue: see _main
     exp = experiments.get(ids[0])
     parser = _parser()
     run = next(a for a in parser._subparsers._group_actions[0].choices.values() if a.prog.endswith(" run"))
@@ -367,6 +362,16 @@ def _main(argv) -> int:
     if _run_help(argv):
         return EXIT_OK
     args = _parser().parse_args(argv)
+    if args.command == "compare":
+        return compare.main_compare(args)
+    if args.command == "view":
+        return viewer.view(args.model, args.skin_pressure_kpa)
+    if args.command == "sweep":
+        return sweep.main_sweep(args)
+    if args.command == "models":
+        from pammorph_mj import model_files   # every model builder (~2.5 s): for this command only
+        return model_files.main(check=args.check)
+    # the catalogue (schemas, PAM table tops, scipy; ~0.6 s): only the commands that read it load it
     from pammorph_mj import experiments
     if args.command == "list":
         cat = list(experiments.catalogue(include_broken=True).values())
@@ -380,23 +385,10 @@ def _main(argv) -> int:
                 print(f"{exp.id:{wid}s}  {exp.thesis:{wth}s}  {exp.title}")
         return EXIT_OK
     if args.command == "show":
-        from pammorph_mj import describe
+        from pammorph_mj import describe   # reads the schemas: with the catalogue
         print(describe.show(experiments.get(args.id)))
         return EXIT_OK
-    if args.command == "compare":
-        from pammorph_mj import compare
-        return compare.main_compare(args)
-    if args.command == "view":
-        from pammorph_mj import viewer
-        return viewer.view(args.model, args.skin_pressure_kpa)
-    if args.command == "sweep":
-        from pammorph_mj import sweep
-        return sweep.main_sweep(args)
-    if args.command == "models":
-        from pammorph_mj import model_files
-        return model_files.main(check=args.check)
     if args.id == "all":
-        from pammorph_mj.output import blueprints, report
         base = args.out or Path("runs")
         t0 = time.perf_counter()
         failed = []

@@ -67,6 +67,10 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from pammorph_mj.core.errors import ParameterError, PammorphError
+from pammorph_mj.core import resources
+from pammorph_mj.core import scheduler as dask_address
+from pammorph_mj.output.recording import to_jsonable
+from pammorph_mj.output.rundir import FolderLock, sync_dir, write_atomic
 
 EXECUTORS = ("serial", "process", "dask")
 POINTS = "points"
@@ -220,7 +224,6 @@ def code_version() -> str:
     """A 16-hex-digit hash of the package's sources and data (:func:`pammorph_mj.core.resources.code_version`).
 
     A point computed by other code carries another version and is recomputed."""
-    from pammorph_mj.core import resources
     return resources.code_version()
 
 
@@ -270,8 +273,7 @@ def _run_point(experiment_id: str, quick: bool, overrides: dict[str, Any]) -> di
     os.environ.setdefault("MUJOCO_GL", "disable")
     t0 = time.perf_counter()
     try:
-        from pammorph_mj import experiments
-        from pammorph_mj.output.recording import to_jsonable
+        from pammorph_mj import experiments   # the catalogue (~0.6 s): not when cli builds its parser from here
         result = experiments.get(experiment_id).run(quick=quick, overrides=overrides, option="--grid")
         return {"summary": to_jsonable(result.summary), "wall_time_s": time.perf_counter() - t0}
     except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
@@ -282,7 +284,6 @@ def _run_point(experiment_id: str, quick: bool, overrides: dict[str, Any]) -> di
 
 
 def _write_point(path: Path, record: dict[str, Any]) -> None:
-    from pammorph_mj.output.rundir import write_atomic
     record = {**record, "digest": _record_digest(record)}
     write_atomic(path, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
 
@@ -460,7 +461,6 @@ def _execute_dask(todo, experiment_id, quick, scheduler, on_result, connect_time
     addr = scheduler.scheduler_address if hasattr(scheduler, "scheduler_address") else scheduler
     try:
         if own_client:
-            from pammorph_mj.core import scheduler as dask_address
             client = dask_address.connect(addr, connect_timeout_s)
         else:
             client = scheduler
@@ -570,7 +570,6 @@ def _csv_cell(value) -> str:
 def _write_csv(columns: dict[str, list], path: Path) -> Path:
     import csv
     import io
-    from pammorph_mj.output.rundir import write_atomic
     names = list(columns)
     n = len(columns[names[0]]) if names else 0
     fh = io.StringIO(newline="")
@@ -609,7 +608,6 @@ def _check_executor(executor: str, workers, scheduler) -> None:
     if executor == "dask" and scheduler is None:
         raise ParameterError("executor 'dask' needs scheduler (an address tcp://HOST:PORT)")
     if isinstance(scheduler, str):
-        from pammorph_mj.core import scheduler as dask_address
         dask_address.check_address(scheduler)
 
 
@@ -733,7 +731,6 @@ def _write_tables(columns: dict[str, list], out_dir: Path) -> tuple[Path, Path]:
     import pyarrow.parquet as pq
     csv_path = _write_csv(columns, out_dir / "sweep.csv")
     parquet_path = out_dir / "sweep.parquet"
-    from pammorph_mj.output.rundir import sync_dir
     tmp = out_dir / ".sweep.parquet.tmp"
     try:
         pq.write_table(_arrow_table(columns), tmp)
@@ -781,8 +778,7 @@ def run_sweep(experiment_id: str, grid: Mapping[str, Sequence], quick: bool = Fa
       SweepIncomplete: some points failed; the others are kept in ``points/``.
       SweepAborted: the executor failed part-way (no Dask worker left, scheduler lost).
     """
-    from pammorph_mj import experiments
-    from pammorph_mj.output.rundir import FolderLock, write_atomic
+    from pammorph_mj import experiments   # the catalogue (~0.6 s): not when cli builds its parser from here
 
     _check_executor(executor, workers, scheduler)
     exp = experiments.get(experiment_id)

@@ -40,13 +40,18 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from pammorph_mj import control as ctl
-from pammorph_mj.core import overrides, resources, units
+from pammorph_mj import experiments
+from pammorph_mj.core import overrides, resources, scheduler, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.inputs import Num, Parameters, Str
 from pammorph_mj.core.validation import load_toml
 from pammorph_mj.models import cell, skin_sample
+from pammorph_mj.output import outcome
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.output.rundir import write_atomic
 from pammorph_mj.physics.skin import budget, load_skin
+from pammorph_mj.sim import loop
+from pammorph_mj.sim.cell import CellSimulation
 
 OBJECTIVES = ("supply_kpa_for_100pct", "air_g_per_cycle", "tracking_rms_strain")
 CONSTRAINTS = ("g_contraction", "g_reach_100pct", "g_pam_fit_in", "g_deflection_mm", "g_adhesive_sf", "g_table")
@@ -299,7 +304,6 @@ def ultimate_gain_batch(sim, prm: cell.CellParams, n_gains: int, refine: int) ->
     bracket the onset of a sustained oscillation (swing >= ``zn_sustained_p2p_strain`` in the
     last third of the window, at that gain and every higher one). Returns ku_v_m (the lowest
     oscillating gain of the last batch), tu_s, onset ("found", "below", "above")."""
-    from pammorph_mj.sim import loop
     c = prm.control
     dt = prm.pneumatics.control_dt_s
     a_len = sim.law.active_length_m
@@ -340,7 +344,6 @@ def ultimate_gain_batch(sim, prm: cell.CellParams, n_gains: int, refine: int) ->
 
 def air_and_tracking(space: DesignSpace, prm: cell.CellParams, supply_pa: float, reference: dict) -> dict:
     """The 1 Hz open-loop cycle (air drawn from the supply) and the closed-loop tracking error."""
-    from pammorph_mj.sim.cell import CellSimulation
     sim = CellSimulation(prm, supply_pa, skin=space.skin)   # unloaded (design.toml [evaluation] skin)
     f = float(reference["freq_hz"])
     dur = space.cycles / f
@@ -421,10 +424,8 @@ def evaluate(design: Mapping[str, Any], space: DesignSpace | None = None, refere
 
 def cell_dynamic_reference() -> dict:
     """cell-dynamic's 1 Hz span reference (its definition is the one source of these numbers)."""
-    from pammorph_mj import experiments
-    p = experiments.get("cell-dynamic").params
-    return {"freq_hz": float(p["freq_hz"]), "ref_min_strain": float(p["ref_min_strain"]),
-            "ref_max_strain": float(p["ref_max_strain"])}
+    p = experiments.get("cell-dynamic").parameter_set()
+    return {"freq_hz": p.freq_hz, "ref_min_strain": p.ref_min_strain, "ref_max_strain": p.ref_max_strain}
 
 
 # --------------------------------------------------------------------------------------------
@@ -498,7 +499,6 @@ class Evaluator:
     def _write(self, key, rec):
         if self.cache_dir is None:
             return
-        from pammorph_mj.output.rundir import write_atomic
         self.cache_dir.mkdir(parents=True, exist_ok=True)
         rec = {**rec, "key": key}
         rec["digest"] = record_digest(rec)
@@ -700,7 +700,6 @@ def _connect(value: str):
     addr = _scheduler(value)
     if addr is None:
         return None
-    from pammorph_mj.core import scheduler
     return scheduler.connect(addr, CONNECT_TIMEOUT_S, "--scheduler")
 
 
@@ -843,8 +842,6 @@ def present(space, base, base_rec, history, sens, ev, wall, params) -> Experimen
 
 def _cell_static(space: DesignSpace, design: dict) -> ExperimentResult:
     """cell-static (quick sizes) of one design: its own result, with its model parameters."""
-    from pammorph_mj import experiments
-    from pammorph_mj.output import outcome
     exp = experiments.get("cell-static")
     # the study reads the unloaded strains only: no loaded curves, the cell of design.toml
     # [evaluation] skin

@@ -22,6 +22,8 @@ from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.inputs import Bool, ListOf, Num, Schema, Str, TableOf, less_than, rule
 from pammorph_mj.physics.pam import pam_table_max_psig
+from pammorph_mj.models import spta
+from pammorph_mj.physics.pneumatics import load_valve_spec
 
 SHAPES = ("sine", "triangle", "square")          # control/signals.py SHAPES
 LOSS_MODELS = ("none", "fv7", "fv13", "isothermal")   # pneumatics/tubing.py LOSS_MODELS
@@ -43,7 +45,6 @@ def _record_rate(rate_key: str, dt_key: str):
 def _spta_record_rate(p: dict, origin) -> None:
     """record_hz at most the SPTA model's physics rate (1 / spta.toml [mechanics] timestep_s, as
     overridden for this run); called with the run's model parameters applied."""
-    from pammorph_mj.models import spta
     dt = float(spta.load_params().mechanics.timestep_s)
     if p["record_hz"] * dt > 1.0 + 1e-9:
         raise ParameterError(f"{origin('record_hz')}: record_hz={p['record_hz']!r} exceeds the physics rate "
@@ -54,7 +55,6 @@ def _valve_char_voltages(p: dict, origin) -> None:
     """Fill voltages below the valve's lower deadband edge less its closing margin, exhaust
     voltages above the upper edge plus the margin (pneumatics.toml [valve], as overridden for
     this run): each opens the one port fully to one side."""
-    from pammorph_mj.physics.pneumatics import load_valve_spec
     v = load_valve_spec()
     for key, lo, hi in (("fill_voltages_port2_v", 0.0, v.deadband_low_v - v.closing_margin_v),
                         ("exhaust_voltages_port2_v", v.deadband_high_v + v.closing_margin_v, 10.0)):

@@ -34,6 +34,9 @@ from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Ta
 from pammorph_mj.scene.frames import Scene, SceneFrame
 from pammorph_mj.physics.skin import load_skin
 from pammorph_mj.core.inputs import Parameters
+from pammorph_mj.core import units
+from pammorph_mj.models import cell, cell_skin
+from pammorph_mj.physics import plate_fe
 
 KPA = 1e3
 MM = 1e3  # m -> mm
@@ -165,8 +168,6 @@ def _convergence_row(s: int, p: Parameters, prm, table, lay) -> dict:
     """One refinement of the converged model on the cell skin: rib and FMC relative sag at the
     study's strain and load, the end-pull change there, the loaded strain at the cell pressure
     (static cell budget) and the loaded/unloaded crossing strain."""
-    from pammorph_mj.core import units
-    from pammorph_mj.models import cell_skin
 
     q = p.convergence_load_kpa * KPA
     rib, rel, op, _ = skin_fe.static_deflection(lay, q, s)
@@ -185,7 +186,6 @@ def fe_mesh_convergence(p: Parameters) -> dict:
     """The converged model's mesh study (skin/mujoco.toml [fe_mesh] study_subdivisions) on the
     cell skin: rows, the observed order and Richardson value of every quantity from the three
     finest meshes, and the default mesh's error against that value."""
-    from pammorph_mj.models import cell, cell_skin
 
     prm, table, mesh = cell.load_params(), cell.pam_table(), skin_fe.load_fe_mesh()
     lay = cell_skin.cell_layout(prm, p.convergence_strain)
@@ -418,7 +418,6 @@ def fe_plate_validation(data: sm.ModelData | None = None) -> dict:
     """The FE plate against the closed forms on the validation plate's numbers (mujoco.toml
     [plate_validation]) at its vertex count: Navier (simply supported), Levy (two opposite edges
     simply supported, two clamped), clamped square (Timoshenko's 0.00126, rounded)."""
-    from pammorph_mj.physics import plate_fe
 
     pv = (data or sm.load_model_data()).plate_validation
     a = pv.side_mm * 1e-3

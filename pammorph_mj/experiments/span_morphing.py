@@ -252,8 +252,7 @@ def _figures(p: Parameters) -> list[Figure]:
 
 def _notes(law: str) -> list[str]:
     """The aircraft, the aerodynamic models and what the roll figures mean."""
-    from pammorph_mj.physics.aero.wing import load_params as load_aero
-    a = load_aero()
+    a = load_params()
     return [
         f"The UAV is chosen (data/aero.toml): rectangular {a.wing.span_m:g} m x {a.wing.chord_m:g} m wing (the cell's "
         f"chordwise width), {a.section.airfoil.upper()}, {a.aircraft.mass_kg:g} kg, {a.cruise.airspeed_m_s:g} m/s at "

@@ -26,6 +26,7 @@ from pammorph_mj.output import bode as bode_marks
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.core.units import in_to_m, m_to_in, psig_to_pa
 from pammorph_mj.core.inputs import Parameters
+from pammorph_mj.sim import batch as batch_mod
 
 CONTROLLERS = ("PI", "PID")
 #: §2.5, Fig. 41 (PID, integral / 4): the corner frequency where lag and overshoot appear,
@@ -81,7 +82,6 @@ def _sweep(plant, gains, params, pp, planner=None):
     minimises the modelled wall time (:func:`pammorph_mj.sim.batch.plan_batches`); a group of one
     runs through loop.run.
     """
-    from pammorph_mj.sim import batch as batch_mod
     x_mid = plant.x_mid
     jobs = []
     for f in params.sweep_freqs_hz:

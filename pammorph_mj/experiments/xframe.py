@@ -24,7 +24,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from pammorph_mj.core import units
+from pammorph_mj.core import resources, units
 
 from pammorph_mj.models import xframe
 
@@ -36,7 +36,9 @@ from pammorph_mj.core.inputs import Parameters
 from pammorph_mj.scene.meshes import box_mesh
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 from pammorph_mj.scene.frames import Scene, SceneFrame
-from pammorph_mj.core.validation import check_range, load_toml
+from pammorph_mj.core.validation import build, check_range, load_toml
+from pammorph_mj.physics import pam
+from pammorph_mj.physics.skin import budget as skin_budget, load_skin
 
 PamPull = Callable[[np.ndarray], np.ndarray]  # contraction ratio eps -> pull of one PAM (N)
 
@@ -153,9 +155,6 @@ def pam_pull_at(pressure_pa: float, params_path=None) -> tuple[PamPull, float]:
     Builds the force table of ``[pam.geometry]`` / ``[pam.grid]`` of ``xframe.toml`` with
     :mod:`pammorph_mj.physics.pam`.
     """
-    from pammorph_mj.physics import pam
-    from pammorph_mj.core import resources
-    from pammorph_mj.core.validation import build
 
     path = params_path or resources.package_data("xframe.toml")
     doc = load_toml(path)["pam"]
@@ -407,7 +406,6 @@ def _constant_pressure(xf: xframe.XFrame, p: xframe.XFrameParams, params: Parame
     fe = free_extension(p, pull, k_skin, float(params.ramp_s), float(params.hold_s),
                         float(params.sweep_sample_hz))
     _add_warnings(warn, fe["warnings"])
-    from pammorph_mj.physics.skin import budget as skin_budget, load_skin
     cell = load_skin("cell_skin")
     ext_frac = fc["displacement_m"] / g.active_length_start_m
     required = skin_budget.required_force_n(cell, ext_frac * cell.active_length_m)
