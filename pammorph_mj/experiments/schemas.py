@@ -10,7 +10,7 @@ supply pressure may not exceed the top of the PAM table the simulation interpola
 (``p_gauge_psi_max`` of ``pam_spta.toml`` / ``xframe.toml [pam.grid]``), because the run would
 leave the table and diverge.
 
-Choice lists are spelt out so that loading the catalogue imports no physics module;
+Choice lists are spelt out, each beside the constant of the module that owns it;
 ``tests/test_faults.py`` checks them against the modules' own constants.
 """
 
