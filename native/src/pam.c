@@ -423,6 +423,112 @@ __attribute__((visibility("default"))) int pammorph_mj_pam_act_layout(double spo
   return act_size(&t, k, spool_tau, offsets, offsets + 1, offsets + 2);
 }
 
+// the valve area table (ValveAreas.from_csv format): the port's inlet and exhaust columns
+static void read_valve_areas(pmConfig* cp, pmLine* L, const char* areas, int port) {
+  pmCsv t;
+  static const char* const expected[] = {"voltage_v", "in2_m2", "ex2_m2", "in4_m2", "ex4_m2"};
+  if (pm_table_csv(cp, "valve_areas", areas, &t)) {
+    int hdr = t.ncol == 5;
+    for (int j = 0; hdr && j < 5; j++) hdr = !strcmp(t.header[j], expected[j]);
+    if (!hdr) {
+      pm_fail(cp, "attribute valve_areas: %s: header must be voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2", areas);
+    } else if (t.nrow < 2) {
+      pm_fail(cp, "attribute valve_areas: %s: need at least 2 rows", areas);
+    } else {
+      L->nv = t.nrow;
+      L->volt = (double*)malloc(sizeof(double) * t.nrow);
+      L->area_in = (double*)malloc(sizeof(double) * t.nrow);
+      L->area_ex = (double*)malloc(sizeof(double) * t.nrow);
+      int ci = port == 4 ? 3 : 1, ce = port == 4 ? 4 : 2;
+      for (int i = 0; i < t.nrow; i++) {
+        L->volt[i] = t.data[5 * i];
+        L->area_in[i] = t.data[5 * i + ci];
+        L->area_ex[i] = t.data[5 * i + ce];
+        for (int j = 1; j < 5; j++) {
+          double a = t.data[5 * i + j];
+          if (!(a >= 0.0 && a <= 1e-3)) {
+            pm_fail(cp, "attribute valve_areas: %s: %s=%g in row %d is outside [0, 0.001] m^2",
+                    areas, expected[j], a, i + 1);
+          }
+        }
+      }
+      if (!increasing(L->volt, L->nv)) {
+        pm_fail(cp, "attribute valve_areas: %s: voltage_v must be strictly increasing", areas);
+      } else if (L->volt[0] > 0.0 || L->volt[L->nv - 1] < 10.0) {
+        pm_fail(cp, "attribute valve_areas: %s: voltage_v must cover [0, 10] V, got [%g, %g]",
+                areas, L->volt[0], L->volt[L->nv - 1]);
+      }
+    }
+    pm_csv_free(&t);
+  }
+}
+
+// the line's actuators: their layout, transmission, gear, supply and reference configuration;
+// the line's state sizes and initial air mass
+static void check_actuators(pmConfig* cp, pmLine* L, const mjModel* m, int instance) {
+  double dt = m->opt.timestep;
+  if (!cp->err[0]) {
+    L->act = (int*)malloc(sizeof(int) * (m->nu ? m->nu : 1));
+    for (int a = 0; a < m->nu; a++) {
+      if (m->actuator_plugin[a] == instance) L->act[L->nact++] = a;
+    }
+    if (!L->nact) pm_fail(cp, "no actuator references this instance");
+  }
+  if (!cp->err[0]) {
+    L->nring = split_delay(&L->gas, L->tube.length, dt, &L->k, &L->frac);
+    L->na = act_size(&L->tube, L->nring, L->spool_tau, &L->iu, &L->iq, &L->ig);
+    L->nstate = state_size(L->nring);
+    L->spool_k = L->spool_tau > 0 ? 1.0 - exp(-dt / L->spool_tau) : 1.0;
+    // Tube.volume_m3: (pi D^2 / 4) L
+    L->tube_volume = M_PI * pow(L->tube.bore, 2.0) / 4.0 * L->tube.length;
+    double vsum = 0.0;
+    for (int n = 0; n < L->nact && !cp->err[0]; n++) {
+      int a = L->act[n];
+      const char* an = mj_id2name(m, mjOBJ_ACTUATOR, a);
+      an = an ? an : "(unnamed)";
+      int want = n == 0 ? L->na : 0;
+      if (m->actuator_actnum[a] != want) {
+        pm_fail(cp, "actuator '%s' needs actdim=\"%d\" (got %d): the line's state (pressure, mass%s%s%s) "
+                "sits on the instance's first actuator, the others have actdim=\"0\"",
+                an, want, m->actuator_actnum[a], L->iu >= 0 ? ", spool" : "",
+                L->iq >= 0 ? ", 2 delayed flows" : "", L->ig >= 0 ? ", 2 fv13 warm starts" : "");
+        break;
+      }
+      if (m->actuator_dyntype[a] != mjDYN_NONE) {
+        pm_fail(cp, "actuator '%s' must have dyntype none (the plugin integrates its own state)", an);
+        break;
+      }
+      if (m->actuator_trntype[a] != mjTRN_TENDON) {
+        pm_fail(cp, "actuator '%s' must act on a tendon (the PAM's length is a tendon length)", an);
+        break;
+      }
+      const mjtNum* gear = m->actuator_gear + 6 * a;
+      if (gear[0] != -1.0) {
+        pm_fail(cp, "actuator '%s' needs gear=\"-1\" (a PAM pulls: positive force shortens the "
+                "tendon), got %g", an, gear[0]);
+        break;
+      }
+      double supply = m->actuator_dynprm[mjNDYN * L->act[0]];
+      if (n == 0 && !(supply >= 1.0e5 && supply <= 1.2e6)) {
+        pm_fail(cp, "actuator '%s': dynprm[0] is the supply pressure (absolute) = %g Pa, outside the "
+                "allowed range [100000, 1200000] Pa", an, supply);
+        break;
+      }
+      double l0 = m->tendon_length0[m->actuator_trnid[2 * a]];
+      double eps0 = (L->rest_length - l0) / L->active_length;
+      double fvd[3];
+      if (table_lookup(&L->table, L->p0, eps0, fvd)) {
+        pm_fail(cp, "actuator '%s': the model's reference configuration (qpos0: tendon length %g m, "
+                "eps %g) or p0=%g Pa lies outside the PAM table (p [%g, %g] Pa, eps [%g, %g])",
+                an, l0, eps0, L->p0, L->table.p0, L->table.p1, L->table.e0, L->table.e1);
+        break;
+      }
+      vsum += fvd[1];
+    }
+    L->m0 = L->p0 * (vsum + L->tube_volume) / L->gas.rt;
+  }
+}
+
 static pmLine* line_create(const mjModel* m, int instance, char* err) {
   pmConfig c;
   pm_config_init(&c, m, instance, &kContract);
@@ -445,112 +551,13 @@ static pmLine* line_create(const mjModel* m, int instance, char* err) {
   const char* force = pm_text(&c, "pam_force");
   const char* volume = pm_text(&c, "pam_volume");
   const char* dvolume = pm_text(&c, "pam_dvolume");
-  double dt = m->opt.timestep;
 
-  // valve area table (ValveAreas.from_csv format)
-  if (!c.err[0]) {
-    pmCsv t;
-    static const char* const expected[] = {"voltage_v", "in2_m2", "ex2_m2", "in4_m2", "ex4_m2"};
-    if (pm_table_csv(&c, "valve_areas", areas, &t)) {
-      int hdr = t.ncol == 5;
-      for (int j = 0; hdr && j < 5; j++) hdr = !strcmp(t.header[j], expected[j]);
-      if (!hdr) {
-        pm_fail(&c, "attribute valve_areas: %s: header must be voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2", areas);
-      } else if (t.nrow < 2) {
-        pm_fail(&c, "attribute valve_areas: %s: need at least 2 rows", areas);
-      } else {
-        L->nv = t.nrow;
-        L->volt = (double*)malloc(sizeof(double) * t.nrow);
-        L->area_in = (double*)malloc(sizeof(double) * t.nrow);
-        L->area_ex = (double*)malloc(sizeof(double) * t.nrow);
-        int ci = port == 4 ? 3 : 1, ce = port == 4 ? 4 : 2;
-        for (int i = 0; i < t.nrow; i++) {
-          L->volt[i] = t.data[5 * i];
-          L->area_in[i] = t.data[5 * i + ci];
-          L->area_ex[i] = t.data[5 * i + ce];
-          for (int j = 1; j < 5; j++) {
-            double a = t.data[5 * i + j];
-            if (!(a >= 0.0 && a <= 1e-3)) {
-              pm_fail(&c, "attribute valve_areas: %s: %s=%g in row %d is outside [0, 0.001] m^2",
-                      areas, expected[j], a, i + 1);
-            }
-          }
-        }
-        if (!increasing(L->volt, L->nv)) {
-          pm_fail(&c, "attribute valve_areas: %s: voltage_v must be strictly increasing", areas);
-        } else if (L->volt[0] > 0.0 || L->volt[L->nv - 1] < 10.0) {
-          pm_fail(&c, "attribute valve_areas: %s: voltage_v must cover [0, 10] V, got [%g, %g]",
-                  areas, L->volt[0], L->volt[L->nv - 1]);
-        }
-      }
-      pm_csv_free(&t);
-    }
-  }
+  if (!c.err[0]) read_valve_areas(&c, L, areas, port);
   if (!c.err[0]) {
     load_table(&c, &L->table, force, volume, dvolume);
   }
 
-  // actuators of this instance
-  if (!c.err[0]) {
-    L->act = (int*)malloc(sizeof(int) * (m->nu ? m->nu : 1));
-    for (int a = 0; a < m->nu; a++) {
-      if (m->actuator_plugin[a] == instance) L->act[L->nact++] = a;
-    }
-    if (!L->nact) pm_fail(&c, "no actuator references this instance");
-  }
-  if (!c.err[0]) {
-    L->nring = split_delay(&L->gas, L->tube.length, dt, &L->k, &L->frac);
-    L->na = act_size(&L->tube, L->nring, L->spool_tau, &L->iu, &L->iq, &L->ig);
-    L->nstate = state_size(L->nring);
-    L->spool_k = L->spool_tau > 0 ? 1.0 - exp(-dt / L->spool_tau) : 1.0;
-    // Tube.volume_m3: (pi D^2 / 4) L
-    L->tube_volume = M_PI * pow(L->tube.bore, 2.0) / 4.0 * L->tube.length;
-    double vsum = 0.0;
-    for (int n = 0; n < L->nact && !c.err[0]; n++) {
-      int a = L->act[n];
-      const char* an = mj_id2name(m, mjOBJ_ACTUATOR, a);
-      an = an ? an : "(unnamed)";
-      int want = n == 0 ? L->na : 0;
-      if (m->actuator_actnum[a] != want) {
-        pm_fail(&c, "actuator '%s' needs actdim=\"%d\" (got %d): the line's state (pressure, mass%s%s%s) "
-                "sits on the instance's first actuator, the others have actdim=\"0\"",
-                an, want, m->actuator_actnum[a], L->iu >= 0 ? ", spool" : "",
-                L->iq >= 0 ? ", 2 delayed flows" : "", L->ig >= 0 ? ", 2 fv13 warm starts" : "");
-        break;
-      }
-      if (m->actuator_dyntype[a] != mjDYN_NONE) {
-        pm_fail(&c, "actuator '%s' must have dyntype none (the plugin integrates its own state)", an);
-        break;
-      }
-      if (m->actuator_trntype[a] != mjTRN_TENDON) {
-        pm_fail(&c, "actuator '%s' must act on a tendon (the PAM's length is a tendon length)", an);
-        break;
-      }
-      const mjtNum* gear = m->actuator_gear + 6 * a;
-      if (gear[0] != -1.0) {
-        pm_fail(&c, "actuator '%s' needs gear=\"-1\" (a PAM pulls: positive force shortens the "
-                "tendon), got %g", an, gear[0]);
-        break;
-      }
-      double supply = m->actuator_dynprm[mjNDYN * L->act[0]];
-      if (n == 0 && !(supply >= 1.0e5 && supply <= 1.2e6)) {
-        pm_fail(&c, "actuator '%s': dynprm[0] is the supply pressure (absolute) = %g Pa, outside the "
-                "allowed range [100000, 1200000] Pa", an, supply);
-        break;
-      }
-      double l0 = m->tendon_length0[m->actuator_trnid[2 * a]];
-      double eps0 = (L->rest_length - l0) / L->active_length;
-      double fvd[3];
-      if (table_lookup(&L->table, L->p0, eps0, fvd)) {
-        pm_fail(&c, "actuator '%s': the model's reference configuration (qpos0: tendon length %g m, "
-                "eps %g) or p0=%g Pa lies outside the PAM table (p [%g, %g] Pa, eps [%g, %g])",
-                an, l0, eps0, L->p0, L->table.p0, L->table.p1, L->table.e0, L->table.e1);
-        break;
-      }
-      vsum += fvd[1];
-    }
-    L->m0 = L->p0 * (vsum + L->tube_volume) / L->gas.rt;
-  }
+  check_actuators(&c, L, m, instance);
   if (c.err[0]) {
     snprintf(err, PM_ERRLEN, "%s", c.err);
     line_free(L);
