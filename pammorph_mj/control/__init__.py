@@ -24,13 +24,13 @@ from pammorph_mj.control.pid import (  # noqa: F401
     SensorParams,
     DisplacementController,
     experimental_variant,
+    Gains,
 )
 from pammorph_mj.control.tuning import (  # noqa: F401
     Oscillation,
     measure_oscillation,
     UltimateGain,
     ultimate_gain,
-    Gains,
     ZN_RULES,
     ziegler_nichols,
     RelayParams,

@@ -47,7 +47,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import scipy.signal
@@ -55,9 +55,7 @@ import scipy.signal
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_choice, check_range
 from pammorph_mj.control._batch import _as_batch, _check_batch
-
-if TYPE_CHECKING:
-    from pammorph_mj.control.tuning import Gains
+from pammorph_mj.physics.pneumatics import load_valve_spec
 
 INCH_M = 0.0254
 
@@ -68,7 +66,6 @@ def valve_defaults(params) -> None:
     """Fills a frozen params object's ``bias_v``, ``v_min``, ``v_max`` left None with the valve's
     neutral signal and input range (``pneumatics.toml [valve]``, their one source)."""
     if params.bias_v is None or params.v_min is None or params.v_max is None:
-        from pammorph_mj.physics.pneumatics import load_valve_spec
         valve = load_valve_spec()
         for name, value in (("bias_v", valve.neutral_v), ("v_min", valve.signal_min_v), ("v_max", valve.signal_max_v)):
             if getattr(params, name) is None:
@@ -79,6 +76,15 @@ def valve_defaults(params) -> None:
 
 # ---------------------------------------------------------------------------------------------
 # PID parameters, state and the step law
+
+
+@dataclasses.dataclass(frozen=True)
+class Gains:
+    """Parallel-form gains ``kp + ki / s + kd s`` (what a tuning rule gives, :mod:`.tuning`)."""
+
+    kp: float
+    ki: float
+    kd: float
 
 
 def derivative_tau_from_n(kp: float, kd: float, n: float) -> float:
@@ -152,7 +158,7 @@ class PIDParams:
         return max(tt, self.dt_s)
 
     @classmethod
-    def from_gains(cls, gains: "Gains", dt_s: float, **kwargs) -> "PIDParams":
+    def from_gains(cls, gains: Gains, dt_s: float, **kwargs) -> "PIDParams":
         """PIDParams with ``kp, ki, kd`` taken from ``gains`` (e.g. :func:`ziegler_nichols`)."""
         return cls(kp=gains.kp, ki=gains.ki, kd=gains.kd, dt_s=dt_s, **kwargs)
 

@@ -7,7 +7,7 @@ from typing import Callable
 import numpy as np
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_choice, check_range
-from pammorph_mj.control.pid import valve_defaults
+from pammorph_mj.control.pid import Gains, valve_defaults
 
 
 # ---------------------------------------------------------------------------------------------
@@ -180,15 +180,6 @@ def ultimate_gain(simulate: Callable[[float], tuple], kp_lo: float, kp_hi: float
     osc = growth(ku)
     return UltimateGain(ku=ku, tu_s=osc.period_s, growth_per_period=osc.growth_per_period,
                         iterations=calls)
-
-
-@dataclasses.dataclass(frozen=True)
-class Gains:
-    """Parallel-form gains ``kp + ki / s + kd s``."""
-
-    kp: float
-    ki: float
-    kd: float
 
 
 ZN_RULES = {
