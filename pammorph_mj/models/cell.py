@@ -235,35 +235,10 @@ DEFAULT_SKIN = "full"
 # The skin law and the PAM table
 # --------------------------------------------------------------------------------------------
 
-@dataclasses.dataclass(frozen=True)
-class SkinLaw:
-    """The cell skin's in-plane force F(x) = preload + k x (N, x = extension in m), from the budget.
-
-    Attributes:
-      stiffness_n_m: k.
-      preload_n: F(0) (negative: the pre-compressed honeycomb pushes at rest).
-      active_length_m: active region at rest.
-      width_m: chord of the skin.
-    """
-
-    stiffness_n_m: float
-    preload_n: float
-    active_length_m: float
-    width_m: float
-
-    def force_n(self, extension_m):
-        return self.preload_n + self.stiffness_n_m * np.asarray(extension_m, dtype=float)
-
-
-def skin_law(params: CellParams) -> SkinLaw:
-    """Fits the linear law to ``budget.required_force_n`` and checks it is linear (to 1e-9 rel.)."""
-    skin = load_skin(params.skin.name)
-    x = np.linspace(0.0, skin.active_length_m, 11)
-    f = budget.required_force_n(skin, x, params.skin.transverse)
-    k, f0 = np.polyfit(x, f, 1)
-    if np.max(np.abs(f0 + k * x - f)) > 1e-9 * np.max(np.abs(f)):
-        raise ParameterError("the skin budget is not linear in extension: a tendon spring cannot represent it")
-    return SkinLaw(float(k), float(f0), float(skin.active_length_m), float(skin.width_m))
+def skin_law(params: CellParams) -> budget.SkinLaw:
+    """The cell skin's in-plane law (``[skin] name``, ``transverse``): its budget as one linear
+    law, :func:`pammorph_mj.physics.skin.budget.linear_law`."""
+    return budget.linear_law(load_skin(params.skin.name), params.skin.transverse)
 
 
 def pam_geometry(xframe_path: Path | str | None = None) -> pam_mod.McKibbenGeometry:

@@ -46,7 +46,7 @@ from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.models import skin_operator as so
 from pammorph_mj.models import skin_sample as ss
 from pammorph_mj.physics import plate as skin_plate
-from pammorph_mj.physics.skin import load_skin
+from pammorph_mj.physics.skin import budget, load_skin
 
 FLEX = "fmc"
 
@@ -325,8 +325,8 @@ def stability_ratio(model: mujoco.MjModel, info: FullSkinInfo, params, strain: f
     tension = so.tension_law(info.layout.skin)
     law_f = None
     k = so.evaluate_terms(terms, lay_e.pitch / info.layout.pitch, tension.at(strain))
-    from pammorph_mj.models.cell import skin_law
-    law_f = float(skin_law(params).force_n(strain * info.layout.skin.active_length_m))
+    law = budget.linear_law(load_skin(params.skin.name), params.skin.transverse)
+    law_f = float(law.force_n(strain * info.layout.skin.active_length_m))
     k = (k + _chain_stiffness(lay_e, ops, law_f) - 2.0 * sp.diags(np.array(info.implicit_stiffness))).tocsc()
     mfull = sp.csc_matrix(ss._joint_mass_matrix(model, info.joints))
     lam = spl.eigsh(k, k=1, M=mfull, which="LA", return_eigenvectors=False, tol=1e-6, v0=np.ones(k.shape[0]))

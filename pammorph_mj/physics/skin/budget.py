@@ -38,6 +38,7 @@ import dataclasses
 import numpy as np
 
 from pammorph_mj.physics.skin.materials import Skin
+from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_range
 
 PARTS = ("fmc", "honeycomb", "adhesive")
@@ -156,6 +157,37 @@ def required_force_n(skin: Skin, extension_m, transverse: str = "eq27", margin: 
     strain = extension_m / skin.active_length_m
     b = force_per_width(skin, strain, transverse, honeycomb_preload)
     return (1.0 + margin) * b.force_per_width_n_per_m["total"] * skin.width_m
+
+
+@dataclasses.dataclass(frozen=True)
+class SkinLaw:
+    """A skin's in-plane force F(x) = preload + k x (N, x = extension in m), from its budget.
+
+    Attributes:
+      stiffness_n_m: k.
+      preload_n: F(0) (negative: the pre-compressed honeycomb pushes at rest).
+      active_length_m: active region at rest.
+      width_m: chord of the skin.
+    """
+
+    stiffness_n_m: float
+    preload_n: float
+    active_length_m: float
+    width_m: float
+
+    def force_n(self, extension_m):
+        return self.preload_n + self.stiffness_n_m * np.asarray(extension_m, dtype=float)
+
+
+def linear_law(skin: Skin, transverse: str = "eq27") -> SkinLaw:
+    """Fits the linear law to :func:`required_force_n` over the active length and checks it is
+    linear (to 1e-9 rel.): what one tendon spring, or n in series, can represent."""
+    x = np.linspace(0.0, skin.active_length_m, 11)
+    f = required_force_n(skin, x, transverse)
+    k, f0 = np.polyfit(x, f, 1)
+    if np.max(np.abs(f0 + k * x - f)) > 1e-9 * np.max(np.abs(f)):
+        raise ParameterError("the skin budget is not linear in extension: a tendon spring cannot represent it")
+    return SkinLaw(float(k), float(f0), float(skin.active_length_m), float(skin.width_m))
 
 
 def stvk_over_linear(strain):
