@@ -37,6 +37,7 @@ from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.models import xframe
+from pammorph_mj.models.xframe import pam_geometry, pam_table  # the cell's PAMs are the x-frame's
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.skin import budget, load_skin
@@ -232,28 +233,13 @@ DEFAULT_SKIN = "full"
 
 
 # --------------------------------------------------------------------------------------------
-# The skin law and the PAM table
+# The skin law (the PAM table is the x-frame's: xframe.pam_table)
 # --------------------------------------------------------------------------------------------
 
 def skin_law(params: CellParams) -> budget.SkinLaw:
     """The cell skin's in-plane law (``[skin] name``, ``transverse``): its budget as one linear
     law, :func:`pammorph_mj.physics.skin.budget.linear_law`."""
     return budget.linear_law(load_skin(params.skin.name), params.skin.transverse)
-
-
-def pam_geometry(xframe_path: Path | str | None = None) -> pam_mod.McKibbenGeometry:
-    """The x-frame PAM's geometry (``xframe.toml [pam.geometry]``)."""
-    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
-    return pam_mod.geometry_from_mapping(load_toml(path)["pam"]["geometry"], f"{path} [pam.geometry]")
-
-
-def pam_table(xframe_path: Path | str | None = None) -> pam_mod.PamTable:
-    """The x-frame PAM's force/volume table (``xframe.toml [pam.geometry]``, ``[pam.grid]``)."""
-    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
-    doc = load_toml(path)["pam"]
-    geom = pam_mod.geometry_from_mapping(doc["geometry"], f"{path} [pam.geometry]")
-    grid = build(pam_mod.TableGrid, doc["grid"], f"{path} [pam.grid]")
-    return pam_mod.PamTable.from_model(geom, grid.p_pa(), grid.eps())
 
 
 # --------------------------------------------------------------------------------------------

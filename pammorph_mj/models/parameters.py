@@ -27,7 +27,7 @@ def _loaders() -> dict[str, tuple[Callable[[], Any], ...]]:
         section._airfoil(wing.load_params().section.airfoil)
     return {
         "cell": (cell.load_params,),
-        "xframe": (xframe.load_params, cell.load_params, cell.pam_table),
+        "xframe": (xframe.load_params, cell.load_params, xframe.pam_table),
         "pneumatics": (pneumatics.load_params,),
         "spta": (spta.load_params,),
         "spta_pneumatics": (spta.load_spta_pneumatics,),

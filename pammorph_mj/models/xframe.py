@@ -37,6 +37,7 @@ from pammorph_mj.core import overrides, resources, units
 from pammorph_mj.core.errors import ParameterError, SimulationDiverged
 from pammorph_mj.core.validation import build, check_range, load_toml
 from pammorph_mj.physics.linkage import actuator_length, angle_from_active_length
+from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics.pam import NEUTRAL_BRAID_ANGLE_RAD, ideal_free_contraction
 
 
@@ -279,6 +280,25 @@ def load_params(path: Path | str | None = None) -> XFrameParams:
     """Reads ``pammorph_mj/data/xframe.toml`` (or ``path``)."""
     path = Path(path) if path is not None else resources.package_data("xframe.toml")
     return params_from_mapping(load_toml(path), str(path))
+
+
+# --------------------------------------------------------------------------------------------
+# The PAM's table (xframe.toml [pam.geometry], [pam.grid])
+# --------------------------------------------------------------------------------------------
+
+def pam_geometry(xframe_path: Path | str | None = None) -> pam_mod.McKibbenGeometry:
+    """The x-frame PAM's geometry (``xframe.toml [pam.geometry]``)."""
+    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
+    return pam_mod.geometry_from_mapping(load_toml(path)["pam"]["geometry"], f"{path} [pam.geometry]")
+
+
+def pam_table(xframe_path: Path | str | None = None) -> pam_mod.PamTable:
+    """The x-frame PAM's force/volume table (``xframe.toml [pam.geometry]``, ``[pam.grid]``)."""
+    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
+    doc = load_toml(path)["pam"]
+    geom = pam_mod.geometry_from_mapping(doc["geometry"], f"{path} [pam.geometry]")
+    grid = build(pam_mod.TableGrid, doc["grid"], f"{path} [pam.grid]")
+    return pam_mod.PamTable.from_model(geom, grid.p_pa(), grid.eps())
 
 
 # --------------------------------------------------------------------------------------------
