@@ -106,9 +106,9 @@ def cylinder_model():
 
 def plugin_model():
     """The SPTA with the ``pammorph.pam`` line (fv13, the 3 in tube of spta_pneumatics.toml, turbulent both
-    ways) and the spring plugin: :func:`pammorph_mj.models.pam_actuator.spta_spec`."""
-    from pammorph_mj.models import pam_actuator as pa
-    return pa.spta_spec().compile()
+    ways) and the spring plugin: :func:`pammorph_mj.models.spta.spta_spec`."""
+    from pammorph_mj.models import spta
+    return spta.spta_spec().compile()
 
 
 def _best(fn, repeats=7):

@@ -32,7 +32,7 @@ import numpy as np
 
 from pammorph_mj.core import plugins, resources
 from pammorph_mj.core.errors import PammorphError
-from pammorph_mj.models import pam_actuator, skin_sample, xframe
+from pammorph_mj.models import pam_actuator, skin_sample, spta, xframe
 from pammorph_mj.physics.skin import load_skin
 from pammorph_mj.sim.skin_sample import SkinSim
 
@@ -45,7 +45,7 @@ ASPECT = 1.5              # the view's width / height assumed (the viewer opens 
 
 
 def _spta() -> mujoco.MjSpec:
-    return pam_actuator.spta_spec()
+    return spta.spta_spec()
 
 
 def _xframe() -> mujoco.MjSpec:

@@ -77,7 +77,7 @@ def spta_case(valve, duration_s, *, tube, params=None, p0=None, supply_pa=P90, s
     ref.reset(p0)
     x0 = ref.data.qpos.copy()
     p_ref, x_ref = ref.run(duration_s, valve)
-    spec = pa.spta_spec(sp, pneumatic_params=plugin_params or params, tube=tube, supply=supply_pa,
+    spec = spta.spta_spec(sp, pneumatic_params=plugin_params or params, tube=tube, supply=supply_pa,
                         timestep_s=ref.dt)
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     cfg = {**inst.config, **(config or {})}
@@ -222,7 +222,7 @@ def test_mass_conservation_and_energy_model_temperature():
     ref, got, _, _ = spta_case(lambda t: 0.0, 0.03, tube=tube(3.0), params=params)
     assert rel_err(ref, got) <= REL_TOL
     # temperature after an adiabatic fill is above the supply temperature (T_g = P V / (m R))
-    model = pa.spta_spec(pneumatic_params=params, tube=tube(3.0)).compile()
+    model = spta.spta_spec(pneumatic_params=params, tube=tube(3.0)).compile()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
@@ -245,7 +245,7 @@ def test_mass_conservation_and_energy_model_temperature():
 @pytest.fixture(scope="module")
 def spta24():
     """The SPTA with a 24 in fv13 tube (delay line of 18 steps)."""
-    model = pa.spta_spec(tube=tube(24.0)).compile()
+    model = spta.spta_spec(tube=tube(24.0)).compile()
     return model
 
 
@@ -304,7 +304,7 @@ def test_batch_equals_serial_with_per_sim_supply(spta24):
     batch_act = np.array(act)
     serial = []
     for i, ps in enumerate(supplies):
-        mi = pa.spta_spec(tube=tube(24.0), supply=float(ps)).compile()
+        mi = spta.spta_spec(tube=tube(24.0), supply=float(ps)).compile()
         di = mujoco.MjData(mi)
         mujoco.mj_resetDataKeyframe(mi, di, 0)
         for k in range(nstep):
@@ -321,7 +321,7 @@ def test_rollout_equals_serial_with_per_sim_supply(spta24):
     line = pa.PamLine(m)
     models = []
     for p in (40.0, 90.0):
-        mi = pa.spta_spec(tube=tube(24.0), supply=units.psig_to_pa(p)).compile()
+        mi = spta.spta_spec(tube=tube(24.0), supply=units.psig_to_pa(p)).compile()
         models.append(mi)
     d0 = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d0, 0)
@@ -354,7 +354,7 @@ def _frictionless_spta():
 
 def _fill_at(integrator, dt, t_end=0.02):
     tb = pn.default_tube(0.4e-3 * pn.Air().speed_of_sound_m_s, "fv13")   # L/c = 0.4 ms: whole steps
-    spec = pa.spta_spec(_frictionless_spta(), tube=tb, timestep_s=dt)
+    spec = spta.spta_spec(_frictionless_spta(), tube=tb, timestep_s=dt)
     spec.option.integrator = integrator
     m = spec.compile()
     d = mujoco.MjData(m)
@@ -418,7 +418,7 @@ def test_two_threads_equal_sequential(spta24):
 
 def test_spring_plugin_equals_spring_force():
     params = spta.load_params()
-    m = pa.spta_spec(params).compile()
+    m = spta.spta_spec(params).compile()
     d = mujoco.MjData(m)
     aid = m.actuator(spta.SPRING_ACTUATOR).id
     c = params.spring
@@ -445,7 +445,7 @@ def test_spring_plugin_on_a_tendon_and_no_python_per_step():
     lifts under pressure to the static equilibrium of Eq. 3."""
     assert mujoco.get_mjcb_control() is None
     params = _frictionless_spta()
-    m = pa.spta_spec(params, supply=P90).compile()
+    m = spta.spta_spec(params, supply=P90).compile()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.ctrl[0] = 0.0
@@ -460,7 +460,7 @@ def test_spring_plugin_on_a_tendon_and_no_python_per_step():
 # --------------------------------------------------------------------------------------------
 
 def _compile_with(**changes):
-    spec = pa.spta_spec()
+    spec = spta.spta_spec()
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     cfg = dict(inst.config)
     for k, v in changes.items():
@@ -496,7 +496,7 @@ def test_bad_attributes_fail_compilation_naming_them(changes, message):
 
 
 def test_bad_spring_attribute():
-    spec = pa.spta_spec()
+    spec = spta.spta_spec()
     inst = [p for p in spec.plugins if p.plugin_name == plugins.SPRING_PLUGIN][0]
     inst.config = {**inst.config, "k_final": "1e9"}
     with pytest.raises(ValueError, match=r"pammorph.spring .*attribute k_final=1000000000 is outside"):
@@ -506,7 +506,7 @@ def test_bad_spring_attribute():
 def test_tables_inside_the_model_round_trip(base):
     """The tables as the model's text elements read back to the same doubles."""
     table = spta.load_params().pam.table
-    spec = pa.spta_spec()
+    spec = spta.spta_spec()
     model = spec.compile()
     for key, arr in (("pam_force", table.force_n), ("pam_volume", table.volume_m3),
                      ("pam_dvolume", table.dvolume_deps_m3)):
@@ -518,7 +518,7 @@ def test_tables_inside_the_model_round_trip(base):
 
 def test_a_table_may_be_a_csv_file(tmp_path):
     """An attribute naming no text element of the model is a CSV path (a hand-written model)."""
-    spec = pa.spta_spec()
+    spec = spta.spta_spec()
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     path = tmp_path / "areas.csv"
     path.write_text(pa.model_text(spec.compile(), "pam_line.valve_areas"))
@@ -537,7 +537,7 @@ def test_model_file_alone_describes_the_actuator(tmp_path):
     """The spec saved as exact MJCF recompiles, without any other file, to the same model:
     same plugin configuration and tables, bit-identical steps."""
     from pammorph_mj import model_files
-    spec = pa.spta_spec(tube=tube(24.0))
+    spec = spta.spta_spec(tube=tube(24.0))
     m1 = spec.compile()
     xml = model_files.exact_xml(spec)
     assert 'plugin="pammorph.pam"' in xml and 'name="pam_line.pam_force"' in xml

@@ -13,7 +13,7 @@ import mujoco
 import pytest
 
 from pammorph_mj.core import plugins, resources
-from pammorph_mj.models import pam_actuator as pa
+from pammorph_mj.models import pam_actuator as pa, spta
 from pammorph_mj.models import skin_operator
 
 NATIVE = resources.data_root("mjcf").parent / "native"
@@ -42,7 +42,7 @@ def test_every_attribute_is_declared_completely(plugin):
 def test_mujoco_stores_the_values_under_the_declared_names(plugin):
     """model.plugin_attr holds an instance's values in the declared order: a built model reads
     back by name to exactly what the builder wrote."""
-    spec = pa.spta_spec() if plugin != plugins.SKIN_PLUGIN else None
+    spec = spta.spta_spec() if plugin != plugins.SKIN_PLUGIN else None
     if spec is None:
         from pammorph_mj import model_files
         spec = model_files.BUILDERS["cell"]()
@@ -58,7 +58,7 @@ def test_the_builders_write_only_declared_attributes():
 
 
 def test_config_resolves_defaults_and_references():
-    spec = pa.spta_spec()
+    spec = spta.spta_spec()
     inst = [p for p in spec.plugins if p.name == "pam_line"][0]
     inst.config = {k: v for k, v in inst.config.items() if k not in ("p0", "tube_bore", "port")}
     model = spec.compile()

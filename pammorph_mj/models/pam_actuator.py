@@ -5,8 +5,8 @@ tube -> chamber) and one plugin actuator per PAM tendon fed by it, from the proj
 parameter objects (:class:`~pammorph_mj.physics.pneumatics.PneumaticParams`,
 :class:`~pammorph_mj.physics.pneumatics.Tube`, :class:`~pammorph_mj.physics.pneumatics.Supply`,
 :class:`~pammorph_mj.physics.pam.PamTable` and the actuator geometry). :func:`add_spring` adds the
-SPTA's nonlinear spring. :func:`spta_spec` and :func:`cell_spec` are the SPTA and the cell with
-the plugins in place of their Python-driven motors: no Python runs per physics step.
+SPTA's nonlinear spring. The apparatus models with the plugins are
+:func:`pammorph_mj.models.spta.spta_spec` and :func:`pammorph_mj.models.cell.cell_spec`.
 
 The plugin's parameters are MJCF ``<config>`` attributes, declared once in the plugin's C
 contract (:func:`pammorph_mj.core.plugins.contract`; ``native/README.md`` lists them). Its
@@ -38,6 +38,7 @@ import numpy as np
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.core import plugins
 from pammorph_mj.physics import pneumatics as pn
+from pammorph_mj.physics.pneumatics.valve import PATHS
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_range
 
@@ -80,7 +81,6 @@ def grid_text(p_pa, eps, values) -> str:
 
 def valve_areas_text(areas: pn.ValveAreas) -> str:
     """Valve area tables in :meth:`ValveAreas.from_csv`'s format, ``repr`` precision."""
-    from pammorph_mj.physics.pneumatics.valve import PATHS
     buf = io.StringIO()
     buf.write("voltage_v,in2_m2,ex2_m2,in4_m2,ex4_m2\n")
     cols = [areas.voltage_v] + [getattr(areas, p) for p in PATHS]
@@ -184,6 +184,28 @@ def act_layout(air: pn.Air, tube: pn.Tube, spool_tau_s: float, timestep_s: float
     k = int(whole) + int(frac > 0)     # ring slots of the fractional delay line
     na, spool, pending, guess = plugins.pam_act_layout(spool_tau_s, k, tube.loss_model == "fv13")
     return ActLayout(na, spool, pending, guess, k)
+
+
+def reference_mass_kg(air: pn.Air, tube: pn.Tube, table: pam_mod.PamTable, p0_pa: float, eps0) -> float:
+    """m0 exactly as pam.c computes it: gas at ``p0_pa`` filling the line's PAMs at their
+    contractions ``eps0`` in qpos0 and the tube. ``act[1]`` is the gas mass minus m0."""
+    vsum = 0.0
+    for e in eps0:
+        vsum += table.lookup(p0_pa, float(e))[1]
+    return p0_pa * (vsum + tube.volume_m3) / air.rt
+
+
+def rest_act(layout: ActLayout, air: pn.Air, tube: pn.Tube, p0_pa: float, m0_kg: float, p_pa: float,
+             volume_m3: float, spool_offset_v: float = 0.0) -> np.ndarray:
+    """The ``act`` block of a line at rest at ``p_pa`` with PAM volume ``volume_m3``: gas at the
+    supply temperature filling PAMs and tube, empty delay line, the spool ``spool_offset_v``
+    from neutral, fv13 warm starts reset (``p0_pa``, ``m0_kg``: the line's reference state)."""
+    out = np.zeros(layout.na)
+    out[0] = p_pa - p0_pa
+    out[1] = p_pa * (volume_m3 + tube.volume_m3) / air.rt - m0_kg
+    if layout.spool >= 0:
+        out[layout.spool] = spool_offset_v
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -313,12 +335,9 @@ class PamLine:
         self.act_adr = int(model.actuator_actadr[self.actuators[0]])
         self.state_adr = int(model.plugin_stateadr[self.instance])
         self.tendons = [int(model.actuator_trnid[a, 0]) for a in self.actuators]
-        # m0 exactly as pam.c computes it: gas at p0 filling the PAMs at qpos0 and the tube
-        vsum = 0.0
-        for t in self.tendons:
-            vsum += self.table.lookup(self.p0_pa, (self.rest_length_m - float(model.tendon_length0[t]))
-                                      / self.active_length_m)[1]
-        self.m0_kg = self.p0_pa * (vsum + self.tube.volume_m3) / self.air.rt
+        self.m0_kg = reference_mass_kg(self.air, self.tube, self.table, self.p0_pa,
+                                       [(self.rest_length_m - float(model.tendon_length0[t])) / self.active_length_m
+                                        for t in self.tendons])
 
     @property
     def supply_actuator(self) -> int:
@@ -356,15 +375,9 @@ class PamLine:
         model.actuator_dynprm[self.supply_actuator, 0] = supply_pa
 
     def state_act(self, p_pa: float, volume_m3: float, voltage_v: float | None = None) -> np.ndarray:
-        """The ``act`` block of a line at rest at ``p_pa`` with PAM volume ``volume_m3``:
-        gas at the supply temperature filling PAMs and tube, empty delay line, spool at
-        ``voltage_v`` (default neutral), fv13 warm starts reset."""
-        out = np.zeros(self.layout.na)
-        out[0] = p_pa - self.p0_pa
-        out[1] = p_pa * (volume_m3 + self.tube.volume_m3) / self.air.rt - self.m0_kg
-        if self.layout.spool >= 0:
-            out[self.layout.spool] = (self.neutral_v if voltage_v is None else voltage_v) - self.neutral_v
-        return out
+        """:func:`rest_act` of this line, the spool at ``voltage_v`` (default neutral)."""
+        offset = (self.neutral_v if voltage_v is None else voltage_v) - self.neutral_v
+        return rest_act(self.layout, self.air, self.tube, self.p0_pa, self.m0_kg, p_pa, volume_m3, offset)
 
     def set_state(self, data, p_pa: float, voltage_v: float | None = None) -> None:
         """Puts the line at rest at ``p_pa`` for the positions in ``data`` (after mj_forward):
@@ -374,44 +387,7 @@ class PamLine:
         data.plugin_state[self.state_adr:self.state_adr + self.layout.nstate] = 0.0
 
 
-# --------------------------------------------------------------------------------------------
-# The SPTA and the cell with the plugins
-# --------------------------------------------------------------------------------------------
-
-def spta_spec(spta_params=None, *, pneumatic_params: pn.PneumaticParams | None = None,
-              tube: pn.Tube | None = None, supply: pn.Supply | float | None = None,
-              timestep_s: float | None = None) -> mujoco.MjSpec:
-    """:func:`pammorph_mj.models.spta.build_spec` with ``pam_pull`` a ``pammorph.pam`` line (instance
-    ``pam_line``) on tendon ``pam`` and ``spring_pull`` a ``pammorph.spring`` on ``plate_slide``.
-
-    Defaults are those of :class:`pammorph_mj.sim.coupling.SptaSimulation` (90 psig, the tube of
-    ``spta_pneumatics.toml``). The ``home`` keyframe holds the static equilibrium at
-    atmospheric pressure with the line at rest there and the valve at neutral.
-    """
-    from pammorph_mj.models import spta
-    from pammorph_mj.core import units
-    params = spta_params if spta_params is not None else spta.load_params()
-    pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
-    tube = tube if tube is not None else spta.load_spta_pneumatics().tube()
-    supply = supply if supply is not None else units.psig_to_pa(90.0)
-    spec = spta.build_spec(params)
-    if timestep_s is not None:
-        spec.option.timestep = float(timestep_s)
-    key = spec.key("home")
-    x_home = float(key.qpos[0])
-    for name in (spta.PAM_ACTUATOR, spta.SPRING_ACTUATOR):
-        spec.delete(spec.actuator(name))
-    l0 = params.rest_length_m
-    add_pam_line(spec, [spta.PAM_TENDON], params=pneumatic_params, tube=tube, supply=supply,
-                 table=params.pam.table, rest_length_m=l0, active_length_m=l0,
-                 actuator_names=[spta.PAM_ACTUATOR])
-    # s = x + extension_at_zero: slack at x = -extension_at_zero
-    add_spring(spec, params.spring, -params.extension_at_zero_m, joint=spta.JOINT, name=spta.SPRING_ACTUATOR)
-    key.qpos = [x_home]
-    key.ctrl = [pneumatic_params.valve.neutral_v, 0.0]
-    _home_act(spec, key, [x_home], pneumatic_params.air.p_atm_pa, ["pam_line"])
-    return spec
-
+# The cell with the plugins (moving to models/cell.py)
 
 def _home_act(spec: mujoco.MjSpec, key, qpos_home, p_pa: float, lines: Sequence[str]) -> None:
     """Fills ``key.act`` with each named line at rest at ``p_pa`` in the keyframe's positions."""

@@ -7,7 +7,7 @@ positive up = PAM contraction. The model is ``mjcf/spta/parts/scene.xml``; the p
 * x = qpos of ``plate_slide``, 0 where the PAM has its rest active length L0, so the
   contraction ratio is ``eps = 1 - L_tendon / L0 = x / L0``.
 * ``F_p``: the PAM pull: ``ctrl`` of the ``pam_pull`` motor (N, >= 0) in :func:`build_spec` and
-  :func:`mechanics_spec`; the ``pammorph.pam`` plugin in ``pam_actuator.spta_spec``.
+  :func:`mechanics_spec`; the ``pammorph.pam`` plugin in :func:`spta_spec`.
 * ``F_s``: the four springs' total tension, :func:`spring_force` of the spring extension
   ``s = extension_at_zero + x``, applied by the native ``pammorph.spring`` actuator
   ``spring_pull`` (:func:`mechanics_spec`). MuJoCo's own tendon springs are linear (with an
@@ -28,12 +28,13 @@ from scipy.optimize import brentq
 
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
-from pammorph_mj.core.units import in_to_m
+from pammorph_mj.core.units import in_to_m, psig_to_pa
 from pammorph_mj.core import resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.scene.meshes import box_mesh, cylinder_mesh
 from pammorph_mj.scene.frames import Scene, SceneFrame
 from pammorph_mj.core.validation import build, check_range, load_toml
+from pammorph_mj.models import pam_actuator
 from pammorph_mj.physics.spring import SpringCurve, spring_force
 
 PAM_ACTUATOR = "pam_pull"
@@ -210,9 +211,9 @@ def _home_state(params: SptaParams) -> tuple[float, float, float]:
     return x, f_pam, f_spring
 
 
-def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
-    """Loads ``mjcf/spta/parts/scene.xml`` and pushes ``params`` into it (see model.xml header)."""
-    params = params if params is not None else load_params()
+def _parts_spec(params: SptaParams) -> mujoco.MjSpec:
+    """``mjcf/spta/parts/scene.xml`` with ``params`` pushed into its bodies, joint and tendons
+    (the actuators and the keyframe are the callers')."""
     spec = mujoco.MjSpec.from_file(str(scene_path()))
     mech = params.mechanics
     spec.option.timestep = mech.timestep_s
@@ -234,7 +235,14 @@ def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
     ten.solref_friction = [mech.friction_timeconst_s, 1.0]
     imp = mech.friction_impedance
     ten.solimp_friction = [imp, imp, 0.001, 0.5, 2.0]
+    return spec
 
+
+def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
+    """Loads ``mjcf/spta/parts/scene.xml`` and pushes ``params`` into it (see model.xml header):
+    the PAM pull and the spring are the parts' Python-driven motors."""
+    params = params if params is not None else load_params()
+    spec = _parts_spec(params)
     table = params.pam.table
     spec.actuator(PAM_ACTUATOR).ctrlrange = [0.0, table.max_force_n]
     s_top = params.extension_at_zero_m + table.eps_range[1] * params.rest_length_m
@@ -251,8 +259,7 @@ def build_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
 def mechanics_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
     """:func:`build_spec` with ``spring_pull`` the native ``pammorph.spring`` (the mechanics with
     the PAM pull as ``ctrl`` of the ``pam_pull`` motor, N); the simulation with the pneumatic line
-    is :func:`pammorph_mj.models.pam_actuator.spta_spec`."""
-    from pammorph_mj.models import pam_actuator
+    is :func:`spta_spec`."""
     params = params if params is not None else load_params()
     spec = build_spec(params)
     key = spec.key("home")
@@ -265,17 +272,69 @@ def mechanics_spec(params: SptaParams | None = None) -> mujoco.MjSpec:
     return spec
 
 
+def spta_spec(spta_params: SptaParams | None = None, *, pneumatic_params: pn.PneumaticParams | None = None,
+              tube: pn.Tube | None = None, supply: pn.Supply | float | None = None,
+              timestep_s: float | None = None) -> mujoco.MjSpec:
+    """The SPTA with its native actuators: ``pam_pull`` a ``pammorph.pam`` line (instance
+    ``pam_line``) on tendon ``pam`` and ``spring_pull`` a ``pammorph.spring`` on ``plate_slide``,
+    in place of the parts' motors. Nothing is compiled here: the caller compiles it once.
+
+    Defaults are those of :class:`pammorph_mj.sim.coupling.SptaSimulation` (90 psig, the tube of
+    ``spta_pneumatics.toml``). The ``home`` keyframe holds the static equilibrium at
+    atmospheric pressure with the line at rest there and the valve at neutral.
+    """
+    params = spta_params if spta_params is not None else load_params()
+    pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
+    tube = tube if tube is not None else load_spta_pneumatics().tube()
+    supply = supply if supply is not None else psig_to_pa(90.0)
+    spec = _parts_spec(params)
+    if timestep_s is not None:
+        spec.option.timestep = float(timestep_s)
+    for name in (PAM_ACTUATOR, SPRING_ACTUATOR):    # the plugin actuators take the motors' names
+        spec.delete(spec.actuator(name))
+    l0 = params.rest_length_m
+    pam_actuator.add_pam_line(spec, [PAM_TENDON], params=pneumatic_params, tube=tube, supply=supply,
+                              table=params.pam.table, rest_length_m=l0, active_length_m=l0,
+                              actuator_names=[PAM_ACTUATOR])
+    # s = x + extension_at_zero: slack at x = -extension_at_zero
+    pam_actuator.add_spring(spec, params.spring, -params.extension_at_zero_m, joint=JOINT, name=SPRING_ACTUATOR)
+    x_home = _home_state(params)[0]
+    key = spec.key("home")
+    key.qpos = [x_home]
+    key.ctrl = [pneumatic_params.valve.neutral_v, 0.0]
+    key.act = _home_act(params, pneumatic_params, tube, spec.option.timestep, x_home)
+    return spec
+
+
+def _home_act(params: SptaParams, pneumatic_params: pn.PneumaticParams, tube: pn.Tube, timestep_s: float,
+              x_m: float) -> np.ndarray:
+    """The line's ``act`` at rest at atmospheric pressure with the plate at ``x_m``. The PAM
+    tendon is ``L0 - x`` long (the plate sits where it is L0 at x = 0, :func:`_parts_spec`),
+    so its contraction is the plugin's ``(L0 - L) / L0`` without compiling the model."""
+    air, l0 = pneumatic_params.air, params.rest_length_m
+    p = air.p_atm_pa
+    layout = pam_actuator.act_layout(air, tube, pneumatic_params.valve.spool_time_constant_s, timestep_s)
+    table = params.pam.table
+    m0 = pam_actuator.reference_mass_kg(air, tube, table, p, [(l0 - l0) / l0])
+    volume = table.lookup(p, (l0 - (l0 - x_m)) / l0)[1]
+    return pam_actuator.rest_act(layout, air, tube, p, m0, p, volume)
+
+
 class Spta:
     """A compiled SPTA mechanics model (:func:`mechanics_spec`) with named accessors (the
     ``Physics`` of dm_control suites). The accessors read any ``MjData`` of an SPTA model (this
-    one or the plugin model of :func:`pammorph_mj.models.pam_actuator.spta_spec`: same bodies,
-    joint, tendons and actuator names); positions in m, forces in N.
+    one or the plugin model of :func:`spta_spec`: same bodies, joint, tendons and actuator
+    names); positions in m, forces in N.
+
+    Args:
+      params: default the package's ``spta.toml``.
+      model: an SPTA model already compiled (e.g. :func:`spta_spec`'s); default
+        :func:`mechanics_spec` compiled here.
     """
 
-    def __init__(self, params: SptaParams | None = None):
+    def __init__(self, params: SptaParams | None = None, model: mujoco.MjModel | None = None):
         self.params = params if params is not None else load_params()
-        self.spec = mechanics_spec(self.params)
-        self.model = self.spec.compile()
+        self.model = model if model is not None else mechanics_spec(self.params).compile()
         m = self.model
         self.joint_id = m.joint(JOINT).id
         self.qpos_adr = int(m.jnt_qposadr[self.joint_id])

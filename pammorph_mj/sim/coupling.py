@@ -2,7 +2,7 @@
 
 MuJoCo owns every physics step: the ``pammorph.pam`` actuator plugin advances the valve, tube
 and chamber (its state is ``act`` and ``plugin_state``) and applies the PAM pull, the
-``pammorph.spring`` plugin applies the three-piece spring (:func:`pammorph_mj.models.pam_actuator.spta_spec`).
+``pammorph.spring`` plugin applies the three-piece spring (:func:`pammorph_mj.models.spta.spta_spec`).
 Python runs only at control instants (open-loop signal or controller) and at recorded rows.
 No MuJoCo callback is installed, so simulations in several threads do not interact.
 
@@ -142,10 +142,10 @@ class SptaSimulation:
                  plumbing: SptaPneumatics | None = None, tube: pn.Tube | None = None,
                  physics_dt_s: float | None = None, supply: pn.Supply | None = None):
         self.plumbing = plumbing if plumbing is not None else load_spta_pneumatics()
-        self.spta = spta if spta is not None else spta_mod.Spta()
+        params = spta.params if spta is not None else spta_mod.load_params()
         dt = physics_dt_s if physics_dt_s is not None else self.plumbing.physics_dt_s
         if dt is None:
-            dt = float(self.spta.params.mechanics.timestep_s)
+            dt = float(params.mechanics.timestep_s)
         check_range("physics_dt_s", dt, 1e-7, 1e-3)
         self.dt = float(dt)
         self.pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
@@ -154,9 +154,11 @@ class SptaSimulation:
         if self.supply.kind != "ideal":
             raise ParameterError(f"supply.kind={self.supply.kind!r}: the SPTA simulation (native plugin) "
                                  "models an ideal regulator only")
-        spec = pa.spta_spec(self.spta.params, pneumatic_params=self.pneumatic_params, tube=self.tube,
-                            supply=self.supply, timestep_s=self.dt)
+        spec = spta_mod.spta_spec(params, pneumatic_params=self.pneumatic_params, tube=self.tube,
+                                  supply=self.supply, timestep_s=self.dt)
         self.model = spec.compile()
+        # the accessors read this model's data (same names as the mechanics model's)
+        self.spta = spta if spta is not None else spta_mod.Spta(params, self.model)
         self.line = pa.PamLine(self.model)
         self.data = mujoco.MjData(self.model)
         self.home_key_id = self.model.key("home").id
