@@ -32,7 +32,7 @@ import numpy as np
 
 from pammorph_mj.core import plugins, resources
 from pammorph_mj.core.errors import PammorphError
-from pammorph_mj.models import pam_actuator, skin_sample, spta, xframe
+from pammorph_mj.models import cell, skin_sample, spta, xframe
 from pammorph_mj.physics.skin import load_skin
 from pammorph_mj.sim.skin_sample import SkinSim
 
@@ -53,7 +53,7 @@ def _xframe() -> mujoco.MjSpec:
 
 
 def _cell() -> mujoco.MjSpec:
-    return pam_actuator.cell_spec()
+    return cell.cell_spec()
 
 
 def _skin() -> mujoco.MjSpec:

@@ -14,9 +14,9 @@ carries ``eta F(p, eps)``. ``pam_force_n`` everywhere is the PAM's own pull F (t
 line with one PAM of §3.4.3), before the loss.
 
 Pneumatics: one valve port through a tee to both PAMs, the native ``pammorph.pam`` plugin
-(:func:`pammorph_mj.models.pam_actuator.cell_spec`: one instance, shared pressure, volume
-V_inboard + V_outboard + tube, dV/dt = sum dV/deps deps/dt); :func:`build_spec` here is the
-mechanical cell with the x-frame's two motors, which ``cell_spec`` replaces by the plugin.
+(:func:`cell_spec`: one instance, shared pressure, volume V_inboard + V_outboard + tube,
+dV/dt = sum dV/deps deps/dt); :func:`build_spec` is the mechanical cell with the x-frame's two
+motors, which ``cell_spec`` replaces by the plugin before anything is compiled.
 
 :func:`quasi_static_strain` is the closed-form equilibrium (Eq. 1 x PAM table = skin budget),
 the "lossless prediction" at ``efficiency = 1``. :class:`pammorph_mj.sim.cell.CellSimulation`
@@ -36,7 +36,7 @@ import numpy as np
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
-from pammorph_mj.models import xframe
+from pammorph_mj.models import cell_skin, pam_actuator, xframe
 from pammorph_mj.models.xframe import pam_geometry, pam_table  # the cell's PAMs are the x-frame's
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
@@ -380,16 +380,54 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         ten.springlength = [rest, rest]
         ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
     else:
-        from pammorph_mj.models import cell_skin
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",
                                        cap_joint=PREFIX + "cap_slide", timestep_s=params.numerics.timestep_s,
                                        pressure_pa=skin_pressure_pa)
         if info is not None:
             info.append(full)
-    model = spec.compile()
-    spec.add_key(name="home", qpos=[0.0] * model.nq, ctrl=[0.0] * model.nu)
+    spec.add_key(name="home")    # qpos0 (the x-frame's 18 deg start, the skin flat), controls zero
     return spec
 
 
 def build_model(params: CellParams, **kw) -> mujoco.MjModel:
     return build_spec(params, **kw).compile()
+
+
+# --------------------------------------------------------------------------------------------
+# The cell with the native PAM line
+# --------------------------------------------------------------------------------------------
+
+def cell_spec(cell_params: CellParams | None = None, *, supply_pa: float | None = None,
+              pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None,
+              timestep_s: float | None = None, skin: str | None = None, skin_pressure_pa: float = 0.0,
+              info: list | None = None) -> mujoco.MjSpec:
+    """:func:`build_spec` with the two PAM motors replaced by one ``pammorph.pam`` line
+    (instance ``pam_line``, the tee: shared pressure, summed volume), each PAM's pull scaled by
+    the mechanism efficiency. The motors leave the spec before anything is compiled: the caller
+    compiles the cell once.
+
+    The actuators keep the motors' names (``xf_pam_inboard_motor`` carries the valve signal and
+    the line's state); ``skin``, ``skin_pressure_pa`` and ``info`` go to :func:`build_spec`
+    (full or reduced skin). The ``home`` keyframe has the valve at neutral and the line at rest
+    at atmospheric pressure in qpos0, where the line's state is zero by the plugin's definition
+    (``act`` is the pressure and gas mass less those of p0 in qpos0).
+    """
+    params = cell_params if cell_params is not None else load_params()
+    if timestep_s is not None:
+        params = params.replace(numerics={"timestep_s": float(timestep_s)})
+    pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
+    table = table if table is not None else pam_table()
+    supply_pa = supply_pa if supply_pa is not None else units.kpa_gauge_to_pa(620.0)
+    spec = build_spec(params, skin=skin if skin is not None else DEFAULT_SKIN, skin_pressure_pa=skin_pressure_pa,
+                      info=info)
+    names = [PREFIX + a for a in xframe.PAM_MOTORS]
+    for name in names:
+        spec.delete(spec.actuator(name))
+    xp = params.xframe
+    pam_actuator.add_pam_line(spec, [PREFIX + t for t in xframe.PAM_TENDONS], params=pneumatic_params,
+                              tube=params.pneumatics.tube(), supply=supply_pa, table=table,
+                              rest_length_m=xp.geometry.actuator_length_start_m,
+                              active_length_m=xp.pam.active_length_m,
+                              force_scale=params.mechanism.efficiency, actuator_names=names)
+    spec.key("home").ctrl = [pneumatic_params.valve.neutral_v, 0.0]
+    return spec

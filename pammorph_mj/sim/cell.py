@@ -1,6 +1,6 @@
 """The morphing cell's simulation: MuJoCo mechanics with the native valve/tee/two-PAM line (thesis §3.4.3).
 
-The model (:func:`pammorph_mj.models.pam_actuator.cell_spec`) carries the pneumatics as one
+The model (:func:`pammorph_mj.models.cell.cell_spec`) carries the pneumatics as one
 ``pammorph.pam`` plugin instance: one valve port feeds both PAMs through the tee (shared
 pressure, summed volume), each PAM pulls with the mechanism efficiency times its table force.
 Every per-step law runs inside MuJoCo; :class:`CellSimulation` is the cell's adapter to the one
@@ -23,7 +23,7 @@ from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
 from pammorph_mj.core.validation import check_range
 from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, xframe
-from pammorph_mj.models.cell import DEFAULT_SKIN, SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
+from pammorph_mj.models.cell import DEFAULT_SKIN, SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, cell_spec, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.scene.frames import SceneFrame
@@ -68,9 +68,9 @@ class CellSimulation:
         check_range("supply_pa", supply_pa, 1.0e5, 1.2e6)
         self.skin = skin
         info: list = []
-        self.model = pam_actuator.cell_spec(params, supply_pa=float(supply_pa), pneumatic_params=self.pneumatic_params,
-                                            table=self.table, skin=skin,
-                                            skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
+        self.model = cell_spec(params, supply_pa=float(supply_pa), pneumatic_params=self.pneumatic_params,
+                               table=self.table, skin=skin,
+                               skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
         self.skin_info = info[0] if info else None
         if skin == "full":
             cell_skin.compiled(self.model)
