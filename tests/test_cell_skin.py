@@ -82,12 +82,11 @@ def test_loaded_minus_unloaded_strain_is_the_static_prediction(held):
     # model's end-pull change (skin_fe, no rib tops as this cell's skin), +1.80e-3 strain; the
     # cell's one row of vertices between ribs is not mesh-converged (FMC relative sag +25 %),
     # measured +1.63e-3 (-9.5 %)
-    from pammorph_mj.models import skin_fe
 
     prm, out = held
     measured = out["loaded"][1]["strain"] - out["full"][1]["strain"]
     pa = units.kpa_gauge_to_pa(P_KPA)
-    predicted = (skin_fe.cell_loaded_strain(prm, cell.pam_table(), pa, 9580.0, subdivision=2, rib_top_m=0.0)
+    predicted = (cell.cell_loaded_strain(prm, cell.pam_table(), pa, 9580.0, subdivision=2, rib_top_m=0.0)
                  - cell.quasi_static_strain(prm, cell.pam_table(), pa))
     assert predicted > 0 and measured > 0
     assert measured == pytest.approx(predicted, rel=0.15)

@@ -192,12 +192,12 @@ def _convergence_row(s: int, p: Params, prm, table, lay) -> dict:
     study's strain and load, the end-pull change there, the loaded strain at the cell pressure
     (static cell budget) and the loaded/unloaded crossing strain."""
     from pammorph_mj.core import units
-    from pammorph_mj.models import cell_skin
+    from pammorph_mj.models import cell, cell_skin
 
     q = p.convergence_load_kpa * KPA
     rib, rel, op, _ = skin_fe.static_deflection(lay, q, s)
     pull = skin_fe.end_pull_change(lay, q, s)
-    strain_p = skin_fe.cell_loaded_strain(prm, table, units.kpa_gauge_to_pa(p.cell_pressure_kpa), q, subdivision=s)
+    strain_p = cell.cell_loaded_strain(prm, table, units.kpa_gauge_to_pa(p.cell_pressure_kpa), q, subdivision=s)
     cross, _ = skin_fe.crossing_strain(lambda e: cell_skin.cell_layout(prm, e), q, p.crossing_strains,
                                              subdivision=s)
     return {"subdivision": s, "vertices": op.vertices, "dofs": op.n, "rib_mm": rib * MM, "fmc_rel_mm": rel * MM,

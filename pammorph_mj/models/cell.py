@@ -36,7 +36,7 @@ import numpy as np
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
-from pammorph_mj.models import cell_skin, pam_actuator, xframe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_fe, xframe
 from pammorph_mj.models.xframe import pam_geometry, pam_table  # the cell's PAMs are the x-frame's
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
@@ -431,3 +431,32 @@ def cell_spec(cell_params: CellParams | None = None, *, supply_pa: float | None 
                               force_scale=params.mechanism.efficiency, actuator_names=names)
     spec.key("home").ctrl = [pneumatic_params.valve.neutral_v, 0.0]
     return spec
+
+
+# --------------------------------------------------------------------------------------------
+# The loaded skin's static strain (the skin FE's end pull in the closed form)
+# --------------------------------------------------------------------------------------------
+
+def cell_loaded_strain(params, table, p_pa: float, pressure_pa: float, tol: float = 1e-7, max_iter: int = 20,
+                       **kw) -> float:
+    """The cell's static strain at PAM pressure ``p_pa`` with the skin loaded by ``pressure_pa``:
+    the closed form's balance (Eq. 1 x PAM table = skin budget, :func:`quasi_static_strain`)
+    with the load's end-pull change (:func:`pammorph_mj.models.skin_fe.end_pull_change` on the
+    cell skin at the strain) added to the skin force. Fixed point on the extension with the budget's
+    slope (the end-pull change varies slowly with strain)."""
+    law = skin_law(params)
+    length = law.active_length_m
+    x = quasi_static_strain(params, table, p_pa) * length
+
+    def balance(x_m):
+        return float(available_force_n(params, table, p_pa, np.array([x_m]))[0] - law.force_n(x_m))
+
+    h = 1e-6 * length
+    slope = (balance(x + h) - balance(x - h)) / (2 * h)
+    for _ in range(max_iter):
+        r = balance(x) - skin_fe.end_pull_change(cell_skin.cell_layout(params, x / length), pressure_pa, **kw)
+        step = -r / slope
+        x += step
+        if abs(step) < tol * length:
+            return x / length
+    raise ParameterError(f"loaded cell strain at {p_pa:g} Pa did not converge in {max_iter} iterations")

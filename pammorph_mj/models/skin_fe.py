@@ -381,30 +381,3 @@ def crossing_strain(layout_at: Callable[[float], ss.SkinLayout], pressure_pa: fl
     k = int(change[0])
     root = brentq(lambda e: end_pull_change(layout_at(e), pressure_pa, **kw), strains[k], strains[k + 1], xtol=xtol)
     return float(root), df
-
-
-def cell_loaded_strain(params, table, p_pa: float, pressure_pa: float, tol: float = 1e-7, max_iter: int = 20,
-                       **kw) -> float:
-    """The cell's static strain at PAM pressure ``p_pa`` with the skin loaded by ``pressure_pa``:
-    the closed form's balance (Eq. 1 x PAM table = skin budget, :func:`pammorph_mj.models.cell.
-    quasi_static_strain`) with the load's end-pull change (:func:`end_pull_change` on the cell
-    skin at the strain) added to the skin force. Fixed point on the extension with the budget's
-    slope (the end-pull change varies slowly with strain)."""
-    from pammorph_mj.models import cell, cell_skin
-
-    law = cell.skin_law(params)
-    length = law.active_length_m
-    x = cell.quasi_static_strain(params, table, p_pa) * length
-
-    def balance(x_m):
-        return float(cell.available_force_n(params, table, p_pa, np.array([x_m]))[0] - law.force_n(x_m))
-
-    h = 1e-6 * length
-    slope = (balance(x + h) - balance(x - h)) / (2 * h)
-    for _ in range(max_iter):
-        r = balance(x) - end_pull_change(cell_skin.cell_layout(params, x / length), pressure_pa, **kw)
-        step = -r / slope
-        x += step
-        if abs(step) < tol * length:
-            return x / length
-    raise ParameterError(f"loaded cell strain at {p_pa:g} Pa did not converge in {max_iter} iterations")
