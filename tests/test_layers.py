@@ -3,6 +3,14 @@
 Ranks (lower may not import higher): core < physics, scene < control < models < sim < output
 < experiments < the top-level tools (cli, sweep, golden, viewer, look, model_files, compare, describe). Every import statement of every module
 is checked, including imports inside functions, so a lazy import cannot hide an upward edge.
+
+Inside a layer the imports form no circle either: the module graph (every import statement,
+function-local ones included) has no strongly connected component of more than one module. A
+package's ``__init__`` is a module like the others: importing a name it re-exports is an edge
+to it, and its own imports are edges to its submodules, so a submodule that imports from its
+own package's ``__init__`` closes a circle (as it does at run time). The import of the parent
+package that Python performs before every submodule is not an edge (else every re-exporting
+``__init__`` would be one).
 """
 
 from __future__ import annotations
@@ -35,9 +43,9 @@ def _layer(module: str) -> str:
     return parts[1] if len(parts) > 1 else "__init__"
 
 
-def _modules():
-    for path in sorted(PACKAGE.rglob("*.py")):
-        rel = path.relative_to(PACKAGE.parent).with_suffix("")
+def _modules(package: Path = PACKAGE):
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package.parent).with_suffix("")
         name = ".".join(rel.parts)
         if name.endswith(".__init__"):
             name = name[: -len(".__init__")]
@@ -108,3 +116,118 @@ def test_only_output_imports_rerun_and_matplotlib():
             if mod.split(".")[0] in ("rerun", "matplotlib"):
                 bad.append(f"{name}:{lineno} imports {mod}")
     assert not bad, "\n".join(bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# No circle inside a layer
+# ---------------------------------------------------------------------------------------------
+
+def _targets(name: str, path: Path, known: set[str]):
+    """(line, module) of every module of ``known`` the file imports: ``from X import a`` is
+    ``X.a`` when that is a module, else ``X``; ``import X.Y`` is the deepest known of them."""
+    tree = ast.parse(path.read_text())
+    pkg = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            mods = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")
+                base = base[: len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            mods = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in known else mod for a in node.names]
+        else:
+            continue
+        for mod in mods:
+            while mod not in known and "." in mod:
+                mod = mod.rpartition(".")[0]
+            if mod in known and mod != name:
+                yield node.lineno, mod
+
+
+def import_graph(modules) -> dict[str, dict[str, int]]:
+    """module -> {imported module: line of the first such import}."""
+    known = {n for n, _ in modules}
+    graph: dict[str, dict[str, int]] = {}
+    for name, path in modules:
+        edges = graph.setdefault(name, {})
+        for lineno, mod in _targets(name, path, known):
+            edges.setdefault(mod, lineno)
+    return graph
+
+
+def circles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph.get(child, {})))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                comp = []
+                while True:
+                    top = stack.pop()
+                    on_stack.discard(top)
+                    comp.append(top)
+                    if top == node:
+                        break
+                if len(comp) > 1:
+                    out.append(sorted(comp))
+    return out
+
+
+def _describe(comp: list[str], graph) -> str:
+    inside = set(comp)
+    edges = [f"  {a} -> {b} (line {graph[a][b]})" for a in comp for b in sorted(graph[a]) if b in inside]
+    return "circle " + " <-> ".join(comp) + ":\n" + "\n".join(edges)
+
+
+def test_no_circle_inside_a_layer():
+    graph = import_graph(MODULES)
+    found = circles(graph)
+    assert not found, "\n".join(_describe(c, graph) for c in found)
+
+
+def test_the_checker_sees_a_circle(tmp_path):
+    """The check itself: a circle held together by a function-local import is caught, and so is
+    a submodule importing from its own package's __init__; importing a re-exported name from
+    outside the package is no circle."""
+    pkg = tmp_path / "fakepkg"
+    (pkg / "models").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "models" / "__init__.py").write_text("from fakepkg.models.part import f\n")
+    (pkg / "models" / "part.py").write_text("def f():\n    from fakepkg.models import apparatus\n")
+    (pkg / "models" / "apparatus.py").write_text("from fakepkg.models import part\n")
+    (pkg / "models" / "law.py").write_text("from fakepkg.models import f\n")
+    (pkg / "user.py").write_text("from fakepkg.models import f\n")
+    graph = import_graph(list(_modules(pkg)))
+    assert circles(graph) == [["fakepkg.models.apparatus", "fakepkg.models.part"]]
+    (pkg / "models" / "part.py").write_text("from fakepkg.models import law\n")
+    graph = import_graph(list(_modules(pkg)))
+    assert circles(graph) == [["fakepkg.models", "fakepkg.models.law", "fakepkg.models.part"]]
+    (pkg / "models" / "law.py").write_text("import numpy\n")
+    assert circles(import_graph(list(_modules(pkg)))) == []
