@@ -231,3 +231,17 @@ def test_the_checker_sees_a_circle(tmp_path):
     assert circles(graph) == [["fakepkg.models", "fakepkg.models.law", "fakepkg.models.part"]]
     (pkg / "models" / "law.py").write_text("import numpy\n")
     assert circles(import_graph(list(_modules(pkg)))) == []
+
+
+#: the models that build an apparatus (they may import the parts, and the cell the x-frame)
+APPARATUS = {"pammorph_mj.models.cell", "pammorph_mj.models.spta", "pammorph_mj.models.xframe"}
+
+
+def test_parts_import_no_apparatus():
+    """The actuator line, the skin's pieces and the skin sample are parts: none imports an apparatus."""
+    graph = import_graph(MODULES)
+    parts = [n for n in graph if n.startswith("pammorph_mj.models.") and n not in APPARATUS
+             and n != "pammorph_mj.models.parameters"]   # the namespace of every data file's loaders
+    assert "pammorph_mj.models.pam_actuator" in parts
+    bad = [f"{n} -> {m} (line {graph[n][m]})" for n in parts for m in graph[n] if m in APPARATUS]
+    assert not bad, "\n".join(bad)
