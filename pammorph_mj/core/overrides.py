@@ -30,6 +30,7 @@ from typing import Any, Iterator, Mapping
 
 from pammorph_mj.core import resources
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core import inputs
 
 PREFIX = "model."
 MODEL_FOLDERS = ("data", "skin")     # pammorph_mj/data and the skin/ data folder
@@ -208,7 +209,6 @@ def check(overrides: Mapping[str, Any], option: str = "--set") -> dict[str, Any]
 def _spec_like(existing):
     """The spec of a value that may replace ``existing``: its scalar type, a list of its items'
     scalar type; a list or table of tables only as a list or table (the loader checks inside)."""
-    from pammorph_mj.core import inputs
     scalar = (bool, int, float, str)
     if isinstance(existing, list):
         kinds = {type(v) for v in existing}

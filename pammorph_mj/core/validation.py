@@ -15,6 +15,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core import overrides
+from pammorph_mj.core.inputs import Bool, Num, Str
 
 
 def check_range(name: str, value, lo=-math.inf, hi=math.inf, *, lo_open=False, hi_open=False):
@@ -86,7 +88,6 @@ def _typed(cls, mapping: Mapping[str, Any], context: str) -> dict:
     """Checks the values of fields annotated ``float``, ``int``, ``bool`` or ``str`` by type
     (a bool is not a number, an int field refuses 7.9, a float must be finite); an int given
     for a float field becomes a float."""
-    from pammorph_mj.core.inputs import Bool, Num, Str
     specs = {"real": Num(), "integer": Num(integer=True), "bool": Bool(), "str": Str()}
     out = dict(mapping)
     for f in dataclasses.fields(cls):
@@ -104,7 +105,6 @@ def load_toml(path: Path | str) -> dict:
 
     A model data file (``pammorph_mj/data``, ``skin/``) comes back with the active
     ``model.*`` overrides applied and is recorded (:mod:`pammorph_mj.core.overrides`)."""
-    from pammorph_mj.core import overrides
     path = Path(path)
     try:
         with open(path, "rb") as fh:

@@ -19,6 +19,7 @@ from pammorph_mj.physics.pneumatics.tubing import (LOSS_MODELS, DelayLine, Tube,
                                            fv7_factor, fv13_flow, split_delay)
 from pammorph_mj.physics.pneumatics.valve import ValveAreas, ValveSpec, areas_from_nominal_flow, nominal_max_area
 from pammorph_mj.core.validation import build, load_toml
+from pammorph_mj.core.errors import ParameterError
 
 _SECTIONS = {"air", "orifice", "chamber", "valve", "tube"}
 
@@ -29,7 +30,6 @@ def load_config(path: Path | str | None = None) -> dict:
     raw = load_toml(path)
     unknown = sorted(set(raw) - _SECTIONS)
     if unknown:
-        from pammorph_mj.core.errors import ParameterError
         raise ParameterError(f"{path.name}: unknown section [{unknown[0]}]; allowed: {sorted(_SECTIONS)}")
     return raw
 

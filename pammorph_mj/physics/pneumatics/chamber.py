@@ -27,6 +27,7 @@ import numpy as np
 
 from pammorph_mj.physics.pneumatics.air import Air
 from pammorph_mj.core.validation import check_choice, check_range
+from pammorph_mj.physics.pneumatics.orifice import sonic_term
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +63,6 @@ def pressure_rate(p_pa, volume_m3, dvolume_dt_m3_s, mdot_in_kg_s, mdot_out_kg_s,
 
 def fill_rate_choked(area_m2, p_supply_pa, volume_m3, air: Air, law: ChamberLaw, cd):
     """Eq. 9: the constant dP/dt of a fixed vessel filled through a choked orifice."""
-    from pammorph_mj.physics.pneumatics.orifice import sonic_term
     return air.rt / volume_m3 * law.alpha_in * area_m2 * cd * sonic_term(air.gamma) * np.sqrt(2.0 / air.rt) * p_supply_pa
 
 

@@ -23,6 +23,10 @@ from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.pneumatics.air import Air
 from pammorph_mj.physics.pneumatics.chamber import ChamberLaw
 from pammorph_mj.physics.pneumatics.orifice import OrificeLaw, discharge_coefficient, sonic_term
+from pammorph_mj.core.validation import check_choice
+from pammorph_mj.physics.pneumatics.supply import Supply
+from pammorph_mj.physics.pneumatics.tubing import Tube
+from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,10 +86,6 @@ def synthetic_histories(params, port: int, direction: str, voltages_v, p_supply_
 
     Returns (t, p[T, N]) with optional Gaussian sensor noise of standard deviation ``noise_pa``.
     """
-    from pammorph_mj.physics.pneumatics.supply import Supply
-    from pammorph_mj.physics.pneumatics.tubing import Tube
-    from pammorph_mj.physics.pneumatics.vessel import simulate_vessel
-    from pammorph_mj.core.validation import check_choice
     check_choice("direction", direction, ("in", "ex"))
     v = np.asarray(voltages_v, dtype=float)
     tube = tube if tube is not None else Tube(length_m=0.0, loss_model="none")
