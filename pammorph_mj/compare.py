@@ -20,6 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.output import recording, rundir
+from pammorph_mj.output.recording import read_csv
+from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
 
 SKIP = {"provenance", "model_parameters", "notes", "internal_notes", "wall_time_s", "tuning_wall_s"}
 MAX_PANELS = 6          # differing columns drawn per table
@@ -102,13 +105,11 @@ def _provenance_lines(a: dict, b: dict) -> list[str]:
 
 
 def _read(path: Path) -> dict[str, np.ndarray]:
-    from pammorph_mj.output.recording import read_csv
     return read_csv(path)
 
 
 def overlay_result(run_a: Path, run_b: Path, label_a: str, label_b: str, rtol: float, summary: dict):
     """An ExperimentResult drawing the differing columns of the CSV tables both runs have."""
-    from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
     tables, figures = [], []
     common = sorted({p.name for p in Path(run_a).glob("*.csv")} & {p.name for p in Path(run_b).glob("*.csv")})
     for name in common[:MAX_TABLES]:
@@ -137,7 +138,6 @@ def overlay_result(run_a: Path, run_b: Path, label_a: str, label_b: str, rtol: f
 
 
 def main_compare(args) -> int:
-    from pammorph_mj.output import recording, rundir
     pa, pb = _summary_path(args.run_a), _summary_path(args.run_b)
     try:
         a, b = json.loads(pa.read_text()), json.loads(pb.read_text())

@@ -13,6 +13,10 @@ import re
 import textwrap
 from pathlib import Path
 
+from pammorph_mj.core import overrides
+from pammorph_mj.core.inputs import infer
+from pammorph_mj.experiments import schemas
+
 #: The model data files each experiment reads (file stems of pammorph_mj/data/ and skin/), as a
 #: run records them in summary.json ``model_parameters`` (tests/test_cli_and_outputs.py checks
 #: this table against the quick runs' records).
@@ -85,8 +89,6 @@ def _value(v) -> str:
 
 def parameter_rows(exp) -> list[dict]:
     """One row per parameter: name, default, quick, unit, range, comment."""
-    from pammorph_mj.experiments import schemas
-    from pammorph_mj.core.inputs import infer
     full = exp.parameters(False)
     quick = exp.parameters(True) if exp.quick else dict(full)
     fields = schemas.schema(exp.id).fields
@@ -104,7 +106,6 @@ def parameter_rows(exp) -> list[dict]:
 def _model_value(key: str):
     """The data file's value of a ``model.FILE.SECTION.KEY`` name (None if it has none)."""
     import tomllib
-    from pammorph_mj.core import overrides
     parts = key.split(".")[1:]
     path = overrides.model_files().get(parts[0]) if parts else None
     if path is None:
@@ -121,7 +122,6 @@ def _model_value(key: str):
 def model_keys(stem: str) -> dict[str, list[str]]:
     """``section -> [key, ...]`` of one model data file (the names after ``model.STEM.``)."""
     import tomllib
-    from pammorph_mj.core import overrides
     path = overrides.model_files()[stem]
     with open(path, "rb") as fh:
         doc = tomllib.load(fh)
@@ -149,7 +149,6 @@ def show(exp, width: int = 100) -> str:
         if r["comment"]:
             lines += ["      " + t for t in textwrap.wrap(r["comment"], width - 6)]
     lines += ["", "model files it reads (--set model.FILE.SECTION.KEY=VALUE):"]
-    from pammorph_mj.core import overrides
     files = overrides.model_files()
     for stem in MODEL_FILES.get(exp.id, ()):
         lines.append(f"  {stem} ({files[stem]}):")

@@ -18,14 +18,18 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from pammorph_mj import experiments
+from pammorph_mj.core import units
+from pammorph_mj.experiments import cell_static
+from pammorph_mj.experiments import xframe as xf_exp
+from pammorph_mj.models import cell, xframe
+
 CELL_PRESSURES_KPA = (70.0, 207.5, 345.0, 482.5, 585.0, 620.0)
 XFRAME_PRESSURES_PSIG = (30.0, 60.0, 90.0)
 LOAD_KPA = 9.58   # §3.4.2, 200 psf
 
 
 def cell_static_curve(load_kpa: float = 0.0) -> dict[str, np.ndarray]:
-    from pammorph_mj.models import cell
-    from pammorph_mj.experiments import cell_static
     s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA), skin="full", skin_pressure_pa=1e3 * load_kpa)
     up = s["up"] == 1
     out = {"p_gauge_kpa": np.array(CELL_PRESSURES_KPA), "strain": s["strain"][up]}
@@ -39,10 +43,6 @@ def cell_static_loaded_curve() -> dict[str, np.ndarray]:
 
 
 def xframe_free_extension_curve() -> dict[str, np.ndarray]:
-    from pammorph_mj.core import units
-    from pammorph_mj.models import xframe
-    from pammorph_mj.experiments import xframe as xf_exp
-    from pammorph_mj import experiments
     p = xframe.load_params()
     # the linear design skin of the xframe experiment: skin_force_full_n (experiments/xframe.toml) at 100 %
     k_skin = float(experiments.get("xframe").params["skin_force_full_n"]) / p.geometry.travel_m

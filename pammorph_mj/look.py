@@ -46,7 +46,7 @@ from urllib.request import urlopen
 
 import numpy as np
 
-from pammorph_mj.output.plotframe import VIEW_BACKGROUND
+from pammorph_mj.output.plotframe import VIEW_BACKGROUND, lab
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome")
 #: Chromium flags of the one recipe that renders the web viewer here (SPEC §3).
@@ -443,7 +443,6 @@ def curve_pixels_at_legend(img: np.ndarray, box) -> int:
 
 def colour_present(img: np.ndarray, box, rgb, max_delta_e: float = 12.0) -> int:
     """Pixels of the view ``box`` within ``max_delta_e`` (CIE76) of the colour ``rgb``."""
-    from pammorph_mj.output.plotframe import lab
 
     x0, y0, x1, y1 = box
     sub = img[y0:y1, x0:x1].reshape(-1, 3)

@@ -25,6 +25,8 @@ import mujoco
 
 from pammorph_mj.core import plugins, resources
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.validation import check_range
+from pammorph_mj.models import cell, skin_operator
 
 MODELS = ("spta", "xframe", "cell", "skin", "pam_arm")
 #: the cell's skin-pressure slider (kPa) and its range (the thesis's loads are 0-9.58 kPa)
@@ -59,8 +61,6 @@ def build(name: str, skin_pressure_kpa: float = 0.0) -> mujoco.MjModel:
 
 
 def _cell(path: Path, skin_pressure_kpa: float) -> mujoco.MjModel:
-    from pammorph_mj.core.validation import check_range
-    from pammorph_mj.models import cell, skin_operator
     check_range("skin_pressure_kpa", skin_pressure_kpa, *PRESSURE_RANGE_KPA)
     spec = mujoco.MjSpec.from_file(str(path))
     key = spec.key("home")
@@ -89,7 +89,6 @@ def _run_cell(model: mujoco.MjModel, ui: bool = True) -> None:
     framed by the scene's ``<statistic>``."""
     import time
     import mujoco.viewer
-    from pammorph_mj.models import skin_operator
     skin = skin_operator.SkinForces(model)
     act = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, PRESSURE_CONTROL)
     data = mujoco.MjData(model)

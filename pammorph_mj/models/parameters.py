@@ -13,17 +13,16 @@ from typing import Any, Callable, Mapping
 
 from pammorph_mj.core import overrides
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.models import cell, skin_sample, spta, xframe
+from pammorph_mj.physics import pam, pneumatics
+from pammorph_mj.physics.aero import section, wing
+from pammorph_mj.physics.skin import materials
 
 
 def _loaders() -> dict[str, tuple[Callable[[], Any], ...]]:
-    from pammorph_mj.models import cell, skin_sample, spta, xframe
-    from pammorph_mj.physics import pam, pneumatics
-    from pammorph_mj.physics.aero import wing
-    from pammorph_mj.physics.skin import materials
     skins = (materials.load_skins, materials.load_honeycomb_sweep)
 
     def airfoil():   # the section's airfoil exists (AeroSandbox), not only its name's type
-        from pammorph_mj.physics.aero import section
         section._airfoil(wing.load_params().section.airfoil)
     return {
         "cell": (cell.load_params,),

@@ -31,6 +31,7 @@ import numpy as np
 
 from pammorph_mj.output import plotframe, scene_view
 from pammorph_mj.output.results import TIME, ExperimentResult
+from pammorph_mj.output import rundir
 
 APP_ID = "pammorph_mj"
 TIMELINE = "sim_time"
@@ -428,7 +429,6 @@ class ReportRecording:
         self._rec.flush()
         data = self._memory.drain_as_bytes()
         self._rec.disconnect()
-        from pammorph_mj.output import rundir
         return rundir.write_atomic(self.path, data)
 
 

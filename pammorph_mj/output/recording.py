@@ -29,6 +29,7 @@ import numpy as np
 from pammorph_mj.output.results import ExperimentResult, Figure, Table
 
 from pammorph_mj.output.blueprints import APP_ID, TIMELINE  # noqa: F401  (re-exported)
+from pammorph_mj.output import blueprints, plotframe
 
 
 def to_jsonable(value):
@@ -85,7 +86,6 @@ def _wrap(text: str, width_in: float, fontsize: float) -> str:
 def _log_ticks(ax, values) -> None:
     """1-2-5 ticks labelled on a log x axis over up to ~3 decades (decades only beyond)."""
     from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
-    from pammorph_mj.output import plotframe
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v) & (v > 0)]
     if v.size == 0:
@@ -128,7 +128,6 @@ def write_png(result: ExperimentResult, fig: Figure, path: Path, formats=("png",
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from pammorph_mj.output import plotframe
 
     colours = plotframe.colour_table(result)
     n = len(fig.panels)
@@ -157,7 +156,6 @@ def write_rrd(result: ExperimentResult, path: Path) -> Path:
     Encoded in memory, blueprint first, then written in one piece by :func:`_write_bytes`."""
     import rerun as rr
 
-    from pammorph_mj.output import blueprints
 
     rec = rr.RecordingStream(blueprints.app_id(result.experiment_id), recording_id=result.experiment_id)
     memory = rec.memory_recording()

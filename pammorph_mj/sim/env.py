@@ -24,6 +24,8 @@ from pammorph_mj.sim import cell as cell_sim
 from pammorph_mj.core import units
 from pammorph_mj.control import control_substeps
 from pammorph_mj.core.errors import ParameterError
+from pammorph_mj.core.inputs import Num, check_value, less_than
+from pammorph_mj.physics.pam import pam_table_max_psig
 
 
 
@@ -40,8 +42,6 @@ class SpanTrackingEnv(dm_env.Environment):
     def __init__(self, episode_steps: int = 200, control_dt_s: float = 0.005, supply_kpa: float = 650.0,
                  target_min_strain: float = 0.2, target_max_strain: float = 0.9, seed: int = 0,
                  params: cell.CellParams | None = None, skin: str = "full", skin_pressure_kpa: float = 0.0):
-        from pammorph_mj.physics.pam import pam_table_max_psig
-        from pammorph_mj.core.inputs import Num, check_value, less_than
         top_kpa = round(float(units.pa_to_kpa_gauge(units.psig_to_pa(pam_table_max_psig("xframe")))), 1)
         where = "SpanTrackingEnv"
         episode_steps = check_value("episode_steps", episode_steps, Num(1, 10**9, integer=True), where)

@@ -37,6 +37,7 @@ from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.pneumatics.chamber import pressure_rate
 from pammorph_mj.physics.pneumatics.valve import check_voltage
 from pammorph_mj.models import spta as spta_mod
+from pammorph_mj.sim import coupling
 
 
 @dataclasses.dataclass
@@ -153,7 +154,6 @@ def zero_length_tube_simulation(**kwargs):
     """An :class:`SptaSimulation` like the default but with a zero-length tube: no transport
     delay (and no tube loss or volume), and without the PAM's braid friction (the ODE has no dry
     friction), so the plugin simulation and the ODE have the same model."""
-    from pammorph_mj.sim import coupling
     plumbing = spta_mod.load_spta_pneumatics()
     plumbing = dataclasses.replace(plumbing, tube_length_in=0.0)
     if "spta" not in kwargs:
