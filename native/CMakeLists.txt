@@ -30,7 +30,7 @@ list(GET MUJOCO_LIBRARY 0 MUJOCO_LIBRARY)
 message(STATUS "pammorph_mj: MuJoCo from ${MUJOCO_ROOT} (${MUJOCO_LIBRARY})")
 
 add_library(pammorph_mj_plugins SHARED
-  src/common.c src/pneumatics.c src/pam.c src/spring.c src/skin.c src/skin_qs.c src/register.c)
+  src/common.c src/pneumatics.c src/pam.c src/spring.c src/skin.c src/skin_qs.c src/skinrom.c src/register.c)
 target_include_directories(pammorph_mj_plugins PRIVATE "${MUJOCO_ROOT}/include")
 # link by full path: the wheel has no unversioned libmujoco.so; at run time the library is
 # found as already loaded by the mujoco module (same soname), the rpath is a fallback

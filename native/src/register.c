@@ -7,6 +7,7 @@ mjPLUGIN_LIB_INIT(pammorph_mj_plugins) {
   pm_register_pam();
   pm_register_spring();
   pm_register_skin();
+  pm_register_skinrom();
 }
 
 // the MuJoCo version whose headers the library was compiled against (mjVERSION_HEADER);

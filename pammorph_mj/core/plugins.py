@@ -41,6 +41,7 @@ from pammorph_mj.core.errors import PammorphError
 PAM_PLUGIN = "pammorph.pam"
 SPRING_PLUGIN = "pammorph.spring"
 SKIN_PLUGIN = "pammorph.skin"
+SKINROM_PLUGIN = "pammorph.skinrom"
 LIBRARY_ENV = "PAMMORPH_MJ_PLUGIN_LIBRARY"
 _NAMES = {"linux": "libpammorph_mj_plugins.so", "darwin": "libpammorph_mj_plugins.dylib",
           "win32": "pammorph_mj_plugins.dll"}
@@ -306,7 +307,7 @@ def _marker(plugin: str, what: str) -> tuple[str, str]:
             f"<!-- end of the {plugin} {what} -->\n")
 
 
-def render_readme(text: str, plugin_names: Sequence[str] = (PAM_PLUGIN, SPRING_PLUGIN, SKIN_PLUGIN)) -> str:
+def render_readme(text: str, plugin_names: Sequence[str] = (PAM_PLUGIN, SPRING_PLUGIN, SKIN_PLUGIN, SKINROM_PLUGIN)) -> str:
     """``text`` (native/README.md) with every generated block replaced from the contracts.
 
     A block is delimited by ``<!-- generated from the <plugin> contract: attributes|state -->``
