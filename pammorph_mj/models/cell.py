@@ -225,7 +225,7 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
-SKIN_MODELS = ("full", "reduced")
+SKIN_MODELS = ("full", "reduced", "fe")
 #: the skin every cell builder and CellSimulation use unless told: the full skin (mjcf/cell/README.md, "Full skin");
 #: fast studies pass "reduced"
 DEFAULT_SKIN = "full"
@@ -366,8 +366,10 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     """The cell: ``mjcf/cell/parts/scene.xml`` (including ``parts/model.xml``) + the attached x-frame + the skin.
 
     Args:
-      skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
-        or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
+      skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`),
+        "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load)
+        or "fe" (that tendon with the converged FE skin's out-of-plane response, reduced to a few
+        Ritz coordinates: :mod:`pammorph_mj.models.skin_rom`).
       skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
       info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
@@ -410,7 +412,7 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     # root bond edge: 9.1 cm inboard of the cap at rest
     root_y = xp.geometry.active_length_start_m - law.active_length_m
     spec.site("skin_root_edge").pos = [0.0, root_y, 0.0]
-    if skin == "reduced":
+    if skin in ("reduced", "fe"):
         ten = spec.add_tendon(name=SKIN_TENDON, width=0.003, rgba=[0.2, 0.8, 0.3, 1.0])
         ten.wrap_site("skin_root_edge")
         ten.wrap_site(PREFIX + "skin_cap_edge")
@@ -418,6 +420,10 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         ten.stiffness = [law.stiffness_n_m, 0.0, 0.0]  # linear spring (higher coefficients zero)
         ten.springlength = [rest, rest]
         ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
+        if skin == "fe":
+            from pammorph_mj.models import cell_skin, skin_rom
+            skin_rom.add_plugin(spec, skin_rom.cached_rom(cell_skin.cell_layout(params, 0.0)), SKIN_TENDON,
+                                skin_pressure_pa)
     else:
         from pammorph_mj.models import cell_skin
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",

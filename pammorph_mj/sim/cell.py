@@ -22,7 +22,7 @@ from pammorph_mj import control as ctl
 from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
 from pammorph_mj.core.validation import check_range
-from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, xframe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, skin_rom, xframe
 from pammorph_mj.models.cell import DEFAULT_SKIN, SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
@@ -79,6 +79,9 @@ class CellSimulation:
         #: (full skin, ``[skin_full] stiff_modes = "quasi_static"``: its diagnostics), else None
         self.quasi_static = (self.skin_forces if self.skin_forces is not None and self.skin_forces.quasi_static
                              else None)
+        #: the converged FE skin's reduced solve (skin="fe": :mod:`pammorph_mj.models.skin_rom`), else None
+        self.skin_rom = (skin_rom.RomForces(self.model, skin_rom.cached_rom(cell_skin.cell_layout(params, 0.0)))
+                         if skin == "fe" else None)
         self._skin_pressure = skin_pressure_pa
         self._built_pressure = ()
         self.data = mujoco.MjData(self.model)
@@ -171,7 +174,24 @@ class CellSimulation:
                 "fmc_rel_deflection_m": fmc_rel,
                 "skin_pressure_pa": lambda v: np.mean(v.plugin_state[..., sadr], axis=-1),
             })
+        if self.skin_rom is not None:
+            chans.update(self._rom_channels(chans["skin_force_n"]))
         return chans
+
+    def _rom_channels(self, tendon_force) -> dict[str, Callable]:
+        """skin="fe": the end pull in the skin force, the deflections from the Ritz coordinates."""
+        rom, sr = self.skin_rom.rom, self.skin_rom
+        kc = (rom.n_ribs - 1) // 2
+        rib_c = rom.rib_w[kc - 1]
+        rib_n = rom.rib_w[kc] if kc + 1 < rom.n_ribs - 1 else np.zeros(rom.rank)
+        mid = rom.node_w[rom.mid_row[kc], len(rom.xs) // 2] - 0.5 * (rib_c + rib_n)
+        pull = sr.diag_adr + skin_rom.DIAGNOSTICS.index("end_pull_n")
+        return {
+            "skin_force_n": lambda v: tendon_force(v) + v.plugin_state[..., pull],
+            "rib_deflection_m": lambda v: v.plugin_state[..., sr.a_slice] @ rib_c,
+            "fmc_rel_deflection_m": lambda v: v.plugin_state[..., sr.a_slice] @ mid,
+            "skin_pressure_pa": lambda v: v.plugin_state[..., sr.slice.start],
+        }
 
     view_fields = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "ten_length", "ten_velocity",
                    "plugin_state")
@@ -188,6 +208,11 @@ class CellSimulation:
                 return (f"the skin's quasi-static solve did not converge: update {float(np.max(d['update'])):.3g} m "
                         f"after {int(np.max(d['iterations']))} iterations "
                         f"(quasi_static_tol_m = {self.params.skin_full.quasi_static_tol_m:g})")
+        if self.skin_rom is not None:
+            d = self.skin_rom.diagnostics(view)
+            if (d["failed"] > 0).any():
+                return (f"the skin's reduced solve did not converge: update {float(np.max(d['update'])):.3g} "
+                        f"after {int(np.max(d['iterations']))} iterations")
         return None
 
     def failure_state(self, view) -> dict:
@@ -207,6 +232,8 @@ class CellSimulation:
         if self.skin_forces is not None:
             self.skin_forces.set_pressure(self.data, self._skin_pressure)
         self.data.ctrl[self.line.supply_actuator] = self.pneumatic_params.valve.neutral_v
+        if self.skin_rom is not None:
+            self._rom_equilibrium()
         mujoco.mj_forward(self.model, self.data)
         if self.quasi_static is not None and not np.array_equal(self.skin_forces.pressure(self.data),
                                                                 self._built_pressure):
@@ -238,9 +265,31 @@ class CellSimulation:
         if self.quasi_static is not None and (message := self.quasi_static.project(self.model, self.data)):
             raise SimulationDiverged(message, float(self.data.time), self.failure_state(self.data))
 
+    def _rom_equilibrium(self) -> None:
+        """skin="fe": the pressure input and the reduced skin's equilibrium at the current span
+        (the numpy solve: the same state for the same field, whatever came before)."""
+        sr = self.skin_rom
+        sr.set_pressure(self.data, self._skin_pressure)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_tendon(self.model, self.data)
+        pitch = float(self.data.ten_length[self._skin]) / sr.rom.n_cells
+        sr.set_a(self.data, skin_rom.solve(sr.rom, pitch, sr.pressure(self.data)).a)
+
     def set_skin_pressure(self, pressure_pa) -> None:
         """Full skin: the distributed pressure on the FMC (Pa): uniform, per triangle or per flex
-        vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset."""
+        vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset.
+        skin="fe": uniform, the chordwise modes' amplitudes or a callable of the chord coordinate
+        (:func:`pammorph_mj.models.skin_rom.column_pressures`)."""
+        if self.skin_rom is not None:
+            at_home = self.data.time == 0.0 and np.array_equal(self.data.qpos, self.model.key_qpos[self.home_key])
+            self._skin_pressure = pressure_pa if callable(pressure_pa) else np.array(pressure_pa, dtype=float)
+            if at_home:
+                self._rom_equilibrium()
+            else:
+                self.skin_rom.set_pressure(self.data, pressure_pa)
+            mujoco.mj_forward(self.model, self.data)
+            return
         if self.skin_forces is None:
             raise ParameterError("skin='reduced' carries no pressure: use skin='full'")
         at_home = (self.data.time == 0.0 and self.quasi_static is not None
@@ -369,7 +418,7 @@ class CellSimulation:
                "pam_force_n": float(np.mean(self.table.force(self.pressure_pa, eps))),
                "skin_force_n": self.skin_force_n(), "eps": float(np.mean(eps)),
                "max_speed": float(np.max(np.abs(self.data.qvel))), "settle_s": float(self.data.time) - t0}
-        if self.skin_forces is not None:
+        if self.skin_forces is not None or self.skin_rom is not None:
             out.update(self.skin_deflections())
         return out
 
