@@ -266,15 +266,10 @@ class CellSimulation:
             raise SimulationDiverged(message, float(self.data.time), self.failure_state(self.data))
 
     def _rom_equilibrium(self) -> None:
-        """skin="fe": the pressure input and the reduced skin's equilibrium at the current span
-        (the numpy solve: the same state for the same field, whatever came before)."""
-        sr = self.skin_rom
-        sr.set_pressure(self.data, self._skin_pressure)
-        mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_comPos(self.model, self.data)
-        mujoco.mj_tendon(self.model, self.data)
-        pitch = float(self.data.ten_length[self._skin]) / sr.rom.n_cells
-        sr.set_a(self.data, skin_rom.solve(sr.rom, pitch, sr.pressure(self.data)).a)
+        """skin="fe": the pressure input. The Ritz coordinates stay those of the reset (0, as a
+        Batch's or a rollout's reset): the first step's Newton starts from them, so every path
+        reaches the same state bit for bit (the deflection channels read 0 until that step)."""
+        self.skin_rom.set_pressure(self.data, self._skin_pressure)
 
     def set_skin_pressure(self, pressure_pa) -> None:
         """Full skin: the distributed pressure on the FMC (Pa): uniform, per triangle or per flex
@@ -282,12 +277,8 @@ class CellSimulation:
         skin="fe": uniform, the chordwise modes' amplitudes or a callable of the chord coordinate
         (:func:`pammorph_mj.models.skin_rom.column_pressures`)."""
         if self.skin_rom is not None:
-            at_home = self.data.time == 0.0 and np.array_equal(self.data.qpos, self.model.key_qpos[self.home_key])
             self._skin_pressure = pressure_pa if callable(pressure_pa) else np.array(pressure_pa, dtype=float)
-            if at_home:
-                self._rom_equilibrium()
-            else:
-                self.skin_rom.set_pressure(self.data, pressure_pa)
+            self._rom_equilibrium()
             mujoco.mj_forward(self.model, self.data)
             return
         if self.skin_forces is None:

@@ -1,0 +1,187 @@
+"""The cell's reduced converged skin (pammorph_mj.models.skin_rom, native/src/skinrom.c): the
+native solve against its numpy twin, the reduction against the full FE model at pitches and
+pressures outside its snapshots, and the skin="fe" cell in Batch and rollout bit for bit."""
+
+import dataclasses
+
+import mujoco
+import mujoco.batch
+import mujoco.rollout
+import numpy as np
+import pytest
+
+from pammorph_mj.models import cell as cell_model
+from pammorph_mj.models import cell_skin, skin_fe, skin_rom
+from pammorph_mj.sim import cell as cell_sim
+from pammorph_mj.sim import loop
+
+FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@pytest.fixture(scope="module")
+def rom():
+    return skin_rom.cached_rom(cell_skin.cell_layout(cell_model.load_params(), 0.0))
+
+
+def _tendon_model(rom, span_m, pressure_pa):
+    """A cap on a slide pulling the skin tendon between two sites, with the plugin."""
+    xml = """<mujoco><option timestep="0.0005"/><worldbody><site name="s0"/>
+    <body name="cap"><joint name="cap" type="slide" axis="0 1 0"/><geom size="0.01" mass="0.1"/><site name="s1"/></body>
+    </worldbody><tendon><spatial name="skin"><site site="s0"/><site site="s1"/></spatial></tendon></mujoco>"""
+    spec = mujoco.MjSpec.from_string(xml)
+    spec.body("cap").pos = [0.0, span_m, 0.0]
+    skin_rom.add_plugin(spec, rom, "skin", pressure_pa)
+    m = spec.compile()
+    return m, mujoco.MjData(m), skin_rom.RomForces(m, rom)
+
+
+@pytest.mark.parametrize("strain", [-0.08, 0.0, 0.31, 0.77, 1.0, 1.12])
+def test_native_solve_equals_numpy_twin(rom, strain):
+    # inside and outside the pitch nodes, uniform and chordwise fields, from rest and warm
+    span = rom.n_cells * rom.rest_pitch_m * (1.0 + strain)
+    m, d, f = _tendon_model(rom, span, 0.0)
+    rng = np.random.default_rng(3)
+    for modes in ([9580.0, 0.0, 0.0], [4000.0, 2500.0, -1200.0], [19000.0, -3000.0, 800.0]):
+        a0 = rng.normal(0.0, 0.05, rom.rank)
+        f.set_pressure(d, np.array(modes))
+        f.set_a(d, a0)
+        mujoco.mj_step(m, d)     # compute at the start's span, advance stores the solve
+        ref = skin_rom.solve(rom, span / rom.n_cells, modes, a0)
+        diag = f.diagnostics(d)
+        assert diag["failed"] == 0 and ref.converged
+        np.testing.assert_allclose(f.a(d), ref.a, rtol=0, atol=1e-9 * np.max(np.abs(ref.a)))
+        assert abs(float(diag["end_pull_n"]) - ref.end_pull_n) <= 1e-9 * abs(ref.end_pull_n)
+        d.qpos[:] = 0.0
+        d.qvel[:] = 0.0
+
+
+def _fe_reference(strain, modes):
+    """The full FE model (the ROM's mesh) at ``strain`` under the chordwise modes: (centre rib,
+    FMC relative sag, end pull change)."""
+    params = cell_model.load_params()
+    rp = skin_rom.load_rom_params()
+    lay = cell_skin.cell_layout(params, strain)
+
+    def op_at(p):
+        op = skin_fe.assemble(lay, subdivision=rp.subdivision, pitch_m=p)
+        return dataclasses.replace(op, f_unit=skin_rom.mode_loads(op, rp.pressure_modes) @ np.asarray(modes))
+
+    pull, sol = skin_fe.end_pull(op_at, lambda p: skin_fe.tensions(lay.skin, p), lay.pitch, lay.n_ribs - 1, 1.0)
+    rib, rel = skin_fe.measures(op_at(lay.pitch), sol.u)
+    return rib, rel, pull, lay.pitch
+
+
+#: strains and loads outside the snapshot set (snapshots at 12 strains over -0.05..1.05, the
+#: loads there at N .. N + cQ(20 kPa) tension, one mode at a time)
+CASES = [(0.13, [9580.0, 0.0, 0.0]), (0.13, [7664.0, 8622.0, -3832.0]), (0.47, [17000.0, 0.0, 0.0]),
+         (0.47, [5000.0, -2000.0, 1000.0]), (0.88, [9580.0, 0.0, 0.0]), (0.88, [3000.0, 0.0, 0.0])]
+
+
+@pytest.mark.parametrize("strain,modes", CASES)
+def test_reduction_against_full_fe_model(rom, strain, modes):
+    rib, rel, pull, pitch = _fe_reference(strain, modes)
+    st = skin_rom.solve(rom, pitch, modes)
+    r_rib, r_rel = skin_rom.measures(rom, st.a)
+    assert st.converged
+    assert abs(r_rib - rib) <= 1e-3 * abs(rib), (r_rib, rib)
+    assert abs(r_rel - rel) <= 1e-3 * abs(rel), (r_rel, rel)
+    assert abs(st.end_pull_n - pull) <= 2e-3 * abs(pull), (st.end_pull_n, pull)
+
+
+def test_end_pull_is_the_derivative_of_the_reduced_potential(rom):
+    # the envelope theorem on the reduction: d Pi*(L) / dL by a central difference of the solved
+    # potential equals the end pull at fixed a
+    modes = np.array([9580.0, 1000.0, -500.0])
+
+    def pi_star(pitch):
+        st = skin_rom.solve(rom, pitch, modes)
+        a_m, g_m, b_m, n_t = rom.split(rom.at(pitch)[0])
+        q = 0.5 * st.a @ g_m @ st.a
+        return 0.5 * st.a @ a_m @ st.a + n_t * q + 0.5 * rom.stretch_c * q * q - modes @ (b_m.T @ st.a)
+
+    p = 1.4 * rom.rest_pitch_m
+    h = 1e-6 * p
+    fd = (pi_star(p + h) - pi_star(p - h)) / (2 * h) / rom.n_cells
+    assert abs(fd - skin_rom.solve(rom, p, modes).end_pull_n) <= 1e-5 * abs(fd)
+
+
+INTEGRATORS = (("DISCRETE", None), ("IMPLICIT", None), ("IMPLICITFAST", None), ("EULER", 2e-5), ("RK4", 2e-5))
+
+
+def _state(m, d):
+    out = np.empty(mujoco.mj_stateSize(m, FULL))
+    mujoco.mj_getState(m, d, out, FULL)
+    return out
+
+
+@pytest.mark.parametrize("integrator,dt_s", INTEGRATORS)
+def test_fe_skin_cell_batch_and_rollout_equal_serial_under_noisy_inputs(integrator, dt_s):
+    # noisy valve (0-10 V) and noisy skin pressure modes (0-19 kPa uniform, +-5 kPa chordwise)
+    # every step: serial loop, Batch (two threads) and rollout agree bit for bit, no warning
+    sim = cell_sim.CellSimulation(cell_model.load_params(), skin="fe", skin_pressure_pa=9580.0, physics_dt_s=dt_s)
+    sim.model.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + integrator)
+    sim.reset()
+    m, skin, valve = sim.model, sim.skin_rom, sim.line.supply_actuator
+    nstep, nsim = 40, 2
+    rng = np.random.default_rng(7)
+    volts = rng.uniform(0.0, 10.0, (nsim, nstep))
+    press = np.concatenate([rng.uniform(0.0, 19160.0, (nsim, nstep, 1)), rng.uniform(-5e3, 5e3, (nsim, nstep, 2))], -1)
+    init = _state(m, sim.data)
+    serial = np.empty((nsim, nstep, init.size))
+    for i in range(nsim):
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, init, FULL)
+        for k in range(nstep):
+            d.ctrl[valve] = volts[i, k]
+            skin.set_pressure(d, press[i, k])
+            mujoco.mj_step(m, d)
+            serial[i, k] = _state(m, d)
+        assert all(w.number == 0 for w in d.warning), (integrator, [w.number for w in d.warning])
+        assert skin.diagnostics(d)["failed"] == 0
+    b = mujoco.batch.Batch(m, nsim, nthread=2)
+    b.reset(keyframe=sim.home_key)
+    view = loop.BatchView(b, ("ctrl", "plugin_state"))
+    view.plugin_state[:] = sim.data.plugin_state
+    view.ctrl[:, valve] = sim.data.ctrl[valve]
+    batched = np.empty_like(serial)
+    for k in range(nstep):
+        view.ctrl[:, valve] = volts[:, k]
+        view.plugin_state[:, skin.slice] = press[:, k]
+        b.step()
+        for i in range(nsim):
+            batched[i, k] = _state(m, b.get_data(i))
+    np.testing.assert_array_equal(batched, serial)
+    inits = np.stack([init, init])
+    d0 = mujoco.MjData(m)
+    for i in range(nsim):
+        mujoco.mj_setState(m, d0, init, FULL)
+        skin.set_pressure(d0, press[i, -1])
+        inits[i] = _state(m, d0)
+    ctrl_seq = np.repeat(np.array(sim.data.ctrl)[None, None], nsim, 0).repeat(nstep, 1)
+    ctrl_seq[:, :, valve] = volts
+    states, _ = mujoco.rollout.rollout(m, [mujoco.MjData(m) for _ in range(nsim)], inits, ctrl_seq)
+    for i in range(nsim):
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, inits[i], FULL)
+        for k in range(nstep):
+            d.ctrl[valve] = volts[i, k]
+            mujoco.mj_step(m, d)
+            np.testing.assert_array_equal(states[i, k], _state(m, d), err_msg=f"rollout {i} step {k}")
+        assert all(w.number == 0 for w in d.warning)
+
+
+def test_fe_skin_cell_load_extends_the_held_cell_by_the_end_pull(rom):
+    # the held cell at 620 kPa: loaded minus unloaded strain against the FE model's end pull
+    # change over the in-plane law's stiffness (the PAMs' force barely changes over the shift)
+    params = cell_model.load_params()
+    held = {}
+    for q in (0.0, 9580.0):
+        sim = cell_sim.CellSimulation(params, skin="fe", skin_pressure_pa=q)
+        held[q] = sim.hold_at_supply(sim.supply_pa)
+    e0, e1 = held[0.0]["strain"], held[9580.0]["strain"]
+    law = cell_model.skin_law(params)
+    pull = skin_rom.solve(rom, rom.rest_pitch_m * (1.0 + e1), 9580.0).end_pull_n
+    assert pull < 0.0 and e1 > e0
+    # the shift is at most the pull over the skin law's stiffness (the PAMs' force falls as
+    # the cell extends, which shortens it)
+    assert 0.0 < (e1 - e0) * law.active_length_m <= -pull / law.stiffness_n_m * 1.05
