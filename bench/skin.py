@@ -1,5 +1,5 @@
-"""Benchmarks of the native skin (``pammorph.skin``): the skin sample's step cost against its
-vertex count, and the full-skin cell's real-time factor. Section functions for bench/run.py."""
+"""Benchmarks of the native skin (``pammorph.skin``, ``pammorph.skinrom``): the skin sample's step
+cost against its vertex count, and the real-time factor of the cell on the converged skin. Section functions for bench/run.py."""
 
 from __future__ import annotations
 
@@ -50,52 +50,47 @@ def _cycle_volts(t):
     return 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t))
 
 
-def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 2):
-    """Full-skin cell under 9.58 kPa, 1 Hz open-loop valve cycling, one core: simulated / wall time
-    (best of ``repeats`` runs from reset, at the cell's physics step).
+def _rtf(sim, duration_s: float, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        sim.reset()
+        t0 = time.perf_counter()
+        sim.run(duration_s, _cycle_volts, record_every=max(1, int(round(0.05 / sim.dt))),
+                control_dt_s=max(sim.dt, sim.default_control_dt_s))
+        best = min(best, time.perf_counter() - t0)
+    return duration_s / best
 
-    ``cell_skin_rtf`` is the product's default (``stiff_modes = "quasi_static"``: the plugin
-    projects the skin's out-of-plane dofs to equilibrium after every physics step); the same run
-    with the dynamic, mass-scaled skin (``"implicit_diagonal"``, whose rib sag lags the static
-    solution in this case, mjcf/cell/README.md) is reported beside it as
-    ``cell_skin_rtf_dynamic_skin``, and the projected cell at 1 ms and 5 ms steps (the control
-    period then the step) as ``cell_skin_rtf_dt_1ms`` / ``cell_skin_rtf_dt_5ms``.
+
+def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 2):
+    """The cell on the converged skin under 9.58 kPa, 1 Hz open-loop valve cycling, one core:
+    simulated / wall time (best of ``repeats`` runs from reset, at the cell's physics step).
+
+    ``cell_skin_rtf`` is the cell with the converged FE skin reduced to its Ritz coordinates
+    (``skin="fe"``: the ``pammorph.skinrom`` plugin's Newton every step); beside it the
+    finite-difference full skin with its native quasi-static projection (``skin="full"``) as
+    ``cell_skin_rtf_fd_mesh``.
     """
-    from pammorph_mj.models import cell
     from pammorph_mj.sim import cell as cell_sim
-    prm = cell.load_params()
-    out = {}
-    for key, mode, dt in (("qs", "quasi_static", None), ("dyn", "implicit_diagonal", None),
-                          ("qs_1ms", "quasi_static", 0.001), ("qs_5ms", "quasi_static", 0.005)):
-        sim = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": mode}), skin="full", skin_pressure_pa=9580.0,
-                                      physics_dt_s=dt)
-        best = np.inf
-        for _ in range(repeats):
-            sim.reset()
-            t0 = time.perf_counter()
-            sim.run(duration_s, _cycle_volts, record_every=max(1, int(round(0.05 / sim.dt))),
-                    control_dt_s=max(sim.dt, sim.default_control_dt_s))
-            best = min(best, time.perf_counter() - t0)
-        out[key] = (duration_s / best, sim)
-    rtf, sim = out["qs"]
-    diag = sim.quasi_static.diagnostics(sim.data)
-    return [{"section": "skin", "what": "full-skin cell, 9.58 kPa, 1 Hz open-loop cycling (quasi-static skin)",
+    fe = cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0)
+    rtf = _rtf(fe, duration_s, repeats)
+    fd = _rtf(cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0), 0.5, 1)
+    diag = fe.skin_rom.diagnostics(fe.data)
+    return [{"section": "skin", "what": "cell on the converged FE skin (reduced), 9.58 kPa, 1 Hz open-loop cycling",
              "sim_s": duration_s, "wall_s": duration_s / rtf, "rtf": rtf, "target": TARGET_CELL_SKIN_RTF,
              "met": rtf >= TARGET_CELL_SKIN_RTF, "key": "cell_skin_rtf", "ratio": rtf, "goal_op": ">=",
-             "physics_dt_s": float(sim.model.opt.timestep), "flex_vertices": int(sim.model.nflexvert),
+             "physics_dt_s": float(fe.model.opt.timestep), "rank": fe.skin_rom.rom.rank,
              "newton_iterations_last_step": float(diag["iterations"]),
-             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_dynamic_skin": out["dyn"][0],
-                         "cell_skin_rtf_dt_1ms": out["qs_1ms"][0], "cell_skin_rtf_dt_5ms": out["qs_5ms"][0]}}]
+             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_fd_mesh": fd}}]
 
 
 def cell_skin_batch16(nsim: int = 16, nthread: int = 2, nstep: int = 400):
-    """Per-simulation cost of the full-skin cell in a ``mujoco.batch.Batch`` of ``nsim`` (``nthread``
+    """Per-simulation cost of the cell on the converged skin (``skin="fe"``) in a ``mujoco.batch.Batch`` of ``nsim`` (``nthread``
     threads) over one serial simulation, the same ``nstep`` steps of a filling valve at 9.58 kPa
     (best of two): ``cell_skin_batch16_over_serial`` (1/nthread is perfect scaling)."""
     import mujoco
     import mujoco.batch
     from pammorph_mj.sim import cell as cell_sim
-    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0)
     valve = sim.line.supply_actuator
     serial = batched = np.inf
     for _ in range(2):
@@ -111,7 +106,7 @@ def cell_skin_batch16(nsim: int = 16, nthread: int = 2, nstep: int = 400):
         b.step(nstep=nstep)
         batched = min(batched, (time.perf_counter() - t0) / nsim)
     ratio = batched / serial
-    return [{"section": "skin", "what": f"full-skin cell, Batch of {nsim} ({nthread} threads) per sim / serial",
+    return [{"section": "skin", "what": f"cell on the converged FE skin (reduced), Batch of {nsim} ({nthread} threads) per sim / serial",
              "n": nsim, "serial_us_per_step": serial / nstep * 1e6, "batch_us_per_sim_step": batched / nstep * 1e6,
              "target": TARGET_CELL_SKIN_BATCH16, "met": ratio <= TARGET_CELL_SKIN_BATCH16,
              "key": "cell_skin_batch16_over_serial", "ratio": ratio, "goal_op": "<="}]
