@@ -42,6 +42,14 @@ static const pmAttr kAttrs[] = {
   PM_NUMBER("pressure", "0", "-1e7", "1e7", "[]", "Pa", "uniform pressure (mode 0) at reset"),
   PM_NUMBER("newton_tol", "1e-12", "0", "1e-3", "(]", "", "Newton stops at max|da| <= newton_tol max|a|"),
   PM_NUMBER("max_iter", "30", "1", "1000", "[]", "", "Newton iterations before the solve is reported as failed"),
+  // drawing (visualize): the deformed FMC on a grid of FE nodes and the ribs
+  PM_TABLE("visual", "", "the drawn FMC nodes: CSV x,y_ref,y_slope,phi0.. (row-major grid, visual_nx a row; y = y_ref + y_slope (p - visual_pitch_ref), w = phi . a)"),
+  PM_NUMBER("visual_nx", "0", "0", "1000", "[]", "", "nodes a row of the visual grid (required with visual)"),
+  PM_NUMBER("visual_pitch_ref", "1", "0", "1", "(]", "m", "the pitch of y_ref"),
+  PM_TEXT("visual_site", "", "the site at the root rib's centre line the grid is drawn from (required with visual)"),
+  PM_NUMBER("visual_z", "0", "-1", "1", "[]", "m", "height of the FMC above visual_site"),
+  PM_NUMBER("visual_scale", "1", "0", "1e4", "(]", "", "deflection exaggeration of the drawing"),
+  PM_TEXT("visual_ribs", "", "'row hx hy hz ...': the grid rows on rib centre lines and the rib box's half sizes (m)"),
 };
 
 static const pmStateRow kState[] = {
@@ -67,6 +75,12 @@ typedef struct {
   double* dv;      // ncol: interpolated derivative
   double *A, *G, *H, *ga, *g, *a;  // r x r, r x r, r x r, r, r, r
   double diag[ROM_NDIAG];
+  // drawing
+  int vn, vnx, vsite, nrib;
+  double vpref, vz, vscale, rib_half[3];
+  double* vis;     // vn x (3 + r)
+  int* rib_rows;
+  double* vpos;    // vn x 3
 } pmRom;
 
 static void rom_free(pmRom* R) {
@@ -82,7 +96,61 @@ static void rom_free(pmRom* R) {
   free(R->ga);
   free(R->g);
   free(R->a);
+  free(R->vis);
+  free(R->rib_rows);
+  free(R->vpos);
   free(R);
+}
+
+static void read_visual(pmConfig* c, const mjModel* m, pmRom* R) {
+  const char* name = pm_text(c, "visual");
+  if (!name || c->err[0]) return;
+  R->vnx = (int)pm_number(c, "visual_nx");
+  R->vpref = pm_number(c, "visual_pitch_ref");
+  R->vz = pm_number(c, "visual_z");
+  R->vscale = pm_number(c, "visual_scale");
+  const char* site = pm_text(c, "visual_site");
+  R->vsite = site ? mj_name2id(m, mjOBJ_SITE, site) : -1;
+  if (!c->err[0] && R->vsite < 0) pm_fail(c, "visual_site: no site named '%s'", site ? site : "");
+  pmCsv t;
+  if (c->err[0] || !pm_table_csv(c, "visual", name, &t)) return;
+  if (t.ncol != 3 + R->r || R->vnx < 2 || t.nrow % R->vnx || t.nrow < 2 * R->vnx) {
+    pm_fail(c, "visual: %d x %d, needs %d columns and rows of visual_nx=%d nodes (>= 2 rows)", t.nrow, t.ncol,
+            3 + R->r, R->vnx);
+    pm_csv_free(&t);
+    return;
+  }
+  R->vn = t.nrow;
+  R->vis = (double*)malloc(sizeof(double) * t.nrow * t.ncol);
+  memcpy(R->vis, t.data, sizeof(double) * t.nrow * t.ncol);
+  R->vpos = (double*)calloc(3 * (size_t)t.nrow, sizeof(double));
+  pm_csv_free(&t);
+  const char* ribs = pm_text(c, "visual_ribs");
+  if (ribs && !c->err[0]) {
+    double v[512];
+    int n = 0;
+    const char* s = ribs;
+    while (*s && n < 512) {
+      char* end;
+      double x = strtod(s, &end);
+      if (end == s) break;
+      v[n++] = x;
+      s = end;
+    }
+    if (n < 4) {
+      pm_fail(c, "visual_ribs='%s' needs rows then three half sizes", ribs);
+      return;
+    }
+    R->nrib = n - 3;
+    R->rib_rows = (int*)malloc(sizeof(int) * R->nrib);
+    for (int k = 0; k < R->nrib; k++) {
+      R->rib_rows[k] = (int)v[k];
+      if (v[k] != R->rib_rows[k] || v[k] < 0 || R->rib_rows[k] >= R->vn / R->vnx) {
+        pm_fail(c, "visual_ribs: row %g is not a row of the visual grid", v[k]);
+      }
+    }
+    memcpy(R->rib_half, v + R->nrib, sizeof(double) * 3);
+  }
 }
 
 static int read_table(pmConfig* c, pmRom* R) {
@@ -135,6 +203,7 @@ static pmRom* rom_create(const mjModel* m, int instance, char* err) {
     if (R->tendon < 0) pm_fail(&c, "tendon: no tendon named '%s'", ten);
   }
   if (!c.err[0]) read_table(&c, R);
+  if (!c.err[0]) read_visual(&c, m, R);
   if (c.err[0]) {
     snprintf(err, PM_ERRLEN, "%s", c.err);
     rom_free(R);
@@ -356,6 +425,54 @@ static void rom_advance(const mjModel* m, mjData* d, int instance) {
   memcpy(st + R->nm + R->r, R->diag, sizeof(double) * ROM_NDIAG);
 }
 
+static int add_geom(mjvScene* scn, int type, const mjtNum size[3], const mjtNum pos[3], const float rgba[4]) {
+  if (scn->ngeom >= scn->maxgeom) return 0;
+  mjvGeom* g = scn->geoms + scn->ngeom++;
+  mjtNum mat[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  mjv_initGeom(g, type, size, pos, mat, rgba);
+  g->category = mjCAT_DECOR;
+  return 1;
+}
+
+static void add_line(mjvScene* scn, const mjtNum* a, const mjtNum* b, const float rgba[4]) {
+  mjtNum zero[3] = {0, 0, 0};
+  if (!add_geom(scn, mjGEOM_LINE, zero, zero, rgba)) return;
+  mjv_connector(scn->geoms + scn->ngeom - 1, mjGEOM_LINE, 2.0, a, b);
+}
+
+// the deformed FMC as the grid's chordwise and spanwise lines, the ribs as boxes, at the last
+// solve's a (plugin_state) and the current span; deflections x visual_scale
+static void rom_visualize(const mjModel* m, mjData* d, const mjvOption* opt, mjvScene* scn, int instance) {
+  pmRom* R = (pmRom*)d->plugin_data[instance];
+  if (!R || !R->vn) return;
+  const mjtNum* a = d->plugin_state + m->plugin_stateadr[instance] + R->nm;
+  double p = d->ten_length[R->tendon] / R->ncell;
+  const mjtNum* o = d->site_xpos + 3 * R->vsite;
+  int nc = 3 + R->r;
+  for (int i = 0; i < R->vn; i++) {
+    const double* row = R->vis + (size_t)i * nc;
+    double w = 0.0;
+    for (int k = 0; k < R->r; k++) w += row[3 + k] * a[k];
+    R->vpos[3 * i] = o[0] + row[0];
+    R->vpos[3 * i + 1] = o[1] + row[1] + row[2] * (p - R->vpref);
+    R->vpos[3 * i + 2] = o[2] + R->vz - R->vscale * w;
+  }
+  const float fmc[4] = {0.85f, 0.75f, 0.35f, 1.0f}, rib[4] = {0.55f, 0.55f, 0.6f, 1.0f};
+  int ny = R->vn / R->vnx;
+  for (int j = 0; j < ny; j++) {
+    for (int i = 0; i < R->vnx; i++) {
+      const mjtNum* x = R->vpos + 3 * (j * R->vnx + i);
+      if (i + 1 < R->vnx) add_line(scn, x, x + 3, fmc);
+      if (j + 1 < ny) add_line(scn, x, x + 3 * R->vnx, fmc);
+    }
+  }
+  for (int k = 0; k < R->nrib; k++) {
+    const mjtNum* x = R->vpos + 3 * (R->rib_rows[k] * R->vnx + R->vnx / 2);
+    mjtNum pos[3] = {o[0], x[1], x[2] - R->rib_half[2]};
+    add_geom(scn, mjGEOM_BOX, R->rib_half, pos, rib);
+  }
+}
+
 void pm_register_skinrom(void) {
   const char* const* names = pm_contract_add(&kContract);
   if (mjp_getPlugin(PLUGIN_NAME, NULL)) {
@@ -373,5 +490,6 @@ void pm_register_skinrom(void) {
   plugin.reset = rom_reset;
   plugin.compute = rom_compute;
   plugin.advance = rom_advance;
+  plugin.visualize = rom_visualize;
   mjp_registerPlugin(&plugin);
 }

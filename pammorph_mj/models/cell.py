@@ -421,9 +421,8 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         ten.springlength = [rest, rest]
         ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
         if skin == "fe":
-            from pammorph_mj.models import cell_skin, skin_rom
-            skin_rom.add_plugin(spec, skin_rom.cached_rom(cell_skin.cell_layout(params, 0.0)), SKIN_TENDON,
-                                skin_pressure_pa)
+            from pammorph_mj.models import skin_rom
+            skin_rom.add_to_cell(spec, params, SKIN_TENDON, skin_pressure_pa)
     else:
         from pammorph_mj.models import cell_skin
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",

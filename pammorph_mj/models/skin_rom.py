@@ -73,6 +73,8 @@ class RomParams:
     newton_tol: float
     max_iterations: int
     derivative_step: float
+    visual_exaggeration: float
+    visual_stride: int
 
     def __post_init__(self):
         check_range("subdivision", self.subdivision, 1, 16)
@@ -88,6 +90,8 @@ class RomParams:
         check_range("newton_tol", self.newton_tol, 0.0, 1e-6, lo_open=True)
         check_range("max_iterations", self.max_iterations, 1, 100)
         check_range("derivative_step", self.derivative_step, 0.0, 1e-2, lo_open=True)
+        check_range("visual_exaggeration", self.visual_exaggeration, 0.0, 1e4, lo_open=True)
+        check_range("visual_stride", self.visual_stride, 1, 64)
 
 
 @overrides.cached
@@ -443,8 +447,43 @@ def table_text(rom: SkinRom) -> str:
     return "\n".join(lines) + "\n"
 
 
-def add_plugin(spec: mujoco.MjSpec, rom: SkinRom, tendon: str, pressure_pa: float = 0.0):
-    """Adds the ``pammorph.skinrom`` instance (and its table as model text) to ``spec``."""
+ROM_VISUAL = "skin_rom_visual"
+
+
+def visual_rows(rom: SkinRom, stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """(the FE node rows drawn: every ``stride``-th and every rib centre line, the rib centre
+    lines' positions among them)."""
+    ribs = [int(np.argmin(np.abs(rom.ys_ref - k * rom.pitch_ref_m))) for k in range(rom.n_ribs)]
+    rows = np.union1d(np.arange(0, len(rom.ys_ref), stride), ribs)
+    return rows, np.searchsorted(rows, ribs)
+
+
+def visual_text(rom: SkinRom, rows: np.ndarray) -> str:
+    """The plugin's ``visual`` table: x, y_ref, y_slope and w per unit a of the drawn nodes."""
+    lines = ["x,y_ref,y_slope," + ",".join(f"phi{k}" for k in range(rom.rank))]
+    for j in rows:
+        for i, x in enumerate(rom.xs):
+            vals = [x, rom.ys_ref[j], rom.ys_slope[j], *rom.node_w[j, i]]
+            lines.append(",".join(repr(float(v)) for v in vals))
+    return "\n".join(lines) + "\n"
+
+
+@dataclasses.dataclass(frozen=True)
+class Drawing:
+    """How the plugin draws the skin: from ``site`` (the root rib's centre line), the FMC
+    ``z_m`` above it, deflections x ``scale``, every ``stride``-th node row, rib boxes of half
+    sizes ``rib_half_m``."""
+
+    site: str
+    z_m: float
+    scale: float
+    stride: int
+    rib_half_m: tuple
+
+
+def add_plugin(spec: mujoco.MjSpec, rom: SkinRom, tendon: str, pressure_pa: float = 0.0,
+               drawing: Drawing | None = None):
+    """Adds the ``pammorph.skinrom`` instance (and its tables as model text) to ``spec``."""
     from pammorph_mj.core import plugins
     from pammorph_mj.models import pam_actuator
 
@@ -452,10 +491,18 @@ def add_plugin(spec: mujoco.MjSpec, rom: SkinRom, tendon: str, pressure_pa: floa
     spec.activate_plugin(plugins.SKINROM_PLUGIN)
     pam_actuator.add_table(spec, ROM_TABLE, table_text(rom))
     instance = spec.add_plugin(name=ROM_INSTANCE, plugin_name=plugins.SKINROM_PLUGIN, active=True)
-    instance.config = {"table": ROM_TABLE, "rank": str(rom.rank), "n_modes": str(rom.n_modes),
+    cfg = {"table": ROM_TABLE, "rank": str(rom.rank), "n_modes": str(rom.n_modes),
                        "n_cells": str(rom.n_cells), "tendon": tendon, "stretch_c": repr(float(rom.stretch_c)),
                        "pressure": repr(float(pressure_pa)), "newton_tol": repr(float(rom.newton_tol)),
                        "max_iter": str(int(rom.max_iterations))}
+    if drawing is not None:
+        rows, ribs = visual_rows(rom, drawing.stride)
+        pam_actuator.add_table(spec, ROM_VISUAL, visual_text(rom, rows))
+        cfg.update({
+            "visual": ROM_VISUAL, "visual_nx": str(len(rom.xs)), "visual_pitch_ref": repr(float(rom.pitch_ref_m)),
+            "visual_site": drawing.site, "visual_z": repr(float(drawing.z_m)), "visual_scale": repr(float(drawing.scale)),
+            "visual_ribs": " ".join([str(int(k)) for k in ribs] + [repr(float(h)) for h in drawing.rib_half_m])})
+    instance.config = cfg
     return instance
 
 
@@ -490,3 +537,17 @@ class RomForces:
 
     def diagnostics(self, data) -> dict:
         return {k: np.array(data.plugin_state[..., self.diag_adr + i]) for i, k in enumerate(DIAGNOSTICS)}
+
+
+def add_to_cell(spec: mujoco.MjSpec, params, tendon: str, pressure_pa: float = 0.0):
+    """The cell's reduced converged skin on its skin tendon (:func:`add_plugin`), drawn from the
+    root bond edge at the rib tops' height (``cell.toml [skin_full] z_m``)."""
+    from pammorph_mj.models import cell_skin
+
+    lay = cell_skin.cell_layout(params, 0.0)
+    rp = load_rom_params()
+    hc = lay.skin.honeycomb
+    depth = hc.depth_m + hc.rib_raise_m
+    drawing = Drawing("skin_root_edge", float(params.skin_full.z_m), rp.visual_exaggeration, rp.visual_stride,
+                      (0.5 * lay.skin.width_m, 0.5 * hc.rib_thickness_m, 0.5 * depth))
+    return add_plugin(spec, cached_rom(lay, rp), tendon, pressure_pa, drawing)
