@@ -18,7 +18,7 @@ class SpanTrackingEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
             yield np.array([v])
 
 
-@pytest.mark.parametrize("skin,kpa", [("full", 9.58), ("reduced", 0.0)])
+@pytest.mark.parametrize("skin,kpa", [("full", 9.58), ("reduced", 0.0), ("fe", 9.58)])
 def test_filling_extends_span_and_reward_is_minus_error(skin, kpa):
     env = SpanTrackingEnv(episode_steps=20, control_dt_s=0.005, skin=skin, skin_pressure_kpa=kpa)
     assert env._sim.skin == skin

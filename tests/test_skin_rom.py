@@ -185,3 +185,23 @@ def test_fe_skin_cell_load_extends_the_held_cell_by_the_end_pull(rom):
     # the shift is at most the pull over the skin law's stiffness (the PAMs' force falls as
     # the cell extends, which shortens it)
     assert 0.0 < (e1 - e0) * law.active_length_m <= -pull / law.stiffness_n_m * 1.05
+
+
+def test_fe_skin_scene_and_drawing_follow_the_state(rom):
+    # the rerun scene's FMC (numpy twin) and the plugin's drawing show the same deflection field
+    sim = cell_sim.CellSimulation(cell_model.load_params(), skin="fe", skin_pressure_pa=9580.0)
+    sim.data.ctrl[sim.line.supply_actuator] = 9.6
+    mujoco.mj_step(sim.model, sim.data, nstep=200)
+    frame = cell_sim.scene_frame(sim)
+    verts, tris = frame.meshes["skin/fmc"]
+    assert tris.max() < len(verts) and len(frame.lines["skin/ribs"]) == rom.n_ribs
+    d = sim.skin_deflections()
+    z_ribs = np.array([line[0][2] for line in frame.lines["skin/ribs"]])
+    kc = (rom.n_ribs - 1) // 2
+    assert abs((z_ribs[0] - z_ribs[kc]) - d["rib_deflection_m"]) < 1e-12
+    scn = mujoco.MjvScene(sim.model, maxgeom=20000)
+    mujoco.mjv_updateScene(sim.model, sim.data, mujoco.MjvOption(), mujoco.MjvPerturb(), mujoco.MjvCamera(),
+                           mujoco.mjtCatBit.mjCAT_ALL, scn)
+    lines = [scn.geoms[i] for i in range(scn.ngeom) if scn.geoms[i].type == mujoco.mjtGeom.mjGEOM_LINE]
+    assert len(lines) > 100         # the FMC grid
+    assert all(w.number == 0 for w in sim.data.warning)

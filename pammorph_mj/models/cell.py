@@ -225,7 +225,10 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
-SKIN_MODELS = ("full", "reduced", "fe")
+SKIN_MODELS = ("full", "reduced")
+#: every skin build_spec and CellSimulation take: the experiments' SKIN_MODELS and "fe", the
+#: converged FE skin reduced to its Ritz coordinates (mjcf/cell/README.md, "Converged skin")
+BUILD_SKINS = SKIN_MODELS + ("fe",)
 #: the skin every cell builder and CellSimulation use unless told: the full skin (mjcf/cell/README.md, "Full skin");
 #: fast studies pass "reduced"
 DEFAULT_SKIN = "full"
@@ -373,8 +376,8 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
       skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
       info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
-    if skin not in SKIN_MODELS:
-        raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
+    if skin not in BUILD_SKINS:
+        raise ParameterError(f"skin={skin!r} must be one of {BUILD_SKINS}")
     if skin == "reduced" and skin_pressure_pa:
         raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='full')")
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "parts", "scene.xml")

@@ -489,8 +489,8 @@ def scene_frame(sim: "CellSimulation") -> SceneFrame:
     skin_root = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")].copy()
     skin_tip = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, PREFIX + "skin_cap_edge")].copy()
     pam_radius = 0.5 * sim.params.xframe.pam.braid_diameter_m   # the rest braid diameter
-    if sim.skin == "full":
-        meshes, lines, radii = full_skin_scene(sim)
+    if sim.skin in ("full", "fe"):
+        meshes, lines, radii = full_skin_scene(sim) if sim.skin == "full" else fe_skin_scene(sim)
         return SceneFrame(time_s=float(d.time), transforms=tf, meshes=meshes, lines={"pams": pams, **lines},
                           radii={"pams": pam_radius, **radii})
     return SceneFrame(time_s=float(d.time), transforms=tf, meshes={"skin": skin_mesh(sim)},
@@ -536,3 +536,31 @@ class SceneRecorder:
         if t >= self._next - 1e-12:
             self.frames.append(scene_frame(sim))
             self._next = t + self.period_s
+
+
+def fe_skin_scene(sim: "CellSimulation", stride: int | None = None) -> tuple[dict, dict, dict]:
+    """skin="fe": :func:`full_skin_scene`'s parts from the reduced converged skin's state (the
+    numpy twin of the plugin's drawing, true scale): the FMC on the FE node grid (every
+    ``stride``-th row, default the plugin's, and the rib centre lines), the ribs and stringers
+    through the ribs' deflection."""
+    m, d, sr = sim.model, sim.data, sim.skin_rom
+    rom = sr.rom
+    rows, rib_rows = skin_rom.visual_rows(rom, stride or skin_rom.load_rom_params().visual_stride)
+    o = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")]
+    pitch = float(d.ten_length[sim._skin]) / rom.n_cells
+    xs, ys, w = skin_rom.field(rom, sr.a(d), pitch)
+    z = o[2] + sim.params.skin_full.z_m
+    nx = len(xs)
+    verts = np.array([[o[0] + x, o[1] + ys[j], z - w[j, i]] for j in rows for i, x in enumerate(xs)])
+    tris = []
+    for j in range(len(rows) - 1):
+        for i in range(nx - 1):
+            a, b = j * nx + i, j * nx + i + 1
+            tris += [[a, b, b + nx], [a, b + nx, a + nx]]
+    skin = cell_skin.cell_skin(sim.params)
+    half, depth = 0.5 * skin.width_m, skin.honeycomb.depth_m
+    centre = [verts[k * nx + nx // 2] for k in rib_rows]
+    rib_lines = [np.stack([c - [half, 0.0, 0.0], c + [half, 0.0, 0.0]]) for c in centre]
+    stringers = [np.array([[x, c[1], c[2] - depth / 2] for c in centre]) for x in skin.stringer_positions_m() - half]
+    return ({"skin/fmc": (verts, np.array(tris))}, {"skin/ribs": rib_lines, "skin/stringers": stringers},
+            {"skin/stringers": skin.stringer_diameter_m / 2})

@@ -34,7 +34,8 @@ class SpanTrackingEnv(dm_env.Environment):
       supply_kpa: regulator pressure, kPa gauge.
       target_min_strain, target_max_strain: range of the episode's target strain.
       seed: generator seed.
-      skin: "full" (default) or "reduced"; skin_pressure_kpa: the load on the full skin.
+      skin: "full" (default), "reduced" or "fe" (:func:`pammorph_mj.models.cell.build_spec`);
+        skin_pressure_kpa: the load on the full or fe skin.
     """
 
     def __init__(self, episode_steps: int = 200, control_dt_s: float = 0.005, supply_kpa: float = 650.0,
@@ -56,8 +57,8 @@ class SpanTrackingEnv(dm_env.Environment):
         except ParameterError as exc:
             raise ParameterError(f"{where}: {exc}") from None
         seed = check_value("seed", seed, Num(0, 2**63 - 1, integer=True), where)
-        if skin not in ("full", "reduced"):
-            raise ParameterError(f"{where}: skin={skin!r} must be 'full' or 'reduced'")
+        if skin not in cell.BUILD_SKINS:
+            raise ParameterError(f"{where}: skin={skin!r} must be one of {', '.join(cell.BUILD_SKINS)}")
         skin_pressure_kpa = check_value("skin_pressure_kpa", skin_pressure_kpa, Num(0.0, 20.0, unit="kPa"), where)
         if skin == "reduced" and skin_pressure_kpa:
             raise ParameterError(f"{where}: skin='reduced' carries no pressure: skin_pressure_kpa must be 0")
