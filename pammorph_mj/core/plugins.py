@@ -8,6 +8,9 @@ plugins with MuJoCo:
 * ``pammorph.spring``: the SPTA's three-piece spring curve.
 * ``pammorph.skin``: the skin's out-of-plane forces (plate operator, membrane, stringers,
   follower pressure), a passive-force plugin; :mod:`pammorph_mj.models.skin_operator` adds it.
+* ``pammorph.skinrom``: the cell skin's converged out-of-plane model reduced to a few Ritz
+  coordinates (quasi-static Newton, end pull on the skin tendon), a passive-force plugin;
+  :mod:`pammorph_mj.models.skin_rom` adds it.
 
 ``import pammorph_mj`` calls :func:`register`. Registering is idempotent and serialised by a
 lock: a second call returns the path loaded first. A model using the plugins must also declare
