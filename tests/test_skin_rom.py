@@ -205,3 +205,29 @@ def test_fe_skin_scene_and_drawing_follow_the_state(rom):
     lines = [scn.geoms[i] for i in range(scn.ngeom) if scn.geoms[i].type == mujoco.mjtGeom.mjGEOM_LINE]
     assert len(lines) > 100         # the FMC grid
     assert all(w.number == 0 for w in sim.data.warning)
+
+
+def test_fe_skin_cell_model_is_self_contained(rom):
+    # the reduction's tables are model text: the saved XML reloads, and its plugin solves as the
+    # numpy twin of the tables built here (MuJoCo's XML rounds other numbers, not the text)
+    from pammorph_mj.models import pam_actuator
+    spec = pam_actuator.cell_spec(cell_model.load_params(), skin="fe", skin_pressure_pa=9580.0)
+    m = mujoco.MjModel.from_xml_string(spec.to_xml())
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    f = skin_rom.RomForces(m, rom)
+    mujoco.mj_forward(m, d)
+    pitch = float(d.ten_length[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, cell_model.SKIN_TENDON)]) / rom.n_cells
+    mujoco.mj_step(m, d)
+    ref = skin_rom.solve(rom, pitch, 9580.0)
+    np.testing.assert_allclose(f.a(d), ref.a, rtol=0, atol=1e-9 * np.max(np.abs(ref.a)))
+
+
+def test_fe_skin_pressure_input_checks(rom):
+    sim = cell_sim.CellSimulation(cell_model.load_params(), skin="fe")
+    with pytest.raises(cell_sim.ParameterError, match="chordwise mode amplitudes"):
+        sim.set_skin_pressure(np.ones(5))
+    # a callable field: its Legendre projection (a quadratic field is represented exactly)
+    half = 0.5 * (rom.xs[-1] - rom.xs[0])
+    sim.set_skin_pressure(lambda x: 9580.0 * (1.0 + 0.5 * (x / half) + 0.3 * (x / half) ** 2))
+    np.testing.assert_allclose(sim.skin_rom.pressure(sim.data), [9580.0 * 1.1, 9580.0 * 0.5, 9580.0 * 0.2], rtol=1e-12)
