@@ -231,3 +231,30 @@ def test_fe_skin_pressure_input_checks(rom):
     half = 0.5 * (rom.xs[-1] - rom.xs[0])
     sim.set_skin_pressure(lambda x: 9580.0 * (1.0 + 0.5 * (x / half) + 0.3 * (x / half) ** 2))
     np.testing.assert_allclose(sim.skin_rom.pressure(sim.data), [9580.0 * 1.1, 9580.0 * 0.5, 9580.0 * 0.2], rtol=1e-12)
+
+
+@pytest.mark.parametrize("dn_over_n_per_l", [0.0, 10.0])
+def test_plugin_end_pull_on_a_strip_is_the_membrane_formula(dn_over_n_per_l):
+    # one membrane cell of span L between held grips (tiny bending), reduced and stepped in
+    # MuJoCo: the plugin's loaded-minus-unloaded end pull is (8/3) (delta / L)^2 (L N' - 3 N) per
+    # width (the full FE model's test, tests/test_skin_fe.py, through the reduction)
+    L, width, n, q = 0.01, 0.02, 100.0, 5000.0
+    d_iso = np.array([[1.0, 0.3, 0.0], [0.3, 1.0, 0.0], [0.0, 0.0, 0.35]])
+    d = d_iso * (1e-3 * L) ** 2 * n
+    mesh = skin_fe.FEMeshParams(2, 32, 2, 100.0, 1, (1, 2, 4, 8))
+    dn = dn_over_n_per_l * n / L
+
+    def operator_at(p):
+        return (skin_fe.assemble_plate(width, 2, p, 0.0, d, 0.0, 0.0, mesh, 1),
+                skin_fe.Tensions(n + dn * (p - L), 0.0, 0.0))
+
+    rp = dataclasses.replace(skin_rom.load_rom_params(), pressure_modes=1, snapshot_strains=6, tension_levels=1,
+                             pitch_nodes=12, pressure_max_pa=q)
+    rom = skin_rom.build_from(operator_at, L / 1.5, rp)       # L at strain 0.5
+    m, dat, f = _tendon_model(rom, L, q)
+    mujoco.mj_step(m, dat)
+    st = f.diagnostics(dat)
+    delta = float(rom.node_w[rom.mid_row[0], len(rom.xs) // 2] @ f.a(dat))
+    assert delta == pytest.approx(q * L ** 2 / (8 * n), rel=0.01)
+    formula = width * 8 / 3 * (delta / L) ** 2 * (L * dn - 3 * n)
+    assert float(st["end_pull_n"]) == pytest.approx(formula, rel=0.01)

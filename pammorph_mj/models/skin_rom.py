@@ -308,13 +308,12 @@ def _operator_at(lay: ss.SkinLayout, sub: int, pitch_m: float):
     return op, skin_fe.tensions(lay.skin, pitch_m)
 
 
-def _snapshots(lay: ss.SkinLayout, rp: RomParams) -> tuple[np.ndarray, sp.csr_matrix]:
-    """Static FE solutions over pitch x effective tension x chord column (unit energy each) and
+def _snapshots(operator_at, rest: float, rp: RomParams) -> tuple[np.ndarray, sp.csr_matrix]:
+    """Static FE solutions over pitch x effective tension x pressure mode (unit energy each) and
     the mid-range stiffness the basis is orthonormal in."""
-    rest = lay.skin.rest_pitch_m
     snaps = []
     for e in np.linspace(rp.strain_min, rp.strain_max, rp.snapshot_strains):
-        op, t = _operator_at(lay, rp.subdivision, rest * (1.0 + e))
+        op, t = operator_at(rest * (1.0 + e))
         sol = skin_fe.solve(op, t, rp.pressure_max_pa)
         base = op.k_linear + t.honeycomb * op.k_chain_unit
         loads = mode_loads(op, rp.pressure_modes)
@@ -322,7 +321,7 @@ def _snapshots(lay: ss.SkinLayout, rp: RomParams) -> tuple[np.ndarray, sp.csr_ma
             lu = spl.splu((base + neff * op.g_fmc).tocsc(), permc_spec="NATURAL")
             snaps.append(lu.solve(loads))
     mid = 0.5 * (rp.strain_min + rp.strain_max)
-    op, t = _operator_at(lay, rp.subdivision, rest * (1.0 + mid))
+    op, t = operator_at(rest * (1.0 + mid))
     k_ref = sp.csr_matrix(op.k_linear + t.honeycomb * op.k_chain_unit + t.fmc * op.g_fmc)
     s = np.hstack(snaps)
     s /= np.sqrt(np.einsum("ij,ij->j", s, k_ref @ s))
@@ -354,16 +353,15 @@ def _row(op, t, phi, n_modes: int) -> np.ndarray:
     return np.concatenate([a[iu], g[iu], b.ravel(), [t.fmc]])
 
 
-def tables(lay: ss.SkinLayout, rp: RomParams, phi: np.ndarray):
+def tables(operator_at, rest: float, rp: RomParams, phi: np.ndarray):
     """(pitch nodes, values, slopes): the reduced matrices at each node and their pitch
     derivatives (central difference of the assembled operator, relative step derivative_step)."""
-    rest = lay.skin.rest_pitch_m
     nodes = rest * (1.0 + np.linspace(rp.strain_min, rp.strain_max, rp.pitch_nodes))
     vals, slopes = [], []
     for p in nodes:
         dp = rp.derivative_step * p
-        lo, hi = (_row(*_operator_at(lay, rp.subdivision, x), phi, rp.pressure_modes) for x in (p - dp, p + dp))
-        vals.append(_row(*_operator_at(lay, rp.subdivision, p), phi, rp.pressure_modes))
+        lo, hi = (_row(*operator_at(x), phi, rp.pressure_modes) for x in (p - dp, p + dp))
+        vals.append(_row(*operator_at(p), phi, rp.pressure_modes))
         slopes.append((hi - lo) / (2.0 * dp))
     return nodes, np.array(vals), np.array(slopes)
 
@@ -371,18 +369,24 @@ def tables(lay: ss.SkinLayout, rp: RomParams, phi: np.ndarray):
 def build_rom(lay: ss.SkinLayout, rp: RomParams | None = None) -> SkinRom:
     """The reduction of ``lay``'s skin (its rest pitch and cells; ``lay.pitch`` unused)."""
     rp = rp or load_rom_params()
-    snaps, k_ref = _snapshots(lay, rp)
+    return build_from(lambda p: _operator_at(lay, rp.subdivision, p), lay.skin.rest_pitch_m, rp)
+
+
+def build_from(operator_at, rest_pitch_m: float, rp: RomParams) -> SkinRom:
+    """The reduction of the FE model ``operator_at(pitch) -> (SkinFEOperator, Tensions)`` (the
+    pitches of ``rp``'s strains from ``rest_pitch_m``)."""
+    rest = rest_pitch_m
+    snaps, k_ref = _snapshots(operator_at, rest, rp)
     phi, _ = basis(snaps, k_ref, rp.energy_tol, rp.max_rank)
-    nodes, vals, slopes = tables(lay, rp, phi)
-    rest = lay.skin.rest_pitch_m
-    op0, t0 = _operator_at(lay, rp.subdivision, rest)
-    op1, _ = _operator_at(lay, rp.subdivision, 2.0 * rest)
+    nodes, vals, slopes = tables(operator_at, rest, rp, phi)
+    op0, t0 = operator_at(rest)
+    op1, _ = operator_at(2.0 * rest)
     w_nodes = np.asarray(op0.expand[W::4] @ phi).reshape(len(op0.ys), len(op0.xs), phi.shape[1])
     return SkinRom(pitch_m=nodes, values=vals, slopes=slopes, rank=phi.shape[1], n_modes=rp.pressure_modes,
-                   n_cells=lay.n_ribs - 1, stretch_c=float(t0.stretch_c), rib_w=phi[op0.rib_w],
+                   n_cells=op0.n_ribs - 1, stretch_c=float(t0.stretch_c), rib_w=phi[op0.rib_w],
                    rib_theta=phi[op0.rib_theta], node_w=w_nodes, xs=op0.xs, ys_ref=op0.ys,
                    ys_slope=(op1.ys - op0.ys) / rest, pitch_ref_m=rest, column_edges=op0.xs.copy(),
-                   mid_row=op0.mid_rows, n_ribs=lay.n_ribs, rest_pitch_m=rest, newton_tol=rp.newton_tol,
+                   mid_row=op0.mid_rows, n_ribs=op0.n_ribs, rest_pitch_m=rest, newton_tol=rp.newton_tol,
                    max_iterations=rp.max_iterations)
 
 
