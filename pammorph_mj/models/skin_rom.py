@@ -87,7 +87,7 @@ class RomParams:
         check_range("pressure_modes", self.pressure_modes, 1, 8)
         check_range("energy_tol", self.energy_tol, 0.0, 1e-2, lo_open=True)
         check_range("max_rank", self.max_rank, 1, 200)
-        check_range("newton_tol", self.newton_tol, 0.0, 1e-6, lo_open=True)
+        check_range("newton_tol", self.newton_tol, 0.0, 1e-3, lo_open=True)
         check_range("max_iterations", self.max_iterations, 1, 100)
         check_range("derivative_step", self.derivative_step, 0.0, 1e-2, lo_open=True)
         check_range("visual_exaggeration", self.visual_exaggeration, 0.0, 1e4, lo_open=True)
