@@ -68,29 +68,42 @@ def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 2):
     ``cell_skin_rtf`` is the cell with the converged FE skin reduced to its Ritz coordinates
     (``skin="fe"``: the ``pammorph.skinrom`` plugin's Newton every step); beside it the
     finite-difference full skin with its native quasi-static projection (``skin="full"``) as
-    ``cell_skin_rtf_fd_mesh``.
+    ``cell_skin_rtf_fd_mesh``, and the reduced cell (one skin tendon, no out-of-plane skin) in the
+    same loop as ``cell_skin_rtf_reduced_cell`` (what the converged skin costs on top of it).
     """
     from pammorph_mj.sim import cell as cell_sim
     fe = cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0)
     rtf = _rtf(fe, duration_s, repeats)
     fd = _rtf(cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0), 0.5, 1)
+    red = _rtf(cell_sim.CellSimulation(skin="reduced"), duration_s, repeats)
     diag = fe.skin_rom.diagnostics(fe.data)
     return [{"section": "skin", "what": "cell on the converged FE skin (reduced), 9.58 kPa, 1 Hz open-loop cycling",
              "sim_s": duration_s, "wall_s": duration_s / rtf, "rtf": rtf, "target": TARGET_CELL_SKIN_RTF,
              "met": rtf >= TARGET_CELL_SKIN_RTF, "key": "cell_skin_rtf", "ratio": rtf, "goal_op": ">=",
              "physics_dt_s": float(fe.model.opt.timestep), "rank": fe.skin_rom.rom.rank,
              "newton_iterations_last_step": float(diag["iterations"]),
-             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_fd_mesh": fd}}]
+             "figures": {"cell_skin_rtf": rtf, "cell_skin_rtf_fd_mesh": fd, "cell_skin_rtf_reduced_cell": red}}]
 
 
 def cell_skin_batch16(nsim: int = 16, nthread: int = 2, nstep: int = 400):
-    """Per-simulation cost of the cell on the converged skin (``skin="fe"``) in a ``mujoco.batch.Batch`` of ``nsim`` (``nthread``
-    threads) over one serial simulation, the same ``nstep`` steps of a filling valve at 9.58 kPa
-    (best of two): ``cell_skin_batch16_over_serial`` (1/nthread is perfect scaling)."""
+    """Per-simulation cost of the cell on the converged skin (``skin="fe"``) in a
+    ``mujoco.batch.Batch`` of ``nsim`` (``nthread`` threads) over one serial simulation, the same
+    ``nstep`` steps of a filling valve at 9.58 kPa (best of two): ``cell_skin_batch16_over_serial``
+    (1/nthread is perfect scaling); the reduced cell's ratio beside it."""
+    from pammorph_mj.sim import cell as cell_sim
+    ratio, serial, batched = _batch_ratio(cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0), nsim, nthread, nstep)
+    reduced = _batch_ratio(cell_sim.CellSimulation(skin="reduced"), nsim, nthread, nstep)[0]
+    return [{"section": "skin", "what": f"cell on the converged FE skin (reduced), Batch of {nsim} ({nthread} threads) per sim / serial",
+             "n": nsim, "serial_us_per_step": serial / nstep * 1e6, "batch_us_per_sim_step": batched / nstep * 1e6,
+             "target": TARGET_CELL_SKIN_BATCH16, "met": ratio <= TARGET_CELL_SKIN_BATCH16,
+             "key": "cell_skin_batch16_over_serial", "ratio": ratio, "goal_op": "<=",
+             "figures": {"cell_skin_batch16_over_serial": ratio, "cell_batch16_over_serial_reduced_cell": reduced}}]
+
+
+def _batch_ratio(sim, nsim: int, nthread: int, nstep: int):
+    """(Batch per-simulation time / serial time, serial s, batch s per simulation), best of two."""
     import mujoco
     import mujoco.batch
-    from pammorph_mj.sim import cell as cell_sim
-    sim = cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0)
     valve = sim.line.supply_actuator
     serial = batched = np.inf
     for _ in range(2):
@@ -105,8 +118,4 @@ def cell_skin_batch16(nsim: int = 16, nthread: int = 2, nstep: int = 400):
         t0 = time.perf_counter()
         b.step(nstep=nstep)
         batched = min(batched, (time.perf_counter() - t0) / nsim)
-    ratio = batched / serial
-    return [{"section": "skin", "what": f"cell on the converged FE skin (reduced), Batch of {nsim} ({nthread} threads) per sim / serial",
-             "n": nsim, "serial_us_per_step": serial / nstep * 1e6, "batch_us_per_sim_step": batched / nstep * 1e6,
-             "target": TARGET_CELL_SKIN_BATCH16, "met": ratio <= TARGET_CELL_SKIN_BATCH16,
-             "key": "cell_skin_batch16_over_serial", "ratio": ratio, "goal_op": "<="}]
+    return batched / serial, serial, batched
