@@ -48,9 +48,12 @@ class CellSimulation:
       skin: "full" (default: the skin sample's model on the cell's ribs: FMC flex, plate
         operator, stringers, follower pressure; :mod:`pammorph_mj.models.cell_skin`) or
         "reduced" (one tendon spring from the budget, unloaded only: for fast studies; unloaded
-        it holds the full skin's strain to < 1e-7, mjcf/cell/README.md).
-      skin_pressure_pa: full skin: the distributed pressure on the FMC (uniform; a field can be
-        set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
+        it holds the full skin's strain to < 1e-7, mjcf/cell/README.md) or "fe" (that tendon with
+        the converged FE skin's out-of-plane response reduced to its Ritz coordinates, solved by
+        the ``pammorph.skinrom`` plugin every step: :mod:`pammorph_mj.models.skin_rom`,
+        :attr:`skin_rom`).
+      skin_pressure_pa: full or fe skin: the distributed pressure on the FMC (uniform; a field
+        can be set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
       physics_dt_s: overrides ``[numerics] timestep_s``.
       pneumatic_params: shared valve/orifice/chamber parameters (default ``pn.load_params()``).
       table: the PAM table (default the x-frame PAM's, :func:`pammorph_mj.models.cell.pam_table`).
