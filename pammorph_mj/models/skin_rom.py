@@ -8,11 +8,12 @@ same potential:
 
 * the unknowns u = Phi a, Phi ``[n, r]`` a Ritz basis of static FE solutions (snapshots) over the
   pitch range (strain ``strain_min`` .. ``strain_max``), the membrane's effective tension range
-  (N .. N + c Q at ``pressure_max``) and each chord column's pressure, orthonormal in the
-  stiffness at mid range (Phi^T K Phi = 1) and truncated where the snapshots' energy is resolved;
+  (N .. N + c Q at ``pressure_max``) and each chordwise pressure mode (Legendre P_0 ..
+  P_{m-1} of the chord coordinate, spanwise uniform), orthonormal in the stiffness at mid range
+  (Phi^T K Phi = 1) and truncated at the rank ``max_rank`` (its error table: mjcf/cell/README.md);
 * the potential Pi(a; p) = 1/2 a^T A(p) a + N(p) Q + c Q^2 / 2 - P . B(p)^T a, Q = 1/2 a^T G(p) a,
-  with A = Phi^T (k_linear + N_hc k_chain_unit) Phi, G = Phi^T g_fmc Phi, B = Phi^T f_column
-  (the load of 1 Pa on each chord column), tabulated on a pitch grid with their pitch
+  with A = Phi^T (k_linear + N_hc k_chain_unit) Phi, G = Phi^T g_fmc Phi, B = Phi^T f_mode
+  (the load of each mode at 1 Pa amplitude), tabulated on a pitch grid with their pitch
   derivatives (from the operator assembled at p -+ dp) and interpolated by cubic Hermite
   polynomials: value and derivative from one polynomial, so the cap force below is the exact
   derivative of the interpolated potential;
@@ -24,8 +25,8 @@ same potential:
 Assumptions: the cells are identical and in series, so every cell has the pitch span / n (the
 bonded grips and the symmetric load make the pitches equal to first order); the out-of-plane
 response is quasi-static (the skin's lowest out-of-plane mode, 135 Hz, against 1 Hz driving);
-the pressure is uniform along the span within a chord column. The in-plane law stays the
-cell's skin tendon (:func:`pammorph_mj.models.cell.skin_law`).
+the pressure is uniform along the span of a cell and smooth along the chord (three modes).
+The in-plane law stays the cell's skin tendon (:func:`pammorph_mj.models.cell.skin_law`).
 
 :func:`solve` is the numpy reference of the native solve (``native/src/skinrom.c``, the
 ``pammorph.skinrom`` plugin); :func:`build` computes the tables from ``skin_fe``.
@@ -112,7 +113,8 @@ class SkinRom:
       rib_w, rib_theta: ``[n_ribs - 2, r]`` the interior ribs' W and slope per unit a.
       node_w: ``[ny, nx, r]`` the FE nodes' deflection per unit a; xs ``[nx]``;
         ys_ref ``[ny]`` at ``pitch_ref_m``, ys_slope ``[ny]`` (y = ys_ref + ys_slope (p - p_ref)).
-      column_edges: ``[n_modes + 1]`` chord coordinates of the columns' edges [m].
+      column_edges: the FE mesh's chord node coordinates [m] (the columns the modes are
+        averaged over).
       mid_row: ``[n_ribs - 1]`` the mid-cell node rows; n_ribs; rest_pitch_m.
     """
 
@@ -142,7 +144,7 @@ class SkinRom:
         return self.rank * (self.rank + 1) // 2
 
     def split(self, row: np.ndarray):
-        """(A, G, B, N) of one table row ``[ncol]``: A, G ``[r, r]``, B ``[r, ncol_p]``, N."""
+        """(A, G, B, N) of one table row ``[ncol]``: A, G ``[r, r]``, B ``[r, n_modes]``, N."""
         r, nt = self.rank, self.n_tri
         iu = np.triu_indices(r)
         out = []
@@ -154,8 +156,8 @@ class SkinRom:
         return out[0], out[1], b, float(row[-1])
 
     def at(self, pitch_m: float):
-        """Hermite interpolation: (value row, derivative row) at ``pitch_m`` (the end intervals'
-        polynomials outside the nodes)."""
+        """Hermite interpolation: (value row, derivative row) at ``pitch_m`` (outside the nodes
+        the end's tangent line)."""
         return hermite(self.pitch_m, self.values, self.slopes, float(pitch_m))
 
     def strain(self, pitch_m):
@@ -195,8 +197,9 @@ class RomState:
 
 
 def solve(rom: SkinRom, pitch_m: float, mode_pa, a0=None) -> RomState:
-    """The reduced equilibrium at ``pitch_m`` under the pressure ``mode_pa`` (:func:`column_pressures`)
-    (``[n_modes]`` Pa, or a scalar for all) from ``a0`` (default 0), and its end pull."""
+    """The reduced equilibrium at ``pitch_m`` under the pressure ``mode_pa`` (a scalar: uniform,
+    or ``[n_modes]`` amplitudes, Pa; :func:`column_pressures`) from ``a0`` (default 0), and its
+    end pull."""
     pcol = column_pressures(rom, mode_pa)
     val, der = rom.at(pitch_m)
     a_m, g_m, b_m, n_t = rom.split(val)
@@ -274,7 +277,7 @@ def column_pressures(rom: SkinRom, pressure_pa) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 def column_loads(op: skin_fe.SkinFEOperator) -> np.ndarray:
-    """``[n, n_modes]`` the consistent load of 1 Pa on each chord column (one FE element wide,
+    """``[n, nx - 1]`` the consistent load of 1 Pa on each chord column (one FE element wide,
     the whole span) on the masters."""
     nx, ny = len(op.xs), len(op.ys)
     out = np.zeros((op.expand.shape[0], nx - 1))
@@ -287,7 +290,7 @@ def column_loads(op: skin_fe.SkinFEOperator) -> np.ndarray:
 
 
 def mode_matrix(xs, n_modes: int) -> np.ndarray:
-    """``[n_modes, n_modes]`` each chord column's mean of the Legendre polynomials
+    """``[nx - 1, n_modes]`` each chord column's mean of the Legendre polynomials
     P_0 .. P_{n_modes - 1} of xi = 2 x / chord (exact: 4-point Gauss on a degree <= 7 mode)."""
     half = 0.5 * (xs[-1] - xs[0])
     g, w = np.polynomial.legendre.leggauss(4)
