@@ -11,9 +11,10 @@ Sections (issues 8, 11):
   b. the full spta-closed-loop PID Bode sweep through our fastest path against
      ``scipy.integrate.solve_ivp`` at matched accuracy (``bode_sweep_speedup_vs_scipy``).
   c. the skin (bench/skin.py): skin sample step cost on the ``pammorph.skin`` plugin against
-     vertex count (``skin_step_exponent``, ``skin_step_us_657``), the full-skin cell's
-     real-time factor at 9.58 kPa, 1 Hz cycling (``cell_skin_rtf``) and its per-simulation cost
-     in a Batch of 16 over serial (``cell_skin_batch16_over_serial``).
+     vertex count (``skin_step_exponent``, ``skin_step_us_657``), the real-time factor of the
+     cell on the converged skin (``pammorph.skinrom``) at 9.58 kPa, 1 Hz cycling
+     (``cell_skin_rtf``) and its per-simulation cost in a Batch of 16 over serial
+     (``cell_skin_batch16_over_serial``).
   d. the reduced cell's real-time factor, 1 Hz cycling, one core (``cell_rtf``).
   e. ``pammorph run all --quick`` wall time (``run_all_quick_s``).
 
