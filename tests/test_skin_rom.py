@@ -210,8 +210,7 @@ def test_fe_skin_scene_and_drawing_follow_the_state(rom):
 def test_fe_skin_cell_model_is_self_contained(rom):
     # the reduction's tables are model text: the saved XML reloads, and its plugin solves as the
     # numpy twin of the tables built here (MuJoCo's XML rounds other numbers, not the text)
-    from pammorph_mj.models import pam_actuator
-    spec = pam_actuator.cell_spec(cell_model.load_params(), skin="fe", skin_pressure_pa=9580.0)
+    spec = cell_model.cell_spec(cell_model.load_params(), skin="fe", skin_pressure_pa=9580.0)
     m = mujoco.MjModel.from_xml_string(spec.to_xml())
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)

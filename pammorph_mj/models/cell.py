@@ -14,9 +14,9 @@ carries ``eta F(p, eps)``. ``pam_force_n`` everywhere is the PAM's own pull F (t
 line with one PAM of §3.4.3), before the loss.
 
 Pneumatics: one valve port through a tee to both PAMs, the native ``pammorph.pam`` plugin
-(:func:`pammorph_mj.models.pam_actuator.cell_spec`: one instance, shared pressure, volume
-V_inboard + V_outboard + tube, dV/dt = sum dV/deps deps/dt); :func:`build_spec` here is the
-mechanical cell with the x-frame's two motors, which ``cell_spec`` replaces by the plugin.
+(:func:`cell_spec`: one instance, shared pressure, volume V_inboard + V_outboard + tube,
+dV/dt = sum dV/deps deps/dt); :func:`build_spec` is the mechanical cell with the x-frame's two
+motors, which ``cell_spec`` replaces by the plugin before anything is compiled.
 
 :func:`quasi_static_strain` is the closed-form equilibrium (Eq. 1 x PAM table = skin budget),
 the "lossless prediction" at ``efficiency = 1``. :class:`pammorph_mj.sim.cell.CellSimulation`
@@ -36,7 +36,8 @@ import numpy as np
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
-from pammorph_mj.models import xframe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_fe, xframe
+from pammorph_mj.models.xframe import pam_geometry, pam_table  # the cell's PAMs are the x-frame's
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.physics.skin import budget, load_skin
@@ -235,53 +236,13 @@ DEFAULT_SKIN = "full"
 
 
 # --------------------------------------------------------------------------------------------
-# The skin law and the PAM table
+# The skin law (the PAM table is the x-frame's: xframe.pam_table)
 # --------------------------------------------------------------------------------------------
 
-@dataclasses.dataclass(frozen=True)
-class SkinLaw:
-    """The cell skin's in-plane force F(x) = preload + k x (N, x = extension in m), from the budget.
-
-    Attributes:
-      stiffness_n_m: k.
-      preload_n: F(0) (negative: the pre-compressed honeycomb pushes at rest).
-      active_length_m: active region at rest.
-      width_m: chord of the skin.
-    """
-
-    stiffness_n_m: float
-    preload_n: float
-    active_length_m: float
-    width_m: float
-
-    def force_n(self, extension_m):
-        return self.preload_n + self.stiffness_n_m * np.asarray(extension_m, dtype=float)
-
-
-def skin_law(params: CellParams) -> SkinLaw:
-    """Fits the linear law to ``budget.required_force_n`` and checks it is linear (to 1e-9 rel.)."""
-    skin = load_skin(params.skin.name)
-    x = np.linspace(0.0, skin.active_length_m, 11)
-    f = budget.required_force_n(skin, x, params.skin.transverse)
-    k, f0 = np.polyfit(x, f, 1)
-    if np.max(np.abs(f0 + k * x - f)) > 1e-9 * np.max(np.abs(f)):
-        raise ParameterError("the skin budget is not linear in extension: a tendon spring cannot represent it")
-    return SkinLaw(float(k), float(f0), float(skin.active_length_m), float(skin.width_m))
-
-
-def pam_geometry(xframe_path: Path | str | None = None) -> pam_mod.McKibbenGeometry:
-    """The x-frame PAM's geometry (``xframe.toml [pam.geometry]``)."""
-    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
-    return pam_mod.geometry_from_mapping(load_toml(path)["pam"]["geometry"], f"{path} [pam.geometry]")
-
-
-def pam_table(xframe_path: Path | str | None = None) -> pam_mod.PamTable:
-    """The x-frame PAM's force/volume table (``xframe.toml [pam.geometry]``, ``[pam.grid]``)."""
-    path = Path(xframe_path) if xframe_path is not None else resources.package_data("xframe.toml")
-    doc = load_toml(path)["pam"]
-    geom = pam_mod.geometry_from_mapping(doc["geometry"], f"{path} [pam.geometry]")
-    grid = build(pam_mod.TableGrid, doc["grid"], f"{path} [pam.grid]")
-    return pam_mod.PamTable.from_model(geom, grid.p_pa(), grid.eps())
+def skin_law(params: CellParams) -> budget.SkinLaw:
+    """The cell skin's in-plane law (``[skin] name``, ``transverse``): its budget as one linear
+    law, :func:`pammorph_mj.physics.skin.budget.linear_law`."""
+    return budget.linear_law(load_skin(params.skin.name), params.skin.transverse)
 
 
 # --------------------------------------------------------------------------------------------
@@ -427,16 +388,83 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
             from pammorph_mj.models import skin_rom
             skin_rom.add_to_cell(spec, params, SKIN_TENDON, skin_pressure_pa)
     else:
-        from pammorph_mj.models import cell_skin
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",
                                        cap_joint=PREFIX + "cap_slide", timestep_s=params.numerics.timestep_s,
                                        pressure_pa=skin_pressure_pa)
         if info is not None:
             info.append(full)
-    model = spec.compile()
-    spec.add_key(name="home", qpos=[0.0] * model.nq, ctrl=[0.0] * model.nu)
+    spec.add_key(name="home")    # qpos0 (the x-frame's 18 deg start, the skin flat), controls zero
     return spec
 
 
 def build_model(params: CellParams, **kw) -> mujoco.MjModel:
     return build_spec(params, **kw).compile()
+
+
+# --------------------------------------------------------------------------------------------
+# The cell with the native PAM line
+# --------------------------------------------------------------------------------------------
+
+def cell_spec(cell_params: CellParams | None = None, *, supply_pa: float | None = None,
+              pneumatic_params: pn.PneumaticParams | None = None, table: pam_mod.PamTable | None = None,
+              timestep_s: float | None = None, skin: str | None = None, skin_pressure_pa: float = 0.0,
+              info: list | None = None) -> mujoco.MjSpec:
+    """:func:`build_spec` with the two PAM motors replaced by one ``pammorph.pam`` line
+    (instance ``pam_line``, the tee: shared pressure, summed volume), each PAM's pull scaled by
+    the mechanism efficiency. The motors leave the spec before anything is compiled: the caller
+    compiles the cell once.
+
+    The actuators keep the motors' names (``xf_pam_inboard_motor`` carries the valve signal and
+    the line's state); ``skin``, ``skin_pressure_pa`` and ``info`` go to :func:`build_spec`
+    (full or reduced skin). The ``home`` keyframe has the valve at neutral and the line at rest
+    at atmospheric pressure in qpos0, where the line's state is zero by the plugin's definition
+    (``act`` is the pressure and gas mass less those of p0 in qpos0).
+    """
+    params = cell_params if cell_params is not None else load_params()
+    if timestep_s is not None:
+        params = params.replace(numerics={"timestep_s": float(timestep_s)})
+    pneumatic_params = pneumatic_params if pneumatic_params is not None else pn.load_params()
+    table = table if table is not None else pam_table()
+    supply_pa = supply_pa if supply_pa is not None else units.kpa_gauge_to_pa(620.0)
+    spec = build_spec(params, skin=skin if skin is not None else DEFAULT_SKIN, skin_pressure_pa=skin_pressure_pa,
+                      info=info)
+    names = [PREFIX + a for a in xframe.PAM_MOTORS]
+    for name in names:
+        spec.delete(spec.actuator(name))
+    xp = params.xframe
+    pam_actuator.add_pam_line(spec, [PREFIX + t for t in xframe.PAM_TENDONS], params=pneumatic_params,
+                              tube=params.pneumatics.tube(), supply=supply_pa, table=table,
+                              rest_length_m=xp.geometry.actuator_length_start_m,
+                              active_length_m=xp.pam.active_length_m,
+                              force_scale=params.mechanism.efficiency, actuator_names=names)
+    spec.key("home").ctrl = [pneumatic_params.valve.neutral_v, 0.0]
+    return spec
+
+
+# --------------------------------------------------------------------------------------------
+# The loaded skin's static strain (the skin FE's end pull in the closed form)
+# --------------------------------------------------------------------------------------------
+
+def cell_loaded_strain(params, table, p_pa: float, pressure_pa: float, tol: float = 1e-7, max_iter: int = 20,
+                       **kw) -> float:
+    """The cell's static strain at PAM pressure ``p_pa`` with the skin loaded by ``pressure_pa``:
+    the closed form's balance (Eq. 1 x PAM table = skin budget, :func:`quasi_static_strain`)
+    with the load's end-pull change (:func:`pammorph_mj.models.skin_fe.end_pull_change` on the
+    cell skin at the strain) added to the skin force. Fixed point on the extension with the budget's
+    slope (the end-pull change varies slowly with strain)."""
+    law = skin_law(params)
+    length = law.active_length_m
+    x = quasi_static_strain(params, table, p_pa) * length
+
+    def balance(x_m):
+        return float(available_force_n(params, table, p_pa, np.array([x_m]))[0] - law.force_n(x_m))
+
+    h = 1e-6 * length
+    slope = (balance(x + h) - balance(x - h)) / (2 * h)
+    for _ in range(max_iter):
+        r = balance(x) - skin_fe.end_pull_change(cell_skin.cell_layout(params, x / length), pressure_pa, **kw)
+        step = -r / slope
+        x += step
+        if abs(step) < tol * length:
+            return x / length
+    raise ParameterError(f"loaded cell strain at {p_pa:g} Pa did not converge in {max_iter} iterations")
