@@ -35,11 +35,7 @@ The in-plane law stays the cell's skin tendon (:func:`pammorph_mj.models.cell.sk
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
-import os
-import tempfile
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -394,44 +390,21 @@ def build_from(operator_at, rest_pitch_m: float, rp: RomParams) -> SkinRom:
 
 
 # --------------------------------------------------------------------------------------------
-# the cell's reduction, computed once per input set (in process and on disk)
+# the cell's reduction, computed once per input set in the process
 # --------------------------------------------------------------------------------------------
 
-#: bump when the reduction's construction changes (invalidates the disk cache)
-_VERSION = 1
 _memo: dict[str, SkinRom] = {}
 
 
-def _cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pammorph_mj"
-
-
 def cached_rom(lay: ss.SkinLayout, rp: RomParams | None = None) -> SkinRom:
-    """:func:`build_rom`, computed once per distinct input (skin, mesh, reduction choices): kept
-    in the process and in ``$XDG_CACHE_HOME/pammorph_mj`` (written atomically)."""
+    """:func:`build_rom`, computed once per distinct input (skin, mesh, reduction choices) and
+    kept in the process (~9 s on one core). Nothing is written to disk: a saved model carries its
+    tables (``<custom><text>``), and a stale or edited file can never stand in for the reduction."""
     rp = rp or load_rom_params()
-    key = hashlib.sha256(json.dumps([_VERSION, repr(lay.skin), lay.n_ribs, repr(rp), repr(skin_fe.load_fe_mesh())],
-                                    sort_keys=True).encode()).hexdigest()[:20]
-    if key in _memo:
-        return _memo[key]
-    path = _cache_dir() / f"skin_rom-{key}.npz"
-    rom = None
-    if path.is_file():
-        try:
-            with np.load(path) as z:
-                rom = SkinRom(**{f.name: (z[f.name] if z[f.name].ndim else z[f.name].item())
-                                 for f in dataclasses.fields(SkinRom)})
-        except (OSError, ValueError, KeyError):
-            rom = None
-    if rom is None:
-        rom = build_rom(lay, rp)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **{f.name: getattr(rom, f.name) for f in dataclasses.fields(SkinRom)})
-        os.replace(tmp, path)
-    _memo[key] = rom
-    return rom
+    key = json.dumps([repr(lay.skin), lay.n_ribs, repr(rp), repr(skin_fe.load_fe_mesh())], sort_keys=True)
+    if key not in _memo:
+        _memo[key] = build_rom(lay, rp)
+    return _memo[key]
 
 
 # --------------------------------------------------------------------------------------------
