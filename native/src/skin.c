@@ -230,6 +230,24 @@ static void read_quasi_static(pmConfig* c, const mjModel* m, pmSkin* S) {
   }
 }
 
+// the operator's terms: each term's pitch exponent and whether it scales with the tension
+static void read_terms(pmConfig* c, const char* ex, const char* te, pmSkin* S) {
+  double tt[PM_MAXTERM];
+  S->nterm = parse_list(ex, S->expo, PM_MAXTERM);
+  int nt = parse_list(te, tt, PM_MAXTERM);
+  if (S->nterm < 1) {
+    pm_fail(c, "attribute exponents='%s' must list 1 to %d numbers", ex, PM_MAXTERM);
+    S->nterm = 0;
+  } else if (nt != S->nterm) {
+    pm_fail(c, "attribute tension_terms='%s' must list %d values 0 or 1", te, S->nterm);
+  } else {
+    for (int e = 0; e < nt; e++) {
+      if (tt[e] != 0.0 && tt[e] != 1.0) pm_fail(c, "attribute tension_terms: %g is not 0 or 1", tt[e]);
+      S->tens[e] = (int)tt[e];
+    }
+  }
+}
+
 static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
   pmConfig c;
   pm_config_init(&c, m, instance, &kContract);
@@ -245,22 +263,7 @@ static pmSkin* skin_create(const mjModel* m, int instance, char* err) {
     if (!joints || !ex || !te) {
       pm_fail(&c, "attributes joints, exponents and tension_terms are required with operator");
     }
-    double tt[PM_MAXTERM];
-    if (!c.err[0]) {
-      S->nterm = parse_list(ex, S->expo, PM_MAXTERM);
-      int nt = parse_list(te, tt, PM_MAXTERM);
-      if (S->nterm < 1) {
-        pm_fail(&c, "attribute exponents='%s' must list 1 to %d numbers", ex, PM_MAXTERM);
-        S->nterm = 0;
-      } else if (nt != S->nterm) {
-        pm_fail(&c, "attribute tension_terms='%s' must list %d values 0 or 1", te, S->nterm);
-      } else {
-        for (int e = 0; e < nt; e++) {
-          if (tt[e] != 0.0 && tt[e] != 1.0) pm_fail(&c, "attribute tension_terms: %g is not 0 or 1", tt[e]);
-          S->tens[e] = (int)tt[e];
-        }
-      }
-    }
+    if (!c.err[0]) read_terms(&c, ex, te, S);
     S->pitch_ref = pm_number(&c, "pitch_ref");
     S->pitch_rest = pm_number(&c, "pitch_rest");
     S->ncell = (int)pm_number(&c, "n_cells");
