@@ -91,6 +91,7 @@ class CellSimulation:
         self.dt = float(self.model.opt.timestep)
         self.law = skin_law(params)
         self.line = pam_actuator.PamLine(self.model, "pam_line")
+        self._flags = self._failure_flags()
         m = self.model
         oid = lambda kind, name: mujoco.mj_name2id(m, kind, name)
         self._tendons = [oid(mujoco.mjtObj.mjOBJ_TENDON, PREFIX + t) for t in xframe.PAM_TENDONS]
@@ -202,7 +203,20 @@ class CellSimulation:
     def measurement(self, view):
         return view.qpos[..., self.cap_qpos]
 
+    def _failure_flags(self) -> np.ndarray:
+        """Where in plugin_state the PAM table flag and the skin solves' failed flags sit."""
+        idx = [self.line.state_adr]
+        if self.quasi_static is not None:
+            qs = self.quasi_static
+            idx.append(qs.state_adr + qs.ntriangle + skin_operator.QUASI_STATIC_DIAGNOSTICS.index("failed"))
+        if self.skin_rom is not None:
+            idx.append(self.skin_rom.diag_adr + skin_rom.DIAGNOSTICS.index("failed"))
+        return np.array(idx)
+
     def check(self, view) -> str | None:
+        # one read of every flag a control instant; the messages only when one is raised
+        if not (view.plugin_state[..., self._flags] > 0).any():
+            return None
         if (view.plugin_state[..., self.line.state_adr] > 0).any():
             return "PAM state outside its table (pressure or contraction beyond the PAM table)"
         if self.quasi_static is not None:

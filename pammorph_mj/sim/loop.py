@@ -168,7 +168,8 @@ def _law(valve, controller, reference, n: int):
             if len(fn) != n:
                 raise ParameterError(f"{len(fn)} signal functions for {n} simulations")
             return np.array([float(f(t)) for f in fn])
-        return np.broadcast_to(np.asarray(fn(t), dtype=float), (n,))
+        v = np.asarray(fn(t), dtype=float)
+        return np.full(n, float(v)) if v.ndim == 0 else np.broadcast_to(v, (n,))   # (the scalar case is per step)
 
     if controller is None:
         return lambda t, measurement: (per_sim(valve, t), nan)
