@@ -8,6 +8,9 @@ plugins with MuJoCo:
 * ``pammorph.spring``: the SPTA's three-piece spring curve.
 * ``pammorph.skin``: the skin's out-of-plane forces (plate operator, membrane, stringers,
   follower pressure), a passive-force plugin; :mod:`pammorph_mj.models.skin_operator` adds it.
+* ``pammorph.skinrom``: the cell skin's converged out-of-plane model reduced to a few Ritz
+  coordinates (quasi-static Newton, end pull on the skin tendon), a passive-force plugin;
+  :mod:`pammorph_mj.models.skin_rom` adds it.
 
 ``import pammorph_mj`` calls :func:`register`. Registering is idempotent and serialised by a
 lock: a second call returns the path loaded first. A model using the plugins must also declare
@@ -41,6 +44,7 @@ from pammorph_mj.core.errors import PammorphError
 PAM_PLUGIN = "pammorph.pam"
 SPRING_PLUGIN = "pammorph.spring"
 SKIN_PLUGIN = "pammorph.skin"
+SKINROM_PLUGIN = "pammorph.skinrom"
 LIBRARY_ENV = "PAMMORPH_MJ_PLUGIN_LIBRARY"
 _NAMES = {"linux": "libpammorph_mj_plugins.so", "darwin": "libpammorph_mj_plugins.dylib",
           "win32": "pammorph_mj_plugins.dll"}
@@ -306,7 +310,7 @@ def _marker(plugin: str, what: str) -> tuple[str, str]:
             f"<!-- end of the {plugin} {what} -->\n")
 
 
-def render_readme(text: str, plugin_names: Sequence[str] = (PAM_PLUGIN, SPRING_PLUGIN, SKIN_PLUGIN)) -> str:
+def render_readme(text: str, plugin_names: Sequence[str] = (PAM_PLUGIN, SPRING_PLUGIN, SKIN_PLUGIN, SKINROM_PLUGIN)) -> str:
     """``text`` (native/README.md) with every generated block replaced from the contracts.
 
     A block is delimited by ``<!-- generated from the <plugin> contract: attributes|state -->``

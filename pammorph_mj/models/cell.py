@@ -227,6 +227,9 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
 SKIN_MODELS = ("full", "reduced")
+#: every skin build_spec and CellSimulation take: the experiments' SKIN_MODELS and "fe", the
+#: converged FE skin reduced to its Ritz coordinates (mjcf/cell/README.md, "Converged skin")
+BUILD_SKINS = SKIN_MODELS + ("fe",)
 #: the skin every cell builder and CellSimulation use unless told: the full skin (mjcf/cell/README.md, "Full skin");
 #: fast studies pass "reduced"
 DEFAULT_SKIN = "full"
@@ -327,13 +330,15 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     """The cell: ``mjcf/cell/parts/scene.xml`` (including ``parts/model.xml``) + the attached x-frame + the skin.
 
     Args:
-      skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
-        or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
+      skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`),
+        "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load)
+        or "fe" (that tendon with the converged FE skin's out-of-plane response, reduced to a few
+        Ritz coordinates: :mod:`pammorph_mj.models.skin_rom`).
       skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
       info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
-    if skin not in SKIN_MODELS:
-        raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
+    if skin not in BUILD_SKINS:
+        raise ParameterError(f"skin={skin!r} must be one of {BUILD_SKINS}")
     if skin == "reduced" and skin_pressure_pa:
         raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='full')")
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "parts", "scene.xml")
@@ -371,7 +376,7 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     # root bond edge: 9.1 cm inboard of the cap at rest
     root_y = xp.geometry.active_length_start_m - law.active_length_m
     spec.site("skin_root_edge").pos = [0.0, root_y, 0.0]
-    if skin == "reduced":
+    if skin in ("reduced", "fe"):
         ten = spec.add_tendon(name=SKIN_TENDON, width=0.003, rgba=[0.2, 0.8, 0.3, 1.0])
         ten.wrap_site("skin_root_edge")
         ten.wrap_site(PREFIX + "skin_cap_edge")
@@ -379,6 +384,9 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         ten.stiffness = [law.stiffness_n_m, 0.0, 0.0]  # linear spring (higher coefficients zero)
         ten.springlength = [rest, rest]
         ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
+        if skin == "fe":
+            from pammorph_mj.models import skin_rom
+            skin_rom.add_to_cell(spec, params, SKIN_TENDON, skin_pressure_pa)
     else:
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",
                                        cap_joint=PREFIX + "cap_slide", timestep_s=params.numerics.timestep_s,

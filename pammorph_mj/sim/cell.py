@@ -22,7 +22,7 @@ from pammorph_mj import control as ctl
 from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError, RunInterrupted, SimulationDiverged
 from pammorph_mj.core.validation import check_range
-from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, xframe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_operator, skin_rom, xframe
 from pammorph_mj.models.cell import DEFAULT_SKIN, SKIN_BOND_M, CellParams, PREFIX, SKIN_TENDON, cell_spec, load_params, pam_table, skin_law
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
@@ -48,9 +48,12 @@ class CellSimulation:
       skin: "full" (default: the skin sample's model on the cell's ribs: FMC flex, plate
         operator, stringers, follower pressure; :mod:`pammorph_mj.models.cell_skin`) or
         "reduced" (one tendon spring from the budget, unloaded only: for fast studies; unloaded
-        it holds the full skin's strain to < 1e-7, mjcf/cell/README.md).
-      skin_pressure_pa: full skin: the distributed pressure on the FMC (uniform; a field can be
-        set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
+        it holds the full skin's strain to < 1e-7, mjcf/cell/README.md) or "fe" (that tendon with
+        the converged FE skin's out-of-plane response reduced to its Ritz coordinates, solved by
+        the ``pammorph.skinrom`` plugin every step: :mod:`pammorph_mj.models.skin_rom`,
+        :attr:`skin_rom`).
+      skin_pressure_pa: full or fe skin: the distributed pressure on the FMC (uniform; a field
+        can be set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
       physics_dt_s: overrides ``[numerics] timestep_s``.
       pneumatic_params: shared valve/orifice/chamber parameters (default ``pn.load_params()``).
       table: the PAM table (default the x-frame PAM's, :func:`pammorph_mj.models.cell.pam_table`).
@@ -79,12 +82,16 @@ class CellSimulation:
         #: (full skin, ``[skin_full] stiff_modes = "quasi_static"``: its diagnostics), else None
         self.quasi_static = (self.skin_forces if self.skin_forces is not None and self.skin_forces.quasi_static
                              else None)
+        #: the converged FE skin's reduced solve (skin="fe": :mod:`pammorph_mj.models.skin_rom`), else None
+        self.skin_rom = (skin_rom.RomForces(self.model, skin_rom.cached_rom(cell_skin.cell_layout(params, 0.0)))
+                         if skin == "fe" else None)
         self._skin_pressure = skin_pressure_pa
         self._built_pressure = ()
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self.law = skin_law(params)
         self.line = pam_actuator.PamLine(self.model, "pam_line")
+        self._flags = self._failure_flags()
         m = self.model
         oid = lambda kind, name: mujoco.mj_name2id(m, kind, name)
         self._tendons = [oid(mujoco.mjtObj.mjOBJ_TENDON, PREFIX + t) for t in xframe.PAM_TENDONS]
@@ -171,7 +178,24 @@ class CellSimulation:
                 "fmc_rel_deflection_m": fmc_rel,
                 "skin_pressure_pa": lambda v: np.mean(v.plugin_state[..., sadr], axis=-1),
             })
+        if self.skin_rom is not None:
+            chans.update(self._rom_channels(chans["skin_force_n"]))
         return chans
+
+    def _rom_channels(self, tendon_force) -> dict[str, Callable]:
+        """skin="fe": the end pull in the skin force, the deflections from the Ritz coordinates."""
+        rom, sr = self.skin_rom.rom, self.skin_rom
+        kc = (rom.n_ribs - 1) // 2
+        rib_c = rom.rib_w[kc - 1]
+        rib_n = rom.rib_w[kc] if kc + 1 < rom.n_ribs - 1 else np.zeros(rom.rank)
+        mid = rom.node_w[rom.mid_row[kc], len(rom.xs) // 2] - 0.5 * (rib_c + rib_n)
+        pull = sr.diag_adr + skin_rom.DIAGNOSTICS.index("end_pull_n")
+        return {
+            "skin_force_n": lambda v: tendon_force(v) + v.plugin_state[..., pull],
+            "rib_deflection_m": lambda v: v.plugin_state[..., sr.a_slice] @ rib_c,
+            "fmc_rel_deflection_m": lambda v: v.plugin_state[..., sr.a_slice] @ mid,
+            "skin_pressure_pa": lambda v: v.plugin_state[..., sr.slice.start],
+        }
 
     view_fields = ("qpos", "qvel", "act", "act_dot", "ctrl", "actuator_force", "ten_length", "ten_velocity",
                    "plugin_state")
@@ -179,7 +203,20 @@ class CellSimulation:
     def measurement(self, view):
         return view.qpos[..., self.cap_qpos]
 
+    def _failure_flags(self) -> np.ndarray:
+        """Where in plugin_state the PAM table flag and the skin solves' failed flags sit."""
+        idx = [self.line.state_adr]
+        if self.quasi_static is not None:
+            qs = self.quasi_static
+            idx.append(qs.state_adr + qs.ntriangle + skin_operator.QUASI_STATIC_DIAGNOSTICS.index("failed"))
+        if self.skin_rom is not None:
+            idx.append(self.skin_rom.diag_adr + skin_rom.DIAGNOSTICS.index("failed"))
+        return np.array(idx)
+
     def check(self, view) -> str | None:
+        # one read of every flag a control instant; the messages only when one is raised
+        if not (view.plugin_state[..., self._flags] > 0).any():
+            return None
         if (view.plugin_state[..., self.line.state_adr] > 0).any():
             return "PAM state outside its table (pressure or contraction beyond the PAM table)"
         if self.quasi_static is not None:
@@ -188,6 +225,11 @@ class CellSimulation:
                 return (f"the skin's quasi-static solve did not converge: update {float(np.max(d['update'])):.3g} m "
                         f"after {int(np.max(d['iterations']))} iterations "
                         f"(quasi_static_tol_m = {self.params.skin_full.quasi_static_tol_m:g})")
+        if self.skin_rom is not None:
+            d = self.skin_rom.diagnostics(view)
+            if (d["failed"] > 0).any():
+                return (f"the skin's reduced solve did not converge: update {float(np.max(d['update'])):.3g} "
+                        f"after {int(np.max(d['iterations']))} iterations")
         return None
 
     def failure_state(self, view) -> dict:
@@ -207,6 +249,8 @@ class CellSimulation:
         if self.skin_forces is not None:
             self.skin_forces.set_pressure(self.data, self._skin_pressure)
         self.data.ctrl[self.line.supply_actuator] = self.pneumatic_params.valve.neutral_v
+        if self.skin_rom is not None:
+            self._rom_equilibrium()
         mujoco.mj_forward(self.model, self.data)
         if self.quasi_static is not None and not np.array_equal(self.skin_forces.pressure(self.data),
                                                                 self._built_pressure):
@@ -238,9 +282,22 @@ class CellSimulation:
         if self.quasi_static is not None and (message := self.quasi_static.project(self.model, self.data)):
             raise SimulationDiverged(message, float(self.data.time), self.failure_state(self.data))
 
+    def _rom_equilibrium(self) -> None:
+        """skin="fe": the pressure input. The Ritz coordinates stay those of the reset (0, as a
+        Batch's or a rollout's reset): the first step's Newton starts from them, so every path
+        reaches the same state bit for bit (the deflection channels read 0 until that step)."""
+        self.skin_rom.set_pressure(self.data, self._skin_pressure)
+
     def set_skin_pressure(self, pressure_pa) -> None:
         """Full skin: the distributed pressure on the FMC (Pa): uniform, per triangle or per flex
-        vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset."""
+        vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset.
+        skin="fe": uniform, the chordwise modes' amplitudes or a callable of the chord coordinate
+        (:func:`pammorph_mj.models.skin_rom.column_pressures`)."""
+        if self.skin_rom is not None:
+            self._skin_pressure = pressure_pa if callable(pressure_pa) else np.array(pressure_pa, dtype=float)
+            self._rom_equilibrium()
+            mujoco.mj_forward(self.model, self.data)
+            return
         if self.skin_forces is None:
             raise ParameterError("skin='reduced' carries no pressure: use skin='full'")
         at_home = (self.data.time == 0.0 and self.quasi_static is not None
@@ -369,7 +426,7 @@ class CellSimulation:
                "pam_force_n": float(np.mean(self.table.force(self.pressure_pa, eps))),
                "skin_force_n": self.skin_force_n(), "eps": float(np.mean(eps)),
                "max_speed": float(np.max(np.abs(self.data.qvel))), "settle_s": float(self.data.time) - t0}
-        if self.skin_forces is not None:
+        if self.skin_forces is not None or self.skin_rom is not None:
             out.update(self.skin_deflections())
         return out
 
@@ -449,8 +506,8 @@ def scene_frame(sim: "CellSimulation") -> SceneFrame:
     skin_root = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")].copy()
     skin_tip = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, PREFIX + "skin_cap_edge")].copy()
     pam_radius = 0.5 * sim.params.xframe.pam.braid_diameter_m   # the rest braid diameter
-    if sim.skin == "full":
-        meshes, lines, radii = full_skin_scene(sim)
+    if sim.skin in ("full", "fe"):
+        meshes, lines, radii = full_skin_scene(sim) if sim.skin == "full" else fe_skin_scene(sim)
         return SceneFrame(time_s=float(d.time), transforms=tf, meshes=meshes, lines={"pams": pams, **lines},
                           radii={"pams": pam_radius, **radii})
     return SceneFrame(time_s=float(d.time), transforms=tf, meshes={"skin": skin_mesh(sim)},
@@ -496,3 +553,31 @@ class SceneRecorder:
         if t >= self._next - 1e-12:
             self.frames.append(scene_frame(sim))
             self._next = t + self.period_s
+
+
+def fe_skin_scene(sim: "CellSimulation", stride: int | None = None) -> tuple[dict, dict, dict]:
+    """skin="fe": :func:`full_skin_scene`'s parts from the reduced converged skin's state (the
+    numpy twin of the plugin's drawing, true scale): the FMC on the FE node grid (every
+    ``stride``-th row, default the plugin's, and the rib centre lines), the ribs and stringers
+    through the ribs' deflection."""
+    m, d, sr = sim.model, sim.data, sim.skin_rom
+    rom = sr.rom
+    rows, rib_rows = skin_rom.visual_rows(rom, stride or skin_rom.load_rom_params().visual_stride)
+    o = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")]
+    pitch = float(d.ten_length[sim._skin]) / rom.n_cells
+    xs, ys, w = skin_rom.field(rom, sr.a(d), pitch)
+    z = o[2] + sim.params.skin_full.z_m
+    nx = len(xs)
+    verts = np.array([[o[0] + x, o[1] + ys[j], z - w[j, i]] for j in rows for i, x in enumerate(xs)])
+    tris = []
+    for j in range(len(rows) - 1):
+        for i in range(nx - 1):
+            a, b = j * nx + i, j * nx + i + 1
+            tris += [[a, b, b + nx], [a, b + nx, a + nx]]
+    skin = cell_skin.cell_skin(sim.params)
+    half, depth = 0.5 * skin.width_m, skin.honeycomb.depth_m
+    centre = [verts[k * nx + nx // 2] for k in rib_rows]
+    rib_lines = [np.stack([c - [half, 0.0, 0.0], c + [half, 0.0, 0.0]]) for c in centre]
+    stringers = [np.array([[x, c[1], c[2] - depth / 2] for c in centre]) for x in skin.stringer_positions_m() - half]
+    return ({"skin/fmc": (verts, np.array(tris))}, {"skin/ribs": rib_lines, "skin/stringers": stringers},
+            {"skin/stringers": skin.stringer_diameter_m / 2})
