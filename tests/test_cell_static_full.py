@@ -113,3 +113,16 @@ def test_converged_fig77_table_and_crossing(summary):
     assert summary["loaded_crossing_strain"] == summary["loaded_crossing_strain_by_load"]["9.58"]
     cell_cross = summary["loaded_crossing_strain_cell"]["9.58"]
     assert cell_cross is None or cell_cross > summary["loaded_crossing_strain"]
+
+
+def test_an_unloaded_only_run_draws_no_empty_panel():
+    """cell-static with the unloaded cell alone (cell-design's best designs run it so) has no
+    loaded-minus-unloaded panel: every panel it draws has a curve."""
+    import numpy as np
+    from pammorph_mj.experiments import cell_static
+    n = 5
+    w = {"up": np.ones(n, bool), "p_gauge_kpa": np.linspace(0, 600, n), "strain": np.linspace(0, 1, n),
+         "pam_force_n": np.zeros(n), "rib_deflection_m": np.zeros(n), "fmc_rel_deflection_m": np.zeros(n)}
+    for loads, titles in (([0.0], 3), ([0.0, 9.58], 4)):
+        _, fig = cell_static._loaded_outputs({q: w for q in loads}, None, loads, "full")
+        assert len(fig.panels) == titles and all(p.lines for p in fig.panels), [p.title for p in fig.panels]

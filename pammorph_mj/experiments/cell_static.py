@@ -443,10 +443,11 @@ def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[T
     if red is not None:
         curve_lines += (Line("loaded", "p_gauge_kpa_reduced", "strain_reduced", "reduced skin, unloaded", "x--"),)
     panels = [Panel("strain vs pressure, up and down, per out-of-plane load", "PAM pressure (kPa gauge)",
-                    "active-region strain", curve_lines),
-              Panel("loaded minus unloaded strain (+: the load stretches the cell)", "PAM pressure (kPa gauge)",
-                    "strain difference", tuple(Line("loaded", f"p_gauge_kpa_{t}", f"strain_minus_unloaded_{t}",
-                                                    f"{q:g} kPa", "s-") for q, t in tags if q > 0.0))]
+                    "active-region strain", curve_lines)]
+    if any(q > 0.0 for q, _ in tags):   # (a run of the unloaded cell alone has no difference to draw)
+        panels.append(Panel("loaded minus unloaded strain (+: the load stretches the cell)", "PAM pressure (kPa gauge)",
+                            "strain difference", tuple(Line("loaded", f"p_gauge_kpa_{t}", f"strain_minus_unloaded_{t}",
+                                                            f"{q:g} kPa", "s-") for q, t in tags if q > 0.0)))
     if full:
         panels += [Panel("centre-rib deflection (downward)", "active-region strain", "mm", tuple(
                        Line("loaded", f"strain_{t}", f"rib_deflection_mm_{t}", f"{q:g} kPa", "s-") for q, t in tags)),
