@@ -378,7 +378,8 @@ def sweep_costs(scipy_budget_s: float = 2.5):
 
 def cell_rtf(duration_s: float = 2.0):
     """The reduced cell (one skin tendon) cycled 1 Hz open loop from rest, recording at 100 Hz as
-    cell-dynamic does, one simulation on one core: simulated time / wall time (best of 3)."""
+    cell-dynamic does, one simulation on one core: simulated time / wall time (best of 5: single
+    runs on a shared 2-core machine are up to 1.6x apart)."""
     from pammorph_mj.sim import cell as cell_sim
     sim = cell_sim.CellSimulation(skin="reduced")   # this figure is the reduced cell's (bench/skin.py times the full)
     square = lambda t: 0.0 if (t % 1.0) < 0.5 else 10.0
@@ -387,7 +388,7 @@ def cell_rtf(duration_s: float = 2.0):
     def once():
         sim.reset()
         sim.run(duration_s, square, record_every=every)
-    wall = _best_of(once, repeats=3)
+    wall = _best_of(once, repeats=5)
     rtf = duration_s / wall
     return [{"section": "d", "key": "cell_rtf", "what": "reduced cell real-time factor (1 Hz cycling, one core)",
              "sim_s": duration_s, "wall_s": wall, "rtf": rtf, "ratio": rtf, "goal_op": ">=",

@@ -61,9 +61,10 @@ def _rtf(sim, duration_s: float, repeats: int) -> float:
     return duration_s / best
 
 
-def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 2):
+def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 5):
     """The cell on the converged skin under 9.58 kPa, 1 Hz open-loop valve cycling, one core:
-    simulated / wall time (best of ``repeats`` runs from reset, at the cell's physics step).
+    simulated / wall time (best of ``repeats`` runs from reset, at the cell's physics step: the
+    best of five, as a shared 2-core machine gives single runs 1.6x apart).
 
     ``cell_skin_rtf`` is the cell with the converged FE skin reduced to its Ritz coordinates
     (``skin="fe"``: the ``pammorph.skinrom`` plugin's Newton every step); beside it the

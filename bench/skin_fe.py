@@ -11,10 +11,11 @@ TARGET_MESH_CONVERGENCE_ERROR = 0.02
 
 def skin_mesh_convergence():
     """The mesh study of skin-out-of-plane (cell skin, 100 %, 9.58 kPa; skin/mujoco.toml [fe_mesh])."""
+    from pammorph_mj import experiments
     from pammorph_mj.experiments import skin_out_of_plane as so
 
     t0 = time.perf_counter()
-    conv = so.fe_mesh_convergence(so.Params())
+    conv = so.fe_mesh_convergence(experiments.get("skin-out-of-plane").parameter_set())
     err = conv["max_error"]
     return [{"section": "skin", "what": "converged skin: default FE mesh vs Richardson value, largest over quantities",
              "rows": conv["rows"], "observed_order": conv["observed_order"], "default_error": conv["default_error"],
