@@ -36,7 +36,7 @@ import numpy as np
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
-from pammorph_mj.models import cell_skin, pam_actuator, skin_fe, xframe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_fe, skin_rom, xframe
 from pammorph_mj.models.xframe import pam_geometry, pam_table  # the cell's PAMs are the x-frame's
 from pammorph_mj.physics import linkage
 from pammorph_mj.core.errors import ParameterError
@@ -385,7 +385,6 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         ten.springlength = [rest, rest]
         ten.damping = [params.skin.damping_ns_m, 0.0, 0.0]
         if skin == "fe":
-            from pammorph_mj.models import skin_rom
             skin_rom.add_to_cell(spec, params, SKIN_TENDON, skin_pressure_pa)
     else:
         full = cell_skin.add_full_skin(spec, params, law, root_y_m=root_y, cap_body=PREFIX + "cap",

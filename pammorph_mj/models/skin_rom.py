@@ -43,10 +43,10 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from pammorph_mj.core import overrides, resources
+from pammorph_mj.core import overrides, plugins, resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import build as build_params, check_range, load_toml
-from pammorph_mj.models import skin_fe
+from pammorph_mj.models import cell_skin, pam_actuator, skin_fe
 from pammorph_mj.models import skin_sample as ss
 from pammorph_mj.physics import plate_fe
 
@@ -464,9 +464,6 @@ class Drawing:
 def add_plugin(spec: mujoco.MjSpec, rom: SkinRom, tendon: str, pressure_pa: float = 0.0,
                drawing: Drawing | None = None):
     """Adds the ``pammorph.skinrom`` instance (and its tables as model text) to ``spec``."""
-    from pammorph_mj.core import plugins
-    from pammorph_mj.models import pam_actuator
-
     plugins.register()
     spec.activate_plugin(plugins.SKINROM_PLUGIN)
     pam_actuator.add_table(spec, ROM_TABLE, table_text(rom))
@@ -522,8 +519,6 @@ class RomForces:
 def add_to_cell(spec: mujoco.MjSpec, params, tendon: str, pressure_pa: float = 0.0):
     """The cell's reduced converged skin on its skin tendon (:func:`add_plugin`), drawn from the
     root bond edge at the rib tops' height (``cell.toml [skin_full] z_m``)."""
-    from pammorph_mj.models import cell_skin
-
     lay = cell_skin.cell_layout(params, 0.0)
     rp = load_rom_params()
     hc = lay.skin.honeycomb
