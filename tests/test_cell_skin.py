@@ -289,3 +289,21 @@ def test_a_projection_that_does_not_converge_stops_the_run():
     sim.run(0.002, lambda t: 0.0)
     d = sim.quasi_static.diagnostics(sim.data)
     assert d["failed"] == 0 and d["update"] < prm.skin_full.quasi_static_tol_m and 1 <= d["iterations"] <= 30
+
+
+def test_the_skin_dofs_joint_masses_are_mujocos():
+    """cell_skin.joint_masses (the mass scaling's inertia, taken from the bodies without a
+    compile) equals the diagonal of mj_fullM of the compiled cell less the armature it added."""
+    import mujoco
+    import numpy as np
+    from pammorph_mj.models import cell, cell_skin
+    from pammorph_mj.models import skin_operator as so
+    from pammorph_mj.models import skin_sample as ss
+    params = cell.load_params()
+    model = cell.cell_spec(params, skin="full").compile()
+    lay = cell_skin.cell_layout(params, 0.0)
+    ops = ss.out_of_plane_operators(lay)
+    joints = so.unknown_joint_names(lay, ops)
+    dofs = np.array([model.jnt_dofadr[model.joint(n).id] for n in joints])
+    full = np.diag(ss._joint_mass_matrix(model, joints)) - model.dof_armature[dofs]
+    np.testing.assert_allclose(cell_skin.joint_masses(lay, ops), full, rtol=1e-9, atol=0.0)

@@ -3,9 +3,9 @@
 The builders (``spta.spta_spec``, ``cell.cell_spec``, ``xframe.build_spec``) compile nothing:
 the plugin actuators replace the parts' motors in the uncompiled spec, and the ``home``
 keyframe's line state is computed without a model (the SPTA: the PAM tendon is L0 - x; the
-cell: qpos0, where the line's state is zero by the plugin's definition). The one exception is
-the cell's full skin, whose mass scaling needs the joint mass matrix of the skin's dofs
-(``cell_skin.add_full_skin``): one compile more, of the same spec.
+cell: qpos0, where the line's state is zero by the plugin's definition). The full skin's mass
+scaling takes the skin dofs' joint-space inertia from the bodies it builds
+(``cell_skin.joint_masses``), not from a compiled model.
 """
 
 from __future__ import annotations
@@ -70,13 +70,16 @@ def test_reduced_cell_compiles_once(compiles):
     assert len(compiles) == 2
 
 
-def test_full_cell_compiles_the_cell_once_besides_the_skin_mass_matrix(compiles):
-    spec = cell.cell_spec(skin="full")
-    assert len(compiles) == 1 and compiles[0] is spec   # the skin's mass scaling (add_full_skin)
+@pytest.mark.parametrize("skin", ["full", "fe"])
+def test_skinned_cell_compiles_once(compiles, skin):
+    spec = cell.cell_spec(skin=skin)
+    assert not compiles
     model = spec.compile()
-    assert len(compiles) == 2
+    assert len(compiles) == 1
     act, rest = _home_line_state(model)
     np.testing.assert_allclose(act, rest, rtol=0.0, atol=1e-18)
+    CellSimulation(skin=skin)
+    assert len(compiles) == 2
 
 
 def test_xframe_compiles_once(compiles):
