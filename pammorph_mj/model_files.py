@@ -34,7 +34,7 @@ from pammorph_mj.core import plugins, resources
 from pammorph_mj.core.errors import PammorphError
 from pammorph_mj.models import cell, skin_sample, spta, xframe
 from pammorph_mj.physics.skin import load_skin
-from pammorph_mj.sim.skin_sample import SkinSim
+from pammorph_mj.sim.skin_sample import sample_spec
 
 # the viewer's default free camera looks from this azimuth/elevation (deg); the overview camera too
 VIEW_AZIMUTH_DEG = {"spta": 120.0, "xframe": -90.0, "cell": -90.0, "skin": -60.0}
@@ -59,7 +59,7 @@ def _cell() -> mujoco.MjSpec:
 def _skin() -> mujoco.MjSpec:
     """The skin sample (skin #1) at 50 % strain on ``pammorph.skin``, with its stable step."""
     lay = skin_sample.layout(load_skin("skin1"), 0.5, skin_sample.MeshParams())
-    return SkinSim.create(lay).spec
+    return sample_spec(lay)[0]
 
 
 BUILDERS: dict[str, Callable[[], mujoco.MjSpec]] = {"spta": _spta, "xframe": _xframe, "cell": _cell,

@@ -292,8 +292,8 @@ def test_a_projection_that_does_not_converge_stops_the_run():
 
 
 def test_the_skin_dofs_joint_masses_are_mujocos():
-    """cell_skin.joint_masses (the mass scaling's inertia, taken from the bodies without a
-    compile) equals the diagonal of mj_fullM of the compiled cell less the armature it added."""
+    """skin_sample.out_of_plane_joint_masses (the mass scaling's inertia, taken from the bodies
+    without a compile) equals the diagonal of mj_fullM of the compiled cell less the armature it added."""
     import mujoco
     import numpy as np
     from pammorph_mj.models import cell, cell_skin
@@ -305,5 +305,7 @@ def test_the_skin_dofs_joint_masses_are_mujocos():
     ops = ss.out_of_plane_operators(lay)
     joints = so.unknown_joint_names(lay, ops)
     dofs = np.array([model.jnt_dofadr[model.joint(n).id] for n in joints])
-    full = np.diag(ss._joint_mass_matrix(model, joints)) - model.dof_armature[dofs]
-    np.testing.assert_allclose(cell_skin.joint_masses(lay, ops), full, rtol=1e-9, atol=0.0)
+    m_full = ss._joint_mass_matrix(model, joints)
+    np.testing.assert_allclose(ss.out_of_plane_joint_masses(lay, ops), np.diag(m_full) - model.dof_armature[dofs],
+                               rtol=1e-9, atol=0.0)
+    assert not np.any(m_full - np.diag(np.diag(m_full)))   # no coupling between the unknowns

@@ -5,7 +5,7 @@ the plugin actuators replace the parts' motors in the uncompiled spec, and the `
 keyframe's line state is computed without a model (the SPTA: the PAM tendon is L0 - x; the
 cell: qpos0, where the line's state is zero by the plugin's definition). The full skin's mass
 scaling takes the skin dofs' joint-space inertia from the bodies it builds
-(``cell_skin.joint_masses``), not from a compiled model.
+(``skin_sample.out_of_plane_joint_masses``), not from a compiled model.
 """
 
 from __future__ import annotations
@@ -86,4 +86,21 @@ def test_xframe_compiles_once(compiles):
     xframe.build_spec(xframe.load_params()).compile()
     assert len(compiles) == 1
     xframe.XFrame(xframe.load_params())
+    assert len(compiles) == 2
+
+
+def test_skin_sample_compiles_once(compiles):
+    """The skin sample's stable step and armature come from the bodies it builds (no compile);
+    SkinSim compiles its spec once, and the model file's render compiles each builder once."""
+    from pammorph_mj import model_files
+    from pammorph_mj.models import skin_sample
+    from pammorph_mj.physics.skin import load_skin
+    from pammorph_mj.sim.skin_sample import SkinSim, sample_spec
+    lay = skin_sample.layout(load_skin("skin1"), 0.5, skin_sample.MeshParams())
+    spec = sample_spec(lay)[0]
+    assert not compiles
+    sim = SkinSim.create(lay)
+    assert len(compiles) == 1 and sim.model.opt.timestep == spec.option.timestep
+    compiles.clear()
+    model_files.render(("skin", "cell"))
     assert len(compiles) == 2

@@ -288,7 +288,7 @@ def _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s: float
     m + a >= h^2 (g - 2 D) / (4 courant^2).
     """
     fs = params.skin_full
-    mass = joint_masses(lay, ops)
+    mass = ss.out_of_plane_joint_masses(lay, ops)   # the bodies add_full_skin built: no compile
     gersh = np.max([abs(k).sum(axis=1).A1 for k in k_all], axis=0)
     h = timestep_s
     arm = np.maximum(0.0, h * h * (gersh - 2.0 * diag) / (4.0 * fs.courant ** 2) - mass)
@@ -310,23 +310,6 @@ def _scale_masses(spec, params, lay, ops, joints, k_all, diag, timestep_s: float
         j.stiffness = [float(kd), 0.0, 0.0]
     return FullSkinInfo(lay, tuple(joints), fs.courant * 2.0 / h, omega_low, omega_phys, float(arm.sum()),
                         float(mass.sum()), tuple(diag))
-
-
-def joint_masses(lay, ops) -> np.ndarray:
-    """The diagonal of MuJoCo's joint-space inertia on the plugin's unknowns (u order: the free
-    FMC vertices' z, the interior ribs' z, then their slope), from the bodies :func:`add_full_skin`
-    builds, without compiling: a vertex body is a leaf point mass on its z slide; a rib is a leaf
-    box (rib thickness t x depth d, hanging below its site) on z (its mass) and on the slope hinge
-    about its site's chord line (m (t^2 + d^2) / 12 + m (d / 2)^2, the parallel axis).
-    ``tests/test_cell_skin.py`` checks it against ``mj_fullM`` of the compiled cell."""
-    skin, hc = lay.skin, lay.skin.honeycomb
-    data = ss.load_model_data()
-    v_mass = ss.fmc_areal_mass(skin, data.mass) * lay.hx * lay.hy
-    rib_mass = ss._rib_mass(skin, data.mass, lay.hy)
-    depth, t = hc.depth_m + hc.rib_raise_m, hc.rib_thickness_m
-    n_ribs = len(ops.interior_ribs)
-    rx = rib_mass * (t * t + depth * depth) / 12.0 + rib_mass * (0.5 * depth) ** 2
-    return np.concatenate([np.full(len(ops.free_vertices), v_mass), np.full(n_ribs, rib_mass), np.full(n_ribs, rx)])
 
 
 def _lambda_max(k, mass_diag) -> float:

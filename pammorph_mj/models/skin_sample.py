@@ -542,6 +542,25 @@ def vertex_forces_to_xfrc(model, data, forces, vert_body, vert_xpos):
     data.xfrc_applied[:] = xfrc
 
 
+def out_of_plane_joint_masses(lay: SkinLayout, ops: OutOfPlaneOperators, data: ModelData | None = None) -> np.ndarray:
+    """The diagonal of MuJoCo's joint-space inertia on the out-of-plane unknowns (u order: the free
+    FMC vertices' z, the interior ribs' z, then their slope) from the bodies the builders make,
+    without a compile: a vertex body is a leaf point mass on its z slide (FMC areal mass x hx x
+    hy); a rib is a leaf box (thickness t x depth d, hanging below its site; the stringer pieces
+    massless) on z (its mass) and on the slope hinge about its site's chord line
+    (m (t^2 + d^2) / 12 + m (d / 2)^2, the parallel axis). The rib z and slope dofs do not couple
+    (the rib's centre of mass is below the hinge line), so this diagonal is the whole matrix;
+    ``tests/test_cell_skin.py`` and ``tests/test_skin_mujoco.py`` check it against ``mj_fullM``."""
+    data = data or load_model_data()
+    skin, hc = lay.skin, lay.skin.honeycomb
+    v_mass = fmc_areal_mass(skin, data.mass) * lay.hx * lay.hy
+    rib_mass = _rib_mass(skin, data.mass, lay.hy)
+    depth, t = hc.depth_m + hc.rib_raise_m, hc.rib_thickness_m
+    n_ribs = len(ops.interior_ribs)
+    rx = rib_mass * (t * t + depth * depth) / 12.0 + rib_mass * (0.5 * depth) ** 2
+    return np.concatenate([np.full(len(ops.free_vertices), v_mass), np.full(n_ribs, rib_mass), np.full(n_ribs, rx)])
+
+
 def _joint_mass_matrix(model: mujoco.MjModel, joint_names) -> np.ndarray:
     """MuJoCo's joint-space inertia (``mj_fullM`` at qpos0) restricted to the named 1-dof joints."""
     d = mujoco.MjData(model)

@@ -13,7 +13,40 @@ from pammorph_mj.physics.skin.materials import Skin
 from pammorph_mj.physics import plate as skin_plate
 from pammorph_mj.models import skin_operator
 from pammorph_mj.sim import loop
-from pammorph_mj.models.skin_sample import ModelData, OutOfPlaneOperators, SkinLayout, _joint_mass_matrix, _lowest_omega, build_spec, layout, load_model_data, measures, out_of_plane_operators, tendon_spring, total_tension_n_per_m
+from pammorph_mj.models.skin_sample import ModelData, OutOfPlaneOperators, SkinLayout, _joint_mass_matrix, _lowest_omega, out_of_plane_joint_masses, build_spec, layout, load_model_data, measures, out_of_plane_operators, tendon_spring, total_tension_n_per_m
+
+
+def sample_spec(lay: SkinLayout, data: ModelData | None = None):
+    """The out-of-plane skin sample's MjSpec with its stable step and damping, compiled by nobody:
+    (spec, unknown joint names, operators, lowest and highest circular frequency, the unknowns'
+    inertia with the armature). See :meth:`SkinSim.create`."""
+    data = data or load_model_data()
+    dyn = data.dynamic
+    spec = build_spec(lay, "out_of_plane", data)
+    ops = out_of_plane_operators(lay, data.fixture.stringer_ends)
+    names = [f"v_{v % lay.nx}_{v // lay.nx}_z" for v in ops.free_vertices]
+    names += [f"rib_{k}_z" for k in ops.interior_ribs] + [f"rib_{k}_rx" for k in ops.interior_ribs]
+    k = (ops.k_passive + ops.k_chain).tocsc()
+    mass = out_of_plane_joint_masses(lay, ops, data)   # the bodies build_spec made: no compile
+    gersh = abs(k).sum(axis=1).A1
+    arm = np.zeros(len(names))
+    if dyn.relaxation_frequency_ratio > 0:
+        cap = (dyn.relaxation_frequency_ratio * _lowest_omega(k, sp.diags(mass))) ** 2
+        arm = np.maximum(0.0, gersh / cap - mass)
+    omega_lowest = _lowest_omega(k, sp.diags(mass + arm))
+    damping = 2.0 * dyn.damping_ratio_lowest_mode * omega_lowest * (mass + arm)
+    for name, a, c in zip(names, arm, damping):
+        j = spec.joint(name)
+        j.armature = float(a)
+        j.damping = [float(c), 0.0, 0.0]
+    add_sample_skin_forces(spec, lay, ops, names)
+    m_sp = sp.diags(mass + arm).tocsc()
+    omega_lowest = _lowest_omega(k, m_sp)
+    lam_max = spl.eigsh(k, k=1, M=m_sp, which="LA", return_eigenvectors=False, tol=1e-6,
+                        v0=np.ones(k.shape[0]))  # fixed start: deterministic reruns
+    omega_max = math.sqrt(float(lam_max[0]))
+    spec.option.timestep = dyn.courant * 2.0 / omega_max
+    return spec, names, ops, omega_lowest, omega_max, mass + arm
 
 
 @dataclasses.dataclass
@@ -67,36 +100,11 @@ class SkinSim:
         the vertices never had).
         """
         data = data or load_model_data()
-        dyn = data.dynamic
-        spec = build_spec(lay, "out_of_plane", data)
-        ops = out_of_plane_operators(lay, data.fixture.stringer_ends)
-        names = [f"v_{v % lay.nx}_{v // lay.nx}_z" for v in ops.free_vertices]
-        names += [f"rib_{k}_z" for k in ops.interior_ribs] + [f"rib_{k}_rx" for k in ops.interior_ribs]
-        k = (ops.k_passive + ops.k_chain).tocsc()
-        mass = np.diag(_joint_mass_matrix(spec.compile(), names))
-        gersh = abs(k).sum(axis=1).A1
-        arm = np.zeros(len(names))
-        if dyn.relaxation_frequency_ratio > 0:
-            cap = (dyn.relaxation_frequency_ratio * _lowest_omega(k, sp.diags(mass))) ** 2
-            arm = np.maximum(0.0, gersh / cap - mass)
-        omega_lowest = _lowest_omega(k, sp.diags(mass + arm))
-        damping = 2.0 * dyn.damping_ratio_lowest_mode * omega_lowest * (mass + arm)
-        for name, a, c in zip(names, arm, damping):
-            j = spec.joint(name)
-            j.armature = float(a)
-            j.damping = [float(c), 0.0, 0.0]
-        add_sample_skin_forces(spec, lay, ops, names)
+        spec, names, ops, omega_lowest, omega_max, mass = sample_spec(lay, data)
         model = spec.compile()
         m_full = _joint_mass_matrix(model, names)
-        if not np.allclose(np.diag(m_full), mass + arm, rtol=1e-9):
-            raise ParameterError("MuJoCo's inertia does not include the relaxation armature")
-        m_sp = sp.csc_matrix(m_full)
-        omega_lowest = _lowest_omega(k, m_sp)
-        lam_max = spl.eigsh(k, k=1, M=m_sp, which="LA", return_eigenvectors=False, tol=1e-6,
-                            v0=np.ones(k.shape[0]))  # fixed start: deterministic reruns
-        omega_max = math.sqrt(float(lam_max[0]))
-        model.opt.timestep = dyn.courant * 2.0 / omega_max
-        spec.option.timestep = model.opt.timestep
+        if not (np.allclose(np.diag(m_full), mass, rtol=1e-9) and not np.any(m_full - np.diag(np.diag(m_full)))):
+            raise ParameterError("MuJoCo's inertia of the skin's unknowns is not the one the step was sized for")
         model_data = mujoco.MjData(model)
         jids = np.array([model.joint(n).id for n in names])
         q_index, dof_index = model.jnt_qposadr[jids], model.jnt_dofadr[jids]
