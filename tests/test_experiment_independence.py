@@ -8,38 +8,24 @@ including imports inside functions.
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import pytest
 
 import pammorph_mj
+from test_layers import _modules, _targets   # the layers check's import resolution, reused
 
 EXPERIMENTS = Path(pammorph_mj.__file__).resolve().parent / "experiments"
 PACKAGE = "pammorph_mj.experiments"
 SHARED = {PACKAGE, f"{PACKAGE}.schemas"}     # the catalogue and the schemas
+KNOWN = {name for name, _ in _modules()}
 
 
 def experiment_imports(path: Path):
-    """(line, module) of every pammorph_mj.experiments module the file imports; relative
-    imports resolved against the experiments package."""
-    tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                yield node.lineno, alias.name
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = PACKAGE.split(".")[: 2 - node.level + 1] if node.level <= 2 else []
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            if mod in ("pammorph_mj", PACKAGE):   # from pammorph_mj(.experiments) import x: x may be a module
-                for alias in node.names:
-                    sub = f"{mod}.{alias.name}"
-                    yield node.lineno, sub if (sub == PACKAGE or mod == PACKAGE) else mod
-            else:
-                yield node.lineno, mod
+    """(line, module) of every package module the file imports, as the layers check resolves
+    them (``from X import a`` is ``X.a`` when that is a module; relative imports against the
+    experiments package)."""
+    return _targets(f"{PACKAGE}.{path.stem}", path, KNOWN | {f"{PACKAGE}.{path.stem}"})
 
 
 def forbidden(path: Path) -> list[str]:
