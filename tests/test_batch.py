@@ -134,13 +134,12 @@ def test_bad_arguments_are_refused():
 
 import mujoco  # noqa: E402
 import mujoco.batch  # noqa: E402
-import mujoco.rollout  # noqa: E402
 
 from pammorph_mj.models import cell as cell_model  # noqa: E402
 from pammorph_mj.sim import cell as cell_sim  # noqa: E402
 from pammorph_mj.sim import loop  # noqa: E402
+from bit_identity import FULL, check_rollout_equals_serial, no_warnings as _no_warnings, state as _state  # noqa: E402
 
-FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: every integrator; the explicit ones at a step their explicit tendon springs allow (they
 #: diverge at the cell's 0.5 ms: measured stable at 20 us)
 INTEGRATORS = (("DISCRETE", None), ("IMPLICIT", None), ("IMPLICITFAST", None), ("EULER", 2e-5), ("RK4", 2e-5))
@@ -151,16 +150,6 @@ def _skin_cell(integrator: str, dt_s):
     sim.model.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + integrator)
     sim.reset()
     return sim
-
-
-def _state(m, d):
-    out = np.empty(mujoco.mj_stateSize(m, FULL))
-    mujoco.mj_getState(m, d, out, FULL)
-    return out
-
-
-def _no_warnings(d):
-    return all(w.number == 0 for w in d.warning)
 
 
 @pytest.mark.parametrize("integrator,dt_s", INTEGRATORS)
@@ -200,23 +189,7 @@ def test_full_skin_cell_batch_and_rollout_equal_serial_under_noisy_inputs(integr
             batched[i, k] = _state(m, b.get_data(i))
     np.testing.assert_array_equal(batched, serial)
     # rollout: the valve noise as control, each simulation's pressure (its last) in its initial state
-    inits = np.stack([init, init])
-    d0 = mujoco.MjData(m)
-    for i in range(nsim):
-        mujoco.mj_setState(m, d0, init, FULL)
-        skin.set_pressure(d0, press[i, -1])
-        inits[i] = _state(m, d0)
-    ctrl_seq = np.repeat(np.array(sim.data.ctrl)[None, None], nsim, 0).repeat(nstep, 1)
-    ctrl_seq[:, :, valve] = volts
-    states, _ = mujoco.rollout.rollout(m, [mujoco.MjData(m) for _ in range(nsim)], inits, ctrl_seq)
-    for i in range(nsim):
-        d = mujoco.MjData(m)
-        mujoco.mj_setState(m, d, inits[i], FULL)
-        for k in range(nstep):
-            d.ctrl[valve] = volts[i, k]
-            mujoco.mj_step(m, d)
-            np.testing.assert_array_equal(states[i, k], _state(m, d), err_msg=f"rollout {i} step {k}")
-        assert _no_warnings(d)
+    check_rollout_equals_serial(m, sim.data.ctrl, skin, init, volts, press, valve)
 
 
 def test_full_skin_cell_run_batch_equals_loop_runs():

@@ -6,7 +6,6 @@ import dataclasses
 
 import mujoco
 import mujoco.batch
-import mujoco.rollout
 import numpy as np
 import pytest
 
@@ -14,8 +13,8 @@ from pammorph_mj.models import cell as cell_model
 from pammorph_mj.models import cell_skin, skin_fe, skin_rom
 from pammorph_mj.sim import cell as cell_sim
 from pammorph_mj.sim import loop
+from bit_identity import FULL, check_rollout_equals_serial, state as _state
 
-FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 @pytest.fixture(scope="module")
@@ -108,12 +107,6 @@ def test_end_pull_is_the_derivative_of_the_reduced_potential(rom):
 INTEGRATORS = (("DISCRETE", None), ("IMPLICIT", None), ("IMPLICITFAST", None), ("EULER", 2e-5), ("RK4", 2e-5))
 
 
-def _state(m, d):
-    out = np.empty(mujoco.mj_stateSize(m, FULL))
-    mujoco.mj_getState(m, d, out, FULL)
-    return out
-
-
 @pytest.mark.parametrize("integrator,dt_s", INTEGRATORS)
 def test_fe_skin_cell_batch_and_rollout_equal_serial_under_noisy_inputs(integrator, dt_s):
     # noisy valve (0-10 V) and noisy skin pressure modes (0-19 kPa uniform, +-5 kPa chordwise)
@@ -151,23 +144,8 @@ def test_fe_skin_cell_batch_and_rollout_equal_serial_under_noisy_inputs(integrat
         for i in range(nsim):
             batched[i, k] = _state(m, b.get_data(i))
     np.testing.assert_array_equal(batched, serial)
-    inits = np.stack([init, init])
-    d0 = mujoco.MjData(m)
-    for i in range(nsim):
-        mujoco.mj_setState(m, d0, init, FULL)
-        skin.set_pressure(d0, press[i, -1])
-        inits[i] = _state(m, d0)
-    ctrl_seq = np.repeat(np.array(sim.data.ctrl)[None, None], nsim, 0).repeat(nstep, 1)
-    ctrl_seq[:, :, valve] = volts
-    states, _ = mujoco.rollout.rollout(m, [mujoco.MjData(m) for _ in range(nsim)], inits, ctrl_seq)
-    for i in range(nsim):
-        d = mujoco.MjData(m)
-        mujoco.mj_setState(m, d, inits[i], FULL)
-        for k in range(nstep):
-            d.ctrl[valve] = volts[i, k]
-            mujoco.mj_step(m, d)
-            np.testing.assert_array_equal(states[i, k], _state(m, d), err_msg=f"rollout {i} step {k}")
-        assert all(w.number == 0 for w in d.warning)
+    # rollout: the valve noise as control, each simulation's pressure (its last) in its initial state
+    check_rollout_equals_serial(m, sim.data.ctrl, skin, init, volts, press, valve)
 
 
 def test_fe_skin_cell_load_extends_the_held_cell_by_the_end_pull(rom):
