@@ -68,14 +68,14 @@ def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 5):
 
     ``cell_skin_rtf`` is the cell with the converged FE skin reduced to its Ritz coordinates
     (``skin="fe"``: the ``pammorph.skinrom`` plugin's Newton every step); beside it the
-    finite-difference full skin with its native quasi-static projection (``skin="full"``) as
+    finite-difference full skin with its native quasi-static projection (``skin="fd"``) as
     ``cell_skin_rtf_fd_mesh``, and the reduced cell (one skin tendon, no out-of-plane skin) in the
     same loop as ``cell_skin_rtf_reduced_cell`` (what the converged skin costs on top of it).
     """
     from pammorph_mj.sim import cell as cell_sim
     fe = cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0)
     rtf = _rtf(fe, duration_s, repeats)
-    fd = _rtf(cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0), 0.5, 1)
+    fd = _rtf(cell_sim.CellSimulation(skin="fd", skin_pressure_pa=9580.0), 0.5, 1)
     red = _rtf(cell_sim.CellSimulation(skin="reduced"), duration_s, repeats)
     diag = fe.skin_rom.diagnostics(fe.data)
     return [{"section": "skin", "what": "cell on the converged FE skin (reduced), 9.58 kPa, 1 Hz open-loop cycling",

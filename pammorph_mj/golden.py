@@ -30,7 +30,7 @@ LOAD_KPA = 9.58   # §3.4.2, 200 psf
 
 
 def cell_static_curve(load_kpa: float = 0.0) -> dict[str, np.ndarray]:
-    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA), skin="full", skin_pressure_pa=1e3 * load_kpa)
+    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA), skin="fd", skin_pressure_pa=1e3 * load_kpa)
     up = s["up"] == 1
     out = {"p_gauge_kpa": np.array(CELL_PRESSURES_KPA), "strain": s["strain"][up]}
     if load_kpa > 0.0:

@@ -83,8 +83,8 @@ def test_roll_rate_step_is_the_exact_exponential(table):
 
 def test_uniform_per_triangle_field_is_the_scalar_uniform_load_exactly():
     supply = units.kpa_gauge_to_pa(620.0)
-    a = CellSimulation(skin="full", skin_pressure_pa=9580.0)
-    b = CellSimulation(skin="full", skin_pressure_pa=0.0)
+    a = CellSimulation(skin="fd", skin_pressure_pa=9580.0)
+    b = CellSimulation(skin="fd", skin_pressure_pa=0.0)
     b.set_skin_pressure(UniformPressure(9580.0).triangle_pressure_pa(b.data.flexvert_xpos, b.skin_forces.triangles))
     ra = a.hold_at_supply(supply)
     rb = b.hold_at_supply(supply)

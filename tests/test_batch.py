@@ -146,7 +146,7 @@ INTEGRATORS = (("DISCRETE", None), ("IMPLICIT", None), ("IMPLICITFAST", None), (
 
 
 def _skin_cell(integrator: str, dt_s):
-    sim = cell_sim.CellSimulation(cell_model.load_params(), skin="full", skin_pressure_pa=9580.0, physics_dt_s=dt_s)
+    sim = cell_sim.CellSimulation(cell_model.load_params(), skin="fd", skin_pressure_pa=9580.0, physics_dt_s=dt_s)
     sim.model.opt.integrator = getattr(mujoco.mjtIntegrator, "mjINT_" + integrator)
     sim.reset()
     return sim

@@ -27,7 +27,7 @@ def held():
     # skin's statics are compared here; tests/test_braid_friction.py checks the friction)
     prm = _frictionless(cell.load_params())
     out = {}
-    for key, skin, p in (("reduced", "reduced", 0.0), ("full", "full", 0.0), ("loaded", "full", 9580.0)):
+    for key, skin, p in (("reduced", "reduced", 0.0), ("fd", "fd", 0.0), ("loaded", "fd", 9580.0)):
         sim = cell_sim.CellSimulation(prm, skin=skin, skin_pressure_pa=p)
         out[key] = (sim, sim.hold_at_supply(units.kpa_gauge_to_pa(P_KPA)))
     return prm, out
@@ -97,7 +97,7 @@ def test_cell_skin_equals_skin_sample_static_solution(held):
     # the sample's static solve has no gravity, so neither has this cell (gravity on the ribs and
     # the FMC adds 0.4 % to the cell's rib deflection: 1.20 % above the solve with it, mjcf/cell/README.md)
     prm, out = held
-    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(prm, skin="fd", skin_pressure_pa=9580.0)
     sim.model.opt.gravity[:] = 0.0
     r = sim.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
     lay = cell_skin.cell_layout(prm, r["strain"])
@@ -119,12 +119,12 @@ def test_reduced_skin_refuses_a_pressure():
 def test_skin_step_is_stable_at_the_cell_step():
     # the linear stability criterion of the split (K <= 4 M / h^2 + 2 D) with the built armature
     prm = cell.load_params()
-    sim = cell_sim.CellSimulation(prm, skin="full")
+    sim = cell_sim.CellSimulation(prm, skin="fd")
     for strain in (0.0, 1.0):
         assert cell_skin.stability_ratio(sim.model, sim.skin_info, prm, strain) <= prm.skin_full.courant ** 2 * 1.01
 
 
-def test_full_skin_scene_frame_carries_the_deformed_flex(held):
+def test_fd_skin_scene_frame_carries_the_deformed_flex(held):
     # the scene's FMC mesh is the flex itself: its z deflection at the centre-rib's mid-cell
     # column equals the channel's, ribs and stringers follow the rib bodies
     _, out = held
@@ -143,7 +143,7 @@ def test_full_skin_scene_frame_carries_the_deformed_flex(held):
 
 
 def _square_wave_cycle(prm, duration_s=1.0, every=20):
-    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(prm, skin="fd", skin_pressure_pa=9580.0)
     sim.reset()
     return sim, sim.run(duration_s, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=every)
 
@@ -152,12 +152,12 @@ def test_quasi_static_projection_reaches_the_settled_equilibrium(held):
     # the projection's equilibrium is the one the dynamic (mass-scaled) skin settles to: the
     # held loaded cell (quasi-static) against the same hold with stiff_modes = implicit_diagonal
     prm, _ = held
-    dyn = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": "implicit_diagonal"}), skin="full",
+    dyn = cell_sim.CellSimulation(prm.replace(skin_full={"stiff_modes": "implicit_diagonal"}), skin="fd",
                                   skin_pressure_pa=9580.0)
     r_dyn = dyn.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
     # the mass-scaled sag creeps (tau ~ 1 s) below the settle criterion's speed: 3 s more
     dyn.run(3.0, lambda t: 0.0, record_every=1000)
-    qs = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    qs = cell_sim.CellSimulation(prm, skin="fd", skin_pressure_pa=9580.0)
     r_qs = qs.hold_at_supply(units.kpa_gauge_to_pa(P_KPA))
     qs.run(1.0, lambda t: 0.0, record_every=1000)
     assert dyn.strain() == pytest.approx(qs.strain(), abs=1e-6)
@@ -223,7 +223,7 @@ def test_halving_the_time_step_and_the_tolerance_changes_little():
 
 def test_full_skin_cell_has_no_warnings_under_noisy_valve_input():
     prm = cell.load_params()
-    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(prm, skin="fd", skin_pressure_pa=9580.0)
     rng = np.random.default_rng(3)
     volts = rng.uniform(0.0, 10.0, 400)
     sim.reset()
@@ -242,7 +242,7 @@ def test_native_projection_equals_the_python_projection():
     text = [ln for ln in GOLDEN_PYTHON.read_text().splitlines() if not ln.startswith("#")]
     ref = np.genfromtxt(text, delimiter=",", names=True)
     prm = cell.load_params()
-    sim = cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(prm, skin="fd", skin_pressure_pa=9580.0)
     sim.reset()
     dt = prm.numerics.timestep_s
     h = sim.run(1.0, lambda t: 4.8 - 4.8 * np.sign(np.sin(2 * np.pi * t)), record_every=20, control_dt_s=dt)
@@ -261,7 +261,7 @@ def test_viewer_shows_the_experiments_quasi_static_skin():
     from pammorph_mj import viewer
     from pammorph_mj.models import skin_operator
     m = viewer.build("cell", 9.58)
-    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(skin="fd", skin_pressure_pa=9580.0)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
     np.testing.assert_array_equal(d.qpos, sim.data.qpos)
@@ -284,8 +284,8 @@ def test_a_projection_that_does_not_converge_stops_the_run():
     from pammorph_mj.core.errors import SimulationDiverged
     prm = cell.load_params().replace(skin_full={"quasi_static_max_iterations": 1})
     with pytest.raises(SimulationDiverged, match=r"quasi-static solve did not converge: update .* after 1 iterations"):
-        cell_sim.CellSimulation(prm, skin="full", skin_pressure_pa=9580.0)
-    sim = cell_sim.CellSimulation(skin="full", skin_pressure_pa=9580.0)
+        cell_sim.CellSimulation(prm, skin="fd", skin_pressure_pa=9580.0)
+    sim = cell_sim.CellSimulation(skin="fd", skin_pressure_pa=9580.0)
     sim.run(0.002, lambda t: 0.0)
     d = sim.quasi_static.diagnostics(sim.data)
     assert d["failed"] == 0 and d["update"] < prm.skin_full.quasi_static_tol_m and 1 <= d["iterations"] <= 30
@@ -300,7 +300,7 @@ def test_the_skin_dofs_joint_masses_are_mujocos():
     from pammorph_mj.models import skin_operator as so
     from pammorph_mj.models import skin_sample as ss
     params = cell.load_params()
-    model = cell.cell_spec(params, skin="full").compile()
+    model = cell.cell_spec(params, skin="fd").compile()
     lay = cell_skin.cell_layout(params, 0.0)
     ops = ss.out_of_plane_operators(lay)
     joints = so.unknown_joint_names(lay, ops)

@@ -36,7 +36,7 @@ def test_unloaded_curve_physics(summary):
 
 def test_loaded_curves_monotone_and_the_load_deflects_the_skin(summary):
     s = summary
-    assert s["skin_model"] == "full"
+    assert s["skin_model"] == "fd"
     curves = s["loaded_curves"]
     assert set(curves) == {f"{q:g}" for q in s["load_kpa"]} and "0" in curves
     for pts in curves.values():

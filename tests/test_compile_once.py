@@ -70,7 +70,7 @@ def test_reduced_cell_compiles_once(compiles):
     assert len(compiles) == 2
 
 
-@pytest.mark.parametrize("skin", ["full", "fe"])
+@pytest.mark.parametrize("skin", ["fd", "fe"])
 def test_skinned_cell_compiles_once(compiles, skin):
     spec = cell.cell_spec(skin=skin)
     assert not compiles

@@ -18,7 +18,7 @@ class SpanTrackingEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
             yield np.array([v])
 
 
-@pytest.mark.parametrize("skin,kpa", [("full", 9.58), ("reduced", 0.0), ("fe", 9.58)])
+@pytest.mark.parametrize("skin,kpa", [("fd", 9.58), ("reduced", 0.0), ("fe", 9.58)])
 def test_filling_extends_span_and_reward_is_minus_error(skin, kpa):
     env = SpanTrackingEnv(episode_steps=20, control_dt_s=0.005, skin=skin, skin_pressure_kpa=kpa)
     assert env._sim.skin == skin
@@ -34,7 +34,7 @@ def test_filling_extends_span_and_reward_is_minus_error(skin, kpa):
 
 def test_default_env_runs_the_loaded_full_skin():
     env = SpanTrackingEnv(episode_steps=2, skin_pressure_kpa=9.58)
-    assert env._sim.skin == "full" and env._sim.quasi_static is not None
+    assert env._sim.skin == "fd" and env._sim.quasi_static is not None
     env.reset()
     env.step(np.array([0.0]))
     assert env._sim.skin_deflections()["rib_deflection_m"] > 0      # the load sags the skin

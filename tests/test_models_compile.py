@@ -40,7 +40,7 @@ def _built(name: str) -> mujoco.MjModel:
         # the full skin's stability is built for strains 0..1 (models/cell_skin.py): the motors'
         # 0-3000 N range per PAM (11x the ~270 N the PAMs give at 620 kPa) drives the cap
         # beyond and diverges; 1000 N per PAM at random (3.7x) is driven here, stable to 2000 N
-        m = cell.build_model(cell.load_params(), skin="full")
+        m = cell.build_model(cell.load_params(), skin="fd")
         m.actuator_ctrlrange[:, 1] = 1000.0
         return m
     raise KeyError(name)

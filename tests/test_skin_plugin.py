@@ -148,7 +148,7 @@ def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
     from pammorph_mj.sim import cell as cell_sim
 
     prm = cell.load_params()
-    sim = cell_sim.CellSimulation(prm, skin="full")
+    sim = cell_sim.CellSimulation(prm, skin="fd")
     m, d, info = sim.model, sim.data, sim.skin_info
     lay0 = info.layout
     jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in info.joints]

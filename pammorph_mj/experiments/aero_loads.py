@@ -9,7 +9,7 @@ factor); for each:
 1. the wing trimmed to lift = n W with both cells at the strain they reach at 620 kPa, and the
    net pressure field (:class:`~pammorph_mj.physics.aero.loads.CellPressureField`, "net": one
    sheet carrying the section's whole pressure difference, the upper bound for one skin) on the
-   right cell's FMC mesh of the full-skin cell (``CellSimulation(skin="full")``);
+   right cell's FMC mesh of the full-skin cell (``CellSimulation(skin="fd")``);
 2. the full-skin cell held at 620 kPa gauge with that field on its FMC, re-evaluated every control
    period from the mesh's current positions (a follower field that moves with the stretching
    skin): the cell's strain and the deflections (centre: centre rib + FMC mid-cell, as the
@@ -99,7 +99,7 @@ def _mesh_span_lift_n(field: CellPressureField, strain: float, y_lo_m: float, y_
 
 def _hold(prm, supply_pa, field_fn, p: Parameters):
     """Full-skin cell held at the supply with a field; returns (measures, pressures, positions)."""
-    sim = CellSimulation(prm, supply_pa, skin="full", skin_pressure_pa=0.0)
+    sim = CellSimulation(prm, supply_pa, skin="fd", skin_pressure_pa=0.0)
     z_rest = sim.data.flexvert_xpos[:, 2].copy()
     y_root = float(sim.data.flexvert_xpos[:, 1].min())
     hook = field_fn(sim, y_root)

@@ -126,7 +126,7 @@ EVALUATION_SPECS = {
     "n_gains": Num(2, 200, integer=True),              # a bracket needs two gains
     "refine": Num(0, 10, integer=True),
     "relative_step": Num(0.0, 0.5, lo_open=True),      # a central difference needs a step
-    "skin": Str(("full", "reduced")),                  # the cell of the runs
+    "skin": Str(("fd", "reduced")),                  # the cell of the runs
 }
 
 

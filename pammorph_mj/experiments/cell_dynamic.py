@@ -11,14 +11,15 @@
     ``cell.toml [control]`` and not recomputed; Tyreus-Luyben; P-only at ``p_only_kp_v_m``; the
     chosen gains scaled) are tracked too: table ``tuning``.
 (c) The open-loop cycle of (a) and the closed-loop tracking of (b), same gains, with the skin
-    under ``load_kpa`` (§3.4.2: 9.58 kPa = 200 psf) as a follower pressure on the full skin's FMC
-    flex (:mod:`pammorph_mj.models.cell_skin`, the ``pammorph.skin`` plugin): the sag, the
-    pressure's spanwise parts and the skin operator's in-plane reaction load the PAMs through
-    the model. A 3-D scene of the last loaded closed-loop cycle (the deformed FMC flex, ribs,
-    stringers; the unloaded one when ``load_kpa = 0``) goes to rerun ``/scene``.
+    under ``load_kpa`` (§3.4.2: 9.58 kPa = 200 psf) on the skin's FMC: the sag and the skin's
+    end-pull change load the PAMs through the model. A 3-D scene of the last loaded closed-loop
+    cycle (the deformed FMC, ribs, stringers; the unloaded one when ``load_kpa = 0``) goes to
+    rerun ``/scene``.
 
-Skin (``skin``): "full" (default; the tuning runs on it too: the whole run costs about a minute
-of one core) or "reduced" (the one-tendon skin, fast, unloaded only: ``load_kpa = 0``).
+Skin (``skin``): "fe" (default: the converged FE skin solved natively by the ``pammorph.skinrom``
+plugin, :mod:`pammorph_mj.models.skin_rom`; the tuning runs on it too), "fd" (the
+finite-difference flex skin, ``pammorph.skin``, not mesh-converged) or "reduced" (the one-tendon
+skin, fast, unloaded only: ``load_kpa = 0``).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ def pointwise_dt_sensitivity(prm: cell.CellParams, skin: str, load_kpa: float, d
     out = {}
     for key, h in (("base", dt), ("half", 0.5 * dt)):
         p = prm if key == "base" else prm.replace(numerics={"timestep_s": h})
-        sim = cell_sim.CellSimulation(p, skin=skin, skin_pressure_pa=1e3 * load_kpa if skin == "full" else 0.0)
+        sim = cell_sim.CellSimulation(p, skin=skin, skin_pressure_pa=1e3 * load_kpa if skin != "reduced" else 0.0)
         sim.reset()
         valve = lambda t: 4.8 - 4.8 * float(np.sign(np.sin(2.0 * np.pi * t)))
         out[key] = sim.run(duration_s, valve, record_every=int(round(sample_s / h))).strain
@@ -159,7 +160,7 @@ def _table(name: str, h: cell_sim.CellHistory) -> Table:
             "span_error_strain": h.strain - h.reference_strain, "voltage_v": h.voltage_v,
             "p_gauge_kpa": units.pa_to_kpa_gauge(h.p_pa), "mdot_valve_g_s": 1e3 * h.mdot_valve_kg_s,
             "pam_force_n": h.pam_force_n, "skin_force_n": h.skin_force_n}
-    if "rib_deflection_m" in h.columns:     # full skin
+    if "rib_deflection_m" in h.columns:     # fe or fd skin
         cols.update({"rib_deflection_mm": 1e3 * h.rib_deflection_m,
                      "fmc_rel_deflection_mm": 1e3 * h.fmc_rel_deflection_m,
                      "skin_pressure_kpa": 1e-3 * h.skin_pressure_pa})
@@ -249,7 +250,7 @@ def _tune(sim, prm, params, ref, every: int) -> dict:
 
 
 def _loaded_runs(prm, supply, skin, load_kpa, dur, f, every, pid, sensor, ref, on_control) -> dict:
-    """The same cycle and the same gains with the load on the full skin's FMC (a follower pressure)."""
+    """The same cycle and the same gains with the load on the skin's FMC."""
     loaded = cell_sim.CellSimulation(prm, supply, skin=skin, skin_pressure_pa=1e3 * load_kpa)
     t0 = time.perf_counter()
     loaded.reset()
@@ -293,7 +294,7 @@ def _outputs(runs: dict, tune: dict, skin: str, load_kpa: float, f: float) -> tu
             Line("closed_loop", "time_s", "mdot_valve_g_s", "closed loop"))),
     ), ncols=2)]
     if loaded is not None and "rib_deflection_m" in loaded["open"].columns:
-        figs.append(Figure("skin", f"Full skin under {load_kpa:g} kPa cycled at {f:g} Hz", (
+        figs.append(Figure("skin", f"{skin} skin under {load_kpa:g} kPa cycled at {f:g} Hz", (
             Panel("centre-rib deflection (downward)", "time (s)", "rib deflection, down (mm)", (
                 Line("loaded", "time_s", "rib_deflection_mm", "open loop"),
                 Line("loaded_closed_loop", "time_s", "rib_deflection_mm", "closed loop", "--"))),
@@ -356,6 +357,10 @@ def _summary(prm, runs: dict, tune: dict, skin: str, load_kpa: float, last_start
     }
 
 
+#: the plugin that solves each loaded skin, for the notes
+_PLUGIN = {"fe": "pammorph.skinrom, converged FE skin", "fd": "pammorph.skin, finite-difference flex"}
+
+
 def _notes(law, runs: dict, tune: dict, prm, skin: str, load_kpa: float, last_start_s: float, tc: int) -> list[str]:
     last = runs["open"].tail(last_start_s)
     rows, u, rms = tune["rows"], tune["u"], runs["rms"]
@@ -364,12 +369,12 @@ def _notes(law, runs: dict, tune: dict, prm, skin: str, load_kpa: float, last_st
     if ld is not None:
         ll = ld["open"].tail(last_start_s)
         notes.append(
-            f"Out-of-plane load: {load_kpa:g} kPa as a follower pressure on the full skin's FMC flex (pammorph.skin); "
+            f"Out-of-plane load: {load_kpa:g} kPa on the {skin} skin's FMC ({_PLUGIN[skin]}); "
             f"last cycle strain {ll.strain.min():.4f}-{ll.strain.max():.4f} loaded vs "
             f"{last.strain.min():.4f}-{last.strain.max():.4f} unloaded, tracking RMS {ld['rms']:.4f} vs {rms:.4f} "
             f"(same gains): loaded minus unloaded {ll.strain.max() - last.strain.max():+.4f} at the top, "
             f"{ll.strain.min() - last.strain.min():+.4f} at the bottom (the static loaded curve's sign "
-            "changes with strain: cell-static, mjcf/cell/README.md 'Full skin'). Friction of the loaded skin in the "
+            "crosses at low strain: cell-static, mjcf/cell/README.md). Friction of the loaded skin in the "
             "guides is not modelled.")
     else:
         notes.append(f"load_kpa = 0: no loaded runs ({skin} skin).")

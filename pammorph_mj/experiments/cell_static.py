@@ -15,22 +15,24 @@ A 3-D scene (rerun ``/scene``) shows the cell stretching: x-frame legs and cap, 
 between their end sites, the 34.3 x 14 cm skin as a mesh whose active region spans root bond
 edge to cap edge, a frame every ``scene_frame_s`` of simulated time through every pressure step.
 
-Skin (``skin``): "full" (default) is the skin sample's model on the cell's 12 ribs
-(:mod:`pammorph_mj.models.cell_skin`: FMC flex, plate operator, stringers, follower pressure);
-"reduced" the one-tendon spring of the skin budget (fast, unloaded only). With the full skin:
+Skin (``skin``): "fe" (default) is the converged FE skin (FMC bonded over the rib tops) reduced
+to its Ritz coordinates and solved every step by the ``pammorph.skinrom`` plugin
+(:mod:`pammorph_mj.models.skin_rom`); "fd" the skin sample's finite-difference model on the
+cell's 12 ribs (:mod:`pammorph_mj.models.cell_skin`: FMC flex, plate operator, stringers,
+follower pressure; one vertex row between ribs, not mesh-converged); "reduced" the one-tendon
+spring of the skin budget (fast, unloaded only). With the fe or fd skin:
 
 * the sweep is run unloaded and under each out-of-plane load of ``load_kpa`` (§3.4.2: 40, 100,
   200 psf = 1.92, 4.79, 9.58 kPa) as a follower pressure on the FMC; at each held pressure the
   centre-rib deflection and the FMC's mid-cell deflection relative to its two ribs
   (:meth:`CellSimulation.skin_deflections`, Fig. 76c's measures) are recorded. The unloaded
   curve is also run with the reduced skin on the same pressures (their difference is the
-  full skin's in-plane fidelity). The loaded curves sit above the unloaded one at mid and high
-  strain: the model's physics (follower pressure p dV/dL, the operator's in-plane reaction),
-  measured term by term in ``mjcf/cell/README.md`` ("Full skin");
+  skin's in-plane fidelity). The loaded curves sit above the unloaded one: the load lowers the
+  skin's end pull (a prestretched membrane under pressure, ``mjcf/cell/README.md``);
 * the Fig. 77 cases (``case_strains``, 0 / 25 / 66 / 100 %) come out of the cell: for each load
   the cell is held at the pressure that gives the strain (interpolated on its rising branch,
   refined by holding, searched between ``case_p_min_kpa`` and ``case_p_max_kpa``), and its
-  deflections are set beside the static solve of the same skin and layout
+  deflections are set beside the finite-difference static solve of the same skin and layout
   (:func:`pammorph_mj.models.skin_sample.static_deflection` on
   :func:`pammorph_mj.models.cell_skin.cell_layout` at the held strain) and the converged static
   model (:mod:`pammorph_mj.models.skin_fe`, FMC bonded over the rib tops: ``rib_deflection_mm``,
@@ -39,7 +41,7 @@ Skin (``skin``): "full" (default) is the skin sample's model on the cell's 12 ri
 * ``loaded_crossing_strain``: where the converged model's loaded and unloaded static curves
   cross (the load's end-pull change changes sign), null when they do not; beside it the MuJoCo
   cell's own crossing between its held points (``loaded_crossing_strain_cell``);
-* the 3-D scene follows the sweep under the largest load and draws the deformed FMC flex
+* the 3-D scene follows the sweep under the largest load and draws the deformed FMC
   (``skin/fmc``, coloured by its out-of-plane deflection), the ribs and the stringers.
 """
 
@@ -81,6 +83,10 @@ PIN_ROTATIONS_PER_DTHETA = 10.0
 #: only one case (100 % strain, 200 psf, Skin #1) exceeded the tolerance (the measured values are
 #: in the figure only, not in the text)
 RIB_LIMIT_MM, THESIS_FMC_BOUND_MM = 2.5, 0.25
+#: how each skin's crossing is described in the notes
+_SKIN_WORDS = {"fe": "converged FE skin, rib tops bonded, reduced to its Ritz coordinates",
+               "fd": "finite-difference skin: uniform grid, no rib tops, not mesh-converged",
+               "reduced": "one-tendon skin"}
 
 
 def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarray:
@@ -91,9 +97,9 @@ def pressures_up(p_min_kpa: float, p_max_kpa: float, n_points: int) -> np.ndarra
 
 
 def sweep(params: cell.CellParams, p_up_kpa, physics_dt_s: float | None = None,
-          scene_frame_s: float | None = None, *, skin: str = "full", skin_pressure_pa: float = 0.0) -> dict:
+          scene_frame_s: float | None = None, *, skin: str = cell.DEFAULT_SKIN, skin_pressure_pa: float = 0.0) -> dict:
     """Up and back down; returns columns (p_gauge_kpa, strain, pam_force_n, skin_force_n, eps,
-    max_speed, settle_s, up; full skin also rib_deflection_m, fmc_rel_deflection_m) and
+    max_speed, settle_s, up; fe and fd skins also rib_deflection_m, fmc_rel_deflection_m) and
     ``wall_s``, ``sim_s``, ``warnings``, ``scene`` (a :class:`~pammorph_mj.scene.frames.Scene`
     with a frame every ``scene_frame_s``, or None) and ``sim`` (the simulation, at the last
     held point)."""
@@ -337,7 +343,7 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
     table = cell.pam_table()
     skin = str(params.skin)
-    full = skin == "full"
+    full = skin != "reduced"
     loads = [float(q) for q in params.load_kpa]
     top = max(loads)
     p_up = pressures_up(float(params.p_min_kpa), float(params.p_max_kpa), int(params.n_points))
@@ -424,7 +430,7 @@ def _fig79_outputs(s: dict, pred: dict, demand: dict, skin: str) -> tuple[list, 
 
 def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[Table, Figure]:
     """Every load's curve (and the reduced skin's unloaded one), with the deflections."""
-    full = skin == "full"
+    full = skin != "reduced"
     s = sweeps[0.0]
     nan = np.full(s["strain"].shape, np.nan)
     cols = {"up": s["up"]}
@@ -463,11 +469,11 @@ _CASE_KEYS = ("cell_strain", "cell_rib_deflection_mm", "cell_fmc_rel_deflection_
 
 
 def _internal_notes(prm, summary: dict) -> list[str]:
-    """How the model computes the figures: the full skin's equivalence with the reduced one."""
+    """How the model computes the figures: the skin's in-plane equivalence with the reduced one."""
     if summary.get("reduced_vs_full_max_strain_difference") is None:
         return []
     return [
-        f"Reduced vs full skin, unloaded, same supply pressures: max |strain difference| "
+        f"Reduced vs {summary['skin_model']} skin, unloaded, same supply pressures: max |strain difference| "
         f"{summary['reduced_vs_full_max_strain_difference']:.2e}; at equal held pressure (the held PAM pressures "
         f"differ within the settle tolerance, [numerics] equilibrium_pressure_pa = "
         f"{prm.numerics.equilibrium_pressure_pa:g} Pa) "
@@ -486,7 +492,7 @@ def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure
         rows = [c for c in cases if c["load_kpa"] == q]
         for k in _CASE_KEYS:
             wide[f"{k}_{t}"] = np.array([np.nan if c[k] is None else c[k] for c in rows])
-    cell_lbl, solve_lbl = "cell (MuJoCo, full skin on the x-frame)", "sample static solve (same skin and layout)"
+    cell_lbl, solve_lbl = "cell (MuJoCo, on the x-frame)", "finite-difference static solve (same skin and layout)"
 
     conv_lbl = "converged static model (FE plate, rib tops bonded)"
 
@@ -532,7 +538,7 @@ def _converged_summary(prm, loads, sweeps: dict, cases: list, full: bool) -> dic
 
 
 def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None, cases: list, pred: dict) -> dict:
-    full = skin == "full"
+    full = skin != "reduced"
     s = sweeps[0.0]
     up = s["up"] == 1
     down = ~up
@@ -594,8 +600,8 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
         "fig77_cases": cases,
         "fig77_columns": {"rib_deflection_mm, fmc_relative_deflection_mm": "the converged static model (skin_fe: FE "
                           "plate, FMC bonded over the rib tops) of the same skin at the same strain and load",
-                          "cell_*": "the MuJoCo cell, full skin (skins.toml [skin.cell_skin], cell.toml [skin_full] "
-                                    "stringers, 12 ribs on the x-frame), held at the case's strain and load",
+                          "cell_*": f"the MuJoCo cell, {skin} skin (skins.toml [skin.cell_skin], 12 ribs on the "
+                                    "x-frame), held at the case's strain and load",
                           "solve_*": "skin_sample.static_deflection (the skin-out-of-plane model's linear static "
                                      "solve) of the same skin and layout (cell_skin.cell_layout) at the cell's held "
                                      "strain (the target strain where the cell does not reach it) and the same load"},
@@ -684,9 +690,9 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
             f"{terms}; sum {100 * dec['sum_fraction']:.1f} % against the thesis's ~15 %. The braid friction that would put the "
             f"up branch on 95 % at 585 kPa is {cal['braid_friction_n']:.1f} N ({100 * cal['of_blocked_force']:.2f} % of the blocked force, "
             f"{100 * cal['fraction']:.1f} % of the pull): not used (docs/thesis-comparison.md).")
-    if summary["skin_model"] != "full":
+    if summary["skin_model"] == "reduced":
         notes.append("skin = 'reduced': the one-tendon skin carries no out-of-plane load; no loaded curves, no deflections, "
-                     "no Fig. 77 cases (skin = 'full' has them).")
+                     "no Fig. 77 cases (skin = 'fe' has them).")
         return notes
     at_620 = summary["strain_at_620kpa_by_load"]
     diff_620 = summary["loaded_minus_unloaded_strain_at_620kpa"]
@@ -694,17 +700,19 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
     signs = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_620.items() if d is not None)
     lows = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_plo.items() if d is not None)
     notes.append(
-        f"Loaded vs unloaded (full skin, follower pressure on the FMC): strain at {P_HI_KPA:g} kPa "
+        f"Loaded vs unloaded ({summary['skin_model']} skin, pressure on the FMC): strain at {P_HI_KPA:g} kPa "
         f"{at_620['0'] if at_620['0'] is None else round(at_620['0'], 5)} unloaded; loaded minus unloaded {signs or 'n/a'}: "
         f"the loaded curve lies ABOVE the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
         "model's physics, not a tuning: for a prestretched membrane under pressure the end pull changes by "
         "(8/3)(delta/L)^2 (L N' - 3N), so where the tension N outweighs a third of L N' the load lowers the pull "
-        "and the cell extends more (the stringers' geometric push adds to it; mjcf/cell/README.md, 'Full skin').")
+        "and the cell extends more (mjcf/cell/README.md, "
+        + ("'Converged skin')." if summary["skin_model"] == "fe" else
+           "'Finite-difference skin': the stringers' geometric push adds to it).")))
     cross, cross_cell = summary["loaded_crossing_strain_by_load"], summary["loaded_crossing_strain_cell"]
     notes.append(
         "Crossing strain (loaded and unloaded curves cross): the converged static model (FE plate, FMC bonded "
         "over the rib tops) " + ", ".join(f"{q} kPa {'none' if v is None else f'{v:.4f}'}" for q, v in cross.items())
-        + "; the MuJoCo cell (uniform-grid skin, no rib tops, from its held points) "
+        + f"; the MuJoCo cell ({_SKIN_WORDS[summary['skin_model']]}, from its held points) "
         + ", ".join(f"{q} kPa {'none' if v is None else f'{v:.4f}'}" for q, v in cross_cell.items())
         + ". Below the cell's rest strain the crossing cannot be seen in a sweep.")
     for c in cases:

@@ -16,7 +16,7 @@ ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
   (:class:`~pammorph_mj.physics.aero.roll.RollTable`: Cl = Cl0(eps_L, eps_R) + Cl_p p b / 2V), and
   the airframe's one-degree-of-freedom roll I_xx p' = q S b Cl advances (exactly, Cl0 held);
 * the air load on each cell (its lift, from the same lifting line at its own extension) acts on
-  its full skin (``skin = "full"``, the default): every control period the cell's lift over its
+  its full skin (``skin = "fd"``, the default): every control period the cell's lift over its
   planform area is the uniform pressure on its FMC (the plugin's pressure input), so the skin
   sags and its in-plane reaction loads the PAMs. ``skin = "reduced"`` (one tendon) carries no
   air load; the load's component along the stroke is bounded by the pressure times the skin's
@@ -379,7 +379,7 @@ def _notes(p: Parameters, base, flight, c, inertia: float, tau: float, slope: fl
         f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N. "
         + ("On the full skin (the default) the lift over each cell's planform is the uniform pressure on its FMC "
            "every control period: it sags the skin, whose in-plane reaction acts on the PAMs."
-           if p.skin == "full" else "The reduced cell (skin = \"reduced\") carries no aero force."),
+           if p.skin == "fd" else "The reduced cell (skin = \"reduced\") carries no aero force."),
         "Bandwidth: the first sweep frequency where |Cl0 / Cl_cmd| leaves +/- 3 dB (python-control's and the "
         "spta-closed-loop convention); the PID's closed-loop peak (ZN, Tu ~ 30 ms) lifts the gain by ~2 dB "
         "before it falls, so the 45 and 90 deg phase-lag frequencies are reported beside it.",

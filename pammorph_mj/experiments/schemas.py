@@ -29,7 +29,7 @@ SHAPES = ("sine", "triangle", "square")          # control/signals.py SHAPES
 LOSS_MODELS = ("none", "fv7", "fv13", "isothermal")   # pneumatics/tubing.py LOSS_MODELS
 ORIFICE_LAWS = ("continuous", "thesis", "iso6358")   # pneumatics/orifice.py LAWS
 TRANSVERSE = ("eq19", "eq27")                    # skin/laminate.py TRANSVERSE_LAWS
-SKIN_MODELS = ("full", "reduced")                # models/cell.py SKIN_MODELS
+SKIN_MODELS = ("fe", "fd", "reduced")          # models/cell.py SKIN_MODELS (tested equal)
 
 
 @functools.lru_cache(maxsize=None)
@@ -84,7 +84,7 @@ def _reduced_skin_unloaded(p):
     if p.get("skin") == "reduced" and loads is not None and any(float(q) != 0.0 for q in
                                                                  (loads if isinstance(loads, list) else [loads])):
         raise ParameterError(f"load_kpa={loads!r}: skin='reduced' carries no out-of-plane load "
-                             "(use skin='full', or load_kpa=0)")
+                             "(use skin='fe', or load_kpa=0)")
 
 
 @rule("load_kpa")

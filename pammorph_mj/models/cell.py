@@ -226,13 +226,15 @@ def load_params(path: Path | str | None = None, xframe_path: Path | str | None =
     parts = {k: build(cls, doc.get(k, {}), f"{path} [{k}]") for k, cls in _SECTIONS.items()}
     return CellParams(**parts, xframe=xframe.load_params(xframe_path))
 
-SKIN_MODELS = ("full", "reduced")
-#: every skin build_spec and CellSimulation take: the experiments' SKIN_MODELS and "fe", the
-#: converged FE skin reduced to its Ritz coordinates (mjcf/cell/README.md, "Converged skin")
-BUILD_SKINS = SKIN_MODELS + ("fe",)
-#: the skin every cell builder and CellSimulation use unless told: the full skin (mjcf/cell/README.md, "Full skin");
-#: fast studies pass "reduced"
-DEFAULT_SKIN = "full"
+#: the cell's skins (mjcf/cell/README.md): "fe", the converged finite-element skin (FMC bonded over
+#: the rib tops, mesh-converged) reduced to its Ritz coordinates and solved every step by the
+#: ``pammorph.skinrom`` plugin ("Converged skin"); "fd", the skin sample's finite-difference flex
+#: model on the cell's ribs, solved by the ``pammorph.skin`` plugin ("Finite-difference skin": one
+#: vertex row between ribs, not mesh-converged, kept for comparison); "reduced", one tendon spring
+#: from the skin budget, no out-of-plane load (fast studies)
+SKIN_MODELS = ("fe", "fd", "reduced")
+#: the skin every cell builder, CellSimulation and experiment use unless told: the converged skin
+DEFAULT_SKIN = "fe"
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,17 +332,17 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     """The cell: ``mjcf/cell/parts/scene.xml`` (including ``parts/model.xml``) + the attached x-frame + the skin.
 
     Args:
-      skin: "full" (the skin sample's model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`),
-        "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load)
-        or "fe" (that tendon with the converged FE skin's out-of-plane response, reduced to a few
-        Ritz coordinates: :mod:`pammorph_mj.models.skin_rom`).
+      skin: "fe" (default: the skin tendon with the converged FE skin's out-of-plane response,
+        reduced to a few Ritz coordinates: :mod:`pammorph_mj.models.skin_rom`), "fd" (the skin
+        sample's finite-difference model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
+        or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
       skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
       info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
-    if skin not in BUILD_SKINS:
-        raise ParameterError(f"skin={skin!r} must be one of {BUILD_SKINS}")
+    if skin not in SKIN_MODELS:
+        raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
     if skin == "reduced" and skin_pressure_pa:
-        raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='full')")
+        raise ParameterError(f"skin_pressure_pa={skin_pressure_pa!r}: the reduced skin carries no pressure (use skin='fe')")
     path = Path(scene) if scene is not None else resources.data_path("mjcf", "cell", "parts", "scene.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     xp = params.xframe
@@ -364,7 +366,7 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
     chord = load_skin(params.skin.name).width_m
     law = skin_law(params)
     tip_mass = params.skin.moving_mass_kg
-    if skin == "full":
+    if skin == "fd":
         tip_mass *= SKIN_BOND_M / (SKIN_BOND_M + 0.5 * law.active_length_m)
     cap.add_geom(name="skin_tip_mass", type=mujoco.mjtGeom.mjGEOM_BOX,
                  size=[0.5 * chord, 0.5 * SKIN_BOND_M, params.skin.tip_mass_half_thickness_m],

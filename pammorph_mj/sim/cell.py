@@ -45,14 +45,13 @@ class CellSimulation:
     Args:
       params: cell parameters (default ``cell.toml``).
       supply_pa: regulator pressure, absolute.
-      skin: "full" (default: the skin sample's model on the cell's ribs: FMC flex, plate
-        operator, stringers, follower pressure; :mod:`pammorph_mj.models.cell_skin`) or
-        "reduced" (one tendon spring from the budget, unloaded only: for fast studies; unloaded
-        it holds the full skin's strain to < 1e-7, mjcf/cell/README.md) or "fe" (that tendon with
-        the converged FE skin's out-of-plane response reduced to its Ritz coordinates, solved by
-        the ``pammorph.skinrom`` plugin every step: :mod:`pammorph_mj.models.skin_rom`,
-        :attr:`skin_rom`).
-      skin_pressure_pa: full or fe skin: the distributed pressure on the FMC (uniform; a field
+      skin: "fe" (default: the skin tendon with the converged FE skin's out-of-plane response
+        reduced to its Ritz coordinates, solved by the ``pammorph.skinrom`` plugin every step:
+        :mod:`pammorph_mj.models.skin_rom`, :attr:`skin_rom`), "fd" (the skin sample's
+        finite-difference model on the cell's ribs: FMC flex, plate operator, stringers, follower
+        pressure; :mod:`pammorph_mj.models.cell_skin`) or "reduced" (one tendon spring from the
+        budget, unloaded only: for fast studies; mjcf/cell/README.md).
+      skin_pressure_pa: fe or fd skin: the distributed pressure on the FMC (uniform; a field
         can be set with :meth:`set_skin_pressure`), kept through :meth:`reset`.
       physics_dt_s: overrides ``[numerics] timestep_s``.
       pneumatic_params: shared valve/orifice/chamber parameters (default ``pn.load_params()``).
@@ -75,11 +74,11 @@ class CellSimulation:
                                table=self.table, skin=skin,
                                skin_pressure_pa=float(skin_pressure_pa), info=info).compile()
         self.skin_info = info[0] if info else None
-        if skin == "full":
+        if skin == "fd":
             cell_skin.compiled(self.model)
-        self.skin_forces = skin_operator.SkinForces(self.model) if skin == "full" else None
+        self.skin_forces = skin_operator.SkinForces(self.model) if skin == "fd" else None
         #: the plugin's quasi-static projection of the skin's out-of-plane dofs after every step
-        #: (full skin, ``[skin_full] stiff_modes = "quasi_static"``: its diagnostics), else None
+        #: (fd skin, ``[skin_full] stiff_modes = "quasi_static"``: its diagnostics), else None
         self.quasi_static = (self.skin_forces if self.skin_forces is not None and self.skin_forces.quasi_static
                              else None)
         #: the converged FE skin's reduced solve (skin="fe": :mod:`pammorph_mj.models.skin_rom`), else None
@@ -96,7 +95,7 @@ class CellSimulation:
         oid = lambda kind, name: mujoco.mj_name2id(m, kind, name)
         self._tendons = [oid(mujoco.mjtObj.mjOBJ_TENDON, PREFIX + t) for t in xframe.PAM_TENDONS]
         self._pams = list(self.line.actuators)
-        if skin == "full":
+        if skin == "fd":
             n = self.skin_info.layout.n_ribs - 1
             self._skin = oid(mujoco.mjtObj.mjOBJ_TENDON, f"skin_cell_{n - 1}")   # the cell on the cap
             lay = self.skin_info.layout
@@ -155,7 +154,7 @@ class CellSimulation:
             "volume_m3": lambda v: table.volume_or_nan(pressure(v)[..., None], eps_each(v)).sum(axis=-1),
             "mdot_valve_kg_s": valve_flow,
         }
-        if self.skin == "full":
+        if self.skin == "fd":
             sl, kc, rz = self.skin_info.layout, self._kc, self._rib_z
             # FMC at mid-cell after the centre rib, chord centre: its z slide (1 row between
             # ribs: the mid-cell row; else the two rows around mid-cell averaged, as measures())
@@ -289,17 +288,17 @@ class CellSimulation:
         self.skin_rom.set_pressure(self.data, self._skin_pressure)
 
     def set_skin_pressure(self, pressure_pa) -> None:
-        """Full skin: the distributed pressure on the FMC (Pa): uniform, per triangle or per flex
-        vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`); kept by reset.
-        skin="fe": uniform, the chordwise modes' amplitudes or a callable of the chord coordinate
-        (:func:`pammorph_mj.models.skin_rom.column_pressures`)."""
+        """The distributed pressure on the FMC (Pa), kept by reset. skin="fe": uniform, the
+        chordwise modes' amplitudes or a callable of the chord coordinate
+        (:func:`pammorph_mj.models.skin_rom.column_pressures`); skin="fd": uniform, per triangle
+        or per flex vertex (:meth:`pammorph_mj.models.skin_operator.SkinForces.set_pressure`)."""
         if self.skin_rom is not None:
             self._skin_pressure = pressure_pa if callable(pressure_pa) else np.array(pressure_pa, dtype=float)
             self._rom_equilibrium()
             mujoco.mj_forward(self.model, self.data)
             return
         if self.skin_forces is None:
-            raise ParameterError("skin='reduced' carries no pressure: use skin='full'")
+            raise ParameterError("skin='reduced' carries no pressure: use skin='fe'")
         at_home = (self.data.time == 0.0 and self.quasi_static is not None
                    and np.array_equal(self.data.qpos, self.model.key_qpos[self.home_key]))
         self.skin_forces.set_pressure(self.data, pressure_pa)
@@ -309,7 +308,7 @@ class CellSimulation:
             self._project_from_flat()
 
     def skin_deflections(self) -> dict:
-        """Full skin: centre-rib and FMC relative deflection (m, downward positive)."""
+        """fe or fd skin: centre-rib and FMC relative deflection (m, downward positive)."""
         ch = self.channels
         return {"rib_deflection_m": float(ch["rib_deflection_m"](self.data)),
                 "fmc_rel_deflection_m": float(ch["fmc_rel_deflection_m"](self.data))}
@@ -506,8 +505,8 @@ def scene_frame(sim: "CellSimulation") -> SceneFrame:
     skin_root = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")].copy()
     skin_tip = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, PREFIX + "skin_cap_edge")].copy()
     pam_radius = 0.5 * sim.params.xframe.pam.braid_diameter_m   # the rest braid diameter
-    if sim.skin in ("full", "fe"):
-        meshes, lines, radii = full_skin_scene(sim) if sim.skin == "full" else fe_skin_scene(sim)
+    if sim.skin in ("fd", "fe"):
+        meshes, lines, radii = fd_skin_scene(sim) if sim.skin == "fd" else fe_skin_scene(sim)
         return SceneFrame(time_s=float(d.time), transforms=tf, meshes=meshes, lines={"pams": pams, **lines},
                           radii={"pams": pam_radius, **radii})
     return SceneFrame(time_s=float(d.time), transforms=tf, meshes={"skin": skin_mesh(sim)},
@@ -515,8 +514,8 @@ def scene_frame(sim: "CellSimulation") -> SceneFrame:
                       radii={"pams": pam_radius, "skin_active": 0.001})
 
 
-def full_skin_scene(sim: "CellSimulation") -> tuple[dict, dict, dict]:
-    """The full skin's scene parts in the current state: the deformed FMC flex mesh
+def fd_skin_scene(sim: "CellSimulation") -> tuple[dict, dict, dict]:
+    """The fd skin's scene parts in the current state: the deformed FMC flex mesh
     (``skin/fmc``: every flex vertex in world coordinates and the flex's triangles; the viewer
     colours it by z - z(first frame), the out-of-plane deflection), the ribs as chordwise lines
     through their bodies (``skin/ribs``) and the stringers as polylines through the ribs at
@@ -556,7 +555,7 @@ class SceneRecorder:
 
 
 def fe_skin_scene(sim: "CellSimulation", stride: int | None = None) -> tuple[dict, dict, dict]:
-    """skin="fe": :func:`full_skin_scene`'s parts from the reduced converged skin's state (the
+    """skin="fe": :func:`fd_skin_scene`'s parts from the reduced converged skin's state (the
     numpy twin of the plugin's drawing, true scale): the FMC on the FE node grid (every
     ``stride``-th row, default the plugin's, and the rib centre lines), the ribs and stringers
     through the ribs' deflection."""

@@ -6,9 +6,10 @@ Action: valve voltage (1,) in [0, 10] V (outside: ParameterError, no clipping), 
 number of physics steps). Reward: -|span - target span| (m). Fixed episode length.
 The target span is drawn per episode from ``[target_min_strain, target_max_strain]`` with the
 environment's own seeded generator (deterministic for a given seed).
-The cell carries its full quasi-static skin (``skin="full"``, the default) under
-``skin_pressure_kpa`` (uniform, the §3.4.2 load is 9.58 kPa); ``skin="reduced"`` is the
-one-tendon skin (unloaded only), ~35x cheaper a step.
+The cell carries its converged skin (``skin="fe"``, the default: the FE skin's Ritz coordinates
+solved natively every step) under ``skin_pressure_kpa`` (uniform, the §3.4.2 load is 9.58 kPa);
+``skin="fd"`` is the finite-difference flex skin, ``skin="reduced"`` the one-tendon skin
+(unloaded only).
 """
 
 from __future__ import annotations
@@ -36,13 +37,13 @@ class SpanTrackingEnv(dm_env.Environment):
       supply_kpa: regulator pressure, kPa gauge.
       target_min_strain, target_max_strain: range of the episode's target strain.
       seed: generator seed.
-      skin: "full" (default), "reduced" or "fe" (:func:`pammorph_mj.models.cell.build_spec`);
-        skin_pressure_kpa: the load on the full or fe skin.
+      skin: "fe" (default), "fd" or "reduced" (:func:`pammorph_mj.models.cell.build_spec`);
+        skin_pressure_kpa: the load on the fe or fd skin.
     """
 
     def __init__(self, episode_steps: int = 200, control_dt_s: float = 0.005, supply_kpa: float = 650.0,
                  target_min_strain: float = 0.2, target_max_strain: float = 0.9, seed: int = 0,
-                 params: cell.CellParams | None = None, skin: str = "full", skin_pressure_kpa: float = 0.0):
+                 params: cell.CellParams | None = None, skin: str = cell.DEFAULT_SKIN, skin_pressure_kpa: float = 0.0):
         top_kpa = round(float(units.pa_to_kpa_gauge(units.psig_to_pa(pam_table_max_psig("xframe")))), 1)
         where = "SpanTrackingEnv"
         episode_steps = check_value("episode_steps", episode_steps, Num(1, 10**9, integer=True), where)
@@ -57,8 +58,8 @@ class SpanTrackingEnv(dm_env.Environment):
         except ParameterError as exc:
             raise ParameterError(f"{where}: {exc}") from None
         seed = check_value("seed", seed, Num(0, 2**63 - 1, integer=True), where)
-        if skin not in cell.BUILD_SKINS:
-            raise ParameterError(f"{where}: skin={skin!r} must be one of {', '.join(cell.BUILD_SKINS)}")
+        if skin not in cell.SKIN_MODELS:
+            raise ParameterError(f"{where}: skin={skin!r} must be one of {', '.join(cell.SKIN_MODELS)}")
         skin_pressure_kpa = check_value("skin_pressure_kpa", skin_pressure_kpa, Num(0.0, 20.0, unit="kPa"), where)
         if skin == "reduced" and skin_pressure_kpa:
             raise ParameterError(f"{where}: skin='reduced' carries no pressure: skin_pressure_kpa must be 0")
