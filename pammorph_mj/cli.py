@@ -121,6 +121,9 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("model", help="spta, xframe, cell, skin or pam_arm")
     view.add_argument("--skin-pressure-kpa", type=float, default=0.0,
                       help="cell: the pressure on the skin at start (kPa, 0-20; also a slider)")
+    view.add_argument("--skin", choices=viewer.SKINS, default="fe",
+                      help="cell: the converged FE skin of the model file (fe, default) or the "
+                           "finite-difference flex skin (fd)")
     models = sub.add_parser("models", help="regenerate mjcf/*/model.xml, scene.xml and native/README.md's "
                                            "tables from the data files and the plugin contracts")
     models.add_argument("--check", action="store_true", help="write nothing; exit 1 if a file is out of date")
@@ -365,7 +368,7 @@ def _main(argv) -> int:
     if args.command == "compare":
         return compare.main_compare(args)
     if args.command == "view":
-        return viewer.view(args.model, args.skin_pressure_kpa)
+        return viewer.view(args.model, args.skin_pressure_kpa, skin=args.skin)
     if args.command == "sweep":
         return sweep.main_sweep(args)
     if args.command == "models":

@@ -1,8 +1,9 @@
 """The model files ``mjcf/<apparatus>/model.xml`` and ``scene.xml``, generated from the data files.
 
 ``pammorph models`` (``make models``) builds each apparatus as the package runs it (the SPTA and
-the cell with their ``pammorph.pam`` line, the cell with the full skin on ``pammorph.skin``, the
-x-frame on its test machine, the skin sample at 50 % strain on ``pammorph.skin``) and writes:
+the cell with their ``pammorph.pam`` line, the cell with its default skin, the converged
+finite-element skin reduced to its Ritz coordinates on ``pammorph.skinrom``, the x-frame on its
+test machine, the skin sample at 50 % strain on ``pammorph.skin``) and writes:
 
 * ``model.xml``: the complete model, every number exact (the shortest decimal that reads back
   to the same double), the plugin tables inside as ``<custom><text>`` elements. Stock MuJoCo
@@ -53,6 +54,8 @@ def _xframe() -> mujoco.MjSpec:
 
 
 def _cell() -> mujoco.MjSpec:
+    """The cell as the experiments run it: the default skin (``cell.DEFAULT_SKIN``), unloaded
+    (the plugin's ``pressure`` at reset is 0; a caller sets the skin pressure)."""
     return cell.cell_spec()
 
 

@@ -6,10 +6,16 @@ the control sliders of the SPTA, the cell and the PAM arm are the valve voltages
 fill and pull as you drag them; the skin sample is shown at 50 % strain. The viewer opens framed
 on the model (the scene's ``<statistic>``; its camera ``overview`` is one ``]`` away), in the
 ``home`` keyframe.
-The cell carries its full quasi-static skin, as the experiments run it (projected to its static
-equilibrium by the ``pammorph.skin`` plugin after every step), under the skin pressure of
-``--skin-pressure-kpa`` and of the ``skin_pressure_kpa`` slider (a control with no force of its
-own: the viewer loop writes it into the plugin's pressure input before each step).
+
+The cell is the experiments' default cell: the converged finite-element skin, solved to its
+quasi-static equilibrium by the ``pammorph.skinrom`` plugin every step and drawn by the plugin
+(the FE node grid and the ribs, deflections x ``[fe_rom] visual_exaggeration``), under the
+skin pressure of ``--skin-pressure-kpa`` and of the ``skin_pressure_kpa`` slider (a control with
+no force of its own: the viewer loop writes it into the plugin's uniform pressure mode before
+each step). The ``home`` keyframe starts at that pressure (the plugin's ``pressure`` at reset);
+its Ritz coordinates are 0 until the first step solves them, as after any reset of the cell.
+``skin="fd"`` (``--skin fd``) shows the finite-difference flex skin instead (built from the data
+files, projected to its static equilibrium by the ``pammorph.skin`` plugin after every step).
 
 Needs a display. Headless (no ``DISPLAY``/``WAYLAND_DISPLAY`` on Linux) it prints one line and
 returns 2 without importing the viewer.
@@ -20,15 +26,20 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Callable
 
 import mujoco
 
+from pammorph_mj import model_files
 from pammorph_mj.core import plugins, resources
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_range
-from pammorph_mj.models import cell, skin_operator
+from pammorph_mj.models import cell, skin_operator, skin_rom
 
 MODELS = ("spta", "xframe", "cell", "skin", "pam_arm")
+#: the cell's skins the viewer shows: the converged FE skin of the model file (the default), the
+#: finite-difference flex skin built from the data files
+SKINS = ("fe", "fd")
 #: the cell's skin-pressure slider (kPa) and its range (the thesis's loads are 0-9.58 kPa)
 PRESSURE_CONTROL = "skin_pressure_kpa"
 PRESSURE_RANGE_KPA = (0.0, 20.0)
@@ -41,13 +52,15 @@ def scene_path(name: str) -> Path:
     return resources.data_path("mjcf", name, "scene.xml")
 
 
-def load(name: str, skin_pressure_kpa: float = 0.0) -> tuple[mujoco.MjModel, mujoco.MjData, str]:
+def load(name: str, skin_pressure_kpa: float = 0.0, skin: str = "fe") -> tuple[mujoco.MjModel, mujoco.MjData, str]:
     """(model, data in its ``home`` keyframe, path): the viewer's loader for ``name``. The cell
-    gets the skin-pressure slider, and its home keyframe is the static skin under
-    ``skin_pressure_kpa``."""
+    gets the skin-pressure slider, and its home keyframe is the skin (``skin``, one of
+    :data:`SKINS`) under ``skin_pressure_kpa``."""
     plugins.register()
     path = scene_path(name)
-    model = _cell(path, skin_pressure_kpa) if name == "cell" else mujoco.MjModel.from_xml_path(str(path))
+    if name != "cell" and skin != "fe":
+        raise ParameterError(f"skin={skin!r}: only the cell has a choice of skin")
+    model = _cell(path, skin_pressure_kpa, skin) if name == "cell" else mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
     if model.nkey:
         mujoco.mj_resetDataKeyframe(model, data, 0)
@@ -55,20 +68,44 @@ def load(name: str, skin_pressure_kpa: float = 0.0) -> tuple[mujoco.MjModel, muj
     return model, data, str(path)
 
 
-def build(name: str, skin_pressure_kpa: float = 0.0) -> mujoco.MjModel:
+def build(name: str, skin_pressure_kpa: float = 0.0, skin: str = "fe") -> mujoco.MjModel:
     """The model ``name`` (one of :data:`MODELS`) as the viewer shows it."""
-    return load(name, skin_pressure_kpa)[0]
+    return load(name, skin_pressure_kpa, skin)[0]
 
 
-def _cell(path: Path, skin_pressure_kpa: float) -> mujoco.MjModel:
-    check_range("skin_pressure_kpa", skin_pressure_kpa, *PRESSURE_RANGE_KPA)
-    spec = mujoco.MjSpec.from_file(str(path))
+def _add_slider(spec: mujoco.MjSpec, skin_pressure_kpa: float) -> None:
+    """The skin-pressure slider (no gain, no bias: no force), its home value ``skin_pressure_kpa``."""
     key = spec.key("home")
     qpos, ctrl = list(key.qpos), list(key.ctrl)
     spec.add_actuator(name=PRESSURE_CONTROL, target=cell.PREFIX + "cap_slide", trntype=mujoco.mjtTrn.mjTRN_JOINT,
                       gainprm=[0.0] * 10, biasprm=[0.0] * 10, ctrlrange=list(PRESSURE_RANGE_KPA),
                       ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
     key.qpos, key.ctrl = qpos, ctrl + [float(skin_pressure_kpa)]
+
+
+def _cell(path: Path, skin_pressure_kpa: float, skin: str) -> mujoco.MjModel:
+    check_range("skin_pressure_kpa", skin_pressure_kpa, *PRESSURE_RANGE_KPA)
+    if skin not in SKINS:
+        raise ParameterError(f"skin={skin!r}: the viewer shows the cell with skin {' or '.join(SKINS)}")
+    if skin == "fd":
+        return _fd_cell(skin_pressure_kpa)
+    spec = mujoco.MjSpec.from_file(str(path))
+    instance = next((p for p in spec.plugins if p.name == skin_rom.ROM_INSTANCE), None)
+    if instance is None:
+        raise ParameterError(f"{path}: no {plugins.SKINROM_PLUGIN} instance {skin_rom.ROM_INSTANCE!r} "
+                             "(rerun `pammorph models`)")
+    config = dict(instance.config)
+    config["pressure"] = repr(float(skin_pressure_kpa) * 1e3)    # the plugin's pressure at every reset
+    instance.config = config
+    _add_slider(spec, skin_pressure_kpa)
+    return spec.compile()
+
+
+def _fd_cell(skin_pressure_kpa: float) -> mujoco.MjModel:
+    """The finite-difference skin's cell, framed as the scene frames the model file, its home
+    keyframe at the static skin under ``skin_pressure_kpa``."""
+    spec = cell.cell_spec(skin="fd", skin_pressure_pa=float(skin_pressure_kpa) * 1e3)
+    _add_slider(spec, skin_pressure_kpa)
     model = spec.compile()
     skin = skin_operator.SkinForces(model)
     if skin.quasi_static:       # the home keyframe at the static skin under this pressure
@@ -81,7 +118,46 @@ def _cell(path: Path, skin_pressure_kpa: float) -> mujoco.MjModel:
         if message:
             raise ParameterError(f"skin_pressure_kpa={skin_pressure_kpa:g}: {message}")
         model.key_qpos[home] = data.qpos
+    az, el = model_files.VIEW_AZIMUTH_DEG["cell"], model_files.VIEW_ELEVATION_DEG["cell"]
+    f = model_files.framing(model, az, el)
+    model.stat.center[:], model.stat.extent = f["center"], f["extent"]
+    model.vis.global_.azimuth, model.vis.global_.elevation = az, el
     return model
+
+
+def pressure_input(model: mujoco.MjModel) -> Callable[[mujoco.MjData, float], None]:
+    """``write(data, pressure_pa)``: the cell's uniform skin pressure into its skin plugin's
+    input (``pammorph.skinrom``: the uniform chordwise mode, the others 0, as
+    :meth:`pammorph_mj.models.skin_rom.RomForces.set_pressure` writes a scalar;
+    ``pammorph.skin``: every triangle)."""
+    rom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, skin_rom.ROM_INSTANCE)
+    if rom < 0:
+        return skin_operator.SkinForces(model).set_pressure
+    n_modes = int(plugins.contract(plugins.SKINROM_PLUGIN).config(model, rom)["n_modes"])
+    adr = int(model.plugin_stateadr[rom])
+
+    def write(data: mujoco.MjData, pressure_pa: float) -> None:
+        data.plugin_state[adr:adr + n_modes] = 0.0
+        data.plugin_state[adr] = pressure_pa
+    return write
+
+
+class CellStepper:
+    """One step of the viewer's cell: the slider's pressure into the skin plugin (when the slider
+    moved or the state went back in time, e.g. the viewer's reset), then ``mj_step``."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.write = pressure_input(model)
+        self.slider = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, PRESSURE_CONTROL)
+        self._last: tuple[float, float] | None = None     # (kPa written, time then)
+
+    def step(self, data: mujoco.MjData) -> None:
+        kpa = float(data.ctrl[self.slider])
+        if self._last is None or kpa != self._last[0] or data.time < self._last[1]:
+            self.write(data, kpa * 1e3)
+        mujoco.mj_step(self.model, data)
+        self._last = (kpa, float(data.time))
 
 
 def _run_cell(model: mujoco.MjModel, ui: bool = True) -> None:
@@ -89,23 +165,17 @@ def _run_cell(model: mujoco.MjModel, ui: bool = True) -> None:
     framed by the scene's ``<statistic>``."""
     import time
     import mujoco.viewer
-    skin = skin_operator.SkinForces(model)
-    act = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, PRESSURE_CONTROL)
+    stepper = CellStepper(model)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home"))
     mujoco.mj_forward(model, data)
     with mujoco.viewer.launch_passive(model, data, show_left_ui=ui, show_right_ui=ui) as v:
         with v.lock():
             mujoco.mjv_defaultFreeCamera(model, v.cam)
-        last = None
         while v.is_running():
             t0 = time.perf_counter()
             with v.lock():
-                kpa = float(data.ctrl[act])
-                if kpa != last:
-                    skin.set_pressure(data, kpa * 1e3)
-                    last = kpa
-                mujoco.mj_step(model, data)
+                stepper.step(data)
             v.sync()
             time.sleep(max(0.0, model.opt.timestep - (time.perf_counter() - t0)))
 
@@ -116,10 +186,11 @@ def has_display() -> bool:
     return True
 
 
-def view(name: str, skin_pressure_kpa: float = 0.0, ui: bool = True) -> int:
+def view(name: str, skin_pressure_kpa: float = 0.0, ui: bool = True, skin: str = "fe") -> int:
     """Opens the interactive viewer (blocking) and returns 0; headless: one line, returns 2.
-    ``ui=False`` hides the viewer's side panels (the 3-D view is then the whole window)."""
-    model = build(name, skin_pressure_kpa)  # bad names and model errors are reported before any display check
+    ``ui=False`` hides the viewer's side panels (the 3-D view is then the whole window);
+    ``skin`` is the cell's (one of :data:`SKINS`)."""
+    model = build(name, skin_pressure_kpa, skin)  # bad names and model errors are reported before any display check
     if not has_display():
         print(f"pammorph: view needs a display (DISPLAY is not set); model {name!r} compiled "
               f"({model.nq} qpos, {model.nu} controls)", file=sys.stderr)

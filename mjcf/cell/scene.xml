@@ -3,12 +3,12 @@
 <mujoco model="cell scene">
   <include file="model.xml"/>
 
-  <statistic center="0 0.0434 -0.005675" extent="0.257904"/>
+  <statistic center="0 0.0434 -0.0015" extent="0.255494"/>
   <visual>
     <global azimuth="-90" elevation="-60"/>
   </visual>
 
   <worldbody>
-    <camera name="overview" pos="0 0.236828 0.329352" xyaxes="-1 0 0 0 -0.866025 0.5"/>
+    <camera name="overview" pos="0 0.23502 0.330396" xyaxes="-1 0 0 0 -0.866025 0.5"/>
   </worldbody>
 </mujoco>
