@@ -90,13 +90,12 @@ def _cell(path: Path, skin_pressure_kpa: float, skin: str) -> mujoco.MjModel:
     if skin == "fd":
         return _fd_cell(skin_pressure_kpa)
     spec = mujoco.MjSpec.from_file(str(path))
-    instance = next((p for p in spec.plugins if p.name == skin_rom.ROM_INSTANCE), None)
+    instance = spec.plugin(skin_rom.ROM_INSTANCE)
     if instance is None:
         raise ParameterError(f"{path}: no {plugins.SKINROM_PLUGIN} instance {skin_rom.ROM_INSTANCE!r} "
                              "(rerun `pammorph models`)")
-    config = dict(instance.config)
-    config["pressure"] = repr(float(skin_pressure_kpa) * 1e3)    # the plugin's pressure at every reset
-    instance.config = config
+    # the plugin's pressure at every reset
+    instance.config = {**instance.config, "pressure": repr(float(skin_pressure_kpa) * 1e3)}
     _add_slider(spec, skin_pressure_kpa)
     return spec.compile()
 

@@ -254,13 +254,13 @@ def test_native_projection_equals_the_python_projection():
 
 
 def test_viewer_shows_the_experiments_quasi_static_skin():
-    # `pammorph view cell --skin-pressure-kpa 9.58`: the home keyframe carries the same projected
+    # `pammorph view cell --skin fd --skin-pressure-kpa 9.58`: the home keyframe carries the same projected
     # skin as the experiments' cell under 9.58 kPa, the pressure slider starts there and moves the
     # plugin's input; stepping keeps the skin at its equilibrium without warnings
     import mujoco
     from pammorph_mj import viewer
     from pammorph_mj.models import skin_operator
-    m = viewer.build("cell", 9.58)
+    m = viewer.build("cell", 9.58, skin="fd")
     sim = cell_sim.CellSimulation(skin="fd", skin_pressure_pa=9580.0)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
@@ -275,7 +275,7 @@ def test_viewer_shows_the_experiments_quasi_static_skin():
     assert abs(d.qpos[rib]) < 0.02 * abs(sim.data.qpos[rib])   # unloaded: gravity only (measured 0.6 %)
     assert all(w.number == 0 for w in d.warning)
     with pytest.raises(ParameterError, match="skin_pressure_kpa"):
-        viewer.build("cell", 50.0)
+        viewer.build("cell", 50.0, skin="fd")
 
 
 def test_a_projection_that_does_not_converge_stops_the_run():
