@@ -239,3 +239,26 @@ def test_stock_mujoco_viewer_opens_the_model_file(xdisplay, tmp_path):
     print(f"python -m mujoco.viewer, cell: the 3-D view's middle covered {f.drawn_share:.1%}, ink spans "
           f"{f.span[0]:.0%} x {f.span[1]:.0%}")
     assert f.drawn_share > 0.2 and f.span[1] > 0.3, f
+
+
+def test_view_cell_steps_the_converged_skin_cell_framed_with_its_skin_drawn(xdisplay, tmp_path):
+    """``pammorph view cell`` as it runs (the passive viewer stepping the cell, the slider's
+    9.58 kPa into the skin plugin; side panels hidden): framed, and the ``pammorph.skinrom``
+    plugin's drawing, the FMC's node grid in pale yellow lines, covers a share of the view (the
+    finite-difference cell's flex skin, a solid surface, has none of that colour)."""
+    argv = [sys.executable, "-c", "from pammorph_mj import viewer; viewer.view('cell', 9.58, ui=False)"]
+    shares = {}
+    for skin in ("fe", "fd"):
+        img = None
+        for _ in range(3):
+            img = _screenshot(xdisplay, "cell", tmp_path / f"view_cell_{skin}.png",
+                              argv=argv[:2] + [argv[2].replace("ui=False", f"ui=False, skin={skin!r}")])
+            if img is not None:
+                break
+        assert img is not None, f"pammorph view cell (skin {skin}) exited before drawing"
+        f = framing_of(img)
+        assert not check(f), f"{skin}: " + "; ".join(check(f))
+        r, g, b = (img[..., k].astype(int) for k in range(3))
+        shares[skin] = float(np.mean((r > 200) & (np.abs(r - g) < 12) & (b > 140) & (b < 200)))
+    print(f"pammorph view cell: the skin grid's colour covers {shares['fe']:.1%} of the view ({shares['fd']:.2%} fd)")
+    assert shares["fe"] > 0.02 > shares["fd"]
