@@ -1,8 +1,8 @@
 """Golden regression curves: ``python -m pammorph_mj.golden`` rewrites ``tests/golden/*.csv``.
 
 * ``cell_static.csv``: the cell's strain vs PAM pressure (cell-static's rising branch, quick sizes,
-  its default full skin, unloaded);
-* ``cell_static_loaded.csv``: the same under 9.58 kPa on the full skin's FMC (strain and
+  its default converged fe skin, unloaded);
+* ``cell_static_loaded.csv``: the same under 9.58 kPa on the fe skin's FMC (strain and
   centre-rib deflection, mm);
 * ``xframe_free_extension.csv``: the x-frame's free extension against the linear design skin
   (``experiments.xframe.free_extension``) vs supply pressure, no mechanism loss.
@@ -30,7 +30,7 @@ LOAD_KPA = 9.58   # §3.4.2, 200 psf
 
 
 def cell_static_curve(load_kpa: float = 0.0) -> dict[str, np.ndarray]:
-    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA), skin="fd", skin_pressure_pa=1e3 * load_kpa)
+    s = cell_static.sweep(cell.load_params(), np.array(CELL_PRESSURES_KPA), skin_pressure_pa=1e3 * load_kpa)
     up = s["up"] == 1
     out = {"p_gauge_kpa": np.array(CELL_PRESSURES_KPA), "strain": s["strain"][up]}
     if load_kpa > 0.0:

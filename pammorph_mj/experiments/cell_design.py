@@ -90,7 +90,7 @@ class DesignSpace:
     n_gains: int
     refine: int
     relative_step: float
-    skin: str = "full"
+    skin: str = cell.DEFAULT_SKIN
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -126,7 +126,7 @@ EVALUATION_SPECS = {
     "n_gains": Num(2, 200, integer=True),              # a bracket needs two gains
     "refine": Num(0, 10, integer=True),
     "relative_step": Num(0.0, 0.5, lo_open=True),      # a central difference needs a step
-    "skin": Str(("fd", "reduced")),                  # the cell of the runs
+    "skin": Str(cell.SKIN_MODELS),                   # the cell of the runs
 }
 
 

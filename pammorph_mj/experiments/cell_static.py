@@ -699,15 +699,17 @@ def _notes(prm, summary: dict, sweeps: dict, loads, p_up, cases: list) -> list[s
     diff_plo = summary[f"loaded_minus_unloaded_strain_at_{float(p_up[0]):g}kpa"]
     signs = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_620.items() if d is not None)
     lows = ", ".join(f"{q} kPa {'+' if d >= 0 else ''}{d:.5f}" for q, d in diff_plo.items() if d is not None)
+    above = [d > 0.0 for d in diff_620.values() if d is not None]
+    side = "ABOVE" if above and all(above) else "BELOW" if above and not any(above) else "on both sides of"
+    section = ("'Converged skin'" if summary["skin_model"] == "fe" else
+               "'Finite-difference skin': the stringers' geometric push adds to it")
     notes.append(
         f"Loaded vs unloaded ({summary['skin_model']} skin, pressure on the FMC): strain at {P_HI_KPA:g} kPa "
         f"{at_620['0'] if at_620['0'] is None else round(at_620['0'], 5)} unloaded; loaded minus unloaded {signs or 'n/a'}: "
-        f"the loaded curve lies ABOVE the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
+        f"the loaded curve lies {side} the unloaded one there (at {float(p_up[0]):g} kPa: {lows or 'n/a'}). This is the "
         "model's physics, not a tuning: for a prestretched membrane under pressure the end pull changes by "
         "(8/3)(delta/L)^2 (L N' - 3N), so where the tension N outweighs a third of L N' the load lowers the pull "
-        "and the cell extends more (mjcf/cell/README.md, "
-        + ("'Converged skin')." if summary["skin_model"] == "fe" else
-           "'Finite-difference skin': the stringers' geometric push adds to it).")))
+        f"and the cell extends more (mjcf/cell/README.md, {section}).")
     cross, cross_cell = summary["loaded_crossing_strain_by_load"], summary["loaded_crossing_strain_cell"]
     notes.append(
         "Crossing strain (loaded and unloaded curves cross): the converged static model (FE plate, FMC bonded "

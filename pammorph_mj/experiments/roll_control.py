@@ -16,9 +16,9 @@ ailerons; §2.5 sizes the PAM loop's bandwidth for flight control. Here:
   (:class:`~pammorph_mj.physics.aero.roll.RollTable`: Cl = Cl0(eps_L, eps_R) + Cl_p p b / 2V), and
   the airframe's one-degree-of-freedom roll I_xx p' = q S b Cl advances (exactly, Cl0 held);
 * the air load on each cell (its lift, from the same lifting line at its own extension) acts on
-  its full skin (``skin = "fd"``, the default): every control period the cell's lift over its
-  planform area is the uniform pressure on its FMC (the plugin's pressure input), so the skin
-  sags and its in-plane reaction loads the PAMs. ``skin = "reduced"`` (one tendon) carries no
+  its skin (``skin = "fe"``, the default converged skin, or "fd"): every control period the
+  cell's lift over its planform area is the uniform pressure on its FMC (the plugin's pressure
+  input), so the skin sags and its end-pull change loads the PAMs. ``skin = "reduced"`` (one tendon) carries no
   air load; the load's component along the stroke is bounded by the pressure times the skin's
   slope, reported as ``air_load_stroke_bound_n`` against the skin's own tension.
 
@@ -123,7 +123,7 @@ class LinePlant:
     def apply_input(self, view, values) -> None:
         view.ctrl[:, list(self.valve_actuators)] = np.asarray(values)[:, None]
         if self.pressure_pa is not None:
-            view.plugin_state[:, self.sim.skin_forces.slice] = np.asarray(self.pressure_pa())[:, None]
+            self.sim.put_uniform_skin_pressure(view, self.pressure_pa())
 
     def measurement(self, view):
         return self.sim.measurement(view)
@@ -200,7 +200,7 @@ def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch
     n = 2 * sch.n_air
     fc = FlightComputer(ctl.DisplacementController(pid, sensor, n=n), table, inertia, sch.a_len, sch.t0)
     pressure = None
-    if sim.skin_forces is not None:     # each cell's lift over its planform, on its skin
+    if sim.skin != "reduced":     # each cell's lift over its planform, on its skin
         cp, chord, per_tip = wing.params.cell, wing.chord_m, wing.params.wing.cells_per_tip
 
         def pressure():
@@ -377,9 +377,9 @@ def _notes(p: Parameters, base, flight, c, inertia: float, tau: float, slope: fl
         f"Air loads: each cell's lift {air['cell_lift_min_n']:.2f}-{air['cell_lift_max_n']:.2f} N, normal to its "
         f"stroke; its component along the stroke is at most {air['air_load_stroke_bound_n']:.3f} N (peak pressure "
         f"x chord x 2 x the 2.5 mm deflection limit) against a skin tension of ~{air['skin_force_mean_n']:.0f} N. "
-        + ("On the full skin (the default) the lift over each cell's planform is the uniform pressure on its FMC "
+        + (f"On the {p.skin} skin the lift over each cell's planform is the uniform pressure on its FMC "
            "every control period: it sags the skin, whose in-plane reaction acts on the PAMs."
-           if p.skin == "fd" else "The reduced cell (skin = \"reduced\") carries no aero force."),
+           if p.skin != "reduced" else "The reduced cell (skin = \"reduced\") carries no aero force."),
         "Bandwidth: the first sweep frequency where |Cl0 / Cl_cmd| leaves +/- 3 dB (python-control's and the "
         "spta-closed-loop convention); the PID's closed-loop peak (ZN, Tu ~ 30 ms) lifts the gain by ~2 dB "
         "before it falls, so the 45 and 90 deg phase-lag frequencies are reported beside it.",
@@ -401,7 +401,7 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
     inertia = base.aircraft.roll_inertia_kg_m2
 
     prm = cell.load_params()
-    sim = CellSimulation(prm, skin=p.skin)      # full: the lift acts on the skin (FlightComputer.lift_n)
+    sim = CellSimulation(prm, skin=p.skin)      # fe, fd: the lift acts on the skin (FlightComputer.lift_n)
     pid, sensor = _cell_pid(p, prm)
     sch = _Schedule(p, slope, sim.law.active_length_m)
     hs, fa = _fly(sim, pid, sensor, table, inertia, sch, wing)

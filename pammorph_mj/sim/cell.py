@@ -307,6 +307,20 @@ class CellSimulation:
         if at_home:      # at reset: the skin at its equilibrium under the new field
             self._project_from_flat()
 
+    def put_uniform_skin_pressure(self, view, pressure_pa) -> None:
+        """Writes a uniform FMC pressure (Pa; one per simulation of a batch ``view``, or a scalar)
+        into the skin plugin's pressure input in ``view.plugin_state``: the fe skin's uniform mode
+        (its chordwise modes zero), the fd skin's every triangle. For a loop's ``apply_input``."""
+        p = np.asarray(pressure_pa, dtype=float)
+        if self.skin_rom is not None:
+            s = self.skin_rom.slice
+            view.plugin_state[..., s] = 0.0
+            view.plugin_state[..., s.start] = p
+        elif self.skin_forces is not None:
+            view.plugin_state[..., self.skin_forces.slice] = p[..., None]
+        else:
+            raise ParameterError("skin='reduced' carries no pressure: use skin='fe'")
+
     def skin_deflections(self) -> dict:
         """fe or fd skin: centre-rib and FMC relative deflection (m, downward positive)."""
         ch = self.channels
