@@ -132,8 +132,8 @@ def test_quick_cell_dynamic_physics(tmp_path):
     assert s["tracking_rms_strain"] < TRACKING_RMS_BOUND
     assert s["tracking_saturated_fraction"] < 0.05
     assert s["mujoco_warnings"] == {}
-    # the full skin (the default) under the §3.4.2 9.58 kPa as a real pressure on the FMC flex
-    assert s["skin_model"] == "fd" and run_params["skin"] == "fd"
+    # the converged skin (the default) under the §3.4.2 9.58 kPa as a real pressure on the FMC
+    assert s["skin_model"] == "fe" and run_params["skin"] == "fe"
     assert s["loaded_skin_pressure_pa"] == pytest.approx(1e3 * run_params["load_kpa"], rel=1e-12)
     assert s["loaded_skin_pressure_pa"] == pytest.approx(9580.0, rel=1e-12)
     assert s["loaded_cycle_strain_min"] < band_top and s["loaded_cycle_strain_max"] > hi

@@ -1,5 +1,5 @@
-"""cell-static with the full skin (the default): loaded curves, deflections, the Fig. 77 cases out
-of the cell against the sample's static solve, and the reduced skin beside (one quick run)."""
+"""cell-static on the converged fe skin (the default): loaded curves, deflections, the Fig. 77 cases
+out of the cell against the converged static model, and the reduced skin beside (one quick run)."""
 
 import json
 
@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from pammorph_mj.experiments import cell_static
-from pammorph_mj.models import cell
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +35,7 @@ def test_unloaded_curve_physics(summary):
 
 def test_loaded_curves_monotone_and_the_load_deflects_the_skin(summary):
     s = summary
-    assert s["skin_model"] == "fd"
+    assert s["skin_model"] == "fe"
     curves = s["loaded_curves"]
     assert set(curves) == {f"{q:g}" for q in s["load_kpa"]} and "0" in curves
     for pts in curves.values():
@@ -56,22 +55,18 @@ def test_loaded_curves_monotone_and_the_load_deflects_the_skin(summary):
     assert np.all(np.diff([p["rib_deflection_mm"] for p in up]) > 0)
 
 
-def test_full_and_reduced_skins_agree_unloaded(summary):
-    # the 11 cell tendons in series are the one-tendon law; the held pressures differ within
-    # [numerics] equilibrium_pressure_pa (200 Pa), and the curve's steepest slope (~2e-3 /kPa at
-    # 70 kPa) turns that into < 4e-4 of strain; at equal pressure what is left is the settle
-    # speed bound (1e-4 m/s over a ~10 ms settle: ~1e-5 of strain)
-    prm = cell.load_params()
-    # With the PAMs' braid friction, the first held point (a pressure step from rest) stops where
-    # each skin's own transient leaves it inside the friction band: measured 1.38e-3 there
-    assert summary["reduced_vs_full_max_strain_difference"] < 2e-3
-    assert summary["reduced_vs_full_max_strain_difference_at_equal_pressure"] < 2e-3
+def test_fe_and_reduced_skins_agree_unloaded(summary):
+    # the fe cell is the reduced cell's skin tendon plus the skin's end pull under pressure: with
+    # no pressure the Ritz coordinates stay zero and so does the pull (quadratic in them), so the
+    # unloaded sweeps are the same bit for bit
+    assert summary["reduced_vs_full_max_strain_difference"] == 0.0
+    assert summary["reduced_vs_full_max_strain_difference_at_equal_pressure"] == 0.0
 
 
 def test_loaded_curve_sign_is_the_models_physics(summary):
-    # mjcf/cell/README.md "Full skin": the follower pressure's p dV/dL and the operator's in-plane
-    # reaction push the cap out at mid and high strain (tests/test_cell_skin.py: against the
-    # static prediction); the figure is recorded so the sign is visible
+    # mjcf/cell/README.md "Converged skin": with the FMC bonded over the rib tops the load lowers
+    # the skin's end pull above strain ~0.019 (tests/test_skin_rom.py: the membrane formula), so
+    # the loaded cell extends more; the figure is recorded so the sign is visible
     d = summary["loaded_minus_unloaded_strain_at_620kpa"]
     assert d["9.58"] > 0
     assert summary["strain_at_620kpa_loaded_958"] == pytest.approx(summary["strain_at_620kpa"] + d["9.58"], abs=1e-12)
@@ -89,11 +84,10 @@ def test_fig77_cases_out_of_the_cell_match_the_sample_solve(summary):
             continue
         assert c["reached"] is True and abs(c["cell_strain"] - c["strain_target"]) < 0.002
         assert c["solve_strain"] == c["cell_strain"]
-        # the same model solved statically (tests/test_cell_skin.py: 1.2 % rib at 300 kPa; the
-        # nonlinear membrane's stretch tension, absent from the linear solve, grows at low strain;
-        # quick runs 9.58 kPa only: at 1.92 kPa the skin's weight, absent from the solve, adds 2.6 %)
-        assert c["cell_rib_deflection_mm"] == pytest.approx(c["solve_rib_deflection_mm"], rel=0.02)
-        assert c["cell_fmc_rel_deflection_mm"] == pytest.approx(c["solve_fmc_rel_deflection_mm"], rel=0.02)
+        # the converged static model at the cell's held strain: the cell's skin is its Ritz
+        # reduction (tests/test_skin_rom.py: <= 1e-3 off the snapshots; measured 4e-4 rib, 1.3e-4 FMC)
+        assert c["cell_rib_deflection_mm"] == pytest.approx(c["rib_deflection_mm"], rel=2e-3)
+        assert c["cell_fmc_rel_deflection_mm"] == pytest.approx(c["fmc_relative_deflection_mm"], rel=2e-3)
     top = [c for c in cases if c["load_kpa"] == 9.58 and c["strain_target"] == 0.66][0]
     assert summary["rib_deflection_mm_at_100pct_958"] is None
     assert 0.1 < top["cell_rib_deflection_mm"] < 2.5     # sags, within the §3.4.2 2.5 mm limit
@@ -107,12 +101,12 @@ def test_converged_fig77_table_and_crossing(summary):
         assert row["rib_deflection_mm"] == pytest.approx(c["solve_rib_deflection_mm"], rel=2e-3)
         assert row["fmc_relative_deflection_mm"] < c["solve_fmc_rel_deflection_mm"]
     # tests/test_skin_fe.py: the bonded rib tops move the crossing to strain ~0.019, below the
-    # cell's rest strain (0.056 at atmosphere): the MuJoCo cell's sweep (no rib tops) crosses
-    # between its held points, the converged model below them
+    # cell's rest strain (0.056 at atmosphere): the MuJoCo cell's sweep (its lowest held point
+    # ~0.10) cannot see it
     assert summary["loaded_crossing_strain"] == pytest.approx(0.0192, abs=5e-4)
     assert summary["loaded_crossing_strain"] == summary["loaded_crossing_strain_by_load"]["9.58"]
     cell_cross = summary["loaded_crossing_strain_cell"]["9.58"]
-    assert cell_cross is None or cell_cross > summary["loaded_crossing_strain"]
+    assert cell_cross is None
 
 
 def test_an_unloaded_only_run_draws_no_empty_panel():
@@ -124,5 +118,5 @@ def test_an_unloaded_only_run_draws_no_empty_panel():
     w = {"up": np.ones(n, bool), "p_gauge_kpa": np.linspace(0, 600, n), "strain": np.linspace(0, 1, n),
          "pam_force_n": np.zeros(n), "rib_deflection_m": np.zeros(n), "fmc_rel_deflection_m": np.zeros(n)}
     for loads, titles in (([0.0], 3), ([0.0, 9.58], 4)):
-        _, fig = cell_static._loaded_outputs({q: w for q in loads}, None, loads, "full")
+        _, fig = cell_static._loaded_outputs({q: w for q in loads}, None, loads, "fe")
         assert len(fig.panels) == titles and all(p.lines for p in fig.panels), [p.title for p in fig.panels]

@@ -32,9 +32,9 @@ def test_filling_extends_span_and_reward_is_minus_error(skin, kpa):
     assert all(w == 0 for w in env._sim.warnings().values())
 
 
-def test_default_env_runs_the_loaded_full_skin():
+def test_default_env_runs_the_loaded_converged_skin():
     env = SpanTrackingEnv(episode_steps=2, skin_pressure_kpa=9.58)
-    assert env._sim.skin == "fd" and env._sim.quasi_static is not None
+    assert env._sim.skin == "fe" and env._sim.skin_rom is not None
     env.reset()
     env.step(np.array([0.0]))
     assert env._sim.skin_deflections()["rib_deflection_m"] > 0      # the load sags the skin
