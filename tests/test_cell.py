@@ -24,7 +24,7 @@ def table():
 
 @pytest.fixture(scope="module")
 def sweep(params):
-    # the x-frame and line physics, unloaded: the one-tendon skin (it holds the full skin's
+    # the x-frame and line physics, unloaded: the one-tendon skin (it holds the fd skin's
     # unloaded strain to < 1e-7, tests/test_cell_skin.py) is ~10x faster
     return cell_static.sweep(params, np.array([70.0, 300.0, 585.0, 620.0]), skin="reduced")
 
@@ -113,7 +113,7 @@ def _quick_summary(tmp_path, exp_id):
     return json.loads((tmp_path / "summary.json").read_text())
 
 
-# the quick cell-static run's physics: tests/test_cell_static_full.py (full skin, loaded curves)
+# the quick cell-static run's physics: tests/test_cell_static_full.py (fe skin, loaded curves)
 
 
 def test_quick_cell_dynamic_physics(tmp_path):

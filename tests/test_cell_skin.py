@@ -1,4 +1,4 @@
-"""The cell with its full skin (skin sample model on the cell's ribs) against the reduced cell
+"""The cell with its finite-difference (fd) skin (skin sample model on the cell's ribs) against the reduced cell
 and the skin sample's static solution."""
 
 from pathlib import Path
@@ -37,8 +37,8 @@ def test_full_and_reduced_cells_agree_unloaded(held):
     # the n cell tendons in series reproduce the one-tendon law exactly; unloaded the skin stays
     # flat, so the held strain must agree to the settle tolerance (1e-4 m/s over ~10 ms: < 1e-5)
     _, out = held
-    assert abs(out["full"][1]["strain"] - out["reduced"][1]["strain"]) < 1e-5
-    assert abs(out["full"][1]["rib_deflection_m"]) < 1e-6
+    assert abs(out["fd"][1]["strain"] - out["reduced"][1]["strain"]) < 1e-5
+    assert abs(out["fd"][1]["rib_deflection_m"]) < 1e-6
 
 
 def test_skin_reaction_pulls_by_the_fmc_stretch(held):
@@ -84,7 +84,7 @@ def test_loaded_minus_unloaded_strain_is_the_static_prediction(held):
     # measured +1.63e-3 (-9.5 %)
 
     prm, out = held
-    measured = out["loaded"][1]["strain"] - out["full"][1]["strain"]
+    measured = out["loaded"][1]["strain"] - out["fd"][1]["strain"]
     pa = units.kpa_gauge_to_pa(P_KPA)
     predicted = (cell.cell_loaded_strain(prm, cell.pam_table(), pa, 9580.0, subdivision=2, rib_top_m=0.0)
                  - cell.quasi_static_strain(prm, cell.pam_table(), pa))

@@ -3,7 +3,7 @@
 The builders (``spta.spta_spec``, ``cell.cell_spec``, ``xframe.build_spec``) compile nothing:
 the plugin actuators replace the parts' motors in the uncompiled spec, and the ``home``
 keyframe's line state is computed without a model (the SPTA: the PAM tendon is L0 - x; the
-cell: qpos0, where the line's state is zero by the plugin's definition). The full skin's mass
+cell: qpos0, where the line's state is zero by the plugin's definition). The fd skin's mass
 scaling takes the skin dofs' joint-space inertia from the bodies it builds
 (``skin_sample.out_of_plane_joint_masses``), not from a compiled model.
 """

@@ -37,7 +37,7 @@ def _built(name: str) -> mujoco.MjModel:
     if name == "cell":
         return cell.build_model(cell.load_params(), skin="reduced")
     if name == "cell_full":
-        # the full skin's stability is built for strains 0..1 (models/cell_skin.py): the motors'
+        # the fd skin's stability is built for strains 0..1 (models/cell_skin.py): the motors'
         # 0-3000 N range per PAM (11x the ~270 N the PAMs give at 620 kPa) drives the cap
         # beyond and diverges; 1000 N per PAM at random (3.7x) is driven here, stable to 2000 N
         m = cell.build_model(cell.load_params(), skin="fd")

@@ -142,7 +142,7 @@ def test_membrane_strip_sag_and_end_pull_match_the_closed_form():
 
 
 def test_plugin_pitch_reaction_equals_the_numpy_energy_derivative():
-    # the cell's full skin with a random out-of-plane state and no pressure: qfrc of the plugin
+    # the cell's fd skin with a random out-of-plane state and no pressure: qfrc of the plugin
     # = -K(p) u on the skin joints + J_cap^T (0, -dE/dp / n, 0) on the cap rib
     from pammorph_mj.models import cell
     from pammorph_mj.sim import cell as cell_sim
