@@ -66,14 +66,15 @@ def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 5):
     simulated / wall time (best of ``repeats`` runs from reset, at the cell's physics step: the
     best of five, as a shared 2-core machine gives single runs 1.6x apart).
 
-    ``cell_skin_rtf`` is the cell with the converged FE skin reduced to its Ritz coordinates
-    (``skin="fe"``: the ``pammorph.skinrom`` plugin's Newton every step); beside it the
-    finite-difference full skin with its native quasi-static projection (``skin="fd"``) as
+    ``cell_skin_rtf`` is the cell as built by default (``cell.DEFAULT_SKIN``, the converged FE
+    skin reduced to its Ritz coordinates, ``skin="fe"``: the ``pammorph.skinrom`` plugin's Newton
+    every step); beside it the finite-difference skin with its native quasi-static projection (``skin="fd"``) as
     ``cell_skin_rtf_fd_mesh``, and the reduced cell (one skin tendon, no out-of-plane skin) in the
     same loop as ``cell_skin_rtf_reduced_cell`` (what the converged skin costs on top of it).
     """
     from pammorph_mj.sim import cell as cell_sim
-    fe = cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0)
+    fe = cell_sim.CellSimulation(skin_pressure_pa=9580.0)      # the default skin
+    assert fe.skin == "fe", fe.skin
     rtf = _rtf(fe, duration_s, repeats)
     fd = _rtf(cell_sim.CellSimulation(skin="fd", skin_pressure_pa=9580.0), 0.5, 1)
     red = _rtf(cell_sim.CellSimulation(skin="reduced"), duration_s, repeats)
@@ -87,12 +88,12 @@ def cell_skin_rtf(duration_s: float = 2.0, repeats: int = 5):
 
 
 def cell_skin_batch16(nsim: int = 16, nthread: int = 2, nstep: int = 400):
-    """Per-simulation cost of the cell on the converged skin (``skin="fe"``) in a
+    """Per-simulation cost of the cell on its default converged skin (``skin="fe"``) in a
     ``mujoco.batch.Batch`` of ``nsim`` (``nthread`` threads) over one serial simulation, the same
     ``nstep`` steps of a filling valve at 9.58 kPa (best of two): ``cell_skin_batch16_over_serial``
     (1/nthread is perfect scaling); the reduced cell's ratio beside it."""
     from pammorph_mj.sim import cell as cell_sim
-    ratio, serial, batched = _batch_ratio(cell_sim.CellSimulation(skin="fe", skin_pressure_pa=9580.0), nsim, nthread, nstep)
+    ratio, serial, batched = _batch_ratio(cell_sim.CellSimulation(skin_pressure_pa=9580.0), nsim, nthread, nstep)
     reduced = _batch_ratio(cell_sim.CellSimulation(skin="reduced"), nsim, nthread, nstep)[0]
     return [{"section": "skin", "what": f"cell on the converged FE skin (reduced), Batch of {nsim} ({nthread} threads) per sim / serial",
              "n": nsim, "serial_us_per_step": serial / nstep * 1e6, "batch_us_per_sim_step": batched / nstep * 1e6,
