@@ -129,5 +129,8 @@ def test_headless_view_reports_the_compiled_cell(capsys, monkeypatch):
     assert viewer.view("cell", KPA, ui=False) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs a display" in err and "3 controls" in err
+    assert cli.main(["view", "cell", "--skin", "fd", "--skin-pressure-kpa", "9.58"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs a display" in err and "3 controls" in err
     assert cli.main(["view", "cell", "--skin", "shell"]) == 2
     assert "--skin" in capsys.readouterr().err
