@@ -159,9 +159,15 @@ class CellStepper:
         self._last = (kpa, float(data.time))
 
 
+#: the viewer loop's frame: physics steps to the wall clock, then one redraw (60 Hz)
+FRAME_S = 1.0 / 60.0
+
+
 def _run_cell(model: mujoco.MjModel, ui: bool = True) -> None:
     """The passive viewer stepping the cell in real time, the slider's pressure into the skin,
-    framed by the scene's ``<statistic>``."""
+    framed by the scene's ``<statistic>``: each frame steps the cell up to the wall clock (for at
+    most one frame's time: slower than real time it runs as fast as it can without catching up
+    later), then redraws once. A reset from the viewer restarts the clock."""
     import time
     import mujoco.viewer
     stepper = CellStepper(model)
@@ -171,12 +177,19 @@ def _run_cell(model: mujoco.MjModel, ui: bool = True) -> None:
     with mujoco.viewer.launch_passive(model, data, show_left_ui=ui, show_right_ui=ui) as v:
         with v.lock():
             mujoco.mjv_defaultFreeCamera(model, v.cam)
+        wall0, sim0 = time.perf_counter(), float(data.time)
         while v.is_running():
             t0 = time.perf_counter()
             with v.lock():
-                stepper.step(data)
+                if data.time < sim0:                       # reset from the viewer
+                    wall0, sim0 = t0, float(data.time)
+                target = sim0 + (t0 - wall0)
+                while data.time < target and time.perf_counter() - t0 < FRAME_S:
+                    stepper.step(data)
+                if data.time < target:                     # behind the clock: do not catch up later
+                    wall0, sim0 = time.perf_counter(), float(data.time)
             v.sync()
-            time.sleep(max(0.0, model.opt.timestep - (time.perf_counter() - t0)))
+            time.sleep(max(0.0, FRAME_S - (time.perf_counter() - t0)))
 
 
 def has_display() -> bool:
