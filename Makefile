@@ -15,10 +15,11 @@ $(STAMP): pyproject.toml constraints.txt native/CMakeLists.txt $(wildcard native
 demo: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/pammorph run cell-static
 
-# the whole suite; its browser check (recordings in rerun's web viewer) is skipped, with the
-# reason, when no chromium is on PATH
+# the whole suite, one worker per core (pytest-xdist: a test file, and the tests of the quick
+# recordings, stay on one worker; tests/conftest.py); its browser check (recordings in rerun's
+# web viewer) is skipped, with the reason, when no chromium is on PATH
 test: $(STAMP)
-	MUJOCO_GL=disable $(BIN)/python -m pytest -q -rs
+	MUJOCO_GL=disable $(BIN)/python -m pytest -q -rs -n auto --dist loadgroup
 
 # only the browser check
 test-browser: $(STAMP)

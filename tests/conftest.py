@@ -26,3 +26,12 @@ def quick_recordings(tmp_path_factory):
         recording.write_all(result, root / exp.id)
         out[exp.id] = (result, root / exp.id)
     return out
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under ``make test`` (``-n auto --dist loadgroup``) a whole test file runs on one worker, so
+    a module's fixtures are built once; every test of the session fixture ``quick_recordings``
+    shares one worker too, so the quick runs are made once."""
+    for item in items:
+        group = "quick_recordings" if "quick_recordings" in item.fixturenames else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
