@@ -354,15 +354,12 @@ def air_and_tracking(space: DesignSpace, prm: cell.CellParams, supply_pa: float,
     mdot = np.maximum(h.mdot_valve_kg_s[last], 0.0)
     air_kg = float(np.sum(mdot) * sim.dt)
     u = ultimate_gain_batch(sim, prm, space.n_gains, space.refine)
-    c = prm.control
     dt = prm.pneumatics.control_dt_s
     if u["onset"] == "above" or not math.isfinite(u["tu_s"]):
         pid, sensor = ctl.PIDParams(kp=u["ku_v_m"] * 0.5, ki=0.0, kd=0.0, dt_s=dt), None   # P-only, half the bracket top
         tuning = "p_only_no_onset"
     else:
-        g = ctl.ziegler_nichols(u["ku_v_m"], u["tu_s"], c.zn_kind)
-        pid, sensor = ctl.experimental_variant(ctl.PIDParams.from_gains(g, dt), c.filter_cutoff_hz, c.filter_order,
-                                               c.integral_factor)
+        pid, sensor = cell.tuned_pid(prm, u["ku_v_m"], u["tu_s"])
         tuning = "zn" if u["onset"] == "found" else "zn_onset_below_bracket"
     lo, hi = float(reference["ref_min_strain"]), float(reference["ref_max_strain"])
     ref = lambda t: lo + (hi - lo) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f * t))

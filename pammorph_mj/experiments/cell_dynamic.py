@@ -129,17 +129,12 @@ TYREUS_LUYBEN_PID = (1.0 / 2.2, 2.2, 1.0 / 6.3)  # kp/Ku, Ti/Tu, Td/Tu
 
 def pid_from_ultimate(ku: float, tu: float, rule: str, prm: cell.CellParams):
     """(PIDParams, SensorParams): the rule's PID ("ZN" or "TL") then the §2.5 experimental variant."""
-    dt = prm.pneumatics.control_dt_s
-    c = prm.control
     if rule == "ZN":
-        g = ctl.ziegler_nichols(ku, tu, c.zn_kind)
-    elif rule == "TL":
+        return cell.tuned_pid(prm, ku, tu)
+    if rule == "TL":
         a, ti, td = TYREUS_LUYBEN_PID
-        g = ctl.Gains(kp=a * ku, ki=a * ku / (ti * tu), kd=a * ku * td * tu)
-    else:
-        raise ValueError(f"rule={rule!r}: 'ZN' or 'TL'")
-    return ctl.experimental_variant(ctl.PIDParams.from_gains(g, dt), c.filter_cutoff_hz, c.filter_order,
-                                    c.integral_factor)
+        return cell.tuned_pid(prm, ku, tu, ctl.Gains(kp=a * ku, ki=a * ku / (ti * tu), kd=a * ku * td * tu))
+    raise ValueError(f"rule={rule!r}: 'ZN' or 'TL'")
 
 
 def tracking(sim: cell_sim.CellSimulation, pid: ctl.PIDParams, sensor: ctl.SensorParams | None, reference,

@@ -189,10 +189,7 @@ class _Schedule:
 
 def _cell_pid(p: Parameters, prm):
     """The cells' PID: ZN on the measured ultimate gain, in the thesis's experimental variant."""
-    c = prm.control
-    gains = ctl.ziegler_nichols(p.cell_ku_v_m, p.cell_tu_s, c.zn_kind)
-    return ctl.experimental_variant(ctl.PIDParams.from_gains(gains, prm.pneumatics.control_dt_s),
-                                    c.filter_cutoff_hz, c.filter_order, c.integral_factor)
+    return cell.tuned_pid(prm, p.cell_ku_v_m, p.cell_tu_s)
 
 
 def _fly(sim: CellSimulation, pid, sensor, table: RollTable, inertia: float, sch: _Schedule, wing: UavWing):

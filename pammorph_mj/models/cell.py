@@ -33,6 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from pammorph_mj import control as ctl
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
@@ -240,6 +241,17 @@ DEFAULT_SKIN = "fe"
 # --------------------------------------------------------------------------------------------
 # The skin law (the PAM table is the x-frame's: xframe.pam_table)
 # --------------------------------------------------------------------------------------------
+
+def tuned_pid(params: CellParams, ku_v_m: float, tu_s: float, gains: "ctl.Gains | None" = None):
+    """(PIDParams, SensorParams): the cell's PID from its ultimate gain and period, Ziegler-Nichols
+    (``[control] zn_kind``; or the given ``gains``) then the thesis's §2.5 experimental variant
+    (``[control] integral_factor``, Butterworth ``filter_cutoff_hz``/``filter_order`` on the
+    sensor) at the control period ``[pneumatics] control_dt_s``."""
+    c = params.control
+    g = gains if gains is not None else ctl.ziegler_nichols(ku_v_m, tu_s, c.zn_kind)
+    return ctl.experimental_variant(ctl.PIDParams.from_gains(g, params.pneumatics.control_dt_s),
+                                    c.filter_cutoff_hz, c.filter_order, c.integral_factor)
+
 
 def skin_law(params: CellParams) -> budget.SkinLaw:
     """The cell skin's in-plane law (``[skin] name``, ``transverse``): its budget as one linear
