@@ -348,8 +348,8 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         reduced to a few Ritz coordinates: :mod:`pammorph_mj.models.skin_rom`), "fd" (the skin
         sample's finite-difference model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
         or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
-      skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
-      info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
+      skin_pressure_pa: fe or fd skin: the distributed pressure at reset (the plugin's input).
+      info: if given, the fd skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
     if skin not in SKIN_MODELS:
         raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")

@@ -1,4 +1,4 @@
-"""The cell's full skin: the skin sample's model on the cell's ribs, driven by the x-frame (thesis §3.4.3).
+"""The cell's finite-difference skin (``skin="fd"``): the skin sample's model on the cell's ribs, driven by the x-frame (thesis §3.4.3).
 
 Added to the cell's ``MjSpec`` (after the x-frame is attached) by :func:`add_full_skin`; the
 same pieces as :mod:`pammorph_mj.models.skin_sample` (one model, reused, not a copy):
@@ -109,7 +109,7 @@ def _chain_stiffness(lay: ss.SkinLayout, ops: ss.OutOfPlaneOperators, tension_n:
 
 def add_full_skin(spec: mujoco.MjSpec, params, law, *, root_y_m: float, cap_body: str, cap_joint: str,
                   timestep_s: float, pressure_pa: float = 0.0) -> FullSkinInfo:
-    """Adds the full skin to the cell spec (x-frame attached, skin tendon not added).
+    """Adds the fd skin to the cell spec (x-frame attached, skin tendon not added).
 
     Args:
       law: the cell's in-plane law (:func:`pammorph_mj.models.cell.skin_law`).
