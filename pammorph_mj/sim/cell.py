@@ -568,29 +568,41 @@ class SceneRecorder:
             self._next = t + self.period_s
 
 
+def _grid_triangles(n_rows: int, nx: int) -> np.ndarray:
+    """Two triangles per quad of an ``n_rows`` x ``nx`` row-major vertex grid."""
+    a = (np.arange(n_rows - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
+    b, c, e = a + 1, a + 1 + nx, a + nx
+    return np.stack([np.stack([a, b, c], axis=1), np.stack([a, c, e], axis=1)], axis=1).reshape(-1, 3)
+
+
 def fe_skin_scene(sim: "CellSimulation", stride: int | None = None) -> tuple[dict, dict, dict]:
     """skin="fe": :func:`fd_skin_scene`'s parts from the reduced converged skin's state (the
     numpy twin of the plugin's drawing, true scale): the FMC on the FE node grid (every
     ``stride``-th row, default the plugin's, and the rib centre lines), the ribs and stringers
-    through the ribs' deflection."""
+    through the ribs' deflection. The grid's rows, triangles and the skin's dimensions are built
+    once per simulation and stride."""
     m, d, sr = sim.model, sim.data, sim.skin_rom
     rom = sr.rom
-    rows, rib_rows = skin_rom.visual_rows(rom, stride or skin_rom.load_rom_params().visual_stride)
-    o = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")]
+    stride = stride or skin_rom.load_rom_params().visual_stride
+    cache = sim.__dict__.setdefault("_fe_scene_parts", {})
+    if stride not in cache:
+        rows, rib_rows = skin_rom.visual_rows(rom, stride)
+        skin = cell_skin.cell_skin(sim.params)
+        cache[stride] = (rows, rib_rows, _grid_triangles(len(rows), len(rom.xs)), 0.5 * skin.width_m,
+                         skin.honeycomb.depth_m, skin.stringer_positions_m() - 0.5 * skin.width_m,
+                         skin.stringer_diameter_m / 2,
+                         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge"))
+    rows, rib_rows, tris, half, depth, string_x, string_r, root = cache[stride]
+    o = d.site_xpos[root]
     pitch = float(d.ten_length[sim._skin]) / rom.n_cells
     xs, ys, w = skin_rom.field(rom, sr.a(d), pitch)
     z = o[2] + sim.params.skin_full.z_m
-    nx = len(xs)
-    verts = np.array([[o[0] + x, o[1] + ys[j], z - w[j, i]] for j in rows for i, x in enumerate(xs)])
-    tris = []
-    for j in range(len(rows) - 1):
-        for i in range(nx - 1):
-            a, b = j * nx + i, j * nx + i + 1
-            tris += [[a, b, b + nx], [a, b + nx, a + nx]]
-    skin = cell_skin.cell_skin(sim.params)
-    half, depth = 0.5 * skin.width_m, skin.honeycomb.depth_m
-    centre = [verts[k * nx + nx // 2] for k in rib_rows]
-    rib_lines = [np.stack([c - [half, 0.0, 0.0], c + [half, 0.0, 0.0]]) for c in centre]
-    stringers = [np.array([[x, c[1], c[2] - depth / 2] for c in centre]) for x in skin.stringer_positions_m() - half]
-    return ({"skin/fmc": (verts, np.array(tris))}, {"skin/ribs": rib_lines, "skin/stringers": stringers},
-            {"skin/stringers": skin.stringer_diameter_m / 2})
+    shape = (len(rows), len(xs))
+    verts = np.stack([np.broadcast_to(o[0] + xs[None, :], shape), np.broadcast_to(o[1] + ys[rows][:, None], shape),
+                      z - w[rows]], axis=-1).reshape(-1, 3)
+    centre = verts[np.asarray(rib_rows) * len(xs) + len(xs) // 2]
+    dx = np.array([half, 0.0, 0.0])
+    rib_lines = [np.stack([c - dx, c + dx]) for c in centre]
+    stringers = [np.column_stack([np.full(len(centre), x), centre[:, 1], centre[:, 2] - depth / 2]) for x in string_x]
+    return ({"skin/fmc": (verts, tris)}, {"skin/ribs": rib_lines, "skin/stringers": stringers},
+            {"skin/stringers": string_r})
