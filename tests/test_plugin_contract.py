@@ -43,9 +43,9 @@ def test_mujoco_stores_the_values_under_the_declared_names(plugin):
     """model.plugin_attr holds an instance's values in the declared order: a built model reads
     back by name to exactly what the builder wrote."""
     spec = spta.spta_spec() if plugin != plugins.SKIN_PLUGIN else None
-    if spec is None:
-        from pammorph_mj import model_files
-        spec = model_files.BUILDERS["cell"]()
+    if spec is None:        # the finite-difference skin's cell (the model file's cell is on pammorph.skinrom)
+        from pammorph_mj.models import cell
+        spec = cell.cell_spec(skin="fd")
     inst = [p for p in spec.plugins if p.plugin_name == plugin][0]
     model = spec.compile()
     got = plugins.contract(plugin).raw_config(model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, inst.name))
