@@ -1,10 +1,13 @@
-"""Issue 15 items 2 and 4: the air loads on a wingtip cell (aero-loads) and roll control by the
-two wingtip cells (roll-control).
+"""The air loads on a wingtip cell (aero-loads) and roll control by the two wingtip cells
+(roll-control).
 
 Physics checked: the roll table equals the lifting line it interpolates and is antisymmetric in
 the differential extension; the 1-DOF roll step is the exact exponential of I p' = q S b Cl; the
-air-load field on the full-skin cell integrates to the lifting line's lift on its span; a uniform
-per-triangle field is the scalar uniform load bit for bit; the quick runs: loads and deflection
+field's point values are its triangle law's, its quadrature is exact on the chordwise shapes and
+integrates to the lifting line's lift; the projection onto the converged skin's spanwise-uniform
+chordwise modes is exact for a field already of that form and keeps the net force; the load the
+skin carries integrates to the lifting line's lift on its span; a uniform per-triangle field is
+the scalar uniform load bit for bit (fd skin); the quick runs: loads and deflection
 grow with the condition's lift, all far below 200 psf, the roll moment tracks its command below
 the bandwidth, rise time and air use > 0, and the lines conserve their air.
 """
@@ -19,7 +22,9 @@ import pytest
 
 from pammorph_mj import cli
 from pammorph_mj.core import units
+from pammorph_mj.experiments import aero_loads
 from pammorph_mj.physics.aero import UavWing, UniformPressure, load_params
+from pammorph_mj.physics.aero.loads import CellPressureField, SkinPlacement, chord_quadrature
 from pammorph_mj.physics.aero.roll import RollTable, roll_mode_time_constant_s, roll_rate_step, steady_roll_rate_rad_s
 from pammorph_mj.sim.cell import CellSimulation
 
@@ -92,6 +97,69 @@ def test_uniform_per_triangle_field_is_the_scalar_uniform_load_exactly():
     assert np.array_equal(a.data.qpos, b.data.qpos)
 
 
+def test_point_field_is_the_triangle_law_and_integrates_to_the_cell_lift(wing):
+    fl = wing.params.cruise.flight
+    field = CellPressureField(wing, fl, alpha_deg=4.0)
+    c = wing.chord_m
+    pl = SkinPlacement(leading_edge_x_m=-0.5 * c, inboard_edge_y_m=0.0)
+    # a thin triangle's exact chordwise average tends to the point value at its centroid
+    x = np.array([[-0.1, 0.02, 0.0], [-0.1 + 1e-6, 0.02, 0.0], [-0.1, 0.02 + 1e-6, 0.0]])
+    tri = field.triangle_pressure_pa(x, np.array([[0, 1, 2]]), 0.3, 0.3, pl)[0]
+    pt = field.point_pressure_pa(x.mean(axis=0, keepdims=True), 0.3, 0.3, pl)[0]
+    assert pt == pytest.approx(tri, rel=1e-5)
+    # over the whole cell (its span at strain 0.3): the chord quadrature and a Gauss span rule give
+    # the lifting line's lift on the cell
+    cp = wing.params.cell
+    length = cp.span_rest_m + cp.active_rest_m * 0.3
+    u, wu = chord_quadrature(2)
+    g, wg = np.polynomial.legendre.leggauss(24)
+    y = 0.5 * length * (g + 1.0)
+    pts = np.array([[-0.5 * c + c * ui, yj, 0.0] for yj in y for ui in u])
+    p = field.point_pressure_pa(pts, 0.3, 0.3, pl).reshape(len(y), len(u))
+    force = -float((0.5 * wg) @ p @ wu) * c * length
+    assert force == pytest.approx(field.cell_lift_n(0.3, 0.3, pl), rel=1e-9)
+
+
+def test_chord_quadrature_is_exact_on_the_chordwise_shapes(wing):
+    sec = wing.linear_section(wing.params.cruise.flight)
+    for npp, degree in ((2, 2), (3, 4)):
+        u, w = chord_quadrature(npp)
+        assert w.sum() == pytest.approx(1.0, rel=1e-14)
+        ref_u = np.linspace(0.0, 1.0, 400001)
+        for k in range(degree + 1):
+            exact = np.trapezoid(sec.additional(ref_u) * ref_u**k, ref_u)    # 2nd order, h = 2.5e-6
+            assert float(w @ (sec.additional(u) * u**k)) == pytest.approx(exact, rel=1e-8, abs=1e-10)
+    # a part of the chord (a skin narrower than the wing's chord)
+    u, w = chord_quadrature(3, 0.7)
+    assert u.max() < 0.7 and w.sum() == pytest.approx(0.7, rel=1e-14)
+
+
+def test_span_uniform_projection_is_exact_for_a_uniform_quadratic_field():
+    u, wu = chord_quadrature(3)
+    g, wg = np.polynomial.legendre.leggauss(16)
+    wy = 0.5 * wg
+    modes = np.array([120.0, -45.0, 30.0])
+    f = np.polynomial.legendre.legval(2.0 * u - 1.0, modes)
+    proj = aero_loads.project_span_uniform(np.tile(f, (16, 1)), u, wu, wy, 3)
+    np.testing.assert_allclose(proj.modes, modes, rtol=1e-13, atol=1e-11)
+    assert proj.spanwise_variation < 1e-13 and proj.spanwise_lift_variation < 1e-13
+    assert proj.chordwise_residual < 1e-13 and proj.mean_pa == pytest.approx(120.0, rel=1e-14)
+    # a cubic: P_3 is dropped, exactly what the residual says
+    f3 = f + 10.0 * np.polynomial.legendre.legval(2.0 * u - 1.0, [0, 0, 0, 1.0])
+    proj3 = aero_loads.project_span_uniform(np.tile(f3, (16, 1)), u, wu, wy, 3)
+    np.testing.assert_allclose(proj3.modes, modes, rtol=1e-12, atol=1e-10)
+    rms_p3 = 10.0 / math.sqrt(7.0)                     # ||P_3|| over [0, 1] in the mean: 1 / sqrt(2 k + 1)
+    rms_f3 = math.sqrt(float(wu @ f3**2))
+    # (the squares are of degree 6, one beyond the 3-point panels' exactness: 5e-10 here)
+    assert proj3.chordwise_residual == pytest.approx(rms_p3 / rms_f3, rel=1e-8)
+    # a spanwise-varying field: its spanwise mean, net force kept, the variation measured
+    eta = 0.5 * (g + 1.0)
+    lin = np.outer(1.0 + 0.4 * (eta - 0.5), f)
+    projl = aero_loads.project_span_uniform(lin, u, wu, wy, 3)
+    np.testing.assert_allclose(projl.modes, modes, rtol=1e-12, atol=1e-10)
+    assert projl.spanwise_lift_variation == pytest.approx(0.4 * (eta.max() - 0.5), rel=1e-10)
+
+
 def test_quick_aero_loads_physics(tmp_path):
     out = tmp_path / "al"
     assert cli.main(["run", "aero-loads", "--quick", "--out", str(out)]) == 0
@@ -101,9 +169,21 @@ def test_quick_aero_loads_physics(tmp_path):
     for c in s["conditions"]:
         assert set(c) == {"name", "altitude_m", "airspeed_m_s", "load_factor", "peak_dp_kpa", "mean_dp_kpa",
                           "strain_at_620kpa", "max_deflection_mm"}
-    # the field on the skin integrates to the lifting line's lift on the mesh's span
+    # the load the skin carries integrates to the lifting line's lift on its span; the
+    # spanwise-uniform projection keeps the field's integral to rounding
     for d in s["conditions_detail"]:
-        assert abs(d["field_integral_relative_error"]) < 2e-3
+        assert abs(d["field_integral_relative_error"]) < 1e-5
+        assert abs(d["projection_integral_change"]) < 1e-12
+        assert d["skin_force_z_n"] == pytest.approx(d["mean_dp_kpa"] * 1e3 * d["skin_area_m2"], rel=1e-12)
+        assert 0.0 < d["peak_dp_kpa"] <= d["field_peak_dp_kpa"]
+        # the cell's area: chord x the active span at its strain
+        assert d["skin_area_m2"] == pytest.approx(wing_chord() * 0.091 * (1.0 + d["strain_at_620kpa"]), rel=1e-3)
+    # what the projection drops, measured: the tip cell's spanwise load variation and the chordwise
+    # part beyond the three modes are both present and reported at their worst condition
+    assert s["skin_pressure_modes"] == 3
+    assert 0.05 < s["field_spanwise_variation"] and 0.0 < s["field_chordwise_residual"] < 1.0
+    assert s["field_spanwise_variation"] == max(d["field_spanwise_variation"] for d in s["conditions_detail"])
+    assert s["field_chordwise_residual_condition"] in conds
     # mean pressure on the cell follows the load factor x wing loading (the cell's share of lift)
     wl = s["thesis_200psf"]["wing_loading_pa"] / 1e3
     for c in conds.values():
@@ -121,6 +201,11 @@ def test_quick_aero_loads_physics(tmp_path):
     assert s["condition_matching_200psf"] == "none"
     assert all(c["peak_dp_kpa"] < 0.2 * 9.58 for c in conds.values())
     assert (out / "conditions.png").exists() and (out / "conditions.csv").exists()
+    assert s["unloaded"]["max_deflection_mm"] == 0.0      # the unloaded converged skin stays flat
+
+
+def wing_chord() -> float:
+    return UavWing(load_params()).chord_m
 
 
 def test_quick_roll_control_physics(tmp_path):

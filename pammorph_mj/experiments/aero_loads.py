@@ -8,35 +8,42 @@ factor); for each:
 
 1. the wing trimmed to lift = n W with both cells at the strain they reach at 620 kPa, and the
    net pressure field (:class:`~pammorph_mj.physics.aero.loads.CellPressureField`, "net": one
-   sheet carrying the section's whole pressure difference, the upper bound for one skin) on the
-   right cell's FMC mesh of the full-skin cell (``CellSimulation(skin="fd")``);
-2. the full-skin cell held at 620 kPa gauge with that field on its FMC, re-evaluated every control
-   period from the mesh's current positions (a follower field that moves with the stretching
-   skin): the cell's strain and the deflections (centre: centre rib + FMC mid-cell, as the
-   thesis's laser; max over the mesh);
+   sheet carrying the section's whole pressure difference, the upper bound for one skin) over
+   the right cell's active region;
+2. the cell (its default, converged skin: ``CellSimulation()``, skin="fe") held at 620 kPa gauge
+   with that field re-evaluated every control period at the cell's current strain and span (a
+   follower field that moves with the stretching skin) and handed to the skin as what it can
+   carry: the spanwise mean's chordwise Legendre modes (:func:`project_span_uniform`); the
+   cell's strain and the deflections (centre: centre rib + FMC mid-cell, as the thesis's laser;
+   max over the FE node grid);
 3. the same with the uniform 9.58 kPa of the thesis's test.
 
-The field's integral over the mesh is checked against the lifting line's lift on the mesh's span.
+The load the skin carries is checked against the lifting line's lift on the active region's
+span, and what the projection drops (the field's spanwise variation over the cell, its chordwise
+part beyond the modes) is measured at every condition.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import mujoco
 import numpy as np
 
 from pammorph_mj.core import units
+from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.units import PSF_PA
 from pammorph_mj.core.inputs import Parameters
-from pammorph_mj.models.cell import SKIN_BOND_M
+from pammorph_mj.models import skin_rom
+from pammorph_mj.models.cell import SKIN_BOND_M, SKIN_TENDON
 from pammorph_mj.models.cell import load_params as load_cell_params
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
-from pammorph_mj.physics import plate
 from pammorph_mj.physics.aero.atmosphere import G_M_S2, FlightCondition
-from pammorph_mj.physics.aero.loads import CellPressureField, SkinPlacement, UniformPressure
+from pammorph_mj.physics.aero.loads import CellPressureField, SkinPlacement, chord_quadrature
 from pammorph_mj.physics.aero.wing import UavWing, load_params
 from pammorph_mj.scene.frames import Scene, SceneFrame
-from pammorph_mj.sim.cell import CellSimulation
+from pammorph_mj.sim.cell import CellSimulation, fe_skin_scene
 
 THESIS_PSF = 200.0
 
@@ -68,24 +75,127 @@ def conditions(wing: UavWing, p: Parameters) -> tuple[dict, dict]:
     return out, gust
 
 
-class _FieldOnSkin:
-    """An ``on_control`` hook: the field on the full-skin cell's FMC from its current mesh."""
+@dataclasses.dataclass(frozen=True)
+class SpanUniformProjection:
+    """A field on the skin reduced to what a skin loaded uniformly along its span by ``n``
+    chordwise Legendre modes carries (:func:`project_span_uniform`).
 
-    def __init__(self, sim: CellSimulation, field, placement: SkinPlacement, every_s: float):
-        self.sim, self.field, self.placement = sim, field, placement
-        self.tri = sim.skin_forces.triangles
+    Attributes:
+      modes: ``[n]`` the amplitudes of P_0 .. P_{n-1} of xi = 2 s - 1 [Pa].
+      span_mean: ``[ns]`` the field's spanwise mean at the chord nodes [Pa].
+      mean_pa: the field's mean over the area (= modes[0]) [Pa].
+      peak_pa: the field's largest |p| at the nodes [Pa].
+      spanwise_variation: max |p - span_mean| / |mean_pa| (what the spanwise-uniform load drops).
+      spanwise_variation_rms: the same as an area rms over the field's rms.
+      spanwise_lift_variation: max |chordwise mean(y) - mean_pa| / |mean_pa| (the section load's
+        variation along the span).
+      chordwise_residual: rms over the chord of span_mean minus its modal series, over the rms of
+        span_mean (what the chordwise truncation drops).
+      chordwise_residual_max: max |span_mean - series| at the nodes over max |span_mean|.
+    """
+
+    modes: np.ndarray
+    span_mean: np.ndarray
+    mean_pa: float
+    peak_pa: float
+    spanwise_variation: float
+    spanwise_variation_rms: float
+    spanwise_lift_variation: float
+    chordwise_residual: float
+    chordwise_residual_max: float
+
+
+def project_span_uniform(p, s, ws, wy, n_modes: int) -> SpanUniformProjection:
+    """The L2 projection of a field over a rectangle onto the fields uniform along the span and
+    polynomial of degree < ``n_modes`` along the chord: the spanwise mean, then its Legendre
+    series. It keeps the net force and the chordwise moments of degree < n_modes (the pitching
+    moment about mid-chord) exactly.
+
+    Args:
+      p: ``[ny, ns]`` the field at the nodes of a tensor quadrature [Pa].
+      s: ``[ns]`` chord nodes as fractions of the skin's width; ws: their weights (sum 1).
+      wy: ``[ny]`` span weights (sum 1).
+    """
+    p = np.asarray(p, float)
+    ws, wy = np.asarray(ws, float), np.asarray(wy, float)
+    pbar = wy @ p
+    leg = np.polynomial.legendre.legvander(2.0 * np.asarray(s, float) - 1.0, n_modes - 1)  # [ns, n]
+    modes = (2.0 * np.arange(n_modes) + 1.0) * ((ws * pbar) @ leg)
+    mean = float(modes[0])
+    dev = p - pbar[None, :]
+    rms = math.sqrt(float(wy @ (p**2) @ ws))
+    res = pbar - leg @ modes
+    rms_bar = math.sqrt(float(ws @ pbar**2))
+    return SpanUniformProjection(
+        modes=modes, span_mean=pbar, mean_pa=mean, peak_pa=float(np.max(np.abs(p))),
+        spanwise_variation=float(np.max(np.abs(dev)) / abs(mean)) if mean else math.inf,
+        spanwise_variation_rms=math.sqrt(float(wy @ (dev**2) @ ws)) / rms if rms else 0.0,
+        spanwise_lift_variation=float(np.max(np.abs(p @ ws - mean)) / abs(mean)) if mean else math.inf,
+        chordwise_residual=math.sqrt(float(ws @ res**2)) / rms_bar if rms_bar else 0.0,
+        chordwise_residual_max=float(np.max(np.abs(res)) / np.max(np.abs(pbar))) if rms_bar else 0.0)
+
+
+#: span nodes of the field's quadrature over the cell (Gauss-Legendre; cl(y) is smooth there)
+SPAN_NODES = 16
+
+
+def _skin_tendon(sim: CellSimulation) -> int:
+    return mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_TENDON, SKIN_TENDON)
+
+
+def active_span_m(sim: CellSimulation) -> float:
+    """The FE skin's active span now (root rib centre line to tip rib centre line) [m]."""
+    rom = sim.skin_rom.rom
+    _, ys, _ = skin_rom.field(rom, np.zeros(rom.rank), float(sim.data.ten_length[_skin_tendon(sim)]) / rom.n_cells)
+    return float(ys[-1] - ys[0])
+
+
+class FieldOnSkin:
+    """An ``on_control`` hook: the flight field over the converged skin's active region, from the
+    cell's current strain and span, handed to the skin as its chordwise modes every ``every_s``.
+
+    The skin's frame: x along the chord from the FE grid's first node (the leading edge), y from
+    the root rib's centre line, which lies ``SKIN_BOND_M`` outboard of the cell's inboard edge.
+    """
+
+    def __init__(self, sim: CellSimulation, field, every_s: float):
+        if sim.skin_rom is None:
+            raise ParameterError(f"aero-loads needs the converged skin (skin='fe'), the cell has skin={sim.skin!r}")
+        self.sim, self.field = sim, field
+        rom = sim.skin_rom.rom
+        self.width_m = float(rom.xs[-1] - rom.xs[0])
+        self.x0_m = float(rom.xs[0])
+        u_max = self.width_m / field.wing.chord_m
+        u, wu = chord_quadrature(3, min(1.0, u_max))
+        self.s, self.ws = u / u_max, wu / wu.sum()
+        g, w = np.polynomial.legendre.leggauss(SPAN_NODES)
+        self.gy, self.wy = 0.5 * (g + 1.0), 0.5 * w
+        self.placement = SkinPlacement(tip="right", cell_index=0, leading_edge_x_m=self.x0_m, chord_sign=1.0,
+                                       inboard_edge_y_m=-SKIN_BOND_M, surface="net")
         self.every = max(1, int(round(every_s / sim.default_control_dt_s)))
         self.k = 0
-        self.last = None
+        self.last: SpanUniformProjection | None = None
+        self.strain = self.span_m = math.nan
 
-    def pressure(self, strain: float):
-        pos = self.sim.data.flexvert_xpos
-        return self.field.triangle_pressure_pa(pos, self.tri, strain, strain, self.placement)
+    def field_at(self, s, strain: float, span_m: float) -> np.ndarray:
+        """``[SPAN_NODES, len(s)]`` the field at chord fractions ``s`` of the skin's width and the
+        span nodes of the active region [Pa]."""
+        s = np.asarray(s, float)
+        x = self.x0_m + self.width_m * s
+        pts = np.zeros((self.gy.size * s.size, 3))
+        pts[:, 0] = np.tile(x, self.gy.size)
+        pts[:, 1] = np.repeat(self.gy * span_m, s.size)
+        return self.field.point_pressure_pa(pts, strain, strain, self.placement).reshape(self.gy.size, s.size)
+
+    def project(self, strain: float, span_m: float) -> SpanUniformProjection:
+        p = self.field_at(self.s, strain, span_m)
+        return project_span_uniform(p, self.s, self.ws, self.wy, self.sim.skin_rom.rom.n_modes)
 
     def __call__(self, sim: CellSimulation) -> None:
         if self.k % self.every == 0:
-            self.last = self.pressure(max(0.0, min(1.0, sim.strain())))
-            sim.skin_forces.set_pressure(sim.data, self.last)
+            self.strain, self.span_m = max(0.0, min(1.0, sim.strain())), active_span_m(sim)
+            self.last = self.project(self.strain, self.span_m)
+            sim.skin_rom.set_pressure(sim.data, self.last.modes)
         self.k += 1
 
 
@@ -97,41 +207,60 @@ def _mesh_span_lift_n(field: CellPressureField, strain: float, y_lo_m: float, y_
     return float(field.flight.dynamic_pressure_pa * 0.5 * (y_hi_m - y_lo_m) * np.sum(w * sol.lift_per_span_over_q_m(y)))
 
 
-def _hold(prm, supply_pa, field_fn, p: Parameters):
-    """Full-skin cell held at the supply with a field; returns (measures, pressures, positions)."""
-    sim = CellSimulation(prm, supply_pa, skin="fd", skin_pressure_pa=0.0)
-    z_rest = sim.data.flexvert_xpos[:, 2].copy()
-    y_root = float(sim.data.flexvert_xpos[:, 1].min())
-    hook = field_fn(sim, y_root)
+def _hold(prm, supply_pa, p: Parameters, field=None, pressure_pa: float = 0.0):
+    """The cell (its default skin) held at the supply, with a flight field (followed every
+    ``field_update_s``) or a uniform pressure; returns (sim, hold result, hook or None)."""
+    sim = CellSimulation(prm, supply_pa, skin_pressure_pa=pressure_pa)
+    hook = FieldOnSkin(sim, field, p.field_update_s) if field is not None else None
+    if hook is None and sim.skin_rom is None:
+        raise ParameterError(f"aero-loads needs the converged skin (skin='fe'), the cell has skin={sim.skin!r}")
     if hook is not None:
         hook(sim)                      # the field at rest, before the first step
         hook.k = 0
     r = sim.hold_at_supply(supply_pa, on_control=hook)
-    pos = sim.data.flexvert_xpos.copy()
-    w = z_rest - pos[:, 2]             # downward positive, as the thesis's laser
-    pr = sim.skin_forces.pressure(sim.data)
-    return sim, r, w, pr, pos, y_root
+    return sim, r, hook
 
 
-def _measures(sim, r, w, pr, pos):
-    tri = sim.skin_forces.triangles
-    force = plate.pressure_vertex_forces(pos, tri, pr)
-    xy = pos[:, :2]
-    a, b, c = xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]
-    area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
+def modal_pressure_pa(modes, s) -> np.ndarray:
+    """The pressure the skin carries at chord fractions ``s`` of its width: sum_k modes_k P_k(2 s - 1)."""
+    return np.polynomial.legendre.legval(2.0 * np.asarray(s, float) - 1.0, np.asarray(modes, float))
+
+
+def _measures(sim: CellSimulation, r: dict) -> dict:
+    """The held cell's loads and deflections from the converged skin's state."""
+    rom, sr = sim.skin_rom.rom, sim.skin_rom
+    pitch = float(sim.data.ten_length[_skin_tendon(sim)]) / rom.n_cells
+    xs, ys, w = skin_rom.field(rom, sr.a(sim.data), pitch)
+    modes = sr.pressure(sim.data)
+    area = float((xs[-1] - xs[0]) * (ys[-1] - ys[0]))
+    applied = modal_pressure_pa(modes, np.linspace(0.0, 1.0, 401))
     centre = r["rib_deflection_m"] + r["fmc_rel_deflection_m"]
     return {
         "strain_at_620kpa": float(r["strain"]),
         "p_gauge_kpa": float(r["p_gauge_kpa"]),
-        "peak_dp_kpa": float(np.max(np.abs(pr)) / 1e3),
-        "mean_dp_kpa": float(abs(force[:, 2].sum()) / area.sum() / 1e3),
-        "skin_force_z_n": float(force[:, 2].sum()),
+        "peak_dp_kpa": float(np.max(np.abs(applied)) / 1e3),
+        "mean_dp_kpa": float(abs(modes[0]) / 1e3),
+        # P_1, P_2 integrate to 0 over the chord: the net force is the P_0 amplitude's
+        # (plate convention: positive pressure pushes the skin down, -z)
+        "skin_force_z_n": float(-modes[0] * area),
         "max_deflection_mm": float(np.max(np.abs(w)) * 1e3),
         "centre_deflection_mm": float(centre * 1e3),
         "rib_deflection_mm": float(r["rib_deflection_m"] * 1e3),
         "fmc_rel_deflection_mm": float(r["fmc_rel_deflection_m"] * 1e3),
-        "skin_area_m2": float(area.sum()),
+        "skin_area_m2": area,
+        "skin_pressure_modes_pa": [float(v) for v in modes],
     }
+
+
+def _scene_frame(sim: CellSimulation, t: float, exaggeration: float) -> SceneFrame:
+    """The deformed FMC on the FE node grid, deflection x ``exaggeration``."""
+    meshes, _, _ = fe_skin_scene(sim)
+    verts, tris = meshes["skin/fmc"]
+    o = sim.data.site_xpos[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "skin_root_edge")]
+    z_flat = float(o[2] + sim.params.skin_full.z_m)
+    v = np.array(verts)
+    v[:, 2] = z_flat - exaggeration * (z_flat - v[:, 2])
+    return SceneFrame(t, meshes={"skin/fmc": (v, tris)})
 
 
 def run(params: Parameters, quick: bool) -> ExperimentResult:
@@ -145,69 +274,76 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
         base.check_flyable(fl, f"aero-loads {name}")
 
     # unloaded strain at the supply: the field is set up (trim) at it, then follows the skin
-    _, r0, w0, pr0, pos0, _ = _hold(prm, supply, lambda s, y: None, p)
+    sim0, r0, _ = _hold(prm, supply, p)
     strain0 = float(r0["strain"])
 
     rows, scene_frames, pressure_cols = _conditions_on_skin(wing, conds, prm, supply, strain0, p)
 
-    # the thesis's uniform test load through the same per-triangle input
-    uni = UniformPressure(1e3 * p.uniform_kpa)
-
-    def make_uniform(sim, y_root):
-        tri = sim.skin_forces.triangles
-
-        class _Set:
-            k = 0
-
-            def __call__(self, s):
-                if self.k == 0:
-                    s.skin_forces.set_pressure(s.data, uni.triangle_pressure_pa(s.data.flexvert_xpos, tri))
-                self.k += 1
-        return _Set()
-
-    sim_u, r_u, w_u, pr_u, pos_u, _ = _hold(prm, supply, make_uniform, p)
-    mu = _measures(sim_u, r_u, w_u, pr_u, pos_u)
+    # the thesis's uniform test load: the P_0 mode alone
+    sim_u, r_u, _ = _hold(prm, supply, p, pressure_pa=1e3 * p.uniform_kpa)
+    mu = _measures(sim_u, r_u)
     uniform = {"name": "uniform_200psf", "pressure_kpa": p.uniform_kpa, **mu,
                "within_limit": bool(mu["max_deflection_mm"] <= p.deflection_limit_mm)}
-    scene_frames.append(SceneFrame(float(len(conds)), meshes={"skin/fmc": (
-        np.column_stack([pos_u[:, :2], pos_u[:, 2] - (p.scene_exaggeration - 1.0) * w_u]), sim_u.skin_forces.triangles)}))
+    scene_frames.append(_scene_frame(sim_u, float(len(conds)), p.scene_exaggeration))
 
     match, closest = _thesis_match(rows, wing)
+    worst_span = max(rows, key=lambda r_: r_["field_spanwise_variation"])
+    worst_chord = max(rows, key=lambda r_: r_["field_chordwise_residual"])
     summary = {
         "conditions": [{k: r_[k] for k in ("name", "altitude_m", "airspeed_m_s", "load_factor", "peak_dp_kpa",
                                            "mean_dp_kpa", "strain_at_620kpa", "max_deflection_mm")} for r_ in rows],
         "conditions_detail": rows,
         "uniform_reference": uniform,
-        "unloaded": {"strain_at_620kpa": strain0, "max_deflection_mm": float(np.max(np.abs(w0)) * 1e3)},
+        "unloaded": {"strain_at_620kpa": strain0, "max_deflection_mm": _measures(sim0, r0)["max_deflection_mm"]},
         "thesis_200psf": match,
         "condition_matching_200psf": "none" if not match["any_condition_within_factor_2"] else closest["name"],
         "gust": {"velocity_m_s": p.gust_velocity_m_s, **gust},
         "deflection_limit_mm": p.deflection_limit_mm,
         "max_mach": max(fl.mach for fl in conds.values()),
+        "field_spanwise_variation": worst_span["field_spanwise_variation"],
+        "field_spanwise_variation_condition": worst_span["name"],
+        "field_chordwise_residual": worst_chord["field_chordwise_residual"],
+        "field_chordwise_residual_condition": worst_chord["name"],
+        "projection_integral_change": max(abs(r_["projection_integral_change"]) for r_ in rows),
+        "skin_pressure_modes": int(sim0.skin_rom.rom.n_modes),
     }
     table, chord, figs = _present(rows, uniform, strain0, pressure_cols, p)
-    notes = [
+    notes = _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, summary)
+    notes += compressibility_notes(conds)
+    return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes,
+                            scene_caption=_scene_caption(rows, p))
+
+
+def _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, summary) -> list[str]:
+    return [
         f"Conditions (chosen, data/aero.toml UAV, {base.aircraft.mass_kg:g} kg): cruise "
         f"{base.cruise.airspeed_m_s:g} m/s; climb {p.climb_airspeed_m_s:g} m/s at {p.climb_angle_deg:g} deg "
         f"(n = cos gamma); pull-up n = {p.pullup_load_factor:g} at {p.pullup_airspeed_m_s:g} m/s; sharp-edged "
         f"vertical gust {p.gust_velocity_m_s:g} m/s at cruise with Pratt's K_g = {gust['alleviation_factor']:.2f} "
         f"(dn = {gust['load_factor_increment']:.2f}); all at {base.cruise.altitude_m:g} m.",
         "Field: the 'net' surface (one sheet carrying the whole section pressure difference, lift pushes the "
-        "skin up), on the full-skin cell's FMC mesh (active region between the bonded ends), re-evaluated each "
-        f"{1e3 * p.field_update_s:g} ms from the mesh's current positions; the wing trimmed at both cells' "
-        f"unloaded 620 kPa strain ({strain0:.3f}). Deflection: magnitude (the air load lifts the skin; the thesis's "
-        "lead-shot load pushed it down).",
+        "skin up), evaluated over the converged skin's active region (root rib to tip rib centre line) at "
+        f"the cell's current strain and span every {1e3 * p.field_update_s:g} ms, and handed to the skin as "
+        f"its {summary['skin_pressure_modes']} chordwise Legendre modes of the spanwise mean (the L2 projection "
+        "onto loads uniform along the span, which the reduced skin assumes; it keeps the net force and the "
+        f"mid-chord moment). The wing trimmed at both cells' unloaded 620 kPa strain ({strain0:.3f}). "
+        "Deflection: magnitude (the air load lifts the skin; the thesis's lead-shot load pushed it down).",
+        "What the projection drops: along the cell's span the section load (the lifting line's cl, falling "
+        f"towards the tip) varies by up to {100 * worst_span['field_spanwise_lift_variation']:.0f} % of its mean, "
+        f"so the field departs from its spanwise mean by up to {100 * worst_span['field_spanwise_variation']:.0f} "
+        f"% of the mean pressure, at the leading-edge peak (rms {100 * worst_span['field_spanwise_variation_rms']:.0f}"
+        f" % of the field's; {worst_span['name']}); "
+        f"the chordwise part beyond the modes is {100 * worst_chord['field_chordwise_residual']:.0f} % rms of "
+        f"the spanwise mean ({worst_chord['name']}; at most {100 * worst_chord['field_chordwise_residual_max']:.0f} "
+        "% of its peak, at the leading-edge suction peak). The applied load's integral equals the field's to "
+        f"{summary['projection_integral_change']:.1e}.",
         f"200 psf is {match['thesis_load_over_wing_loading']:.0f} x this UAV's wing loading; the closest condition "
         f"({closest['name']}) peaks at {match['closest_peak_over_200psf']:.3f}"
         " of it. None of the UAV's conditions corresponds to 200 psf: it is a manoeuvring load of a much heavier, "
         "faster flight surface.",
-        f"Scene: one frame per condition (then the uniform case), deflection exaggerated x{p.scene_exaggeration:g}.",
-        "The full skin's loaded strain: the follower pressure pushes the cap out (mjcf/cell/README.md); at these "
-        "air loads (~1/30 of 200 psf) it moves the strain by < 1e-3.",
+        f"Scene: one frame per condition (then the uniform case), the FMC on the FE node grid, deflection "
+        f"exaggerated x{p.scene_exaggeration:g}.",
     ]
-    notes += compressibility_notes(conds)
-    return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes,
-                            scene_caption=_scene_caption(rows, p))
 
 
 INCOMPRESSIBLE_MACH = 0.3   # the usual bound of incompressible aerodynamics (density change < ~5 %)
@@ -231,13 +367,15 @@ def compressibility_notes(conds: dict) -> list[str]:
 def _thesis_match(rows: list[dict], wing) -> tuple[dict, dict]:
     """Which condition is nearest the thesis's 200 psf test load, and how far (summary figures)."""
     thesis_pa = THESIS_PSF * PSF_PA
-    closest = min(rows, key=lambda r_: abs(math.log(r_["peak_dp_kpa"] * 1e3 / thesis_pa)))
+    # the air's own peak (before the skin's projection) against the test load
+    closest = min(rows, key=lambda r_: abs(math.log(r_["field_peak_dp_kpa"] * 1e3 / thesis_pa)))
     pull = next(r_ for r_ in rows if r_["name"] == "pullup_3g")
     ws = wing.weight_n / wing.reference_area_m2
     match = {
         "closest_condition": closest["name"],
-        "closest_peak_over_200psf": closest["peak_dp_kpa"] * 1e3 / thesis_pa,
-        "any_condition_within_factor_2": bool(any(0.5 <= r_["peak_dp_kpa"] * 1e3 / thesis_pa <= 2.0 for r_ in rows)),
+        "closest_peak_over_200psf": closest["field_peak_dp_kpa"] * 1e3 / thesis_pa,
+        "any_condition_within_factor_2": bool(any(0.5 <= r_["field_peak_dp_kpa"] * 1e3 / thesis_pa <= 2.0
+                                                  for r_ in rows)),
         # mean pressure scales with the load factor at a given speed: the load factor whose mean
         # pressure on the cell would be 200 psf (far beyond the airframe and the section's stall)
         "load_factor_for_200psf_mean": pull["load_factor"] * thesis_pa / (1e3 * pull["mean_dp_kpa"]),
@@ -267,6 +405,7 @@ def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dic
         "load_factor": np.array([r_.get("load_factor", math.nan) for r_ in allr]),
         "airspeed_m_s": np.array([r_.get("airspeed_m_s", math.nan) for r_ in allr]),
         "peak_dp_kpa": np.array([r_["peak_dp_kpa"] for r_ in allr]),
+        "field_peak_dp_kpa": np.array([r_.get("field_peak_dp_kpa", r_["peak_dp_kpa"]) for r_ in allr]),
         "mean_dp_kpa": np.array([r_["mean_dp_kpa"] for r_ in allr]),
         "strain_at_620kpa": np.array([r_["strain_at_620kpa"] for r_ in allr]),
         "strain_change_1e3": 1e3 * (np.array([r_["strain_at_620kpa"] for r_ in allr]) - strain0),
@@ -278,7 +417,8 @@ def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dic
     figs = [
         Figure("conditions", "Air loads on the wingtip cell vs the thesis's 200 psf test load (620 kPa)", (
             Panel("pressure difference on the cell", "condition", "pressure difference (kPa)", (
-                Line("conditions", "condition", "peak_dp_kpa", "peak", "o"),
+                Line("conditions", "condition", "field_peak_dp_kpa", "peak of the field", "^"),
+                Line("conditions", "condition", "peak_dp_kpa", "peak carried", "o"),
                 Line("conditions", "condition", "mean_dp_kpa", "mean", "s")), logy=True, categories=cats),
             Panel("deflection (max over the FMC)", "condition", "max |w| (mm)", (
                 Line("conditions", "condition", "max_deflection_mm", "max |w|", "o"),
@@ -286,53 +426,53 @@ def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dic
             Panel(f"strain at 620 kPa minus unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
                 Line("conditions", "condition", "strain_change_1e3", "strain change", "o"),), categories=cats),
         ), ncols=3),
-        Figure("chordwise", "Pressure difference across the cell at mid-span (settled, net field)", (
-            Panel("p_lower - p_upper", "x/c", "pressure difference (Pa)", tuple(
-                Line("chordwise", "x_over_c", f"dp_pa_{r_['name']}", cats[k]) for k, r_ in enumerate(rows))),)),
+        Figure("chordwise", "Pressure difference across the cell (settled, net field)", (
+            Panel("flight field, spanwise mean over the cell", "x/c", "p_lower - p_upper (Pa)", tuple(
+                Line("chordwise", "x_over_c", f"dp_pa_{r_['name']}", cats[k]) for k, r_ in enumerate(rows))),
+            Panel("carried by the skin (its chordwise modes)", "x/c", "p_lower - p_upper (Pa)", tuple(
+                Line("chordwise", "x_over_c", f"dp_modes_pa_{r_['name']}", cats[k]) for k, r_ in enumerate(rows))),
+        ), ncols=2),
     ]
     return table, chord, figs
 
 
 def _conditions_on_skin(wing, conds: dict, prm, supply: float, strain0: float, p):
-    """Each flight condition's pressure field on the full-skin cell held at the supply: the
-    condition rows, one scene frame each and the chordwise pressure at mid-span."""
+    """Each flight condition's pressure field on the cell held at the supply: the condition
+    rows, one scene frame each and the chordwise pressure (spanwise mean and the modes)."""
     rows, scene_frames = [], []
+    s_plot = np.linspace(0.0, 1.0, 129)
     pressure_cols = {}
     for k, (name, fl) in enumerate(conds.items()):
         alpha = wing.trim_alpha_deg(fl, strain0, strain0)
         field = CellPressureField(wing, fl, alpha_deg=alpha)
-        hooks = {}
-
-        def make(sim, y_root, field=field, hooks=hooks):
-            pl = SkinPlacement(tip="right", cell_index=0, leading_edge_x_m=-0.5 * wing.chord_m, chord_sign=1.0,
-                               inboard_edge_y_m=y_root - SKIN_BOND_M, surface="net")
-            hooks["h"] = _FieldOnSkin(sim, field, pl, p.field_update_s)
-            hooks["placement"] = pl
-            return hooks["h"]
-
-        sim, r, w, pr, pos, y_root = _hold(prm, supply, make, p)
-        m = _measures(sim, r, w, pr, pos)
-        # the load the field represents: the lifting line's lift over the mesh's current span
-        st = m["strain_at_620kpa"]
-        y0 = wing.cell_inboard_station_m(0, st) + (pos[:, 1].min() - (y_root - SKIN_BOND_M))
-        y1 = y0 + float(np.ptp(pos[:, 1]))
-        lift = _mesh_span_lift_n(field, st, y0, y1)
+        sim, r, hook = _hold(prm, supply, p, field=field)
+        m = _measures(sim, r)
+        proj = hook.last
+        st, span = hook.strain, hook.span_m
+        # the load the field represents: the lifting line's lift over the active region's span
+        y0 = wing.cell_inboard_station_m(0, st) + SKIN_BOND_M
+        lift = _mesh_span_lift_n(field, st, y0, y0 + span)
+        # the field's integral over the region it was evaluated on, and the carried modes' there
+        field_force = -float(hook.wy @ hook.field_at(hook.s, st, span) @ hook.ws) * hook.width_m * span
+        carried_force = -float(sim.skin_rom.pressure(sim.data)[0]) * hook.width_m * span
         q = fl.dynamic_pressure_pa
         rows.append({"name": name, "altitude_m": fl.altitude_m, "airspeed_m_s": fl.airspeed_m_s,
                      "load_factor": fl.load_factor, **m, "alpha_deg": float(alpha), "dynamic_pressure_pa": q,
                      "wing_lift_coefficient": float(fl.load_factor * wing.weight_n / (q * wing.reference_area_m2)),
+                     "field_peak_dp_kpa": proj.peak_pa / 1e3,
+                     "field_force_z_n": field_force,
+                     "projection_integral_change": float(carried_force / field_force - 1.0),
+                     "field_spanwise_variation": proj.spanwise_variation,
+                     "field_spanwise_variation_rms": proj.spanwise_variation_rms,
+                     "field_spanwise_lift_variation": proj.spanwise_lift_variation,
+                     "field_chordwise_residual": proj.chordwise_residual,
+                     "field_chordwise_residual_max": proj.chordwise_residual_max,
                      "lifting_line_lift_on_mesh_n": lift,
                      "field_integral_relative_error": float(m["skin_force_z_n"] / lift - 1.0),
                      "within_limit": bool(m["max_deflection_mm"] <= p.deflection_limit_mm)})
-        # chordwise distribution of the settled field at the mesh's middle row of triangles
-        tri = sim.skin_forces.triangles
-        cen = pos[tri].mean(axis=1)
-        ymid = np.median(cen[:, 1])
-        row = np.abs(cen[:, 1] - cen[np.argmin(np.abs(cen[:, 1] - ymid)), 1]) < 1e-9
-        order = np.argsort(cen[row, 0])
-        pressure_cols["x_over_c"] = (cen[row, 0][order] + 0.5 * wing.chord_m) / wing.chord_m
-        pressure_cols[f"dp_pa_{name}"] = -pr[row][order]
-        verts = np.column_stack([pos[:, :2], pos[:, 2] - (p.scene_exaggeration - 1.0) * w])
-        scene_frames.append(SceneFrame(float(k), meshes={"skin/fmc": (verts, tri)}))
-
+        # the settled field across the chord: its spanwise mean, and what the skin carries
+        pressure_cols["x_over_c"] = hook.width_m * s_plot / wing.chord_m
+        pressure_cols[f"dp_pa_{name}"] = -(hook.wy @ hook.field_at(s_plot, st, span))
+        pressure_cols[f"dp_modes_pa_{name}"] = -modal_pressure_pa(m["skin_pressure_modes_pa"], s_plot)
+        scene_frames.append(_scene_frame(sim, float(k), p.scene_exaggeration))
     return rows, scene_frames, pressure_cols

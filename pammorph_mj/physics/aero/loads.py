@@ -25,6 +25,10 @@ inboard station plus its y. Each triangle gets the exact average of the chordwis
 its projected area (2 x the second divided difference of the shape's second antiderivative at
 its three chord fractions) times the spanwise factor at its centroid: chordwise exact on any
 mesh, spanwise second order.
+
+A skin that takes its load as a few smooth modes instead of per-triangle values evaluates the
+same law at points (:meth:`CellPressureField.point_pressure_pa`) and projects it by a
+quadrature exact on the chordwise shapes (:func:`chord_quadrature`).
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.validation import check_choice, check_range
 from pammorph_mj.physics.aero.atmosphere import FlightCondition
 from pammorph_mj.physics.aero.lifting_line import LiftingLineSolution
-from pammorph_mj.physics.aero.section import ChordwiseField
+from pammorph_mj.physics.aero.section import STATION_X, ChordwiseField
 from pammorph_mj.physics.aero.wing import UavWing
 
 SURFACES = ("net", "upper", "lower")
@@ -85,6 +89,26 @@ def _first_antiderivative(field: ChordwiseField):
     return f
 
 
+def chord_quadrature(points_per_panel: int = 3, u_max: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss-Legendre nodes and weights over the chord fractions [0, ``u_max``], one
+    panel between each pair of the chordwise fields' knots (0, NeuralFoil's stations, 1).
+
+    Exact for a chordwise field (linear between the knots) times any polynomial of degree
+    <= 2 ``points_per_panel`` - 2, so its Legendre moments of degree <= 2 need 2 points per panel
+    and its square's 3.
+
+    Returns:
+      (u ``[n]``, weights ``[n]`` summing to ``u_max``).
+    """
+    check_range("points_per_panel", points_per_panel, 1, 16)
+    check_range("u_max", u_max, 0.0, 1.0, lo_open=True)
+    t = np.concatenate([[0.0], STATION_X, [1.0]])
+    t = np.concatenate([t[t < u_max], [u_max]])
+    g, w = np.polynomial.legendre.leggauss(points_per_panel)
+    lo, h = t[:-1, None], np.diff(t)[:, None]
+    return (lo + 0.5 * h * (g + 1.0)).ravel(), (0.5 * h * w).ravel()
+
+
 @dataclasses.dataclass(frozen=True)
 class UniformPressure:
     """A uniform pressure on every triangle (the thesis's lead-shot loads), plate convention."""
@@ -93,6 +117,9 @@ class UniformPressure:
 
     def triangle_pressure_pa(self, positions, triangles, *args, **kwargs) -> np.ndarray:
         return np.full(np.asarray(triangles).shape[0], float(self.pressure_pa))
+
+    def point_pressure_pa(self, positions, *args, **kwargs) -> np.ndarray:
+        return np.full(np.asarray(positions).shape[0], float(self.pressure_pa))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,16 +205,37 @@ class CellPressureField:
         sol = self.span_loading(strain_left, strain_right)
         ys, inverse = np.unique(wy[t].mean(axis=1), return_inverse=True)  # centroids (few distinct on a grid)
         cl = (sol.lift_per_span_over_q_m(ys) / self.wing.chord_m)[inverse]
+        at0, per, scale = self._shapes(placement)
+        ut = u[t]
+        return scale * (triangle_chord_averages(at0, ut) + cl * triangle_chord_averages(per, ut))
+
+    def point_pressure_pa(self, positions, strain_left: float, strain_right: float,
+                          placement: SkinPlacement = SkinPlacement()) -> np.ndarray:
+        """Pressure at points of the skin [Pa], plate convention: the same law as
+        :meth:`triangle_pressure_pa`, evaluated at each point (its chord fraction and wing
+        station) instead of averaged over triangles.
+
+        Args:
+          positions: ``[n, 3]`` points in the cell frame [m] (z unused).
+          strain_left, strain_right: the tips' cell strains now.
+          placement: where the skin sits (:class:`SkinPlacement`).
+        Returns:
+          ``[n]`` pressures.
+        """
+        u, wy = self._stations(positions, placement, strain_left, strain_right)
+        cl = self.span_loading(strain_left, strain_right).lift_per_span_over_q_m(wy) / self.wing.chord_m
+        at0, per, scale = self._shapes(placement)
+        return scale * (at0(u) + cl * per(u))
+
+    def _shapes(self, placement: SkinPlacement):
+        """(zero-lift shape, shape per unit cl, q times the plate-convention sign) of the surface."""
         sec = self.wing.linear_section(self.flight)
         q = self.flight.dynamic_pressure_pa
-        ut = u[t]
         if placement.surface == "net":
-            at0, per, sign = sec.basic, sec.additional, -1.0
-        elif placement.surface == "upper":
-            at0, per, sign = sec.upper, sec.upper_per_cl, 1.0
-        else:
-            at0, per, sign = sec.lower, sec.lower_per_cl, 1.0
-        return sign * q * (triangle_chord_averages(at0, ut) + cl * triangle_chord_averages(per, ut))
+            return sec.basic, sec.additional, -q
+        if placement.surface == "upper":
+            return sec.upper, sec.upper_per_cl, q
+        return sec.lower, sec.lower_per_cl, q
 
     def cell_lift_n(self, strain_left: float, strain_right: float,
                     placement: SkinPlacement = SkinPlacement()) -> float:
