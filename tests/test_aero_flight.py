@@ -132,6 +132,15 @@ def test_chord_quadrature_is_exact_on_the_chordwise_shapes(wing):
     # a part of the chord (a skin narrower than the wing's chord)
     u, w = chord_quadrature(3, 0.7)
     assert u.max() < 0.7 and w.sum() == pytest.approx(0.7, rel=1e-14)
+    # with element edges as breaks every element's share of the rule is its own, exact
+    edges = np.linspace(0.0, 1.0, 9)
+    u, w = chord_quadrature(3, breaks=edges)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside = (u > lo) & (u < hi)
+        assert float(w[inside].sum()) == pytest.approx(hi - lo, rel=1e-13)
+        ref = ref_u[(ref_u >= lo - 1e-12) & (ref_u <= hi + 1e-12)]
+        exact = np.trapezoid(sec.additional(ref), ref)
+        assert float(w[inside] @ sec.additional(u[inside])) == pytest.approx(exact, rel=1e-8, abs=1e-10)
 
 
 def test_span_uniform_projection_is_exact_for_a_uniform_quadratic_field():
@@ -184,6 +193,12 @@ def test_quick_aero_loads_physics(tmp_path):
     assert 0.05 < s["field_spanwise_variation"] and 0.0 < s["field_chordwise_residual"] < 1.0
     assert s["field_spanwise_variation"] == max(d["field_spanwise_variation"] for d in s["conditions_detail"])
     assert s["field_chordwise_residual_condition"] in conds
+    # the converged FE skin under the carried modes is the reduced skin's answer (its reduction
+    # error, < 2 %), and under the full field within 15 % of it (what the projection changes)
+    for d in s["conditions_detail"]:
+        assert d["fe_modes_max_deflection_mm"] == pytest.approx(d["max_deflection_mm"], rel=2e-2)
+        assert abs(d["projection_max_deflection_change"]) < 0.15
+    assert s["projection_max_deflection_change_condition"] in conds
     # mean pressure on the cell follows the load factor x wing loading (the cell's share of lift)
     wl = s["thesis_200psf"]["wing_loading_pa"] / 1e3
     for c in conds.values():

@@ -30,15 +30,17 @@ import math
 
 import mujoco
 import numpy as np
+import scipy.sparse.linalg as spl
 
 from pammorph_mj.core import units
 from pammorph_mj.core.errors import ParameterError
 from pammorph_mj.core.units import PSF_PA
 from pammorph_mj.core.inputs import Parameters
-from pammorph_mj.models import skin_rom
+from pammorph_mj.models import cell_skin, skin_fe, skin_rom
 from pammorph_mj.models.cell import SKIN_BOND_M, SKIN_TENDON
 from pammorph_mj.models.cell import load_params as load_cell_params
 from pammorph_mj.output.results import ExperimentResult, Figure, Line, Panel, Table
+from pammorph_mj.physics import plate_fe
 from pammorph_mj.physics.aero.atmosphere import G_M_S2, FlightCondition
 from pammorph_mj.physics.aero.loads import CellPressureField, SkinPlacement, chord_quadrature
 from pammorph_mj.physics.aero.wing import UavWing, load_params
@@ -252,6 +254,64 @@ def _measures(sim: CellSimulation, r: dict) -> dict:
     }
 
 
+def _element_loads(op, p_elem) -> np.ndarray:
+    """The consistent nodal load on the masters of per-element uniform pressures ``[ny-1, nx-1]``."""
+    nx, ny = len(op.xs), len(op.ys)
+    hx, hy = np.diff(op.xs), np.diff(op.ys)
+    local = plate_fe.element_dofs(2, 2)[0]
+    cache, out = {}, np.zeros(plate_fe.DOFS_PER_NODE * nx * ny)
+    dofs = plate_fe.element_dofs(nx, ny)
+    for e, (j, i) in enumerate((j, i) for j in range(ny - 1) for i in range(nx - 1)):
+        key = (round(hx[i], 12), round(hy[j], 12))
+        if key not in cache:
+            cache[key] = plate_fe.pressure_load(np.array([0.0, hx[i]]), np.array([0.0, hy[j]]), 1.0)[local]
+        out[dofs[e]] += p_elem[j, i] * cache[key]
+    return np.asarray(op.expand.T @ out)
+
+
+def fe_projection_check(sim: CellSimulation, hook: FieldOnSkin) -> dict:
+    """The converged FE skin (:mod:`pammorph_mj.models.skin_fe`, linear about the membrane's
+    tension: the air loads are ~1 % of the test load) at the held cell's pitch under the flight
+    field itself, its spanwise mean and the modes the reduced skin carries: what the projection
+    changes in the deflection. Element means exact chordwise (quadrature breaks at the element
+    edges), 2-point Gauss spanwise."""
+    rom = sim.skin_rom.rom
+    pitch = float(sim.data.ten_length[_skin_tendon(sim)]) / rom.n_cells
+    lay = cell_skin.cell_layout(sim.params, 0.0)
+    op = skin_fe.assemble(lay, subdivision=skin_rom.load_rom_params().subdivision, pitch_m=pitch)
+    t = skin_fe.tensions(lay.skin, pitch)
+    s_edges = (op.xs - op.xs[0]) / hook.width_m
+    u_max = hook.width_m / hook.field.wing.chord_m
+    u, wu = chord_quadrature(3, min(1.0, u_max), breaks=s_edges * u_max)
+    s = u / u_max
+    col = np.clip(np.searchsorted(s_edges, s, side="right") - 1, 0, len(op.xs) - 2)
+    g = np.array([-1.0, 1.0]) / math.sqrt(3.0)
+    y = (0.5 * (op.ys[:-1] + op.ys[1:])[:, None] + 0.5 * np.diff(op.ys)[:, None] * g[None, :]).ravel()
+    pts = np.zeros((y.size * s.size, 3))
+    pts[:, 0], pts[:, 1] = np.tile(hook.x0_m + hook.width_m * s, y.size), np.repeat(y, s.size)
+    p = hook.field.point_pressure_pa(pts, hook.strain, hook.strain, hook.placement).reshape(-1, 2, s.size).mean(axis=1)
+    hy = np.diff(op.ys)
+    wcol = np.zeros((s.size, len(op.xs) - 1))
+    wcol[np.arange(s.size), col] = wu
+    wcol /= wcol.sum(axis=0)
+    full = p @ wcol                                          # [ny-1, nx-1] element means
+    loads = {"full": full, "span_mean": np.tile(hy @ full / hy.sum(), (len(hy), 1)),
+             "modes": np.tile(modal_pressure_pa(sim.skin_rom.pressure(sim.data), s) @ wcol, (len(hy), 1))}
+    lu = spl.splu((op.k_linear + t.honeycomb * op.k_chain_unit + t.fmc * op.g_fmc).tocsc(), permc_spec="NATURAL")
+    out = {}
+    for name, pe in loads.items():
+        uu = lu.solve(_element_loads(op, pe))
+        rib, rel = skin_fe.measures(op, uu)
+        out[name] = {"max_mm": float(np.max(np.abs((op.expand @ uu)[skin_fe.W::4])) * 1e3),
+                     "centre_mm": float((rib + rel) * 1e3)}
+    return {"fe_field_max_deflection_mm": out["full"]["max_mm"],
+            "fe_field_centre_deflection_mm": out["full"]["centre_mm"],
+            "fe_modes_max_deflection_mm": out["modes"]["max_mm"],
+            "projection_max_deflection_change": out["modes"]["max_mm"] / out["full"]["max_mm"] - 1.0,
+            "projection_centre_deflection_change": out["modes"]["centre_mm"] / out["full"]["centre_mm"] - 1.0,
+            "spanwise_mean_max_deflection_change": out["span_mean"]["max_mm"] / out["full"]["max_mm"] - 1.0}
+
+
 def _scene_frame(sim: CellSimulation, t: float, exaggeration: float) -> SceneFrame:
     """The deformed FMC on the FE node grid, deflection x ``exaggeration``."""
     meshes, _, _ = fe_skin_scene(sim)
@@ -289,6 +349,7 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
     match, closest = _thesis_match(rows, wing)
     worst_span = max(rows, key=lambda r_: r_["field_spanwise_variation"])
     worst_chord = max(rows, key=lambda r_: r_["field_chordwise_residual"])
+    worst_defl = max(rows, key=lambda r_: abs(r_["projection_max_deflection_change"]))
     summary = {
         "conditions": [{k: r_[k] for k in ("name", "altitude_m", "airspeed_m_s", "load_factor", "peak_dp_kpa",
                                            "mean_dp_kpa", "strain_at_620kpa", "max_deflection_mm")} for r_ in rows],
@@ -305,16 +366,18 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
         "field_chordwise_residual": worst_chord["field_chordwise_residual"],
         "field_chordwise_residual_condition": worst_chord["name"],
         "projection_integral_change": max(abs(r_["projection_integral_change"]) for r_ in rows),
+        "projection_max_deflection_change": worst_defl["projection_max_deflection_change"],
+        "projection_max_deflection_change_condition": worst_defl["name"],
         "skin_pressure_modes": int(sim0.skin_rom.rom.n_modes),
     }
     table, chord, figs = _present(rows, uniform, strain0, pressure_cols, p)
-    notes = _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, summary)
+    notes = _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, worst_defl, summary)
     notes += compressibility_notes(conds)
     return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes,
                             scene_caption=_scene_caption(rows, p))
 
 
-def _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, summary) -> list[str]:
+def _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, worst_defl, summary) -> list[str]:
     return [
         f"Conditions (chosen, data/aero.toml UAV, {base.aircraft.mass_kg:g} kg): cruise "
         f"{base.cruise.airspeed_m_s:g} m/s; climb {p.climb_airspeed_m_s:g} m/s at {p.climb_angle_deg:g} deg "
@@ -336,7 +399,12 @@ def _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, summ
         f"the chordwise part beyond the modes is {100 * worst_chord['field_chordwise_residual']:.0f} % rms of "
         f"the spanwise mean ({worst_chord['name']}; at most {100 * worst_chord['field_chordwise_residual_max']:.0f} "
         "% of its peak, at the leading-edge suction peak). The applied load's integral equals the field's to "
-        f"{summary['projection_integral_change']:.1e}.",
+        f"{summary['projection_integral_change']:.1e}. On the converged FE skin itself (linear about its "
+        "tension) the carried modes give a max deflection "
+        f"{100 * summary['projection_max_deflection_change']:+.1f} % from the full field's "
+        f"({summary['projection_max_deflection_change_condition']}; spanwise mean alone "
+        f"{100 * worst_defl['spanwise_mean_max_deflection_change']:+.1f} %, centre deflection "
+        f"{100 * worst_defl['projection_centre_deflection_change']:+.1f} %).",
         f"200 psf is {match['thesis_load_over_wing_loading']:.0f} x this UAV's wing loading; the closest condition "
         f"({closest['name']}) peaks at {match['closest_peak_over_200psf']:.3f}"
         " of it. None of the UAV's conditions corresponds to 200 psf: it is a manoeuvring load of a much heavier, "
@@ -467,6 +535,7 @@ def _conditions_on_skin(wing, conds: dict, prm, supply: float, strain0: float, p
                      "field_spanwise_lift_variation": proj.spanwise_lift_variation,
                      "field_chordwise_residual": proj.chordwise_residual,
                      "field_chordwise_residual_max": proj.chordwise_residual_max,
+                     **fe_projection_check(sim, hook),
                      "lifting_line_lift_on_mesh_n": lift,
                      "field_integral_relative_error": float(m["skin_force_z_n"] / lift - 1.0),
                      "within_limit": bool(m["max_deflection_mm"] <= p.deflection_limit_mm)})

@@ -89,9 +89,10 @@ def _first_antiderivative(field: ChordwiseField):
     return f
 
 
-def chord_quadrature(points_per_panel: int = 3, u_max: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def chord_quadrature(points_per_panel: int = 3, u_max: float = 1.0, breaks=()) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss-Legendre nodes and weights over the chord fractions [0, ``u_max``], one
-    panel between each pair of the chordwise fields' knots (0, NeuralFoil's stations, 1).
+    panel between each pair of the chordwise fields' knots (0, NeuralFoil's stations, 1) and of
+    the extra ``breaks`` (e.g. element edges, so that each element's share is exact too).
 
     Exact for a chordwise field (linear between the knots) times any polynomial of degree
     <= 2 ``points_per_panel`` - 2, so its Legendre moments of degree <= 2 need 2 points per panel
@@ -102,8 +103,8 @@ def chord_quadrature(points_per_panel: int = 3, u_max: float = 1.0) -> tuple[np.
     """
     check_range("points_per_panel", points_per_panel, 1, 16)
     check_range("u_max", u_max, 0.0, 1.0, lo_open=True)
-    t = np.concatenate([[0.0], STATION_X, [1.0]])
-    t = np.concatenate([t[t < u_max], [u_max]])
+    t = np.union1d(np.concatenate([[0.0], STATION_X, [1.0]]), np.asarray(breaks, float))
+    t = np.concatenate([t[(t >= 0.0) & (t < u_max - _TOL)], [u_max]])
     g, w = np.polynomial.legendre.leggauss(points_per_panel)
     lo, h = t[:-1, None], np.diff(t)[:, None]
     return (lo + 0.5 * h * (g + 1.0)).ravel(), (0.5 * h * w).ravel()
