@@ -94,6 +94,7 @@ class SpanUniformProjection:
       chordwise_residual: rms over the chord of span_mean minus its modal series, over the rms of
         span_mean (what the chordwise truncation drops).
       chordwise_residual_max: max |span_mean - series| at the nodes over max |span_mean|.
+      spanwise_variation_at, chordwise_residual_max_at: the chord fractions s of those maxima.
     """
 
     modes: np.ndarray
@@ -105,6 +106,8 @@ class SpanUniformProjection:
     spanwise_lift_variation: float
     chordwise_residual: float
     chordwise_residual_max: float
+    spanwise_variation_at: float
+    chordwise_residual_max_at: float
 
 
 def project_span_uniform(p, s, ws, wy, n_modes: int) -> SpanUniformProjection:
@@ -121,7 +124,8 @@ def project_span_uniform(p, s, ws, wy, n_modes: int) -> SpanUniformProjection:
     p = np.asarray(p, float)
     ws, wy = np.asarray(ws, float), np.asarray(wy, float)
     pbar = wy @ p
-    leg = np.polynomial.legendre.legvander(2.0 * np.asarray(s, float) - 1.0, n_modes - 1)  # [ns, n]
+    s = np.asarray(s, float)
+    leg = np.polynomial.legendre.legvander(2.0 * s - 1.0, n_modes - 1)  # [ns, n]
     modes = (2.0 * np.arange(n_modes) + 1.0) * ((ws * pbar) @ leg)
     mean = float(modes[0])
     dev = p - pbar[None, :]
@@ -134,7 +138,9 @@ def project_span_uniform(p, s, ws, wy, n_modes: int) -> SpanUniformProjection:
         spanwise_variation_rms=math.sqrt(float(wy @ (dev**2) @ ws)) / rms if rms else 0.0,
         spanwise_lift_variation=float(np.max(np.abs(p @ ws - mean)) / abs(mean)) if mean else math.inf,
         chordwise_residual=math.sqrt(float(ws @ res**2)) / rms_bar if rms_bar else 0.0,
-        chordwise_residual_max=float(np.max(np.abs(res)) / np.max(np.abs(pbar))) if rms_bar else 0.0)
+        chordwise_residual_max=float(np.max(np.abs(res)) / np.max(np.abs(pbar))) if rms_bar else 0.0,
+        spanwise_variation_at=float(s[np.argmax(np.max(np.abs(dev), axis=0))]),
+        chordwise_residual_max_at=float(s[np.argmax(np.abs(res))]))
 
 
 #: span nodes of the field's quadrature over the cell (Gauss-Legendre; cl(y) is smooth there)
@@ -372,6 +378,11 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
     }
     table, chord, figs = _present(rows, uniform, strain0, pressure_cols, p)
     notes = _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, worst_defl, summary)
+    notes.append(
+        "Strain under load: the air loads move the 620 kPa strain by at most "
+        f"{max(abs(r_['strain_at_620kpa'] - strain0) for r_ in rows):.1e}; the uniform 9.58 kPa raises it by "
+        f"{uniform['strain_at_620kpa'] - strain0:.4f} (a prestretched membrane's end pull falls under pressure "
+        "at high strain, so the load extends the cell).")
     notes += compressibility_notes(conds)
     return ExperimentResult("aero-loads", [table, chord], figs, summary, scene=Scene(frames=scene_frames), notes=notes,
                             scene_caption=_scene_caption(rows, p))
@@ -394,11 +405,13 @@ def _notes(base, p, gust, strain0, match, closest, worst_span, worst_chord, wors
         "What the projection drops: along the cell's span the section load (the lifting line's cl, falling "
         f"towards the tip) varies by up to {100 * worst_span['field_spanwise_lift_variation']:.0f} % of its mean, "
         f"so the field departs from its spanwise mean by up to {100 * worst_span['field_spanwise_variation']:.0f} "
-        f"% of the mean pressure, at the leading-edge peak (rms {100 * worst_span['field_spanwise_variation_rms']:.0f}"
+        f"% of the mean pressure, at x/c = {worst_span['field_spanwise_variation_at_x_over_c']:.2f} "
+        f"(rms {100 * worst_span['field_spanwise_variation_rms']:.0f}"
         f" % of the field's; {worst_span['name']}); "
         f"the chordwise part beyond the modes is {100 * worst_chord['field_chordwise_residual']:.0f} % rms of "
         f"the spanwise mean ({worst_chord['name']}; at most {100 * worst_chord['field_chordwise_residual_max']:.0f} "
-        "% of its peak, at the leading-edge suction peak). The applied load's integral equals the field's to "
+        f"% of its peak, at x/c = {worst_chord['field_chordwise_residual_max_at_x_over_c']:.2f}). The applied "
+        "load's integral equals the field's to "
         f"{summary['projection_integral_change']:.1e}. On the converged FE skin itself (linear about its "
         "tension) the carried modes give a max deflection "
         f"{100 * summary['projection_max_deflection_change']:+.1f} % from the full field's "
@@ -478,6 +491,7 @@ def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dic
         "strain_at_620kpa": np.array([r_["strain_at_620kpa"] for r_ in allr]),
         "strain_change_1e3": 1e3 * (np.array([r_["strain_at_620kpa"] for r_ in allr]) - strain0),
         "max_deflection_mm": np.array([r_["max_deflection_mm"] for r_ in allr]),
+        "fe_field_max_deflection_mm": np.array([r_.get("fe_field_max_deflection_mm", math.nan) for r_ in allr]),
         "centre_deflection_mm": np.array([r_["centre_deflection_mm"] for r_ in allr]),
         "limit_mm": np.full(len(allr), p.deflection_limit_mm)})
     chord = Table("chordwise", pressure_cols)
@@ -490,6 +504,7 @@ def _present(rows: list[dict], uniform: dict, strain0: float, pressure_cols: dic
                 Line("conditions", "condition", "mean_dp_kpa", "mean", "s")), logy=True, categories=cats),
             Panel("deflection (max over the FMC)", "condition", "max |w| (mm)", (
                 Line("conditions", "condition", "max_deflection_mm", "max |w|", "o"),
+                Line("conditions", "condition", "fe_field_max_deflection_mm", "FE skin, full field (linear)", "^"),
                 Line("conditions", "condition", "limit_mm", "2.5 mm limit", "k--")), logy=True, categories=cats),
             Panel(f"strain at 620 kPa minus unloaded {strain0:.4f}", "condition", "strain change x 1e3", (
                 Line("conditions", "condition", "strain_change_1e3", "strain change", "o"),), categories=cats),
@@ -535,6 +550,9 @@ def _conditions_on_skin(wing, conds: dict, prm, supply: float, strain0: float, p
                      "field_spanwise_lift_variation": proj.spanwise_lift_variation,
                      "field_chordwise_residual": proj.chordwise_residual,
                      "field_chordwise_residual_max": proj.chordwise_residual_max,
+                     "field_spanwise_variation_at_x_over_c": proj.spanwise_variation_at * hook.width_m / wing.chord_m,
+                     "field_chordwise_residual_max_at_x_over_c":
+                         proj.chordwise_residual_max_at * hook.width_m / wing.chord_m,
                      **fe_projection_check(sim, hook),
                      "lifting_line_lift_on_mesh_n": lift,
                      "field_integral_relative_error": float(m["skin_force_z_n"] / lift - 1.0),
