@@ -169,6 +169,20 @@ def test_span_uniform_projection_is_exact_for_a_uniform_quadratic_field():
     assert projl.spanwise_lift_variation == pytest.approx(0.4 * (eta.max() - 0.5), rel=1e-10)
 
 
+def test_aero_loads_scene_frame_exaggerates_the_fe_deflection():
+    sim = CellSimulation(skin_pressure_pa=9580.0)
+    sim.hold_at_supply(units.kpa_gauge_to_pa(620.0))
+    v1, _ = aero_loads._scene_frame(sim, 0.0, 1.0).meshes["skin/fmc"]
+    v10, tri = aero_loads._scene_frame(sim, 0.0, 10.0).meshes["skin/fmc"]
+    z_flat = float(v1[:, 2].max())             # the bonded rib lines stay at the flat skin's height
+    np.testing.assert_allclose(z_flat - v10[:, 2], 10.0 * (z_flat - v1[:, 2]), rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(v1[:, :2], v10[:, :2])
+    # the drawn sag is the converged skin's (downward under the lead-shot load, < its grid max)
+    m = aero_loads._measures(sim, sim.hold_at_supply(units.kpa_gauge_to_pa(620.0)))
+    assert 0.5 * m["max_deflection_mm"] < 1e3 * (z_flat - v1[:, 2].min()) <= m["max_deflection_mm"] * (1 + 1e-9)
+    assert tri.max() < len(v1)
+
+
 def test_quick_aero_loads_physics(tmp_path):
     out = tmp_path / "al"
     assert cli.main(["run", "aero-loads", "--quick", "--out", str(out)]) == 0

@@ -219,9 +219,9 @@ def _hold(prm, supply_pa, p: Parameters, field=None, pressure_pa: float = 0.0):
     """The cell (its default skin) held at the supply, with a flight field (followed every
     ``field_update_s``) or a uniform pressure; returns (sim, hold result, hook or None)."""
     sim = CellSimulation(prm, supply_pa, skin_pressure_pa=pressure_pa)
-    hook = FieldOnSkin(sim, field, p.field_update_s) if field is not None else None
-    if hook is None and sim.skin_rom is None:
+    if sim.skin_rom is None:
         raise ParameterError(f"aero-loads needs the converged skin (skin='fe'), the cell has skin={sim.skin!r}")
+    hook = FieldOnSkin(sim, field, p.field_update_s) if field is not None else None
     if hook is not None:
         hook(sim)                      # the field at rest, before the first step
         hook.k = 0
@@ -277,7 +277,7 @@ def _element_loads(op, p_elem) -> np.ndarray:
 
 def fe_projection_check(sim: CellSimulation, hook: FieldOnSkin) -> dict:
     """The converged FE skin (:mod:`pammorph_mj.models.skin_fe`, linear about the membrane's
-    tension: the air loads are ~1 % of the test load) at the held cell's pitch under the flight
+    tension: the air loads are <= 2 % of the test load) at the held cell's pitch under the flight
     field itself, its spanwise mean and the modes the reduced skin carries: what the projection
     changes in the deflection. Element means exact chordwise (quadrature breaks at the element
     edges), 2-point Gauss spanwise."""
@@ -286,6 +286,8 @@ def fe_projection_check(sim: CellSimulation, hook: FieldOnSkin) -> dict:
     lay = cell_skin.cell_layout(sim.params, 0.0)
     op = skin_fe.assemble(lay, subdivision=skin_rom.load_rom_params().subdivision, pitch_m=pitch)
     t = skin_fe.tensions(lay.skin, pitch)
+    if not (np.allclose(op.xs, rom.xs) and len(op.ys) == len(rom.ys_ref)):
+        raise ParameterError("aero-loads: the FE skin's mesh differs from the reduced skin's (skin/mujoco.toml [fe_rom])")
     s_edges = (op.xs - op.xs[0]) / hook.width_m
     u_max = hook.width_m / hook.field.wing.chord_m
     u, wu = chord_quadrature(3, min(1.0, u_max), breaks=s_edges * u_max)
