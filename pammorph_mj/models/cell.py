@@ -33,6 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from pammorph_mj import control as ctl
 from pammorph_mj.physics import pam as pam_mod
 from pammorph_mj.physics import pneumatics as pn
 from pammorph_mj.core import overrides, resources, units
@@ -241,6 +242,17 @@ DEFAULT_SKIN = "fe"
 # The skin law (the PAM table is the x-frame's: xframe.pam_table)
 # --------------------------------------------------------------------------------------------
 
+def tuned_pid(params: CellParams, ku_v_m: float, tu_s: float, gains: "ctl.Gains | None" = None):
+    """(PIDParams, SensorParams): the cell's PID from its ultimate gain and period, Ziegler-Nichols
+    (``[control] zn_kind``; or the given ``gains``) then the thesis's §2.5 experimental variant
+    (``[control] integral_factor``, Butterworth ``filter_cutoff_hz``/``filter_order`` on the
+    sensor) at the control period ``[pneumatics] control_dt_s``."""
+    c = params.control
+    g = gains if gains is not None else ctl.ziegler_nichols(ku_v_m, tu_s, c.zn_kind)
+    return ctl.experimental_variant(ctl.PIDParams.from_gains(g, params.pneumatics.control_dt_s),
+                                    c.filter_cutoff_hz, c.filter_order, c.integral_factor)
+
+
 def skin_law(params: CellParams) -> budget.SkinLaw:
     """The cell skin's in-plane law (``[skin] name``, ``transverse``): its budget as one linear
     law, :func:`pammorph_mj.physics.skin.budget.linear_law`."""
@@ -336,8 +348,8 @@ def build_spec(params: CellParams, *, skin: str = DEFAULT_SKIN, skin_pressure_pa
         reduced to a few Ritz coordinates: :mod:`pammorph_mj.models.skin_rom`), "fd" (the skin
         sample's finite-difference model on the cell's ribs, :mod:`pammorph_mj.models.cell_skin`)
         or "reduced" (one skin tendon spring from the budget, for fast studies; no out-of-plane load).
-      skin_pressure_pa: full skin: the distributed pressure at reset (the plugin's input).
-      info: if given, the full skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
+      skin_pressure_pa: fe or fd skin: the distributed pressure at reset (the plugin's input).
+      info: if given, the fd skin's :class:`~pammorph_mj.models.cell_skin.FullSkinInfo` is appended.
     """
     if skin not in SKIN_MODELS:
         raise ParameterError(f"skin={skin!r} must be one of {SKIN_MODELS}")
