@@ -17,7 +17,7 @@ from pammorph_mj.models import pam_actuator as pa, spta
 from pammorph_mj.models import skin_operator
 
 NATIVE = resources.data_root("mjcf").parent / "native"
-ALL = (plugins.PAM_PLUGIN, plugins.SPRING_PLUGIN, plugins.SKIN_PLUGIN)
+ALL = (plugins.PAM_PLUGIN, plugins.SPRING_PLUGIN, plugins.SKIN_PLUGIN, plugins.SKINROM_PLUGIN)
 
 
 @pytest.mark.parametrize("plugin", ALL)
@@ -42,10 +42,10 @@ def test_every_attribute_is_declared_completely(plugin):
 def test_mujoco_stores_the_values_under_the_declared_names(plugin):
     """model.plugin_attr holds an instance's values in the declared order: a built model reads
     back by name to exactly what the builder wrote."""
-    spec = spta.spta_spec() if plugin != plugins.SKIN_PLUGIN else None
-    if spec is None:
-        from pammorph_mj import model_files
-        spec = model_files.BUILDERS["cell"]()
+    from pammorph_mj import model_files
+    # the SPTA carries pam and spring, the skin sample skin, the cell (its default fe skin) skinrom
+    spec = {plugins.SKIN_PLUGIN: model_files.BUILDERS["skin"],
+            plugins.SKINROM_PLUGIN: model_files.BUILDERS["cell"]}.get(plugin, spta.spta_spec)()
     inst = [p for p in spec.plugins if p.plugin_name == plugin][0]
     model = spec.compile()
     got = plugins.contract(plugin).raw_config(model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, inst.name))
