@@ -240,7 +240,7 @@ def _air_load(p: Parameters, fa: dict, wing: UavWing, cp, hl, t0: float) -> dict
     """The cells' lift range, the bound on its component along the stroke, and the skin's tension."""
     lifts = np.concatenate([fa["lift_left_n"].ravel(), fa["lift_right_n"].ravel()])
     cell_area = wing.chord_m * (cp.span_rest_m + cp.active_rest_m * p.mean_strain)
-    peak_over_mean = 3.0      # aero-loads: the net field's peak / mean on the cell is 1.8-2.8
+    peak_over_mean = 4.0      # aero-loads: the air field's own peak / mean on the cell is 2.0-4.0 (carried by the skin's modes 1.3-2.4)
     stroke_bound = float(lifts.max() / cell_area * peak_over_mean * wing.chord_m * 2.0 * p.deflection_limit_mm * 1e-3)
     skin_force = float(np.mean(np.abs(hl.skin_force_n[hl.time_s > t0])))
     return {"cell_lift_max_n": float(lifts.max()), "cell_lift_min_n": float(lifts.min()),
