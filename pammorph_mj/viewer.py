@@ -126,8 +126,7 @@ def _fd_cell(skin_pressure_kpa: float) -> mujoco.MjModel:
 
 def pressure_input(model: mujoco.MjModel) -> Callable[[mujoco.MjData, float], None]:
     """``write(data, pressure_pa)``: the cell's uniform skin pressure into its skin plugin's
-    input (``pammorph.skinrom``: the uniform chordwise mode, the others 0, as
-    :meth:`pammorph_mj.models.skin_rom.RomForces.set_pressure` writes a scalar;
+    input (``pammorph.skinrom``: :func:`pammorph_mj.models.skin_rom.put_uniform_pressure`;
     ``pammorph.skin``: every triangle)."""
     rom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, skin_rom.ROM_INSTANCE)
     if rom < 0:
@@ -135,10 +134,7 @@ def pressure_input(model: mujoco.MjModel) -> Callable[[mujoco.MjData, float], No
     n_modes = int(plugins.contract(plugins.SKINROM_PLUGIN).config(model, rom)["n_modes"])
     adr = int(model.plugin_stateadr[rom])
 
-    def write(data: mujoco.MjData, pressure_pa: float) -> None:
-        data.plugin_state[adr:adr + n_modes] = 0.0
-        data.plugin_state[adr] = pressure_pa
-    return write
+    return lambda data, pressure_pa: skin_rom.put_uniform_pressure(data.plugin_state, adr, n_modes, pressure_pa)
 
 
 class CellStepper:

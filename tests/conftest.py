@@ -31,7 +31,9 @@ def quick_recordings(tmp_path_factory):
 def pytest_collection_modifyitems(config, items):
     """Under ``make test`` (``-n auto --dist loadgroup``) a whole test file runs on one worker, so
     a module's fixtures are built once; every test of the session fixture ``quick_recordings``
-    shares one worker too, so the quick runs are made once."""
+    shares one worker too, so the quick runs are made once. Those tests, the longest group, are
+    collected first, so a worker starts on them while the others share the rest."""
     for item in items:
         group = "quick_recordings" if "quick_recordings" in item.fixturenames else item.nodeid.split("::")[0]
         item.add_marker(pytest.mark.xdist_group(group))
+    items.sort(key=lambda item: "quick_recordings" not in item.fixturenames)   # stable: file order kept

@@ -483,6 +483,14 @@ def add_plugin(spec: mujoco.MjSpec, rom: SkinRom, tendon: str, pressure_pa: floa
     return instance
 
 
+def put_uniform_pressure(plugin_state, adr: int, n_modes: int, pressure_pa) -> None:
+    """A uniform FMC pressure (Pa; a scalar, or one per simulation of a batched ``plugin_state``)
+    into a ``pammorph.skinrom`` instance's pressure input at ``adr``: the uniform chordwise mode,
+    the other ``n_modes - 1`` modes zero (what :func:`column_pressures` gives for a scalar)."""
+    plugin_state[..., adr:adr + n_modes] = 0.0
+    plugin_state[..., adr] = np.asarray(pressure_pa, dtype=float)
+
+
 class RomForces:
     """Runtime access to a ``pammorph.skinrom`` instance: the pressure input, the Ritz
     coordinates and the diagnostics in ``plugin_state`` (a ``MjData`` or a batched view)."""

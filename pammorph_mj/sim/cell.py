@@ -213,8 +213,9 @@ class CellSimulation:
         return np.array(idx)
 
     def check(self, view) -> str | None:
-        # one read of every flag a control instant; the messages only when one is raised
-        if not (view.plugin_state[..., self._flags] > 0).any():
+        # one read of every flag a control instant (max: the cheapest reduction); the messages
+        # only when one is raised
+        if not view.plugin_state[..., self._flags].max() > 0:
             return None
         if (view.plugin_state[..., self.line.state_adr] > 0).any():
             return "PAM state outside its table (pressure or contraction beyond the PAM table)"
@@ -314,8 +315,7 @@ class CellSimulation:
         p = np.asarray(pressure_pa, dtype=float)
         if self.skin_rom is not None:
             s = self.skin_rom.slice
-            view.plugin_state[..., s] = 0.0
-            view.plugin_state[..., s.start] = p
+            skin_rom.put_uniform_pressure(view.plugin_state, s.start, s.stop - s.start, p)
         elif self.skin_forces is not None:
             view.plugin_state[..., self.skin_forces.slice] = p[..., None]
         else:

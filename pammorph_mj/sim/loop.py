@@ -251,6 +251,11 @@ def _applier(plant: Plant, batch: bool):
     if batch:
         def to_ctrl(view, values):
             view.ctrl[:, idx] = np.asarray(values)[:, None]
+    elif len(idx) == 1:       # one valve (every apparatus): a scalar store, the cheapest
+        i = idx[0]
+
+        def to_ctrl(view, values):
+            view.ctrl[i] = values[0]
     else:
         def to_ctrl(view, values):
             view.ctrl[idx] = values[0]
