@@ -52,6 +52,15 @@ def _modules(package: Path = PACKAGE):
         yield name, path
 
 
+
+def _module_of(node: ast.ImportFrom, pkg: str) -> str:
+    """The absolute module a ``from ... import`` names (a relative one resolved against ``pkg``)."""
+    if node.level:
+        base = pkg.split(".")
+        base = base[: len(base) - node.level + 1]
+        return ".".join(base + ([node.module] if node.module else []))
+    return node.module or ""
+
 def _imports(name: str, path: Path):
     """Absolute pammorph_mj modules imported by the file (resolving relative imports)."""
     tree = ast.parse(path.read_text())
@@ -61,12 +70,7 @@ def _imports(name: str, path: Path):
             for alias in node.names:
                 yield node.lineno, alias.name
         elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = pkg.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
+            mod = _module_of(node, pkg)
             if mod == "pammorph_mj":  # from pammorph_mj import x: x is the module
                 for alias in node.names:
                     yield node.lineno, f"pammorph_mj.{alias.name}"
@@ -131,12 +135,7 @@ def _targets(name: str, path: Path, known: set[str]):
         if isinstance(node, ast.Import):
             mods = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = pkg.split(".")
-                base = base[: len(base) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
+            mod = _module_of(node, pkg)
             mods = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in known else mod for a in node.names]
         else:
             continue

@@ -162,7 +162,7 @@ class FieldOnSkin:
     """An ``on_control`` hook: the flight field over the converged skin's active region, from the
     cell's current strain and span, handed to the skin as its chordwise modes every ``every_s``.
 
-    The skin's frame: x along the chord from the FE grid's first node (the leading edge), y from
+    The skin's frame: x along the chord from the FE grid's first node (its leading edge), y from
     the root rib's centre line, which lies ``SKIN_BOND_M`` outboard of the cell's inboard edge.
     """
 
