@@ -343,16 +343,16 @@ def run(params: Parameters, quick: bool) -> ExperimentResult:
     prm = cell.load_params()
     table = cell.pam_table()
     skin = str(params.skin)
-    full = skin != "reduced"
+    out_of_plane = skin != "reduced"   # fe or fd: loads, deflections, Fig. 77 cases
     loads = [float(q) for q in params.load_kpa]
     top = max(loads)
     p_up = pressures_up(float(params.p_min_kpa), float(params.p_max_kpa), int(params.n_points))
     frame_s = float(params.scene_frame_s)
     sweeps = {q: sweep(prm, p_up, scene_frame_s=frame_s if q == top else None, skin=skin,
                        skin_pressure_pa=1e3 * q) for q in loads}
-    red = sweep(prm, p_up, skin="reduced") if full else None
+    red = sweep(prm, p_up, skin="reduced") if out_of_plane else None
     cases = []
-    if full:     # the Fig. 77 cases out of the cell (loads > 0)
+    if out_of_plane:     # the Fig. 77 cases out of the cell (loads > 0)
         branches = {q: (w["sim"], [(e, pk) for e, pk, u in zip(w["strain"], w["p_gauge_kpa"], w["up"]) if u])
                     for q, w in sweeps.items()}
         cases = fig77_cases(prm, loads, params.case_strains, float(params.case_p_min_kpa),
@@ -430,7 +430,7 @@ def _fig79_outputs(s: dict, pred: dict, demand: dict, skin: str) -> tuple[list, 
 
 def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[Table, Figure]:
     """Every load's curve (and the reduced skin's unloaded one), with the deflections."""
-    full = skin != "reduced"
+    out_of_plane = skin != "reduced"   # fe or fd: loads, deflections, Fig. 77 cases
     s = sweeps[0.0]
     nan = np.full(s["strain"].shape, np.nan)
     cols = {"up": s["up"]}
@@ -439,8 +439,8 @@ def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[T
         cols.update({
             f"p_gauge_kpa_{t}": w["p_gauge_kpa"], f"strain_{t}": w["strain"], f"pam_force_n_{t}": w["pam_force_n"],
             f"strain_minus_unloaded_{t}": w["strain"] - s["strain"],
-            f"rib_deflection_mm_{t}": MM_PER_M * w["rib_deflection_m"] if full else nan,
-            f"fmc_rel_deflection_mm_{t}": MM_PER_M * w["fmc_rel_deflection_m"] if full else nan})
+            f"rib_deflection_mm_{t}": MM_PER_M * w["rib_deflection_m"] if out_of_plane else nan,
+            f"fmc_rel_deflection_mm_{t}": MM_PER_M * w["fmc_rel_deflection_m"] if out_of_plane else nan})
     if red is not None:
         cols.update({"p_gauge_kpa_reduced": red["p_gauge_kpa"], "strain_reduced": red["strain"],
                      "strain_full_minus_reduced": s["strain"] - red["strain"]})
@@ -454,7 +454,7 @@ def _loaded_outputs(sweeps: dict, red: dict | None, loads, skin: str) -> tuple[T
         panels.append(Panel("loaded minus unloaded strain (+: the load stretches the cell)", "PAM pressure (kPa gauge)",
                             "strain difference", tuple(Line("loaded", f"p_gauge_kpa_{t}", f"strain_minus_unloaded_{t}",
                                                             f"{q:g} kPa", "s-") for q, t in tags if q > 0.0)))
-    if full:
+    if out_of_plane:
         panels += [Panel("centre-rib deflection (downward)", "active-region strain", "mm", tuple(
                        Line("loaded", f"strain_{t}", f"rib_deflection_mm_{t}", f"{q:g} kPa", "s-") for q, t in tags)),
                    Panel("FMC deflection mid-cell relative to its ribs", "active-region strain", "mm", tuple(
@@ -519,10 +519,10 @@ def _fig77_outputs(cases: list[dict], loads, case_strains) -> tuple[list, Figure
     return [Table("fig77_cases", cols), Table("fig77", wide), thesis, exceeded], figure
 
 
-def _converged_summary(prm, loads, sweeps: dict, cases: list, full: bool) -> dict:
+def _converged_summary(prm, loads, sweeps: dict, cases: list, out_of_plane: bool) -> dict:
     """The Fig. 77 table of the converged static model beside the cell and the thesis's bounds,
     and the crossing strains (converged model and the MuJoCo cell's sweeps)."""
-    crossing = loaded_crossing(prm, loads) if full else {}
+    crossing = loaded_crossing(prm, loads) if out_of_plane else {}
     s = sweeps[0.0]
     return {
         "fig77": [{"load_kpa": c["load_kpa"], "strain": c["solve_strain"], "rib_deflection_mm": c["rib_deflection_mm"],
@@ -530,15 +530,15 @@ def _converged_summary(prm, loads, sweeps: dict, cases: list, full: bool) -> dic
                    "cell_rib_deflection_mm": c["cell_rib_deflection_mm"],
                    "cell_fmc_rel_deflection_mm": c["cell_fmc_rel_deflection_mm"],
                    "thesis_rib_limit_mm": 2.5, "thesis_fmc_relative_max_mm": 0.25} for c in cases],
-        "loaded_crossing_strain": crossing.get(f"{max(loads):g}") if full and max(loads) > 0 else None,
+        "loaded_crossing_strain": crossing.get(f"{max(loads):g}") if out_of_plane and max(loads) > 0 else None,
         "loaded_crossing_strain_by_load": crossing,
         "loaded_crossing_strain_cell": ({f"{q:g}": sweep_crossing_strain(s, w) for q, w in sweeps.items() if q > 0.0}
-                                        if full else {}),
+                                        if out_of_plane else {}),
     }
 
 
 def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None, cases: list, pred: dict) -> dict:
-    full = skin != "reduced"
+    out_of_plane = skin != "reduced"   # fe or fd: loads, deflections, Fig. 77 cases
     s = sweeps[0.0]
     up = s["up"] == 1
     down = ~up
@@ -547,7 +547,7 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
              for p, e, f in zip(s["p_gauge_kpa"], s["strain"], s["pam_force_n"])]
 
     def mm(w, k, i):
-        return float(MM_PER_M * w[k][i]) if full else None
+        return float(MM_PER_M * w[k][i]) if out_of_plane else None
 
     loaded_curves = {f"{q:g}": [{"p_gauge_kpa": float(w["p_gauge_kpa"][i]), "strain": float(w["strain"][i]),
                                  "pam_force_n": float(w["pam_force_n"][i]),
@@ -565,7 +565,7 @@ def _summary(prm, table, skin: str, loads, p_up, sweeps: dict, red: dict | None,
     at_lo, at_hi = strain_at(s, P_LO_KPA), strain_at(s, P_HI_KPA)
     n_sim = sum(w["sim_s"] for w in sweeps.values())
     return {
-        **_converged_summary(prm, loads, sweeps, cases, full),
+        **_converged_summary(prm, loads, sweeps, cases, out_of_plane),
         "skin_model": skin,
         "load_kpa": loads,
         "curve": curve,
